@@ -1,0 +1,25 @@
+add_library(smcsim_core
+  src/arm.cpp
+  src/bounds.cpp
+  src/controllers.cpp
+  src/errors.cpp
+  src/kinematics.cpp
+  src/metrics.cpp
+  src/simulator.cpp
+  src/trajectory.cpp
+)
+add_library(smcsim::core ALIAS smcsim_core)
+target_include_directories(smcsim_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_compile_features(smcsim_core PUBLIC cxx_std_20)
+# The core is pure numerics: Eigen and the C++ standard library, nothing else.
+target_link_libraries(smcsim_core PUBLIC Eigen3::Eigen)
+smcsim_target_warnings(smcsim_core)
+
+# Enforce the purity rule at configure time: anything else linked to the core is an error.
+get_target_property(smcsim_core_links smcsim_core LINK_LIBRARIES)
+foreach(lib IN LISTS smcsim_core_links)
+  if(NOT lib STREQUAL "Eigen3::Eigen")
+    message(FATAL_ERROR "smcsim::core must link Eigen only, found '${lib}'")
+  endif()
+endforeach()

@@ -1,0 +1,33 @@
+#pragma once
+
+#include <Eigen/Core>
+
+#include "smcsim/arm.hpp"
+
+namespace smcsim {
+
+/// Elbow branch of the inverse kinematics (model notes, "Kinematics"): kDown takes D >= 0
+/// (q2 >= 0, the default), kUp takes D <= 0 (q2 <= 0).
+enum class Elbow { kDown, kUp };
+
+/// Tip position, m: x = l1 cos q1 + l2 cos(q1 + q2), y = l1 sin q1 + l2 sin(q1 + q2).
+Eigen::Vector2d forward_kinematics(const ArmModel& model, const Eigen::Vector2d& q);
+
+/// J(q) = ∂(x, y)/∂q, m/rad. det J = l1 l2 sin q2.
+Eigen::Matrix2d jacobian(const ArmModel& model, const Eigen::Vector2d& q);
+
+/// J'(q, dq) = dJ/dt, m/(rad·s).
+Eigen::Matrix2d jacobian_dot(const ArmModel& model, const Eigen::Vector2d& q,
+                             const Eigen::Vector2d& dq);
+
+/// |sin q2| below which a pose counts as singular for inverse kinematics (|C| = 1).
+inline constexpr double kSingularSinQ2 = 1e-9;
+
+/// Joint angles (rad) that put the tip at `p` (m):
+/// C = (x² + y² - l1² - l2²) / (2 l1 l2), D = ±sqrt(1 - C²), q2 = atan2(D, C),
+/// q1 = atan2(y, x) - atan2(l2 sin q2, l1 + l2 cos q2).
+/// Throws KinematicsError (kUnreachable) when |C| > 1 and (kSingular) when the pose is
+/// singular within kSingularSinQ2.
+Eigen::Vector2d inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p, Elbow elbow);
+
+}  // namespace smcsim

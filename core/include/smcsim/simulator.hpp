@@ -1,0 +1,84 @@
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "smcsim/arm.hpp"
+#include "smcsim/controllers.hpp"
+#include "smcsim/metrics.hpp"
+#include "smcsim/trace.hpp"
+#include "smcsim/trajectory.hpp"
+
+namespace smcsim {
+
+/// Torque disturbance on the plant: tau_dist(t) = constant + amplitude ⊙ sin(2π f t), N·m.
+struct Disturbance {
+  Eigen::Vector2d constant = Eigen::Vector2d::Zero();   ///< N·m
+  Eigen::Vector2d amplitude = Eigen::Vector2d::Zero();  ///< N·m, >= 0
+  double frequency = 0.0;                               ///< Hz, >= 0
+};
+Eigen::Vector2d disturbance_torque(const Disturbance& disturbance, double t);
+
+/// Time grid, recording and initial state of a run.
+struct SimulationOptions {
+  double duration = 5.0;         ///< s, > 0, an integer multiple of control_period
+  double control_period = 1e-3;  ///< Ts, s, > 0: the controller runs at t_k = k Ts (ZOH)
+  int substeps = 4;              ///< RK4 steps per hold interval, 1..1000
+  int record_every = 1;          ///< record every this many control periods (and at t = duration)
+  std::optional<Eigen::Vector2d> q0;   ///< rad; default q_d(0)
+  std::optional<Eigen::Vector2d> dq0;  ///< rad/s; default q_d'(0)
+  double reach_threshold = 0.1;        ///< rad/s, ||s|| at which the manifold counts as reached
+};
+
+/// Upper limits on the size of one run, so that a job cannot exhaust memory.
+inline constexpr std::int64_t kMaxControlSteps = 2'000'000;
+inline constexpr std::int64_t kMaxSamples = 1'000'000;
+/// |dq_i| above this (rad/s) is divergence, not motion.
+inline constexpr double kMaxJointSpeed = 1e4;
+
+/// Everything one run needs. `robot` is the nominal model the controller is designed with;
+/// the plant is `with_payload(robot, payload)`.
+struct Scenario {
+  ArmModel robot;
+  double payload = 0.0;  ///< kg at the tip, plant only, >= 0
+  Trajectory trajectory = Circle{};
+  Controller controller = UnitVector{};
+  std::optional<Eigen::Vector2d> torque_limit;  ///< N·m per joint, > 0
+  Disturbance disturbance;
+  SimulationOptions simulation;
+
+  /// Throws InputError (with the JSON Pointer of the field) for anything that cannot be
+  /// simulated: invalid numbers, a path outside the reachable workspace, a run above
+  /// kMaxControlSteps or kMaxSamples, a duration that is not a multiple of Ts.
+  void validate() const;
+
+  /// Number of control periods, duration / Ts (validated to be an integer).
+  [[nodiscard]] std::int64_t control_steps() const;
+  /// Number of recorded samples, t = 0 and t = duration included.
+  [[nodiscard]] std::int64_t sample_count() const;
+};
+
+enum class Outcome { kSucceeded, kDiverged, kCanceled };
+
+struct Result {
+  Outcome outcome = Outcome::kSucceeded;
+  std::string message;  ///< why, when not kSucceeded
+  Trace trace;          ///< up to the last finite sample for kDiverged / kCanceled
+  Metrics metrics;      ///< over `trace`
+};
+
+/// Observer called with the fraction done (0..1) about every kHookEveryRk4Steps RK4 steps
+/// (about 0.5 ms of work in a Release build) and once at the end; return false to cancel.
+using ProgressHook = std::function<bool(double fraction_done)>;
+inline constexpr std::int64_t kHookEveryRk4Steps = 4096;
+
+/// Runs the scenario: the controller is sampled at t_k = k Ts and held (zero-order hold); the
+/// plant is integrated with `substeps` RK4 steps inside each hold interval, where the
+/// right-hand side is smooth. Deterministic. Validates first (throws InputError).
+Result simulate(const Scenario& scenario, const ProgressHook& hook = {});
+
+}  // namespace smcsim

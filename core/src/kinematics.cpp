@@ -1,0 +1,67 @@
+#include "smcsim/kinematics.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "smcsim/errors.hpp"
+
+namespace smcsim {
+
+Eigen::Vector2d forward_kinematics(const ArmModel& model, const Eigen::Vector2d& q) {
+  const double q12 = q[0] + q[1];
+  return {model.l1 * std::cos(q[0]) + model.l2 * std::cos(q12),
+          model.l1 * std::sin(q[0]) + model.l2 * std::sin(q12)};
+}
+
+Eigen::Matrix2d jacobian(const ArmModel& model, const Eigen::Vector2d& q) {
+  const double s1 = std::sin(q[0]);
+  const double c1 = std::cos(q[0]);
+  const double s12 = std::sin(q[0] + q[1]);
+  const double c12 = std::cos(q[0] + q[1]);
+  Eigen::Matrix2d j;
+  j << -model.l1 * s1 - model.l2 * s12, -model.l2 * s12,  //
+      model.l1 * c1 + model.l2 * c12, model.l2 * c12;
+  return j;
+}
+
+Eigen::Matrix2d jacobian_dot(const ArmModel& model, const Eigen::Vector2d& q,
+                             const Eigen::Vector2d& dq) {
+  const double s1 = std::sin(q[0]);
+  const double c1 = std::cos(q[0]);
+  const double s12 = std::sin(q[0] + q[1]);
+  const double c12 = std::cos(q[0] + q[1]);
+  const double w12 = dq[0] + dq[1];
+  Eigen::Matrix2d jd;
+  jd << -model.l1 * c1 * dq[0] - model.l2 * c12 * w12, -model.l2 * c12 * w12,  //
+      -model.l1 * s1 * dq[0] - model.l2 * s12 * w12, -model.l2 * s12 * w12;
+  return jd;
+}
+
+Eigen::Vector2d inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p, Elbow elbow) {
+  const double l1 = model.l1;
+  const double l2 = model.l2;
+  const double c = (p.squaredNorm() - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+  const auto where = [&] { return "(" + format_number(p[0]) + ", " + format_number(p[1]) + ") m"; };
+  // The round-off in C is a few ulps of 1: tolerate it, then treat what is left as exact.
+  constexpr double kRoundOff = 1e-12;
+  if (!std::isfinite(c) || std::abs(c) > 1.0 + kRoundOff) {
+    throw KinematicsError(KinematicsError::Kind::kUnreachable,
+                          "point " + where() + " is out of reach: its distance " +
+                              format_number(p.norm()) + " m from the base is outside [" +
+                              format_number(std::abs(l1 - l2)) + ", " + format_number(l1 + l2) +
+                              "] m");
+  }
+  const double d_abs = std::sqrt(std::max(0.0, 1.0 - c * c));
+  if (d_abs < kSingularSinQ2 || p.norm() < kSingularSinQ2 * (l1 + l2)) {
+    throw KinematicsError(KinematicsError::Kind::kSingular,
+                          "point " + where() +
+                              " is a singular pose (arm fully stretched, "
+                              "folded, or tip at the base): the Jacobian is not invertible there");
+  }
+  const double d = elbow == Elbow::kDown ? d_abs : -d_abs;
+  const double q2 = std::atan2(d, c);
+  const double q1 = std::atan2(p[1], p[0]) - std::atan2(l2 * std::sin(q2), l1 + l2 * std::cos(q2));
+  return {q1, q2};
+}
+
+}  // namespace smcsim

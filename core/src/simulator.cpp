@@ -1,0 +1,185 @@
+#include "smcsim/simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "smcsim/errors.hpp"
+#include "smcsim/integrator.hpp"
+#include "smcsim/kinematics.hpp"
+
+namespace smcsim {
+namespace {
+
+using State = Eigen::Matrix<double, 4, 1>;
+
+void require_finite(const Eigen::Vector2d& v, const std::string& path) {
+  for (Eigen::Index i = 0; i < 2; ++i) {
+    if (!std::isfinite(v[i])) throw InputError(path + "/" + std::to_string(i), "must be finite");
+  }
+}
+
+void require_nonnegative(const Eigen::Vector2d& v, const std::string& path) {
+  for (Eigen::Index i = 0; i < 2; ++i) {
+    if (!std::isfinite(v[i]) || v[i] < 0.0) {
+      throw InputError(path + "/" + std::to_string(i),
+                       "must be a finite number >= 0, got " + format_number(v[i]));
+    }
+  }
+}
+
+void append(Trace& trace, double t, const State& x, const DesiredState& d, const ControlOutput& u,
+            const Eigen::Vector2d& tau, const Eigen::Vector2d& tip) {
+  const double row[kChannelCount] = {t,      x[0],    x[1],    x[2],   x[3],   d.q[0],
+                                     d.q[1], d.dq[0], d.dq[1], u.s[0], u.s[1], tau[0],
+                                     tau[1], tip[0],  tip[1],  d.x[0], d.x[1]};
+  for (std::size_t c = 0; c < kChannelCount; ++c) trace.columns[c].push_back(row[c]);
+}
+
+}  // namespace
+
+Eigen::Vector2d disturbance_torque(const Disturbance& disturbance, double t) {
+  if (disturbance.frequency == 0.0) return disturbance.constant;
+  return disturbance.constant +
+         disturbance.amplitude * std::sin(2.0 * std::numbers::pi * disturbance.frequency * t);
+}
+
+std::int64_t Scenario::control_steps() const {
+  return std::llround(simulation.duration / simulation.control_period);
+}
+
+std::int64_t Scenario::sample_count() const {
+  const std::int64_t steps = control_steps();
+  const std::int64_t every = simulation.record_every;
+  return steps / every + 1 + (steps % every != 0 ? 1 : 0);
+}
+
+void Scenario::validate() const {
+  robot.validate();
+  if (!std::isfinite(payload) || payload < 0.0) {
+    throw InputError("/plant/payload",
+                     "must be a finite number >= 0, got " + format_number(payload));
+  }
+  smcsim::validate(trajectory);
+  smcsim::validate(controller);
+  if (torque_limit) {
+    for (Eigen::Index i = 0; i < 2; ++i) {
+      const double v = (*torque_limit)[i];
+      if (!std::isfinite(v) || v <= 0.0) {
+        throw InputError("/torque_limit/" + std::to_string(i),
+                         "must be a finite number > 0, got " + format_number(v));
+      }
+    }
+  }
+  require_finite(disturbance.constant, "/disturbance/constant");
+  require_nonnegative(disturbance.amplitude, "/disturbance/amplitude");
+  if (!std::isfinite(disturbance.frequency) || disturbance.frequency < 0.0) {
+    throw InputError("/disturbance/frequency",
+                     "must be a finite number >= 0, got " + format_number(disturbance.frequency));
+  }
+
+  const SimulationOptions& o = simulation;
+  if (!std::isfinite(o.duration) || o.duration <= 0.0) {
+    throw InputError("/simulation/duration",
+                     "must be a finite number > 0, got " + format_number(o.duration));
+  }
+  if (!std::isfinite(o.control_period) || o.control_period <= 0.0) {
+    throw InputError("/simulation/control_period",
+                     "must be a finite number > 0, got " + format_number(o.control_period));
+  }
+  if (o.substeps < 1 || o.substeps > 1000) {
+    throw InputError("/simulation/substeps",
+                     "must be an integer in [1, 1000], got " + std::to_string(o.substeps));
+  }
+  if (o.record_every < 1) {
+    throw InputError("/simulation/record_every",
+                     "must be an integer >= 1, got " + std::to_string(o.record_every));
+  }
+  if (!std::isfinite(o.reach_threshold) || o.reach_threshold <= 0.0) {
+    throw InputError("/simulation/reach_threshold",
+                     "must be a finite number > 0, got " + format_number(o.reach_threshold));
+  }
+  const double ratio = o.duration / o.control_period;
+  if (ratio > static_cast<double>(kMaxControlSteps)) {
+    throw InputError("/simulation/duration", "duration / control_period = " + format_number(ratio) +
+                                                 " control steps, above the limit of " +
+                                                 std::to_string(kMaxControlSteps));
+  }
+  // A duration that is not a whole number of hold intervals would silently be rounded.
+  if (std::abs(ratio - std::round(ratio)) > 1e-9 * std::max(1.0, ratio) || std::round(ratio) < 1) {
+    throw InputError("/simulation/duration",
+                     "must be a whole multiple of control_period: " + format_number(o.duration) +
+                         " / " + format_number(o.control_period) + " = " + format_number(ratio));
+  }
+  if (sample_count() > kMaxSamples) {
+    throw InputError("/simulation/record_every",
+                     std::to_string(sample_count()) + " recorded samples, above the limit of " +
+                         std::to_string(kMaxSamples) + ": raise record_every");
+  }
+  if (o.q0) require_finite(*o.q0, "/simulation/initial_state/q");
+  if (o.dq0) require_finite(*o.dq0, "/simulation/initial_state/dq");
+  check_reachable(robot, trajectory);
+}
+
+Result simulate(const Scenario& scenario, const ProgressHook& hook) {
+  scenario.validate();
+  const SimulationOptions& o = scenario.simulation;
+  const ArmModel& nominal = scenario.robot;
+  const ArmModel plant = with_payload(nominal, scenario.payload);
+  const std::int64_t steps = scenario.control_steps();
+  const double ts = o.control_period;
+  const double h = ts / o.substeps;
+  const bool disturbed =
+      scenario.disturbance.constant.squaredNorm() > 0.0 ||
+      (scenario.disturbance.amplitude.squaredNorm() > 0.0 && scenario.disturbance.frequency > 0.0);
+
+  Result result;
+  result.trace.reserve(static_cast<std::size_t>(scenario.sample_count()));
+
+  DesiredState d = desired_state(nominal, scenario.trajectory, 0.0);
+  State x;
+  x << o.q0.value_or(d.q), o.dq0.value_or(d.dq);
+  ControllerState controller_state;
+  const std::int64_t poll_every = std::max<std::int64_t>(1, kHookEveryRk4Steps / o.substeps);
+
+  for (std::int64_t k = 0;; ++k) {
+    // t_k from the index, not by accumulation, so the grid does not drift.
+    const double t = static_cast<double>(k) * ts;
+    const Eigen::Vector2d q = x.head<2>();
+    const Eigen::Vector2d dq = x.tail<2>();
+    if (!x.allFinite() || dq.cwiseAbs().maxCoeff() > kMaxJointSpeed) {
+      result.outcome = Outcome::kDiverged;
+      result.message = "the simulation diverged at t = " + format_number(t) +
+                       " s: joint speed beyond " + format_number(kMaxJointSpeed) +
+                       " rad/s or a non-finite state (gains too high for control_period?)";
+      break;
+    }
+    if (k > 0) d = desired_state(nominal, scenario.trajectory, t);
+    const ControlOutput u = control(scenario.controller, nominal, controller_state, q, dq, d, ts);
+    const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario.torque_limit);
+    if (k % o.record_every == 0 || k == steps) {
+      append(result.trace, t, x, d, u, tau, forward_kinematics(plant, q));
+    }
+    if (k == steps) break;
+    if (hook && k > 0 && k % poll_every == 0 &&
+        !hook(static_cast<double>(k) / static_cast<double>(steps))) {
+      result.outcome = Outcome::kCanceled;
+      result.message = "canceled at t = " + format_number(t) + " s";
+      break;
+    }
+    const auto rhs = [&](double time, const State& s) -> State {
+      Eigen::Vector2d applied = tau;
+      if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
+      State dx;
+      dx << s.tail<2>(), forward_dynamics(plant, s.head<2>(), s.tail<2>(), applied);
+      return dx;
+    };
+    for (int i = 0; i < o.substeps; ++i) x = rk4_step(rhs, t + i * h, x, h);
+  }
+  if (hook && result.outcome == Outcome::kSucceeded) hook(1.0);
+  result.metrics = compute_metrics(result.trace, o.reach_threshold);
+  return result;
+}
+
+}  // namespace smcsim

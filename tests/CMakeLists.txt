@@ -1,0 +1,23 @@
+
+# One executable per suite keeps link times low; gtest_discover_tests registers every TEST.
+function(smcsim_add_suite name)
+  cmake_parse_arguments(arg "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${arg_SOURCES})
+  target_link_libraries(${name} PRIVATE ${arg_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  smcsim_target_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+if(SMCSIM_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(core)
+  if(SMCSIM_BUILD_SERVER)
+    add_subdirectory(server)
+    add_subdirectory(api)
+    add_subdirectory(docker)
+  endif()
+endif()
+if(SMCSIM_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

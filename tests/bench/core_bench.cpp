@@ -1,0 +1,72 @@
+// Release-build performance targets of the core (issue 3): the paper scenario in under 2 ms on
+// one core, about 25 ns per RK4 stage. Run with `make bench`.
+#include <benchmark/benchmark.h>
+
+#include "smcsim/arm.hpp"
+#include "smcsim/controllers.hpp"
+#include "smcsim/simulator.hpp"
+#include "smcsim/trajectory.hpp"
+
+namespace {
+
+using namespace smcsim;
+
+void BM_PaperScenario(benchmark::State& state) {
+  const Scenario scenario;  // unit_vector, tau0 = 50, c = (10, 10), Ts = 1 ms, 4 substeps, 5 s
+  std::size_t samples = 0;
+  for (auto _ : state) {
+    Result r = simulate(scenario);
+    samples = r.trace.size();
+    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
+  }
+  const auto steps = scenario.control_steps() * scenario.simulation.substeps;
+  state.SetItemsProcessed(state.iterations() * steps);  // RK4 steps per second
+  state.counters["samples"] = static_cast<double>(samples);
+  state.counters["ns_per_rk4_stage"] = benchmark::Counter(
+      static_cast<double>(state.iterations() * steps * 4),
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_PaperScenario)->Unit(benchmark::kMillisecond);
+
+void BM_ForwardDynamics(benchmark::State& state) {
+  const ArmModel model;
+  Eigen::Vector2d q(0.3, 1.2), dq(0.5, -0.7), tau(10.0, -3.0);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(q);
+    const Eigen::Vector2d ddq = forward_dynamics(model, q, dq, tau);
+    benchmark::DoNotOptimize(ddq);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_ForwardDynamics);
+
+void BM_ControllerStep(benchmark::State& state) {
+  const ArmModel model;
+  const Controller law = UnitVector{};
+  const DesiredState d = desired_state(model, Circle{}, 1.3);
+  ControllerState cs;
+  Eigen::Vector2d q = d.q + Eigen::Vector2d(1e-3, -2e-3), dq = d.dq;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(q);
+    const ControlOutput u = control(law, model, cs, q, dq, d, 1e-3);
+    benchmark::DoNotOptimize(u);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_ControllerStep);
+
+void BM_DesiredState(benchmark::State& state) {
+  const ArmModel model;
+  const Trajectory path = Circle{};
+  double t = 0.0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(t);
+    const DesiredState d = desired_state(model, path, t);
+    benchmark::DoNotOptimize(d);
+    t = t > 5.0 ? 0.0 : t + 1e-3;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_DesiredState);
+
+}  // namespace

@@ -1,0 +1,14 @@
+smcsim_add_suite(smcsim_core_tests
+  SOURCES
+    arm_test.cpp
+    bounds_test.cpp
+    controllers_test.cpp
+    integrator_test.cpp
+    kinematics_test.cpp
+    metrics_test.cpp
+    purity_test.cpp
+    simulator_test.cpp
+    trajectory_test.cpp
+  LIBS smcsim::core)
+target_compile_definitions(smcsim_core_tests PRIVATE
+  SMCSIM_CORE_DIR="${PROJECT_SOURCE_DIR}/core")

@@ -1,0 +1,239 @@
+#include "smcsim/simulator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "smcsim/errors.hpp"
+
+namespace smcsim {
+namespace {
+
+Scenario paper(double tau0 = 50.0, double boundary_layer = 0.0) {
+  Scenario s;  // defaults: Table 1 arm, Table 3 circle, c = (10, 10), Ts = 1 ms, 5 s
+  s.controller = UnitVector{{10.0, 10.0}, tau0, boundary_layer};
+  return s;
+}
+
+std::string input_error_path(const Scenario& s) {
+  try {
+    s.validate();
+  } catch (const InputError& e) {
+    return e.path();
+  }
+  return "";
+}
+
+TEST(Simulator, PaperScenarioRecordsEveryPeriodFromZeroToDurationInclusive) {
+  const Result r = simulate(paper());
+  ASSERT_EQ(r.outcome, Outcome::kSucceeded) << r.message;
+  ASSERT_EQ(r.trace.size(), 5001u);
+  EXPECT_EQ(r.trace[Channel::kT].front(), 0.0);
+  EXPECT_DOUBLE_EQ(r.trace[Channel::kT].back(), 5.0);
+  EXPECT_DOUBLE_EQ(r.trace[Channel::kT][1234], 1.234);
+}
+
+TEST(Simulator, PaperScenarioTracksWithTau0Of50) {
+  // The sign law is not bit-stable across compilers: assert the invariant, with margin (the
+  // value measured here is about 1.2 mm).
+  const Result r = simulate(paper(50.0));
+  EXPECT_LT(r.metrics.rms_ee_error, 5e-3);
+  EXPECT_LT(r.metrics.max_ee_error, 1e-2);
+}
+
+TEST(Simulator, PaperScenarioFailsToTrackWithTau0Of20) {
+  // Measured about 0.65 m: the torque cannot follow the desired acceleration.
+  const Result r = simulate(paper(20.0));
+  EXPECT_GT(r.metrics.rms_ee_error, 0.1);
+}
+
+TEST(Simulator, IdealUnitLawAppliesExactlyTau0WhereverSIsNonZero) {
+  const Result r = simulate(paper(50.0));
+  const auto s1 = r.trace[Channel::kS1], s2 = r.trace[Channel::kS2];
+  const auto t1 = r.trace[Channel::kTau1], t2 = r.trace[Channel::kTau2];
+  int checked = 0;
+  for (std::size_t k = 0; k < r.trace.size(); ++k) {
+    if (s1[k] == 0.0 && s2[k] == 0.0) continue;
+    EXPECT_NEAR(std::hypot(t1[k], t2[k]), 50.0, 1e-12);
+    ++checked;
+  }
+  EXPECT_GT(checked, 4900);
+}
+
+TEST(Simulator, BoundaryLayerCutsChatteringByOverHundredfold) {
+  // Measured ratio about 2400 with φ = 0.1 rad/s, for an rms error still under 5 mm.
+  const Result ideal = simulate(paper(50.0, 0.0));
+  const Result smooth = simulate(paper(50.0, 0.1));
+  EXPECT_GT(ideal.metrics.torque_variation, 100.0 * smooth.metrics.torque_variation);
+  EXPECT_LT(smooth.metrics.rms_ee_error, 5e-3);
+}
+
+TEST(Simulator, SampleHoldsTheStateAtTkAndTheTorqueAppliedFromTk) {
+  // Recompute the controller from the recorded state at t_k: it must give the recorded torque.
+  Scenario s = paper(50.0, 0.1);
+  const Result r = simulate(s);
+  ControllerState state;
+  for (std::size_t k : {0u, 1u, 700u, 2500u, 5000u}) {
+    const double t = r.trace[Channel::kT][k];
+    const Eigen::Vector2d q(r.trace[Channel::kQ1][k], r.trace[Channel::kQ2][k]);
+    const Eigen::Vector2d dq(r.trace[Channel::kDq1][k], r.trace[Channel::kDq2][k]);
+    const ControlOutput u =
+        control(s.controller, s.robot, state, q, dq, desired_state(s.robot, s.trajectory, t), 1e-3);
+    EXPECT_DOUBLE_EQ(u.tau[0], r.trace[Channel::kTau1][k]) << "k = " << k;
+    EXPECT_DOUBLE_EQ(u.tau[1], r.trace[Channel::kTau2][k]) << "k = " << k;
+  }
+}
+
+TEST(Simulator, StartsOnTheDesiredStateByDefaultAndFromTheGivenOneOtherwise) {
+  Scenario s = paper();
+  const Result r = simulate(s);
+  EXPECT_EQ(r.trace[Channel::kQ1][0], r.trace[Channel::kQd1][0]);
+  EXPECT_EQ(r.trace[Channel::kDq2][0], 0.0);
+  s.simulation.q0 = Eigen::Vector2d(0.0, 1.0);
+  s.simulation.dq0 = Eigen::Vector2d(0.5, 0.0);
+  const Result offset = simulate(s);
+  EXPECT_EQ(offset.trace[Channel::kQ1][0], 0.0);
+  EXPECT_EQ(offset.trace[Channel::kDq1][0], 0.5);
+  // Off the manifold at t = 0, it reaches ||s|| <= 0.1 later in the run.
+  ASSERT_TRUE(offset.metrics.reaching_time.has_value());
+  EXPECT_GT(*offset.metrics.reaching_time, 0.0);
+}
+
+TEST(Simulator, IsDeterministic) {
+  const Result a = simulate(paper());
+  const Result b = simulate(paper());
+  for (std::size_t c = 0; c < kChannelCount; ++c) EXPECT_EQ(a.trace.columns[c], b.trace.columns[c]);
+}
+
+TEST(Simulator, RecordEveryThinsTheTraceAndKeepsTheLastInstant) {
+  Scenario s = paper();
+  s.simulation.record_every = 3;  // 5000 = 3 × 1666 + 2: samples 0, 3, ..., 4998, then 5000
+  EXPECT_EQ(s.sample_count(), 1668);
+  const Result r = simulate(s);
+  ASSERT_EQ(r.trace.size(), 1668u);
+  EXPECT_DOUBLE_EQ(r.trace[Channel::kT][1], 0.003);
+  EXPECT_DOUBLE_EQ(r.trace[Channel::kT].back(), 5.0);
+}
+
+TEST(Simulator, ComponentwiseSuperTwistingAndComputedTorqueTrackThePaperCircle) {
+  // Default gains of each law; each measured well under the bound (1.1 mm, 1.1 mm, 0.03 mm).
+  for (const Controller& law :
+       {Controller{Componentwise{}}, Controller{SuperTwisting{}}, Controller{ComputedTorque{}}}) {
+    Scenario s;
+    s.controller = law;
+    const Result r = simulate(s);
+    EXPECT_EQ(r.outcome, Outcome::kSucceeded);
+    EXPECT_LT(r.metrics.rms_ee_error, 5e-3) << "law index " << law.index();
+  }
+}
+
+TEST(Simulator, SlidingModeRejectsAPayloadThatBreaksComputedTorque) {
+  // 2 kg at the tip of the plant only: the model mismatch sliding mode exists for.
+  Scenario smc = paper(50.0);
+  smc.payload = 2.0;
+  Scenario ctc = smc;
+  ctc.controller = ComputedTorque{};
+  const double smc_error = simulate(smc).metrics.rms_ee_error;
+  const double ctc_error = simulate(ctc).metrics.rms_ee_error;
+  EXPECT_LT(smc_error, 5e-3);
+  EXPECT_GT(ctc_error, 2.0 * smc_error);
+}
+
+TEST(Simulator, TorqueLimitBoundsEveryRecordedTorque) {
+  Scenario s = paper(50.0);
+  s.torque_limit = Eigen::Vector2d(30.0, 10.0);
+  const Result r = simulate(s);
+  for (std::size_t k = 0; k < r.trace.size(); ++k) {
+    EXPECT_LE(std::abs(r.trace[Channel::kTau1][k]), 30.0);
+    EXPECT_LE(std::abs(r.trace[Channel::kTau2][k]), 10.0);
+  }
+}
+
+TEST(Simulator, ConstantDisturbanceIsRejectedBySlidingMode) {
+  Scenario s = paper(50.0);
+  s.disturbance.constant = Eigen::Vector2d(5.0, -2.0);
+  s.disturbance.amplitude = Eigen::Vector2d(3.0, 1.0);
+  s.disturbance.frequency = 2.0;
+  EXPECT_LT(simulate(s).metrics.rms_ee_error, 5e-3);
+}
+
+TEST(Simulator, DisturbanceTorqueFollowsItsFormula) {
+  const Disturbance d{{1.0, -1.0}, {2.0, 0.5}, 0.25};
+  EXPECT_LT((disturbance_torque(d, 1.0) - Eigen::Vector2d(3.0, -0.5)).norm(), 1e-15);
+}
+
+TEST(Simulator, HookCancelsARunningSimulation) {
+  Scenario s = paper();
+  s.simulation.duration = 50.0;
+  int calls = 0;
+  const Result r = simulate(s, [&](double done) {
+    EXPECT_GE(done, 0.0);
+    EXPECT_LE(done, 1.0);
+    return ++calls < 3;
+  });
+  EXPECT_EQ(r.outcome, Outcome::kCanceled);
+  EXPECT_EQ(calls, 3);
+  EXPECT_LT(r.trace.size(), 50001u / 4);
+}
+
+TEST(Simulator, HookIsPolledOftenEnoughToCancelQuickly) {
+  // Poll spacing in RK4 steps bounds the cancel latency whatever substeps is.
+  Scenario s = paper();
+  s.simulation.substeps = 100;
+  double last = 0.0;
+  double largest_gap = 0.0;
+  simulate(s, [&](double done) {
+    largest_gap = std::max(largest_gap, done - last);
+    last = done;
+    return true;
+  });
+  // 5000 periods × 100 substeps = 500 000 RK4 steps; a poll every ~4096 of them.
+  EXPECT_LE(largest_gap, 4096.0 / 500000.0 + 1e-12);
+  EXPECT_EQ(last, 1.0);
+}
+
+TEST(Simulator, DivergenceEndsTheRunWithAMessageAndNoNonFiniteSample) {
+  // A stiff computed-torque loop sampled far too slowly: the discrete loop is unstable.
+  Scenario s = paper();
+  s.controller = ComputedTorque{{1e6, 1e6}, {1e4, 1e4}};
+  s.simulation.control_period = 0.01;
+  const Result r = simulate(s);
+  EXPECT_EQ(r.outcome, Outcome::kDiverged);
+  EXPECT_NE(r.message.find("diverged"), std::string::npos);
+  for (const auto& column : r.trace.columns) {
+    for (const double v : column) ASSERT_TRUE(std::isfinite(v));
+  }
+}
+
+TEST(Simulator, ValidationNamesTheOffendingField) {
+  Scenario s = paper();
+  s.simulation.duration = 5.0005;
+  EXPECT_EQ(input_error_path(s), "/simulation/duration");  // not a multiple of Ts
+  s = paper();
+  s.simulation.duration = 1e4;
+  s.simulation.control_period = 1e-3;  // 1e7 steps
+  EXPECT_EQ(input_error_path(s), "/simulation/duration");
+  s = paper();
+  s.simulation.duration = 1500.0;  // 1.5e6 steps, 1.5e6 samples
+  EXPECT_EQ(input_error_path(s), "/simulation/record_every");
+  s = paper();
+  s.payload = -1.0;
+  EXPECT_EQ(input_error_path(s), "/plant/payload");
+  s = paper();
+  s.torque_limit = Eigen::Vector2d(1.0, 0.0);
+  EXPECT_EQ(input_error_path(s), "/torque_limit/1");
+  s = paper();
+  s.simulation.q0 = Eigen::Vector2d(NAN, 0.0);
+  EXPECT_EQ(input_error_path(s), "/simulation/initial_state/q/0");
+  s = paper();
+  s.trajectory = Circle{{1.0, 1.0}, 0.9, 5.0, Elbow::kDown};
+  EXPECT_EQ(input_error_path(s), "/trajectory");
+  s = paper();
+  s.simulation.substeps = 0;
+  EXPECT_EQ(input_error_path(s), "/simulation/substeps");
+  EXPECT_EQ(input_error_path(paper()), "");
+  EXPECT_THROW(simulate(s), InputError);
+}
+
+}  // namespace
+}  // namespace smcsim

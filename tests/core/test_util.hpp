@@ -1,0 +1,22 @@
+#pragma once
+
+#include <random>
+
+#include <Eigen/Core>
+
+namespace smcsim::testing {
+
+/// Seeded random joint states for property tests: angles in [-π, π], speeds in [-3, 3] rad/s.
+class StateSampler {
+ public:
+  explicit StateSampler(unsigned seed) : rng_(seed) {}
+  Eigen::Vector2d angles() { return {angle_(rng_), angle_(rng_)}; }
+  Eigen::Vector2d speeds() { return {speed_(rng_), speed_(rng_)}; }
+
+ private:
+  std::mt19937 rng_;
+  std::uniform_real_distribution<double> angle_{-3.14159, 3.14159};
+  std::uniform_real_distribution<double> speed_{-3.0, 3.0};
+};
+
+}  // namespace smcsim::testing
