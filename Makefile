@@ -1,0 +1,85 @@
+# smcsim: a thin wrapper over cmake/ctest. The README's two commands are `make run` and `make test`.
+#
+#   make run     install missing Debian packages, Release build, start the server
+#   make test    install missing Debian packages, Debug build with ASan+UBSan, run every suite
+#   make bench   Release build with Google Benchmark, run smcsim_bench
+#
+# Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS.
+
+HOST    ?= 127.0.0.1
+PORT    ?= 8080
+DB      ?= ./data/smcsim.db
+WORKERS ?= 2
+JOBS    ?= $(shell nproc 2>/dev/null || echo 2)
+BENCH_ARGS ?=
+
+BUILD_PACKAGES := cmake g++ make ninja-build pkg-config \
+                  libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev
+TEST_PACKAGES  := libgtest-dev libgmock-dev python3 python3-jsonschema
+BENCH_PACKAGES := libbenchmark-dev
+
+CMAKE_GENERATOR := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
+
+.PHONY: run test bench build-release build-debug deps deps-test deps-bench format clean help
+
+help:
+	@sed -n '1,8p' Makefile | sed 's/^# \{0,1\}//'
+
+# --- dependencies ------------------------------------------------------------------------------
+# Installs only what is missing, says what it installs, and stops with a clear message when it
+# cannot (not root and no sudo).
+define install_missing
+	@missing=""; \
+	for p in $(1); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -z "$$missing" ]; then echo "deps: all required Debian packages are installed"; exit 0; fi; \
+	echo "deps: installing missing Debian packages:$$missing"; \
+	if [ "$$(id -u)" = 0 ]; then SUDO=""; \
+	elif command -v sudo >/dev/null 2>&1; then SUDO="sudo"; \
+	else echo "deps: error: need root or sudo to run apt-get install$$missing" >&2; exit 1; fi; \
+	$$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq || { echo "deps: error: apt-get update failed" >&2; exit 1; }; \
+	$$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing \
+	  || { echo "deps: error: apt-get install$$missing failed" >&2; exit 1; }
+endef
+
+deps:
+	$(call install_missing,$(BUILD_PACKAGES))
+
+deps-test:
+	$(call install_missing,$(BUILD_PACKAGES) $(TEST_PACKAGES))
+
+deps-bench:
+	$(call install_missing,$(BUILD_PACKAGES) $(BENCH_PACKAGES))
+
+# --- builds ------------------------------------------------------------------------------------
+build-release: deps
+	cmake -S . -B build/release -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=Release \
+	  -DSMCSIM_BUILD_TESTS=OFF
+	cmake --build build/release --target smcsim -j $(JOBS)
+
+build-debug: deps-test
+	cmake -S . -B build/debug -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=Debug \
+	  -DSMCSIM_BUILD_TESTS=ON -DSMCSIM_SANITIZE=address,undefined
+	cmake --build build/debug -j $(JOBS)
+
+# --- the commands ------------------------------------------------------------------------------
+run: build-release
+	@mkdir -p "$(dir $(DB))"
+	exec build/release/server/smcsim --host "$(HOST)" --port "$(PORT)" --db "$(DB)" --workers "$(WORKERS)"
+
+test: build-debug
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --test-dir build/debug --output-on-failure -j $(JOBS)
+
+bench: deps-bench
+	cmake -S . -B build/bench -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=Release \
+	  -DSMCSIM_BUILD_TESTS=OFF -DSMCSIM_BUILD_BENCHMARKS=ON
+	cmake --build build/bench --target smcsim_bench -j $(JOBS)
+	build/bench/tests/bench/smcsim_bench $(BENCH_ARGS)
+
+format:
+	find core server tests -name '*.cpp' -o -name '*.hpp' | xargs clang-format -i
+
+clean:
+	rm -rf build

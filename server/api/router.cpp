@@ -1,0 +1,93 @@
+#include "api/router.hpp"
+
+#include <exception>
+#include <optional>
+#include <set>
+
+#include "api/problem.hpp"
+#include "smcsim/errors.hpp"
+
+namespace smcsim::server {
+namespace {
+
+std::vector<std::string> split_path(const std::string& path) {
+  std::vector<std::string> parts;
+  std::size_t start = 1;
+  while (start <= path.size()) {
+    const std::size_t slash = path.find('/', start);
+    const std::size_t end = slash == std::string::npos ? path.size() : slash;
+    parts.push_back(path.substr(start, end - start));
+    if (slash == std::string::npos) break;
+    start = slash + 1;
+  }
+  return parts;
+}
+
+std::optional<std::map<std::string, std::string>> match(const std::vector<std::string>& pattern,
+                                                        const std::vector<std::string>& path) {
+  if (pattern.size() != path.size()) return std::nullopt;
+  std::map<std::string, std::string> params;
+  for (std::size_t i = 0; i < pattern.size(); ++i) {
+    const std::string& p = pattern[i];
+    if (p.size() > 2 && p.front() == '{' && p.back() == '}') {
+      if (path[i].empty()) return std::nullopt;
+      params[p.substr(1, p.size() - 2)] = path[i];
+    } else if (p != path[i]) {
+      return std::nullopt;
+    }
+  }
+  return params;
+}
+
+}  // namespace
+
+void Router::add(std::string method, std::string pattern, Handler handler) {
+  std::vector<std::string> segments = split_path(pattern);
+  routes_.push_back(
+      {std::move(method), std::move(pattern), std::move(segments), std::move(handler)});
+}
+
+std::string Router::route_of(const std::string& path) const {
+  const std::vector<std::string> parts = split_path(path);
+  for (const Route& r : routes_) {
+    if (match(r.segments, parts)) return r.pattern;
+  }
+  return "unmatched";
+}
+
+Response Router::dispatch(Request request) const {
+  const std::vector<std::string> parts = split_path(request.path);
+  std::set<std::string> allowed;
+  const std::string method = request.method == "HEAD" ? "GET" : request.method;
+  try {
+    for (const Route& r : routes_) {
+      auto params = match(r.segments, parts);
+      if (!params) continue;
+      if (r.method != method) {
+        allowed.insert(r.method);
+        continue;
+      }
+      request.path_params = std::move(*params);
+      return r.handler(request);
+    }
+    if (!allowed.empty()) {
+      std::string allow;
+      for (const std::string& m : allowed) allow += (allow.empty() ? "" : ", ") + m;
+      if (allowed.count("GET")) allow += ", HEAD";
+      throw ApiError(405, "", request.method + " is not allowed on " + request.path)
+          .with_header("Allow", allow);
+    }
+    throw ApiError(404, "", "no resource at " + request.path);
+  } catch (const ApiError& e) {
+    return problem_response(e);
+  } catch (const smcsim::InputError& e) {
+    return problem_response(422, "", e.what(), {{e.path(), e.what()}});
+  } catch (const std::exception& e) {
+    if (log_) log_("internal error on " + request.method + " " + request.path + ": " + e.what());
+  } catch (...) {
+    if (log_) log_("internal error on " + request.method + " " + request.path);
+  }
+  return problem_response(500, "", "the server could not complete the request");
+}
+
+}  // namespace smcsim::server

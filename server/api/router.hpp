@@ -1,0 +1,40 @@
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "api/http_types.hpp"
+
+namespace smcsim::server {
+
+using Handler = std::function<Response(const Request&)>;
+
+/// Maps (method, path pattern) to handlers. Patterns are literal segments and "{name}"
+/// captures: "/v1/jobs/{id}/trace". dispatch() is the one place where exceptions become HTTP
+/// responses: ApiError -> its problem, smcsim::InputError -> 422 with its field path, anything
+/// else -> a generic 500 that does not leak the message (it goes to `log` instead).
+class Router {
+ public:
+  using Logger = std::function<void(const std::string&)>;
+
+  void add(std::string method, std::string pattern, Handler handler);
+  [[nodiscard]] Response dispatch(Request request) const;
+  void set_logger(Logger log) { log_ = std::move(log); }
+
+  /// The route pattern a path matches ("/v1/jobs/{id}"), or "unmatched": a metrics label of
+  /// bounded cardinality.
+  [[nodiscard]] std::string route_of(const std::string& path) const;
+
+ private:
+  struct Route {
+    std::string method;
+    std::string pattern;
+    std::vector<std::string> segments;
+    Handler handler;
+  };
+  std::vector<Route> routes_;
+  Logger log_;
+};
+
+}  // namespace smcsim::server

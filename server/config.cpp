@@ -1,0 +1,127 @@
+#include "config.hpp"
+
+#include <charconv>
+#include <limits>
+
+namespace smcsim::server {
+namespace {
+
+struct Option {
+  const char* flag;
+  const char* env;
+  const char* value_name;
+  const char* help;
+};
+
+// One table drives parsing and --help, so the two cannot disagree.
+constexpr Option kOptions[] = {
+    {"--host", "SMCSIM_HOST", "ADDR", "address to listen on (default 127.0.0.1)"},
+    {"--port", "SMCSIM_PORT", "N", "TCP port, 0 for any free one (default 8080)"},
+    {"--db", "SMCSIM_DB", "PATH",
+     "SQLite database file, created if missing (default ./data/smcsim.db)"},
+    {"--workers", "SMCSIM_WORKERS", "N", "simulation worker threads, 1..64 (default 2)"},
+    {"--queue-limit", "SMCSIM_QUEUE_LIMIT", "N",
+     "queued jobs before POST answers 503 (default 1000)"},
+    {"--max-body", "SMCSIM_MAX_BODY", "BYTES", "largest request body accepted (default 1048576)"},
+    {"--token", "SMCSIM_TOKEN", "TOKEN",
+     "require 'Authorization: Bearer TOKEN' on mutating requests"},
+};
+
+long long parse_integer(const std::string& name, const std::string& text, long long lo,
+                        long long hi) {
+  long long value = 0;
+  const char* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+  if (ec != std::errc{} || ptr != end || value < lo || value > hi) {
+    throw ConfigError(name + ": expected an integer in [" + std::to_string(lo) + ", " +
+                      std::to_string(hi) + "], got '" + text + "'");
+  }
+  return value;
+}
+
+void apply(Config& config, const std::string& flag, const std::string& name,
+           const std::string& value) {
+  if (flag == "--host") {
+    if (value.empty()) throw ConfigError(name + ": must not be empty");
+    config.host = value;
+  } else if (flag == "--port") {
+    config.port = static_cast<int>(parse_integer(name, value, 0, 65535));
+  } else if (flag == "--db") {
+    if (value.empty()) throw ConfigError(name + ": must not be empty");
+    config.db = value;
+  } else if (flag == "--workers") {
+    config.workers = static_cast<int>(parse_integer(name, value, 1, 64));
+  } else if (flag == "--queue-limit") {
+    config.queue_limit = static_cast<std::size_t>(parse_integer(name, value, 1, 1'000'000));
+  } else if (flag == "--max-body") {
+    config.max_body = static_cast<std::size_t>(parse_integer(name, value, 1024, 64LL << 20));
+  } else if (flag == "--token") {
+    config.token = value;
+  }
+}
+
+}  // namespace
+
+Config parse_config(const std::vector<std::string>& args, const EnvLookup& env) {
+  Config config;
+  for (const Option& o : kOptions) {
+    if (const auto value = env(o.env)) apply(config, o.flag, o.env, *value);
+  }
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (arg == "-h" || arg == "--help") {
+      config.show_help = true;
+      continue;
+    }
+    if (arg == "--version") {
+      config.show_version = true;
+      continue;
+    }
+    std::string flag = arg;
+    std::optional<std::string> value;
+    if (const auto eq = arg.find('='); arg.rfind("--", 0) == 0 && eq != std::string::npos) {
+      flag = arg.substr(0, eq);
+      value = arg.substr(eq + 1);
+    }
+    const auto next_value = [&]() -> std::string {
+      if (value) return *value;
+      if (i + 1 >= args.size()) throw ConfigError(flag + ": missing value");
+      return args[++i];
+    };
+    if (flag == "--healthcheck") {
+      config.healthcheck_url = next_value();
+      continue;
+    }
+    bool known = false;
+    for (const Option& o : kOptions) {
+      if (flag == o.flag) {
+        apply(config, o.flag, o.flag, next_value());
+        known = true;
+        break;
+      }
+    }
+    if (!known) throw ConfigError("unknown argument '" + arg + "' (see --help)");
+  }
+  return config;
+}
+
+std::string help_text() {
+  std::string text =
+      "Usage: smcsim [OPTIONS]\n"
+      "       smcsim --healthcheck URL\n\n"
+      "Sliding-mode control simulation server for a planar two-link arm. Jobs are POSTed to\n"
+      "/v1/jobs, run on a pool of worker threads and stored in SQLite.\n\n"
+      "Options (each flag falls back to the environment variable shown):\n";
+  for (const Option& o : kOptions) {
+    std::string left = std::string("  ") + o.flag + " " + o.value_name;
+    left.resize(std::max<std::size_t>(left.size() + 1, 26), ' ');
+    text += left + o.help + " [" + o.env + "]\n";
+  }
+  text +=
+      "  --healthcheck URL       GET URL (e.g. http://127.0.0.1:8080/healthz), exit 0 on 2xx\n"
+      "  -h, --help              show this help and exit\n"
+      "  --version               print the version and exit\n";
+  return text;
+}
+
+}  // namespace smcsim::server

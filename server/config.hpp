@@ -1,0 +1,41 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace smcsim::server {
+
+/// Runtime configuration: command-line flags, each with an environment fallback.
+struct Config {
+  std::string host = "127.0.0.1";
+  int port = 8080;  ///< 0 picks a free port (printed on start)
+  std::string db = "./data/smcsim.db";
+  int workers = 2;                             ///< simulation threads
+  std::size_t queue_limit = 1000;              ///< queued jobs before POST answers 503
+  std::size_t max_body = 1024 * 1024;          ///< bytes
+  std::string token;                           ///< empty: no authentication
+  std::optional<std::string> healthcheck_url;  ///< --healthcheck URL: probe and exit
+  bool show_help = false;
+  bool show_version = false;
+};
+
+/// A flag or environment value that cannot be used; the message names it.
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+using EnvLookup = std::function<std::optional<std::string>(const std::string& name)>;
+
+/// Parses argv (without argv[0]) over the environment over the defaults.
+Config parse_config(const std::vector<std::string>& args, const EnvLookup& env);
+
+/// The `--help` text.
+std::string help_text();
+
+}  // namespace smcsim::server

@@ -1,0 +1,148 @@
+#include "http/http_server.hpp"
+
+#include <httplib.h>
+
+#include <regex>
+#include <stdexcept>
+
+#include "api/problem.hpp"
+#include "log.hpp"
+
+namespace smcsim::server {
+namespace {
+
+void write_response(const Response& from, httplib::Response& to) {
+  to.status = from.status;
+  for (const auto& [name, value] : from.headers) to.set_header(name.c_str(), value);
+  to.set_content(from.body, from.content_type.c_str());
+}
+
+bool has_body_method(const std::string& method) {
+  return method == "POST" || method == "PUT" || method == "PATCH";
+}
+
+}  // namespace
+
+struct HttpServer::Impl {
+  Config config;
+  const Router& router;
+  httplib::Server server;
+  int port = 0;
+
+  Impl(const Config& c, const Router& r) : config(c), router(r) {}
+
+  // Decides from the headers alone, before httplib reads any body.
+  httplib::Server::HandlerResponse pre_route(const httplib::Request& req, httplib::Response& res) {
+    const auto refuse = [&](int status, const std::string& detail) {
+      write_response(problem_response(status, "", detail), res);
+      res.set_header("Connection", "close");
+      return httplib::Server::HandlerResponse::Handled;
+    };
+    if (req.has_header("Transfer-Encoding")) {
+      return refuse(411, "chunked request bodies are not accepted: send Content-Length");
+    }
+    if (req.has_header("Content-Encoding")) {
+      return refuse(415, "compressed request bodies are not accepted (Content-Encoding: " +
+                             req.get_header_value("Content-Encoding") + ")");
+    }
+    const bool has_length = req.has_header("Content-Length");
+    if (has_body_method(req.method) && !has_length) {
+      return refuse(411, req.method + " needs a Content-Length header");
+    }
+    if (has_length) {
+      const std::string text = req.get_header_value("Content-Length");
+      const bool digits = !text.empty() && text.size() <= 18 &&
+                          text.find_first_not_of("0123456789") == std::string::npos;
+      if (!digits) return refuse(400, "Content-Length is not a valid length: '" + text + "'");
+      if (std::stoull(text) > config.max_body) {
+        return refuse(413, "request body of " + text + " bytes is above the limit of " +
+                               std::to_string(config.max_body) + " bytes");
+      }
+    }
+    return httplib::Server::HandlerResponse::Unhandled;
+  }
+
+  void handle(const httplib::Request& req, httplib::Response& res) {
+    Request request;
+    request.method = req.method;
+    request.path = req.path;
+    request.body = req.body;
+    for (const auto& [name, value] : req.params) request.query.emplace(name, value);
+    for (const auto& [name, value] : req.headers) request.headers[name] = value;
+    write_response(router.dispatch(std::move(request)), res);
+  }
+};
+
+HttpServer::HttpServer(const Config& config, const Router& router)
+    : impl_(std::make_unique<Impl>(config, router)) {
+  httplib::Server& s = impl_->server;
+  s.set_payload_max_length(config.max_body);
+  s.set_read_timeout(10, 0);
+  s.set_write_timeout(10, 0);
+  s.set_keep_alive_timeout(5);
+  s.set_keep_alive_max_count(100);
+  s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    return impl_->pre_route(req, res);
+  });
+  // Backstop only: the router already turns every exception into a response. Never echo
+  // e.what() to the client.
+  s.set_exception_handler(
+      [](const httplib::Request& req, httplib::Response& res, std::exception_ptr) {
+        log_line("unhandled exception in transport for " + req.method + " " + req.path);
+        write_response(problem_response(500, "", "the server could not complete the request"), res);
+      });
+  const auto handler = [this](const httplib::Request& req, httplib::Response& res) {
+    impl_->handle(req, res);
+  };
+  s.Get(".*", handler);
+  s.Post(".*", handler);
+  s.Put(".*", handler);
+  s.Patch(".*", handler);
+  s.Delete(".*", handler);
+  s.Options(".*", handler);
+}
+
+HttpServer::~HttpServer() = default;
+
+int HttpServer::bind() {
+  Impl& i = *impl_;
+  if (i.config.port == 0) {
+    i.port = i.server.bind_to_any_port(i.config.host.c_str());
+  } else {
+    i.port = i.server.bind_to_port(i.config.host.c_str(), i.config.port) ? i.config.port : -1;
+  }
+  if (i.port <= 0) {
+    throw std::runtime_error("cannot listen on " + i.config.host + ":" +
+                             std::to_string(i.config.port));
+  }
+  return i.port;
+}
+
+bool HttpServer::listen() {
+  return impl_->server.listen_after_bind();
+}
+
+void HttpServer::stop() {
+  impl_->server.stop();
+}
+
+int run_healthcheck(const std::string& url) {
+  static const std::regex kUrl(R"(^(http://[^/]+)(/.*)?$)");
+  std::smatch m;
+  if (!std::regex_match(url, m, kUrl)) {
+    log_line("healthcheck: expected a URL like http://127.0.0.1:8080/healthz, got '" + url + "'");
+    return 1;
+  }
+  httplib::Client client(m[1].str());
+  client.set_connection_timeout(2, 0);
+  client.set_read_timeout(2, 0);
+  const std::string path = m[2].matched ? m[2].str() : "/healthz";
+  const auto res = client.Get(path.c_str());
+  if (!res) {
+    log_line("healthcheck: no answer from " + url);
+    return 1;
+  }
+  return res->status >= 200 && res->status < 300 ? 0 : 1;
+}
+
+}  // namespace smcsim::server

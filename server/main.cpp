@@ -1,0 +1,83 @@
+// smcsim: flags and environment -> Config, wiring, signal handling.
+#include <pthread.h>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "app.hpp"
+#include "config.hpp"
+#include "http/http_server.hpp"
+#include "log.hpp"
+
+namespace {
+
+std::optional<std::string> env_lookup(const std::string& name) {
+  const char* value = std::getenv(name.c_str());
+  if (!value) return std::nullopt;
+  return std::string(value);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace smcsim::server;
+  Config config;
+  try {
+    config = parse_config(std::vector<std::string>(argv + 1, argv + argc), env_lookup);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "smcsim: %s\n", e.what());
+    return 2;
+  }
+  if (config.show_help) {
+    std::fputs(help_text().c_str(), stdout);
+    return 0;
+  }
+  if (config.show_version) {
+    std::puts("smcsim " SMCSIM_VERSION);
+    return 0;
+  }
+  if (config.healthcheck_url) return run_healthcheck(*config.healthcheck_url);
+
+  // Block the stop signals in every thread; one thread waits for them with sigwait, so no
+  // work happens in a signal handler.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  try {
+    App app(config);
+    HttpServer http(config, app.router());
+    const int port = http.bind();
+    std::printf("smcsim listening on http://%s:%d (db %s, %d workers)\n", config.host.c_str(), port,
+                config.db.c_str(), config.workers);
+    std::fflush(stdout);
+
+    std::thread signal_thread([&] {
+      int signal = 0;
+      sigwait(&stop_signals, &signal);
+      log_line(std::string("received ") + (signal == SIGTERM ? "SIGTERM" : "SIGINT") +
+               ": draining");
+      app.begin_drain();
+      app.finish_work();
+      http.stop();
+    });
+    const bool ok = http.listen();
+    if (!ok) {
+      // The listener failed on its own: wake the signal thread so it can finish the work.
+      pthread_kill(signal_thread.native_handle(), SIGTERM);
+    }
+    signal_thread.join();
+    log_line("stopped");
+    return ok ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "smcsim: %s\n", e.what());
+    return 1;
+  }
+}

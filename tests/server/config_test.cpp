@@ -1,0 +1,60 @@
+#include "config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <map>
+
+namespace smcsim::server {
+namespace {
+
+EnvLookup env_of(std::map<std::string, std::string> vars) {
+  return [vars](const std::string& name) -> std::optional<std::string> {
+    const auto it = vars.find(name);
+    if (it == vars.end()) return std::nullopt;
+    return it->second;
+  };
+}
+
+TEST(Config, DefaultsMatchTheDocumentation) {
+  const Config c = parse_config({}, env_of({}));
+  EXPECT_EQ(c.host, "127.0.0.1");
+  EXPECT_EQ(c.port, 8080);
+  EXPECT_EQ(c.db, "./data/smcsim.db");
+  EXPECT_EQ(c.workers, 2);
+  EXPECT_EQ(c.queue_limit, 1000u);
+  EXPECT_EQ(c.max_body, 1024u * 1024u);
+  EXPECT_TRUE(c.token.empty());
+}
+
+TEST(Config, FlagsOverrideEnvironmentOverridesDefaults) {
+  const Config c = parse_config({"--port", "9000", "--workers=3"},
+                                env_of({{"SMCSIM_PORT", "7000"}, {"SMCSIM_DB", "/tmp/x.db"}}));
+  EXPECT_EQ(c.port, 9000);
+  EXPECT_EQ(c.workers, 3);
+  EXPECT_EQ(c.db, "/tmp/x.db");
+}
+
+TEST(Config, BadValuesNameTheirSource) {
+  try {
+    parse_config({}, env_of({{"SMCSIM_WORKERS", "zero"}}));
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("SMCSIM_WORKERS"), std::string::npos);
+  }
+  EXPECT_THROW(parse_config({"--port", "70000"}, env_of({})), ConfigError);
+  EXPECT_THROW(parse_config({"--port"}, env_of({})), ConfigError);
+  EXPECT_THROW(parse_config({"--bogus"}, env_of({})), ConfigError);
+}
+
+TEST(Config, HelpListsEveryFlagAndVariable) {
+  const std::string help = help_text();
+  for (const char* word :
+       {"--host", "--port", "--db", "--workers", "--queue-limit", "--max-body", "--token",
+        "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT", "SMCSIM_DB", "SMCSIM_WORKERS",
+        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN"}) {
+    EXPECT_NE(help.find(word), std::string::npos) << word;
+  }
+}
+
+}  // namespace
+}  // namespace smcsim::server
