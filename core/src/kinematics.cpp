@@ -13,27 +13,33 @@ Eigen::Vector2d forward_kinematics(const ArmModel& model, const Eigen::Vector2d&
           model.l1 * std::sin(q[0]) + model.l2 * std::sin(q12)};
 }
 
+LinkAngles link_angles(const Eigen::Vector2d& q) {
+  const double q12 = q[0] + q[1];
+  return {std::sin(q[0]), std::cos(q[0]), std::sin(q12), std::cos(q12)};
+}
+
 Eigen::Matrix2d jacobian(const ArmModel& model, const Eigen::Vector2d& q) {
-  const double s1 = std::sin(q[0]);
-  const double c1 = std::cos(q[0]);
-  const double s12 = std::sin(q[0] + q[1]);
-  const double c12 = std::cos(q[0] + q[1]);
+  return jacobian(model, link_angles(q));
+}
+
+Eigen::Matrix2d jacobian(const ArmModel& model, const LinkAngles& a) {
   Eigen::Matrix2d j;
-  j << -model.l1 * s1 - model.l2 * s12, -model.l2 * s12,  //
-      model.l1 * c1 + model.l2 * c12, model.l2 * c12;
+  j << -model.l1 * a.s1 - model.l2 * a.s12, -model.l2 * a.s12,  //
+      model.l1 * a.c1 + model.l2 * a.c12, model.l2 * a.c12;
   return j;
 }
 
 Eigen::Matrix2d jacobian_dot(const ArmModel& model, const Eigen::Vector2d& q,
                              const Eigen::Vector2d& dq) {
-  const double s1 = std::sin(q[0]);
-  const double c1 = std::cos(q[0]);
-  const double s12 = std::sin(q[0] + q[1]);
-  const double c12 = std::cos(q[0] + q[1]);
+  return jacobian_dot(model, link_angles(q), dq);
+}
+
+Eigen::Matrix2d jacobian_dot(const ArmModel& model, const LinkAngles& a,
+                             const Eigen::Vector2d& dq) {
   const double w12 = dq[0] + dq[1];
   Eigen::Matrix2d jd;
-  jd << -model.l1 * c1 * dq[0] - model.l2 * c12 * w12, -model.l2 * c12 * w12,  //
-      -model.l1 * s1 * dq[0] - model.l2 * s12 * w12, -model.l2 * s12 * w12;
+  jd << -model.l1 * a.c1 * dq[0] - model.l2 * a.c12 * w12, -model.l2 * a.c12 * w12,  //
+      -model.l1 * a.s1 * dq[0] - model.l2 * a.s12 * w12, -model.l2 * a.s12 * w12;
   return jd;
 }
 
@@ -60,7 +66,8 @@ Eigen::Vector2d inverse_kinematics(const ArmModel& model, const Eigen::Vector2d&
   }
   const double d = elbow == Elbow::kDown ? d_abs : -d_abs;
   const double q2 = std::atan2(d, c);
-  const double q1 = std::atan2(p[1], p[0]) - std::atan2(l2 * std::sin(q2), l1 + l2 * std::cos(q2));
+  // (C, D) is (cos q2, sin q2) to round-off: no need to evaluate them again.
+  const double q1 = std::atan2(p[1], p[0]) - std::atan2(l2 * d, l1 + l2 * c);
   return {q1, q2};
 }
 

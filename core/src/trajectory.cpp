@@ -2,9 +2,11 @@
 
 #include <Eigen/LU>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <utility>
 
 #include "overloaded.hpp"
 #include "smcsim/errors.hpp"
@@ -26,6 +28,51 @@ void require_positive(double value, const std::string& path) {
   if (!std::isfinite(value) || value <= 0.0) {
     throw InputError(path, "must be a finite number > 0, got " + format_number(value));
   }
+}
+
+// A point of the path at progress σ ∈ [0, 1] and its distance from the base.
+struct PathPoint {
+  double progress;
+  double radius;
+};
+
+// The closest and farthest points of the whole path from the base, in closed form.
+std::pair<PathPoint, PathPoint> radius_extremes(const Trajectory& trajectory) {
+  constexpr double kTwoPi = 2.0 * std::numbers::pi;
+  return std::visit(
+      Overloaded{[&](const Circle& c) {
+                   // x(ψ) = c + r (cos ψ, -sin ψ): farthest where (cos ψ, -sin ψ) points along c.
+                   const double dist = c.center.norm();
+                   double psi_far = dist > 0.0 ? std::atan2(-c.center[1], c.center[0]) : 0.0;
+                   if (psi_far < 0.0) psi_far += kTwoPi;
+                   double psi_near = psi_far + std::numbers::pi;
+                   if (psi_near >= kTwoPi) psi_near -= kTwoPi;
+                   return std::pair{PathPoint{psi_near / kTwoPi, std::abs(dist - c.radius)},
+                                    PathPoint{psi_far / kTwoPi, dist + c.radius}};
+                 },
+                 [&](const Line& l) {
+                   const Eigen::Vector2d delta = l.end - l.start;
+                   const double len2 = delta.squaredNorm();
+                   const double sigma_near =
+                       len2 > 0.0 ? std::clamp(-l.start.dot(delta) / len2, 0.0, 1.0) : 0.0;
+                   const PathPoint near{sigma_near, (l.start + sigma_near * delta).norm()};
+                   const PathPoint far = l.end.norm() > l.start.norm()
+                                             ? PathPoint{1.0, l.end.norm()}
+                                             : PathPoint{0.0, l.start.norm()};
+                   return std::pair{near, far};
+                 }},
+      trajectory);
+}
+
+// Inverse of the cycloidal law: the t in [0, T] at which σ(t) = sigma (σ is increasing).
+double time_at_progress(double sigma, double period) {
+  double lo = 0.0;
+  double hi = period;
+  for (int i = 0; i < 100 && hi - lo > 1e-12 * period; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (cycloidal_progress(mid, period).value < sigma ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 }  // namespace
@@ -96,9 +143,10 @@ DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, 
   cartesian_target(trajectory, t, d.x, d.dx, d.ddx);
   d.q = inverse_kinematics(model, d.x, elbow_of(trajectory));
   // Exact joint rates through the Jacobian, never finite differences of IK.
-  const Eigen::Matrix2d j_inv = jacobian(model, d.q).inverse();
+  const LinkAngles angles = link_angles(d.q);
+  const Eigen::Matrix2d j_inv = jacobian(model, angles).inverse();
   d.dq = j_inv * d.dx;
-  d.ddq = j_inv * (d.ddx - jacobian_dot(model, d.q, d.dq) * d.dq);
+  d.ddq = j_inv * (d.ddx - jacobian_dot(model, angles, d.dq) * d.dq);
   return d;
 }
 
@@ -106,22 +154,32 @@ void check_reachable(const ArmModel& model, const Trajectory& trajectory) {
   const double margin = kReachMarginFraction * (model.l1 + model.l2);
   const double r_min = std::abs(model.l1 - model.l2) + margin;
   const double r_max = model.l1 + model.l2 - margin;
+  // Exact extremes decide; this check runs before every simulation, so it must be cheap.
+  const auto [near, far] = radius_extremes(trajectory);
+  if (near.radius >= r_min && far.radius <= r_max) return;
+
   const double period = motion_time(trajectory);
+  const auto fail = [&](double t, const Eigen::Vector2d& x) {
+    throw InputError("/trajectory",
+                     "the desired path leaves the reachable workspace at t = " + format_number(t) +
+                         " s, point (" + format_number(x[0]) + ", " + format_number(x[1]) +
+                         ") m: its distance " + format_number(x.norm()) +
+                         " m from the base is outside [" + format_number(r_min) + ", " +
+                         format_number(r_max) + "] m (the annulus [|l1 - l2|, l1 + l2] less a " +
+                         format_number(margin) + " m margin from its singular edges)");
+  };
+  // Report the first failing instant a user can find on a plot of the path.
   Eigen::Vector2d x, dx, ddx;
   for (int k = 0; k <= kTrajectorySamples; ++k) {
     const double t = period * k / kTrajectorySamples;
     cartesian_target(trajectory, t, x, dx, ddx);
-    const double r = x.norm();
-    if (r < r_min || r > r_max) {
-      throw InputError("/trajectory",
-                       "the desired path leaves the reachable workspace at t = " +
-                           format_number(t) + " s, point (" + format_number(x[0]) + ", " +
-                           format_number(x[1]) + ") m: its distance " + format_number(r) +
-                           " m from the base is outside [" + format_number(r_min) + ", " +
-                           format_number(r_max) + "] m (the annulus [|l1 - l2|, l1 + l2] less a " +
-                           format_number(margin) + " m margin from its singular edges)");
-    }
+    if (x.norm() < r_min || x.norm() > r_max) fail(t, x);
   }
+  // The violation is narrower than the sampling: report the extreme point itself.
+  const PathPoint worst = near.radius < r_min ? near : far;
+  const double t = time_at_progress(worst.progress, period);
+  cartesian_target(trajectory, t, x, dx, ddx);
+  fail(t, x);
 }
 
 }  // namespace smcsim

@@ -22,9 +22,10 @@ void BM_PaperScenario(benchmark::State& state) {
   const auto steps = scenario.control_steps() * scenario.simulation.substeps;
   state.SetItemsProcessed(state.iterations() * steps);  // RK4 steps per second
   state.counters["samples"] = static_cast<double>(samples);
-  state.counters["ns_per_rk4_stage"] = benchmark::Counter(
-      static_cast<double>(state.iterations() * steps * 4),
-      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  // Seconds per RK4 stage (a dynamics evaluation), shown with an SI prefix: budget about 25n.
+  state.counters["s_per_rk4_stage"] =
+      benchmark::Counter(static_cast<double>(state.iterations() * steps * 4),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_PaperScenario)->Unit(benchmark::kMillisecond);
 

@@ -12,3 +12,5 @@ smcsim_add_suite(smcsim_core_tests
   LIBS smcsim::core)
 target_compile_definitions(smcsim_core_tests PRIVATE
   SMCSIM_CORE_DIR="${PROJECT_SOURCE_DIR}/core")
+
+smcsim_add_suite(smcsim_core_allocation_tests SOURCES allocation_test.cpp LIBS smcsim::core)

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
 
 #include "smcsim/errors.hpp"
 
@@ -124,6 +125,61 @@ TEST(Trajectory, CheckReachableRejectsAPathWithinTheMarginOfTheEdge) {
   // Outer radius 1.995 m: reachable (< 2 m) but inside the 1 % margin, where J is near-singular.
   const Trajectory grazing = Circle{{1.0, 1.0}, 1.995 - std::sqrt(2.0), 5.0, Elbow::kDown};
   EXPECT_THROW(check_reachable(ArmModel{}, grazing), InputError);
+}
+
+TEST(Trajectory, CheckReachableAgreesWithDenseSamplingOfRandomPaths) {
+  // The check decides from closed-form extremes; an independent dense sampling of the path must
+  // give the same verdict. Paths whose sampled extreme lies within 1e-6 m of a limit are skipped:
+  // there 2e5 samples cannot resolve the verdict (the circle's radius error is ~ r (π/2e5)²/2).
+  const ArmModel model{.l1 = 1.2, .l2 = 0.7};
+  const double margin = kReachMarginFraction * (model.l1 + model.l2);
+  const double r_min = std::abs(model.l1 - model.l2) + margin;
+  const double r_max = model.l1 + model.l2 - margin;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> coord(-2.0, 2.0), radius(0.05, 1.5);
+  int accepted = 0, rejected = 0;
+  for (int n = 0; n < 300; ++n) {
+    const Trajectory path =
+        n % 2 == 0 ? Trajectory{Circle{{coord(rng), coord(rng)}, radius(rng), 3.0}}
+                   : Trajectory{Line{{coord(rng), coord(rng)}, {coord(rng), coord(rng)}, 3.0}};
+    double lo = 1e9, hi = 0.0;
+    Eigen::Vector2d x, dx, ddx;
+    for (int k = 0; k <= 200000; ++k) {
+      cartesian_target(path, 3.0 * k / 200000, x, dx, ddx);
+      lo = std::min(lo, x.norm());
+      hi = std::max(hi, x.norm());
+    }
+    if (std::abs(lo - r_min) < 1e-6 || std::abs(hi - r_max) < 1e-6) continue;
+    const bool sampled_ok = lo >= r_min && hi <= r_max;
+    bool checked_ok = true;
+    try {
+      check_reachable(model, path);
+    } catch (const InputError&) {
+      checked_ok = false;
+    }
+    EXPECT_EQ(checked_ok, sampled_ok)
+        << "path " << n << ": sampled radii [" << lo << ", " << hi << "]";
+    (checked_ok ? accepted : rejected)++;
+  }
+  EXPECT_GT(accepted, 10);  // both verdicts were exercised
+  EXPECT_GT(rejected, 10);
+}
+
+TEST(Trajectory, CheckReachableCatchesAViolationBetweenSamples) {
+  // A line whose closest approach to the base (l1 = l2: the base is singular) lasts far less than
+  // one sampling interval: the closed-form check still rejects it, naming that instant.
+  // Margin 0.02 m; the line passes 0.01999999 m from the base, inside the margin over 4e-5 m
+  // of its length, while samples are 2e-4 m apart there.
+  const Trajectory fast = Line{{-1.0, 0.01999999}, {1.0001, 0.01999999}, 1e4, Elbow::kDown};
+  try {
+    check_reachable(ArmModel{}, fast);
+    FAIL() << "accepted";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    const auto at = what.find("t = ");
+    ASSERT_NE(at, std::string::npos) << what;
+    EXPECT_NEAR(std::stod(what.substr(at + 4)), 5000.0, 1.0) << what;  // closest approach
+  }
 }
 
 TEST(Trajectory, ValidateNamesTheField) {

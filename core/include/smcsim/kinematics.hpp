@@ -13,19 +13,27 @@ enum class Elbow { kDown, kUp };
 /// Tip position, m: x = l1 cos q1 + l2 cos(q1 + q2), y = l1 sin q1 + l2 sin(q1 + q2).
 Eigen::Vector2d forward_kinematics(const ArmModel& model, const Eigen::Vector2d& q);
 
+/// sin and cos of q1 and q1 + q2: computed once, they serve J and J' together.
+struct LinkAngles {
+  double s1, c1, s12, c12;
+};
+LinkAngles link_angles(const Eigen::Vector2d& q);
+
 /// J(q) = ∂(x, y)/∂q, m/rad. det J = l1 l2 sin q2.
 Eigen::Matrix2d jacobian(const ArmModel& model, const Eigen::Vector2d& q);
+Eigen::Matrix2d jacobian(const ArmModel& model, const LinkAngles& a);
 
 /// J'(q, dq) = dJ/dt, m/(rad·s).
 Eigen::Matrix2d jacobian_dot(const ArmModel& model, const Eigen::Vector2d& q,
                              const Eigen::Vector2d& dq);
+Eigen::Matrix2d jacobian_dot(const ArmModel& model, const LinkAngles& a, const Eigen::Vector2d& dq);
 
 /// |sin q2| below which a pose counts as singular for inverse kinematics (|C| = 1).
 inline constexpr double kSingularSinQ2 = 1e-9;
 
 /// Joint angles (rad) that put the tip at `p` (m):
 /// C = (x² + y² - l1² - l2²) / (2 l1 l2), D = ±sqrt(1 - C²), q2 = atan2(D, C),
-/// q1 = atan2(y, x) - atan2(l2 sin q2, l1 + l2 cos q2).
+/// q1 = atan2(y, x) - atan2(l2 D, l1 + l2 C).
 /// Throws KinematicsError (kUnreachable) when |C| > 1 and (kSingular) when the pose is
 /// singular within kSingularSinQ2.
 Eigen::Vector2d inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p, Elbow elbow);

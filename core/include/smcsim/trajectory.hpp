@@ -73,8 +73,9 @@ inline constexpr int kTrajectorySamples = 20000;
 
 /// Checks the whole desired motion against the reachable annulus
 /// |l1 - l2| + margin <= ||x_d|| <= l1 + l2 - margin, margin = kReachMarginFraction (l1 + l2),
-/// at kTrajectorySamples + 1 instants over [0, T]. Throws InputError("/trajectory") naming the
-/// first time and point that fail.
+/// exactly, from the closed-form nearest and farthest points of the path. Throws
+/// InputError("/trajectory") naming the first failing time and point among kTrajectorySamples + 1
+/// instants over [0, T] (or the extreme point itself when the violation falls between them).
 void check_reachable(const ArmModel& model, const Trajectory& trajectory);
 
 }  // namespace smcsim

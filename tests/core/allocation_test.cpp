@@ -1,0 +1,71 @@
+// The stepping loop must not touch the heap (issue 3): the trace is reserved up front and every
+// per-step quantity is a fixed-size Eigen type. This suite replaces the global operator new to
+// count allocations, so it lives in its own executable.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "smcsim/simulator.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+
+namespace smcsim {
+
+namespace {
+
+long allocations_of(const Scenario& scenario) {
+  const long before = g_allocations.load();
+  const Result r = simulate(scenario);
+  const long after = g_allocations.load();
+  EXPECT_EQ(r.outcome, Outcome::kSucceeded) << r.message;
+  return after - before;
+}
+
+Scenario with_duration(Controller controller, double duration) {
+  Scenario s;
+  s.controller = controller;
+  s.simulation.duration = duration;
+  s.trajectory = Circle{.period = duration};
+  return s;
+}
+
+class NoHeapInStepLoop : public ::testing::TestWithParam<Controller> {};
+
+TEST_P(NoHeapInStepLoop, AllocationsDoNotGrowWithTheNumberOfSteps) {
+  // 500 versus 5000 control steps: any allocation inside the loop would add >= 4500.
+  const long short_run = allocations_of(with_duration(GetParam(), 0.5));
+  const long long_run = allocations_of(with_duration(GetParam(), 5.0));
+  EXPECT_EQ(long_run, short_run);
+  EXPECT_GT(short_run, 0);  // the counter really sees simulate()'s reservations
+}
+
+std::string controller_name(const ::testing::TestParamInfo<Controller>& param) {
+  static constexpr const char* kControllerNames[] = {"UnitVector", "Componentwise", "SuperTwisting",
+                                                     "ComputedTorque"};
+  return kControllerNames[param.param.index()];
+}
+
+INSTANTIATE_TEST_SUITE_P(Controllers, NoHeapInStepLoop,
+                         ::testing::Values(Controller{UnitVector{}}, Controller{Componentwise{}},
+                                           Controller{SuperTwisting{}},
+                                           Controller{ComputedTorque{}}),
+                         controller_name);
+
+}  // namespace
+}  // namespace smcsim
