@@ -46,8 +46,14 @@ endef
 deps:
 	$(call install_missing,$(BUILD_PACKAGES))
 
+# The Dockerfile test asks apt-cache about Debian's packages: it needs the package lists.
 deps-test:
 	$(call install_missing,$(BUILD_PACKAGES) $(TEST_PACKAGES))
+	@if ! ls /var/lib/apt/lists/*_Packages* >/dev/null 2>&1; then \
+	  echo "deps: fetching the Debian package lists (apt-get update) for the Dockerfile test"; \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq; else sudo apt-get update -qq; fi \
+	    || { echo "deps: error: apt-get update failed" >&2; exit 1; }; \
+	fi
 
 deps-bench:
 	$(call install_missing,$(BUILD_PACKAGES) $(BENCH_PACKAGES))

@@ -1,0 +1,43 @@
+# smcsim server image. Build from the repository root:
+#   docker build -f docker/Dockerfile -t smcsim .
+#   docker run --rm -p 8080:8080 -v smcsim-data:/data smcsim
+# Every package below must exist in Debian 12 and the runtime stage must provide every shared
+# library of the binary: tests/docker checks both without a Docker engine.
+
+# ---- build stage: compilers and -dev packages ----------------------------------------------------
+FROM debian:bookworm-slim AS build
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends \
+      cmake g++ make ninja-build pkg-config \
+      libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev \
+ && rm -rf /var/lib/apt/lists/*
+WORKDIR /src
+COPY CMakeLists.txt ./
+COPY core core
+COPY server server
+RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMCSIM_BUILD_TESTS=OFF \
+ && cmake --build /build --target smcsim \
+ && strip /build/server/smcsim
+
+# ---- runtime stage: only the shared libraries the binary links ----------------------------------
+FROM debian:bookworm-slim AS runtime
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends \
+      libstdc++6 libgcc-s1 libc6 libsqlite3-0 libcpp-httplib0.11 libssl3 zlib1g libbrotli1 \
+ && rm -rf /var/lib/apt/lists/* \
+ && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin smcsim \
+ && mkdir -p /data && chown smcsim:smcsim /data
+COPY --from=build /build/server/smcsim /usr/local/bin/smcsim
+USER smcsim
+ENV SMCSIM_HOST=0.0.0.0 \
+    SMCSIM_PORT=8080 \
+    SMCSIM_DB=/data/smcsim.db \
+    SMCSIM_WORKERS=2
+VOLUME /data
+EXPOSE 8080
+# SIGTERM drains: running jobs get a grace period, queued ones stay queued in the DB.
+STOPSIGNAL SIGTERM
+# The binary's own client: no curl or wget in the image.
+HEALTHCHECK --interval=10s --timeout=3s --start-period=5s --retries=3 \
+  CMD ["/bin/sh", "-c", "exec smcsim --healthcheck http://127.0.0.1:${SMCSIM_PORT}/healthz"]
+ENTRYPOINT ["smcsim"]
