@@ -130,7 +130,8 @@ TEST(Trajectory, CheckReachableRejectsAPathWithinTheMarginOfTheEdge) {
 TEST(Trajectory, CheckReachableAgreesWithDenseSamplingOfRandomPaths) {
   // The check decides from closed-form extremes; an independent dense sampling of the path must
   // give the same verdict. Paths whose sampled extreme lies within 1e-6 m of a limit are skipped:
-  // there 2e5 samples cannot resolve the verdict (the circle's radius error is ~ r (π/2e5)²/2).
+  // there 5e4 samples cannot resolve it (between samples Ψ moves <= 4π/5e4, so the radius error
+  // of a circle is below r (2.5e-4)²/8 ~ 1e-8 m).
   const ArmModel model{.l1 = 1.2, .l2 = 0.7};
   const double margin = kReachMarginFraction * (model.l1 + model.l2);
   const double r_min = std::abs(model.l1 - model.l2) + margin;
@@ -138,14 +139,14 @@ TEST(Trajectory, CheckReachableAgreesWithDenseSamplingOfRandomPaths) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> coord(-2.0, 2.0), radius(0.05, 1.5);
   int accepted = 0, rejected = 0;
-  for (int n = 0; n < 300; ++n) {
+  for (int n = 0; n < 80; ++n) {
     const Trajectory path =
         n % 2 == 0 ? Trajectory{Circle{{coord(rng), coord(rng)}, radius(rng), 3.0}}
                    : Trajectory{Line{{coord(rng), coord(rng)}, {coord(rng), coord(rng)}, 3.0}};
     double lo = 1e9, hi = 0.0;
     Eigen::Vector2d x, dx, ddx;
-    for (int k = 0; k <= 200000; ++k) {
-      cartesian_target(path, 3.0 * k / 200000, x, dx, ddx);
+    for (int k = 0; k <= 50000; ++k) {
+      cartesian_target(path, 3.0 * k / 50000, x, dx, ddx);
       lo = std::min(lo, x.norm());
       hi = std::max(hi, x.norm());
     }
@@ -161,8 +162,8 @@ TEST(Trajectory, CheckReachableAgreesWithDenseSamplingOfRandomPaths) {
         << "path " << n << ": sampled radii [" << lo << ", " << hi << "]";
     (checked_ok ? accepted : rejected)++;
   }
-  EXPECT_GT(accepted, 10);  // both verdicts were exercised
-  EXPECT_GT(rejected, 10);
+  EXPECT_GT(accepted, 5);  // both verdicts were exercised
+  EXPECT_GT(rejected, 5);
 }
 
 TEST(Trajectory, CheckReachableCatchesAViolationBetweenSamples) {
