@@ -5,15 +5,36 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 
+# The JSON documents under schemas/ are compiled in, so /openapi.json and /v1/schemas/{name}
+# serve exactly what the repository holds; editing one reconfigures.
+set(smcsim_schema_dir ${PROJECT_SOURCE_DIR}/schemas)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+  ${smcsim_schema_dir}/openapi.json ${smcsim_schema_dir}/job.schema.json
+  ${smcsim_schema_dir}/bounds_request.schema.json ${smcsim_schema_dir}/problem.schema.json)
+file(READ ${smcsim_schema_dir}/openapi.json SMCSIM_OPENAPI)
+file(READ ${smcsim_schema_dir}/job.schema.json SMCSIM_JOB_SCHEMA)
+file(READ ${smcsim_schema_dir}/bounds_request.schema.json SMCSIM_BOUNDS_REQUEST_SCHEMA)
+file(READ ${smcsim_schema_dir}/problem.schema.json SMCSIM_PROBLEM_SCHEMA)
+configure_file(schemas.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp @ONLY)
+# Long string literals are the point of this file.
+set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp PROPERTIES
+  COMPILE_OPTIONS "-Wno-overlength-strings")
+
 # Everything but main() and the transport, so tests can drive handlers without a socket.
 add_library(smcsim_service STATIC
   api/http_types.cpp
+  api/jobs_api.cpp
   api/problem.cpp
   api/router.cpp
   app.cpp
   config.cpp
+  jobs/job_runner.cpp
+  jobs/job_spec.cpp
   log.cpp
+  metrics.cpp
+  store/job_store.cpp
   store/sqlite.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp
 )
 add_library(smcsim::service ALIAS smcsim_service)
 target_include_directories(smcsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -2,52 +2,42 @@
 
 #include <filesystem>
 
-#include <nlohmann/json.hpp>
-
-#include "api/problem.hpp"
+#include "api/jobs_api.hpp"
+#include "jobs/job_runner.hpp"
 #include "log.hpp"
-#include "store/sqlite.hpp"
+#include "metrics.hpp"
+#include "store/job_store.hpp"
 
 namespace smcsim::server {
 
+// Declaration order is destruction order in reverse: the runner stops before the store closes.
 struct App::State {
+  explicit State(const Config& c)
+      : config(c),
+        store(prepare(c.db)),
+        runner(store, metrics, c.workers),
+        services{config, store, runner, metrics, draining} {}
+
+  static const std::string& prepare(const std::string& db) {
+    const std::filesystem::path path(db);
+    if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
+    return db;
+  }
+
   Config config;
-  std::unique_ptr<Database> db;
   std::atomic<bool> draining{false};
+  Metrics metrics;
+  JobStore store;
+  JobRunner runner;
+  Services services;
 };
 
-namespace {
-
-Response json_response(int status, const nlohmann::json& body) {
-  Response r;
-  r.status = status;
-  r.body = body.dump();
-  return r;
-}
-
-}  // namespace
-
-App::App(const Config& config) : state_(std::make_unique<State>()) {
-  state_->config = config;
-  const std::filesystem::path db_path(config.db);
-  if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path());
-  state_->db = std::make_unique<Database>(config.db);
+App::App(const Config& config) : state_(std::make_unique<State>(config)) {
   router_.set_logger(log_line);
-
-  router_.add("GET", "/livez", [](const Request&) {
-    return json_response(200, {{"status", "ok"}});
+  router_.set_observer([this](const std::string& method, const std::string& route, int status) {
+    state_->metrics.observe_http(method, route, status);
   });
-  const auto ready = [this](const Request&) {
-    if (state_->draining) {
-      return problem_response(503, "", "the server is shutting down")
-          .set_header("Retry-After", "1");
-    }
-    Statement ping(*state_->db, "SELECT 1");
-    ping.step();
-    return json_response(200, {{"status", "ok"}});
-  };
-  router_.add("GET", "/readyz", ready);
-  router_.add("GET", "/healthz", ready);
+  add_routes(router_, state_->services);
 }
 
 App::~App() = default;
@@ -56,6 +46,8 @@ void App::begin_drain() {
   state_->draining = true;
 }
 
-void App::finish_work() {}
+void App::finish_work() {
+  state_->runner.stop(kDrainGrace);
+}
 
 }  // namespace smcsim::server

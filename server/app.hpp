@@ -1,6 +1,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <memory>
 
 #include "api/router.hpp"
@@ -20,9 +21,12 @@ class App {
 
   /// From now on /readyz answers 503 and no new job is accepted.
   void begin_drain();
-  /// Lets running jobs finish (re-queues those that cannot within the grace time) and stops
-  /// the workers. Queued jobs stay queued in the store for the next start.
+  /// Lets running jobs finish (re-queues those that cannot within kDrainGrace) and stops the
+  /// workers. Queued jobs stay queued in the store for the next start.
   void finish_work();
+
+  /// How long a drain waits for running jobs: Docker sends SIGKILL 10 s after SIGTERM.
+  static constexpr std::chrono::seconds kDrainGrace{5};
 
  private:
   struct State;

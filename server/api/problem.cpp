@@ -42,21 +42,25 @@ std::string reason_phrase(int status) {
   }
 }
 
+nlohmann::json problem_json(int status, const std::string& title, const std::string& detail,
+                            const std::vector<FieldError>& errors) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const FieldError& e : errors) list.push_back({{"path", e.path}, {"message", e.message}});
+  return {{"type", "about:blank"},
+          {"title", title.empty() ? reason_phrase(status) : title},
+          {"status", status},
+          {"detail", detail},
+          {"errors", std::move(list)}};
+}
+
 Response problem_response(int status, const std::string& title, const std::string& detail,
                           const std::vector<FieldError>& errors) {
-  nlohmann::json body = {{"type", "about:blank"},
-                         {"title", title.empty() ? reason_phrase(status) : title},
-                         {"status", status},
-                         {"detail", detail}};
-  if (!errors.empty()) {
-    nlohmann::json list = nlohmann::json::array();
-    for (const FieldError& e : errors) list.push_back({{"path", e.path}, {"message", e.message}});
-    body["errors"] = std::move(list);
-  }
   Response r;
   r.status = status;
   r.content_type = "application/problem+json";
-  r.body = body.dump();
+  // Details may quote request text: never let a stray byte turn an error into an exception.
+  r.body = problem_json(status, title, detail, errors)
+               .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
   return r;
 }
 

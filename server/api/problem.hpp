@@ -5,6 +5,8 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "api/http_types.hpp"
 
 namespace smcsim::server {
@@ -38,7 +40,12 @@ class ApiError : public std::runtime_error {
   std::vector<std::pair<std::string, std::string>> headers_;
 };
 
-/// {type, title, status, detail, errors: [{path, message}]} as application/problem+json.
+/// The RFC 9457 problem object {type, title (default: the reason phrase), status, detail,
+/// errors: [{path, message}]}.
+nlohmann::json problem_json(int status, const std::string& title, const std::string& detail,
+                            const std::vector<FieldError>& errors = {});
+
+/// problem_json() as an application/problem+json response.
 Response problem_response(int status, const std::string& title, const std::string& detail,
                           const std::vector<FieldError>& errors = {});
 Response problem_response(const ApiError& error);

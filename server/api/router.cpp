@@ -56,6 +56,15 @@ std::string Router::route_of(const std::string& path) const {
 }
 
 Response Router::dispatch(Request request) const {
+  if (!observer_) return dispatch_unobserved(std::move(request));
+  const std::string method = request.method;
+  const std::string route = route_of(request.path);
+  Response response = dispatch_unobserved(std::move(request));
+  observer_(method, route, response.status);
+  return response;
+}
+
+Response Router::dispatch_unobserved(Request request) const {
   const std::vector<std::string> parts = split_path(request.path);
   std::set<std::string> allowed;
   const std::string method = request.method == "HEAD" ? "GET" : request.method;
@@ -81,7 +90,8 @@ Response Router::dispatch(Request request) const {
   } catch (const ApiError& e) {
     return problem_response(e);
   } catch (const smcsim::InputError& e) {
-    return problem_response(422, "", e.what(), {{e.path(), e.what()}});
+    const std::string where = e.path().empty() ? "" : e.path() + ": ";
+    return problem_response(422, "", where + e.what(), {{e.path(), e.what()}});
   } catch (const std::exception& e) {
     if (log_) log_("internal error on " + request.method + " " + request.path + ": " + e.what());
   } catch (...) {

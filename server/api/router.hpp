@@ -17,10 +17,13 @@ using Handler = std::function<Response(const Request&)>;
 class Router {
  public:
   using Logger = std::function<void(const std::string&)>;
+  /// Told of every dispatched request: method, route pattern (see route_of), status.
+  using Observer = std::function<void(const std::string&, const std::string&, int)>;
 
   void add(std::string method, std::string pattern, Handler handler);
   [[nodiscard]] Response dispatch(Request request) const;
   void set_logger(Logger log) { log_ = std::move(log); }
+  void set_observer(Observer observer) { observer_ = std::move(observer); }
 
   /// The route pattern a path matches ("/v1/jobs/{id}"), or "unmatched": a metrics label of
   /// bounded cardinality.
@@ -33,8 +36,10 @@ class Router {
     std::vector<std::string> segments;
     Handler handler;
   };
+  [[nodiscard]] Response dispatch_unobserved(Request request) const;
   std::vector<Route> routes_;
   Logger log_;
+  Observer observer_;
 };
 
 }  // namespace smcsim::server

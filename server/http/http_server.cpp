@@ -14,7 +14,7 @@ namespace {
 void write_response(const Response& from, httplib::Response& to) {
   to.status = from.status;
   for (const auto& [name, value] : from.headers) to.set_header(name.c_str(), value);
-  to.set_content(from.body, from.content_type.c_str());
+  if (!from.content_type.empty()) to.set_content(from.body, from.content_type.c_str());
 }
 
 bool has_body_method(const std::string& method) {

@@ -44,6 +44,10 @@ void Database::exec(const std::string& sql) {
   }
 }
 
+std::int64_t Database::changes() const {
+  return sqlite3_changes64(db_);
+}
+
 Statement::Statement(const Database& db, std::string_view sql) : db_(db.handle()) {
   if (sqlite3_prepare_v2(db_, sql.data(), static_cast<int>(sql.size()), &stmt_, nullptr) !=
       SQLITE_OK) {

@@ -25,6 +25,8 @@ class Database {
   Database& operator=(const Database&) = delete;
 
   void exec(const std::string& sql);
+  /// Rows changed by the last INSERT, UPDATE or DELETE on this connection.
+  [[nodiscard]] std::int64_t changes() const;
   [[nodiscard]] sqlite3* handle() const { return db_; }
 
  private:

@@ -1,5 +1,7 @@
 smcsim_add_suite(smcsim_server_tests
   SOURCES
     config_test.cpp
+    job_spec_test.cpp
+    job_store_test.cpp
     router_test.cpp
   LIBS smcsim::service)

@@ -1,0 +1,379 @@
+#include "api/jobs_api.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <mutex>
+#include <random>
+
+#include <nlohmann/json.hpp>
+
+#include "api/problem.hpp"
+#include "jobs/job_runner.hpp"
+#include "jobs/job_spec.hpp"
+#include "log.hpp"
+#include "metrics.hpp"
+#include "schemas.hpp"
+#include "smcsim/bounds.hpp"
+#include "store/job_store.hpp"
+
+namespace smcsim::server {
+namespace {
+
+using nlohmann::json;
+
+constexpr int kDefaultPageSize = 50;
+constexpr int kMaxPageSize = 500;
+constexpr std::size_t kMaxIdempotencyKeyLength = 200;
+
+Response json_response(int status, const json& body) {
+  Response r;
+  r.status = status;
+  r.body = body.dump(-1, ' ', false, json::error_handler_t::replace);
+  return r;
+}
+
+std::string new_job_id() {
+  static std::mutex mutex;
+  static std::mt19937_64 rng{std::random_device{}()};
+  std::lock_guard lock(mutex);
+  char out[33];
+  for (int half = 0; half < 2; ++half) {
+    std::snprintf(out + 16 * half, 17, "%016llx", static_cast<unsigned long long>(rng()));
+  }
+  return std::string(out, 32);
+}
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+// Mutating routes need the token when one is configured. The comparison does not stop at the
+// first differing byte, so its time does not reveal how much of a guess was right.
+void require_token(const Request& request, const Config& config) {
+  if (config.token.empty()) return;
+  const std::string given = request.header("Authorization").value_or("");
+  const std::string expected = "Bearer " + config.token;
+  unsigned char diff = given.size() == expected.size() ? 0 : 1;
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    diff |= static_cast<unsigned char>(expected[i] ^ (i < given.size() ? given[i] : 0));
+  }
+  if (diff != 0) {
+    throw ApiError(401, "",
+                   given.empty() ? "this request needs 'Authorization: Bearer <token>'"
+                                 : "the bearer token is not valid")
+        .with_header("WWW-Authenticate", "Bearer realm=\"smcsim\"");
+  }
+}
+
+void require_json_body(const Request& request) {
+  const std::string type = lower(request.header("Content-Type").value_or(""));
+  const std::string media = type.substr(0, type.find(';'));
+  if (media.find_first_not_of(' ') == std::string::npos ||
+      media.substr(0, media.find_last_not_of(' ') + 1) != "application/json") {
+    throw ApiError(415, "",
+                   "the body must be application/json, got '" +
+                       request.header("Content-Type").value_or("no Content-Type") + "'");
+  }
+}
+
+double progress_of(const JobRecord& r, const JobRunner& runner) {
+  if (r.status == kSucceeded) return 1.0;
+  if (r.status == kRunning) return runner.progress(r.id).value_or(0.0);
+  return 0.0;
+}
+
+json optional_json(const std::optional<std::string>& text) {
+  return text ? json::parse(*text) : json(nullptr);
+}
+
+json job_json(const JobRecord& r, const JobRunner& runner) {
+  const std::string self = "/v1/jobs/" + r.id;
+  return {
+      {"id", r.id},
+      {"name", r.name ? json(*r.name) : json(nullptr)},
+      {"status", r.status},
+      {"spec", json::parse(r.spec)},
+      {"created_at", r.created_at},
+      {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
+      {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
+      {"progress", progress_of(r, runner)},
+      {"samples", r.samples},
+      {"metrics", optional_json(r.metrics)},
+      {"bounds", optional_json(r.bounds)},
+      {"error", optional_json(r.error)},
+      {"links",
+       {{"self", self}, {"trace", self + "/trace"}, {"trace_csv", self + "/trace?format=csv"}}}};
+}
+
+bool finished(const JobRecord& r) {
+  return r.status != kQueued && r.status != kRunning;
+}
+
+Response job_response(int status, const JobRecord& r, const JobRunner& runner) {
+  Response response = json_response(status, job_json(r, runner));
+  if (!finished(r)) response.set_header("Retry-After", "1");
+  return response;
+}
+
+JobRecord find_job(Services& s, const std::string& id) {
+  std::optional<JobRecord> r = s.store.find(id);
+  if (!r) throw ApiError(404, "", "no job with id '" + id + "'");
+  return *r;
+}
+
+// --- handlers ----------------------------------------------------------------------------------
+
+Response post_job(Services& s, const Request& request) {
+  require_token(request, s.config);
+  if (s.draining) {
+    throw ApiError(503, "", "the server is shutting down and accepts no new jobs")
+        .with_header("Retry-After", "5");
+  }
+  require_json_body(request);
+  const std::optional<std::string> key = request.header("Idempotency-Key");
+  if (key && (key->empty() || key->size() > kMaxIdempotencyKeyLength)) {
+    throw ApiError(400, "", "Idempotency-Key must be 1 to 200 characters");
+  }
+  JobSpec spec = parse_job_spec_text(request.body);
+  resolve(spec);
+  const std::string resolved = to_json(spec).dump();
+
+  const auto replay = [&](const JobRecord& existing) {
+    if (existing.spec != resolved) {
+      throw ApiError(422, "",
+                     "Idempotency-Key '" + *key +
+                         "' was already used for a job with another body (job " + existing.id + ")",
+                     {{"", "the body differs from the one first sent with this key"}});
+    }
+    return job_response(200, existing, s.runner).set_header("Location", "/v1/jobs/" + existing.id);
+  };
+  if (key) {
+    if (const std::optional<JobRecord> existing = s.store.find_by_key(*key))
+      return replay(*existing);
+  }
+  if (s.runner.queue_depth() >= s.config.queue_limit) {
+    throw ApiError(503, "",
+                   "the job queue is full (" + std::to_string(s.config.queue_limit) +
+                       " queued jobs); retry later")
+        .with_header("Retry-After", "5");
+  }
+  const std::string id = new_job_id();
+  const JobRecord record = s.store.insert(id, spec.name, resolved, key, now_rfc3339());
+  if (record.id != id) return replay(record);  // a concurrent request with the same key won
+  s.runner.submit(id);
+  return job_response(202, record, s.runner).set_header("Location", "/v1/jobs/" + id);
+}
+
+Response get_job(Services& s, const Request& request) {
+  return job_response(200, find_job(s, request.param("id")), s.runner);
+}
+
+int parse_limit(const Request& request) {
+  const std::optional<std::string> text = request.query_param("limit");
+  if (!text) return kDefaultPageSize;
+  int limit = 0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), limit);
+  if (ec != std::errc() || end != text->data() + text->size() || limit < 1) {
+    throw ApiError(400, "", "limit must be an integer >= 1, got '" + *text + "'",
+                   {{"/limit", "must be an integer >= 1"}});
+  }
+  return std::min(limit, kMaxPageSize);
+}
+
+Response list_jobs(Services& s, const Request& request) {
+  std::optional<std::string> status = request.query_param("status");
+  if (status && *status != kQueued && *status != kRunning && *status != kSucceeded &&
+      *status != kFailed && *status != kCanceled) {
+    throw ApiError(400, "", "status must be one of queued, running, succeeded, failed, canceled",
+                   {{"/status", "unknown status '" + *status + "'"}});
+  }
+  const int limit = parse_limit(request);
+  std::optional<std::int64_t> before;
+  if (const std::optional<std::string> cursor = request.query_param("cursor")) {
+    std::int64_t seq = 0;
+    const auto [end, ec] = std::from_chars(cursor->data(), cursor->data() + cursor->size(), seq);
+    if (ec != std::errc() || end != cursor->data() + cursor->size() || seq < 1) {
+      throw ApiError(400, "", "cursor is not one this server handed out",
+                     {{"/cursor", "invalid cursor '" + *cursor + "'"}});
+    }
+    before = seq;
+  }
+  std::vector<JobRecord> rows = s.store.list(status, limit + 1, before);
+  json body = {{"jobs", json::array()}};
+  const bool more = rows.size() > static_cast<std::size_t>(limit);
+  if (more) rows.pop_back();
+  for (const JobRecord& r : rows) body["jobs"].push_back(job_json(r, s.runner));
+  if (more) body["next_cursor"] = std::to_string(rows.back().seq);
+  return json_response(200, body);
+}
+
+Response delete_job(Services& s, const Request& request) {
+  require_token(request, s.config);
+  const std::string& id = request.param("id");
+  find_job(s, id);
+  switch (s.runner.cancel(id)) {
+    case JobRunner::CancelResult::kCanceledQueued:
+      return job_response(200, find_job(s, id), s.runner);
+    case JobRunner::CancelResult::kStopping:
+      return job_response(202, find_job(s, id), s.runner);
+    case JobRunner::CancelResult::kNotActive:
+      break;
+  }
+  if (!s.store.remove(id)) throw ApiError(404, "", "no job with id '" + id + "'");
+  Response r;
+  r.status = 204;
+  r.content_type.clear();
+  return r;
+}
+
+Response get_trace(Services& s, const Request& request) {
+  const std::string& id = request.param("id");
+  const JobRecord job = find_job(s, id);
+  if (job.status != kSucceeded) {
+    Response r = problem_response(
+        409, "", "job " + id + " is " + job.status + ": a trace exists only for succeeded jobs");
+    if (!finished(job)) r.set_header("Retry-After", "1");
+    return r;
+  }
+  std::string format = request.query_param("format").value_or("");
+  if (format.empty()) {
+    format = lower(request.header("Accept").value_or("")).find("text/csv") != std::string::npos
+                 ? "csv"
+                 : "json";
+  }
+  if (format != "json" && format != "csv") {
+    throw ApiError(400, "", "format must be json or csv, got '" + format + "'",
+                   {{"/format", "must be json or csv"}});
+  }
+  std::vector<std::string> channels;
+  if (const std::optional<std::string> list = request.query_param("channels")) {
+    std::size_t start = 0;
+    while (start <= list->size()) {
+      const std::size_t comma = std::min(list->find(',', start), list->size());
+      const std::string name = list->substr(start, comma - start);
+      if (std::find(kChannelNames.begin(), kChannelNames.end(), name) == kChannelNames.end()) {
+        std::string known;
+        for (const std::string_view n : kChannelNames)
+          known += (known.empty() ? "" : ",") + std::string(n);
+        throw ApiError(400, "", "unknown channel '" + name + "'; channels are " + known,
+                       {{"/channels", "unknown channel '" + name + "'"}});
+      }
+      if (std::find(channels.begin(), channels.end(), name) == channels.end()) {
+        channels.push_back(name);
+      }
+      start = comma + 1;
+    }
+  }
+  const std::optional<StoredTrace> trace = s.store.trace(id, channels);
+  if (!trace) throw ApiError(404, "", "job " + id + " has no stored trace");
+
+  Response r;
+  std::string& out = r.body;
+  const std::size_t n = static_cast<std::size_t>(trace->samples);
+  out.reserve(n * trace->channels.size() * 20 + 256);
+  if (format == "csv") {
+    r.content_type = "text/csv; charset=utf-8";
+    r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
+    for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+      out += (c ? "," : "") + trace->channels[c].first;
+    }
+    out += "\n";
+    for (std::size_t k = 0; k < n; ++k) {
+      for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+        if (c) out += ',';
+        out += format_double(trace->channels[c].second[k]);
+      }
+      out += '\n';
+    }
+    return r;
+  }
+  out += "{\"job\":\"" + id + "\",\"samples\":" + std::to_string(n) + ",\"channels\":{";
+  for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+    out += (c ? ",\"" : "\"") + trace->channels[c].first + "\":[";
+    const std::vector<double>& values = trace->channels[c].second;
+    for (std::size_t k = 0; k < values.size(); ++k) {
+      if (k) out += ',';
+      out += format_double(values[k]);
+    }
+    out += ']';
+  }
+  out += "}}";
+  return r;
+}
+
+Response post_bounds(const Request& request) {
+  require_json_body(request);
+  const BoundsRequest b = parse_bounds_request(parse_body_json(request.body));
+  return json_response(200, to_json(compute_bounds(b.robot, b.trajectory, b.xi)));
+}
+
+Response get_schema(const Request& request) {
+  // Both /v1/schemas/job and /v1/schemas/job.schema.json, so relative $refs between the
+  // schemas resolve against this server too.
+  std::string name = request.param("name");
+  constexpr std::string_view kSuffix = ".schema.json";
+  if (name.size() > kSuffix.size() && name.ends_with(kSuffix)) {
+    name.resize(name.size() - kSuffix.size());
+  }
+  const std::optional<std::string_view> document = schema_document(name);
+  if (!document) {
+    throw ApiError(404, "",
+                   "no schema named '" + request.param("name") + "'; schemas are " +
+                       std::string(kSchemaNames));
+  }
+  Response r;
+  r.content_type = "application/schema+json";
+  r.body = std::string(*document);
+  return r;
+}
+
+}  // namespace
+
+std::string format_double(double value) {
+  if (!std::isfinite(value)) return "null";
+  char buffer[32];
+  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, value);
+  return std::string(buffer, end);
+}
+
+void add_routes(Router& router, Services& s) {
+  router.add("POST", "/v1/jobs", [&s](const Request& r) { return post_job(s, r); });
+  router.add("GET", "/v1/jobs", [&s](const Request& r) { return list_jobs(s, r); });
+  router.add("GET", "/v1/jobs/{id}", [&s](const Request& r) { return get_job(s, r); });
+  router.add("DELETE", "/v1/jobs/{id}", [&s](const Request& r) { return delete_job(s, r); });
+  router.add("GET", "/v1/jobs/{id}/trace", [&s](const Request& r) { return get_trace(s, r); });
+  router.add("POST", "/v1/bounds", post_bounds);
+  router.add("GET", "/v1/schemas/{name}", get_schema);
+  router.add("GET", "/openapi.json", [](const Request&) {
+    Response r;
+    r.body = std::string(kOpenApiDocument);
+    return r;
+  });
+  router.add("GET", "/metrics", [&s](const Request&) {
+    Response r;
+    r.content_type = "text/plain; version=0.0.4; charset=utf-8";
+    r.body = s.metrics.render(s.store.count_by_status(), s.runner.queue_depth());
+    return r;
+  });
+  router.add("GET", "/livez", [](const Request&) {
+    return json_response(200, {{"status", "ok"}});
+  });
+  const auto ready = [&s](const Request&) {
+    if (s.draining) {
+      return problem_response(503, "", "the server is shutting down")
+          .set_header("Retry-After", "1");
+    }
+    if (!s.runner.workers_alive())
+      return problem_response(503, "", "the worker pool is not running");
+    if (!s.store.healthy()) return problem_response(503, "", "the database does not answer");
+    return json_response(200, {{"status", "ok"}});
+  };
+  router.add("GET", "/readyz", ready);
+  router.add("GET", "/healthz", ready);
+}
+
+}  // namespace smcsim::server

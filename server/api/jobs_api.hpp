@@ -1,0 +1,32 @@
+#pragma once
+// The /v1 routes: plain functions of a Request over the services, testable without a socket.
+
+#include <atomic>
+#include <string>
+
+#include "api/router.hpp"
+#include "config.hpp"
+
+namespace smcsim::server {
+
+class JobStore;
+class JobRunner;
+class Metrics;
+
+/// What the handlers work on. Owned by App; the handlers hold references.
+struct Services {
+  const Config& config;
+  JobStore& store;
+  JobRunner& runner;
+  Metrics& metrics;
+  const std::atomic<bool>& draining;
+};
+
+/// Registers /v1/jobs..., /v1/bounds, /v1/schemas/{name}, /openapi.json, /metrics,
+/// /livez, /readyz and /healthz.
+void add_routes(Router& router, Services& services);
+
+/// Shortest text that reads back as the same double ("0.1", "1e-07"); "null" for non-finite.
+std::string format_double(double value);
+
+}  // namespace smcsim::server

@@ -1,0 +1,446 @@
+#include "jobs/job_spec.hpp"
+
+#include <cmath>
+#include <initializer_list>
+#include <limits>
+#include <string_view>
+#include <vector>
+
+#include "api/problem.hpp"
+#include "smcsim/errors.hpp"
+
+namespace smcsim::server {
+namespace {
+
+using nlohmann::json;
+
+std::string pointer_token(const std::string& key) {
+  std::string out;
+  for (const char c : key) {
+    if (c == '~')
+      out += "~0";
+    else if (c == '/')
+      out += "~1";
+    else
+      out += c;
+  }
+  return out;
+}
+
+std::string json_type_name(const json& v) {
+  if (v.is_null()) return "null";
+  if (v.is_boolean()) return "a boolean";
+  if (v.is_number()) return "a number";
+  if (v.is_string()) return "a string";
+  if (v.is_array()) return "an array";
+  return "an object";
+}
+
+// Walks a body and collects every shape error with its JSON Pointer.
+class Reader {
+ public:
+  std::vector<FieldError> errors;
+  // Values the schema accepts but no simulation can: reported as 422 when the shape is fine.
+  std::vector<FieldError> range_errors;
+
+  void fail(const std::string& path, const std::string& message) {
+    errors.push_back({path.empty() ? "" : path, message});
+  }
+
+  // The object at parent[key], or nullptr when absent (or not an object: then an error).
+  const json* object(const json& parent, const char* key, const std::string& path,
+                     std::initializer_list<std::string_view> allowed) {
+    const auto it = parent.find(key);
+    if (it == parent.end()) return nullptr;
+    return as_object(*it, path, allowed);
+  }
+
+  const json* as_object(const json& value, const std::string& path,
+                        std::initializer_list<std::string_view> allowed) {
+    if (!value.is_object()) {
+      fail(path, "must be an object, got " + json_type_name(value));
+      return nullptr;
+    }
+    for (const auto& [key, unused] : value.items()) {
+      bool known = false;
+      for (const std::string_view a : allowed) known = known || key == a;
+      if (!known) {
+        std::string list;
+        for (const std::string_view a : allowed)
+          list += (list.empty() ? "" : ", ") + std::string(a);
+        fail(path + "/" + pointer_token(key),
+             "unknown field '" + key + "' (allowed: " + list + ")");
+      }
+    }
+    return &value;
+  }
+
+  void number(const json* obj, const char* key, const std::string& path, double& out) {
+    if (!obj) return;
+    const auto it = obj->find(key);
+    if (it == obj->end()) return;
+    if (!it->is_number()) {
+      fail(path, "must be a number, got " + json_type_name(*it));
+      return;
+    }
+    out = it->get<double>();
+  }
+
+  void integer(const json* obj, const char* key, const std::string& path, int& out) {
+    if (!obj) return;
+    const auto it = obj->find(key);
+    if (it == obj->end()) return;
+    // JSON Schema's "integer" is any number with a zero fractional part, 4.0 included.
+    const double v = it->is_number() ? it->get<double>() : std::numeric_limits<double>::quiet_NaN();
+    if (!it->is_number() || v != std::floor(v)) {
+      fail(path, "must be an integer, got " + (it->is_number() ? it->dump() : json_type_name(*it)));
+      return;
+    }
+    if (std::abs(v) > 1e9) {
+      range_errors.push_back({path, "must be an integer of at most 1e9, got " + it->dump()});
+      return;
+    }
+    out = static_cast<int>(v);
+  }
+
+  void vec2(const json* obj, const char* key, const std::string& path, Eigen::Vector2d& out) {
+    if (!obj) return;
+    const auto it = obj->find(key);
+    if (it == obj->end()) return;
+    read_vec2(*it, path, out);
+  }
+
+  bool read_vec2(const json& v, const std::string& path, Eigen::Vector2d& out) {
+    if (!v.is_array() || v.size() != 2) {
+      fail(path,
+           "must be an array of 2 numbers, got " +
+               (v.is_array() ? "an array of " + std::to_string(v.size()) : json_type_name(v)));
+      return false;
+    }
+    bool ok = true;
+    for (std::size_t i = 0; i < 2; ++i) {
+      if (!v[i].is_number()) {
+        fail(path + "/" + std::to_string(i), "must be a number, got " + json_type_name(v[i]));
+        ok = false;
+      } else {
+        out[static_cast<Eigen::Index>(i)] = v[i].get<double>();
+      }
+    }
+    return ok;
+  }
+
+  // The index of obj[key] in `names`, `fallback` when absent, -1 (and an error) when unknown.
+  int choice(const json* obj, const char* key, const std::string& path,
+             std::initializer_list<std::string_view> names, int fallback) {
+    if (!obj) return fallback;
+    const auto it = obj->find(key);
+    if (it == obj->end()) return fallback;
+    std::string list;
+    for (const std::string_view n : names) list += (list.empty() ? "" : ", ") + std::string(n);
+    if (!it->is_string()) {
+      fail(path, "must be one of " + list + ", got " + json_type_name(*it));
+      return -1;
+    }
+    int index = 0;
+    for (const std::string_view n : names) {
+      if (it->get<std::string>() == n) return index;
+      ++index;
+    }
+    fail(path, "must be one of " + list + ", got '" + it->get<std::string>() + "'");
+    return -1;
+  }
+};
+
+void read_robot(Reader& r, const json& body, ArmModel& robot) {
+  const json* o = r.object(body, "robot", "/robot", {"m1", "m2", "l1", "l2", "friction"});
+  r.number(o, "m1", "/robot/m1", robot.m1);
+  r.number(o, "m2", "/robot/m2", robot.m2);
+  r.number(o, "l1", "/robot/l1", robot.l1);
+  r.number(o, "l2", "/robot/l2", robot.l2);
+  r.vec2(o, "friction", "/robot/friction", robot.friction);
+}
+
+void read_trajectory(Reader& r, const json& body, Trajectory& trajectory) {
+  const auto it = body.find("trajectory");
+  if (it == body.end()) return;
+  if (!it->is_object()) {
+    r.fail("/trajectory", "must be an object, got " + json_type_name(*it));
+    return;
+  }
+  const int type = r.choice(&*it, "type", "/trajectory/type", {"circle", "line"}, 0);
+  const auto elbow = [&](const json* o, Elbow& out) {
+    const int e = r.choice(o, "elbow", "/trajectory/elbow", {"down", "up"}, 0);
+    out = e == 1 ? Elbow::kUp : Elbow::kDown;
+  };
+  if (type == 0) {
+    Circle c;
+    const json* o =
+        r.as_object(*it, "/trajectory", {"type", "center", "radius", "period", "elbow"});
+    r.vec2(o, "center", "/trajectory/center", c.center);
+    r.number(o, "radius", "/trajectory/radius", c.radius);
+    r.number(o, "period", "/trajectory/period", c.period);
+    elbow(o, c.elbow);
+    trajectory = c;
+  } else if (type == 1) {
+    Line l;
+    const json* o = r.as_object(*it, "/trajectory", {"type", "start", "end", "duration", "elbow"});
+    r.vec2(o, "start", "/trajectory/start", l.start);
+    r.vec2(o, "end", "/trajectory/end", l.end);
+    r.number(o, "duration", "/trajectory/duration", l.duration);
+    elbow(o, l.elbow);
+    trajectory = l;
+  }
+}
+
+void read_controller(Reader& r, const json& body, Controller& controller) {
+  const auto it = body.find("controller");
+  if (it == body.end()) return;
+  if (!it->is_object()) {
+    r.fail("/controller", "must be an object, got " + json_type_name(*it));
+    return;
+  }
+  const int type =
+      r.choice(&*it, "type", "/controller/type",
+               {"unit_vector", "componentwise", "super_twisting", "computed_torque"}, 0);
+  switch (type) {
+    case 0: {
+      UnitVector u;
+      const json* o = r.as_object(*it, "/controller", {"type", "c", "tau0", "boundary_layer"});
+      r.vec2(o, "c", "/controller/c", u.c);
+      r.number(o, "tau0", "/controller/tau0", u.tau0);
+      r.number(o, "boundary_layer", "/controller/boundary_layer", u.boundary_layer);
+      controller = u;
+      break;
+    }
+    case 1: {
+      Componentwise u;
+      const json* o = r.as_object(*it, "/controller", {"type", "c", "tau0", "boundary_layer"});
+      r.vec2(o, "c", "/controller/c", u.c);
+      r.vec2(o, "tau0", "/controller/tau0", u.tau0);
+      r.vec2(o, "boundary_layer", "/controller/boundary_layer", u.boundary_layer);
+      controller = u;
+      break;
+    }
+    case 2: {
+      SuperTwisting u;
+      const json* o = r.as_object(*it, "/controller", {"type", "c", "k1", "k2"});
+      r.vec2(o, "c", "/controller/c", u.c);
+      r.vec2(o, "k1", "/controller/k1", u.k1);
+      r.vec2(o, "k2", "/controller/k2", u.k2);
+      controller = u;
+      break;
+    }
+    case 3: {
+      ComputedTorque u;
+      const json* o = r.as_object(*it, "/controller", {"type", "kp", "kd"});
+      r.vec2(o, "kp", "/controller/kp", u.kp);
+      r.vec2(o, "kd", "/controller/kd", u.kd);
+      controller = u;
+      break;
+    }
+    default:
+      break;
+  }
+}
+
+void read_simulation(Reader& r, const json& body, Scenario& s) {
+  s.simulation.duration = motion_time(s.trajectory);  // default: the whole motion
+  const json* o = r.object(body, "simulation", "/simulation",
+                           {"duration", "control_period", "substeps", "record_every",
+                            "initial_state", "reach_threshold"});
+  r.number(o, "duration", "/simulation/duration", s.simulation.duration);
+  r.number(o, "control_period", "/simulation/control_period", s.simulation.control_period);
+  r.integer(o, "substeps", "/simulation/substeps", s.simulation.substeps);
+  r.integer(o, "record_every", "/simulation/record_every", s.simulation.record_every);
+  r.number(o, "reach_threshold", "/simulation/reach_threshold", s.simulation.reach_threshold);
+  if (!o) return;
+  const json* init = r.object(*o, "initial_state", "/simulation/initial_state", {"q", "dq"});
+  if (!init) return;
+  Eigen::Vector2d v;
+  if (init->contains("q") && r.read_vec2(init->at("q"), "/simulation/initial_state/q", v)) {
+    s.simulation.q0 = v;
+  }
+  if (init->contains("dq") && r.read_vec2(init->at("dq"), "/simulation/initial_state/dq", v)) {
+    s.simulation.dq0 = v;
+  }
+}
+
+[[noreturn]] void throw_shape_errors(const std::vector<FieldError>& errors) {
+  throw ApiError(400, "Invalid request body",
+                 std::to_string(errors.size()) + " field" + (errors.size() == 1 ? "" : "s") +
+                     " of the request body do not match the schema (see errors)",
+                 errors);
+}
+
+// Characters as JSON Schema's maxLength counts them: Unicode code points of the UTF-8 text.
+std::size_t code_points(const std::string& text) {
+  std::size_t n = 0;
+  for (const char c : text) n += (static_cast<unsigned char>(c) & 0xC0) != 0x80 ? 1 : 0;
+  return n;
+}
+
+// + 0.0 turns -0.0 (e.g. q_d'(0) of a path at rest) into 0.0, which reads better.
+json vec(const Eigen::Vector2d& v) {
+  return json::array({v[0] + 0.0, v[1] + 0.0});
+}
+
+const char* elbow_name(Elbow e) {
+  return e == Elbow::kUp ? "up" : "down";
+}
+
+}  // namespace
+
+JobSpec parse_job_spec(const json& body) {
+  Reader r;
+  JobSpec spec;
+  if (!body.is_object()) {
+    throw_shape_errors({{"", "the body must be a JSON object, got " + json_type_name(body)}});
+  }
+  r.as_object(body, "",
+              {"name", "robot", "plant", "trajectory", "controller", "torque_limit", "disturbance",
+               "simulation"});
+  if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
+    if (!it->is_string()) {
+      r.fail("/name", "must be a string or null, got " + json_type_name(*it));
+    } else if (code_points(it->get<std::string>()) > kMaxNameLength) {
+      r.fail("/name", "must be at most " + std::to_string(kMaxNameLength) + " characters");
+    } else {
+      spec.name = it->get<std::string>();
+    }
+  }
+  Scenario& s = spec.scenario;
+  read_robot(r, body, s.robot);
+  const json* plant = r.object(body, "plant", "/plant", {"payload"});
+  r.number(plant, "payload", "/plant/payload", s.payload);
+  read_trajectory(r, body, s.trajectory);
+  read_controller(r, body, s.controller);
+  if (const auto it = body.find("torque_limit"); it != body.end() && !it->is_null()) {
+    Eigen::Vector2d limit;
+    if (r.read_vec2(*it, "/torque_limit", limit)) s.torque_limit = limit;
+  }
+  const json* d =
+      r.object(body, "disturbance", "/disturbance", {"constant", "amplitude", "frequency"});
+  r.vec2(d, "constant", "/disturbance/constant", s.disturbance.constant);
+  r.vec2(d, "amplitude", "/disturbance/amplitude", s.disturbance.amplitude);
+  r.number(d, "frequency", "/disturbance/frequency", s.disturbance.frequency);
+  read_simulation(r, body, s);
+
+  if (!r.errors.empty()) throw_shape_errors(r.errors);
+  if (!r.range_errors.empty()) {
+    throw ApiError(422, "", r.range_errors.front().message, r.range_errors);
+  }
+  return spec;
+}
+
+json parse_body_json(const std::string& text) {
+  try {
+    // nlohmann rejects NaN and Infinity literals and numbers beyond double range.
+    return json::parse(text);
+  } catch (const json::exception& e) {
+    // e.what() names the byte offset and the token, not anything internal.
+    throw ApiError(400, "Malformed JSON", std::string("the body is not valid JSON: ") + e.what());
+  }
+}
+
+JobSpec parse_job_spec_text(const std::string& text) {
+  return parse_job_spec(parse_body_json(text));
+}
+
+void resolve(JobSpec& spec) {
+  Scenario& s = spec.scenario;
+  s.validate();
+  if (!s.simulation.q0 || !s.simulation.dq0) {
+    const DesiredState d0 = desired_state(s.robot, s.trajectory, 0.0);
+    if (!s.simulation.q0) s.simulation.q0 = d0.q;
+    if (!s.simulation.dq0) s.simulation.dq0 = d0.dq;
+  }
+}
+
+json to_json(const JobSpec& spec) {
+  const Scenario& s = spec.scenario;
+  json j;
+  j["name"] = spec.name ? json(*spec.name) : json(nullptr);
+  j["robot"] = {{"m1", s.robot.m1},
+                {"m2", s.robot.m2},
+                {"l1", s.robot.l1},
+                {"l2", s.robot.l2},
+                {"friction", vec(s.robot.friction)}};
+  j["plant"] = {{"payload", s.payload}};
+  if (const auto* c = std::get_if<Circle>(&s.trajectory)) {
+    j["trajectory"] = {{"type", "circle"},
+                       {"center", vec(c->center)},
+                       {"radius", c->radius},
+                       {"period", c->period},
+                       {"elbow", elbow_name(c->elbow)}};
+  } else {
+    const auto& l = std::get<Line>(s.trajectory);
+    j["trajectory"] = {{"type", "line"},
+                       {"start", vec(l.start)},
+                       {"end", vec(l.end)},
+                       {"duration", l.duration},
+                       {"elbow", elbow_name(l.elbow)}};
+  }
+  if (const auto* u = std::get_if<UnitVector>(&s.controller)) {
+    j["controller"] = {{"type", "unit_vector"},
+                       {"c", vec(u->c)},
+                       {"tau0", u->tau0},
+                       {"boundary_layer", u->boundary_layer}};
+  } else if (const auto* cw = std::get_if<Componentwise>(&s.controller)) {
+    j["controller"] = {{"type", "componentwise"},
+                       {"c", vec(cw->c)},
+                       {"tau0", vec(cw->tau0)},
+                       {"boundary_layer", vec(cw->boundary_layer)}};
+  } else if (const auto* st = std::get_if<SuperTwisting>(&s.controller)) {
+    j["controller"] = {
+        {"type", "super_twisting"}, {"c", vec(st->c)}, {"k1", vec(st->k1)}, {"k2", vec(st->k2)}};
+  } else {
+    const auto& ct = std::get<ComputedTorque>(s.controller);
+    j["controller"] = {{"type", "computed_torque"}, {"kp", vec(ct.kp)}, {"kd", vec(ct.kd)}};
+  }
+  j["torque_limit"] = s.torque_limit ? vec(*s.torque_limit) : json(nullptr);
+  j["disturbance"] = {{"constant", vec(s.disturbance.constant)},
+                      {"amplitude", vec(s.disturbance.amplitude)},
+                      {"frequency", s.disturbance.frequency}};
+  const SimulationOptions& o = s.simulation;
+  json init = json::object();
+  if (o.q0) init["q"] = vec(*o.q0);
+  if (o.dq0) init["dq"] = vec(*o.dq0);
+  j["simulation"] = {{"duration", o.duration}, {"control_period", o.control_period},
+                     {"substeps", o.substeps}, {"record_every", o.record_every},
+                     {"initial_state", init},  {"reach_threshold", o.reach_threshold}};
+  return j;
+}
+
+BoundsRequest parse_bounds_request(const json& body) {
+  Reader r;
+  BoundsRequest request;
+  if (!body.is_object()) {
+    throw_shape_errors({{"", "the body must be a JSON object, got " + json_type_name(body)}});
+  }
+  r.as_object(body, "", {"robot", "trajectory", "xi"});
+  read_robot(r, body, request.robot);
+  read_trajectory(r, body, request.trajectory);
+  r.number(&body, "xi", "/xi", request.xi);
+  if (!r.errors.empty()) throw_shape_errors(r.errors);
+  return request;
+}
+
+json to_json(const Bounds& b) {
+  return {{"m_plus", b.m_plus},    {"m_minus", b.m_minus}, {"n_plus", b.n_plus},
+          {"a_plus", b.a_plus},    {"v_plus", b.v_plus},   {"xi", b.xi},
+          {"tau0_min", b.tau0_min}};
+}
+
+json to_json(const smcsim::Metrics& m) {
+  return {{"rms_joint_error", m.rms_joint_error},
+          {"max_joint_error", m.max_joint_error},
+          {"rms_ee_error", m.rms_ee_error},
+          {"max_ee_error", m.max_ee_error},
+          {"final_ee_error", m.final_ee_error},
+          {"reaching_time", m.reaching_time ? json(*m.reaching_time) : json(nullptr)},
+          {"max_abs_tau", m.max_abs_tau},
+          {"control_energy", m.control_energy},
+          {"torque_variation", m.torque_variation}};
+}
+
+}  // namespace smcsim::server

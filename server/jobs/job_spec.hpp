@@ -1,0 +1,57 @@
+#pragma once
+// The job specification (POST /v1/jobs body, schemas/job.schema.json) <-> smcsim::Scenario.
+
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "smcsim/bounds.hpp"
+#include "smcsim/metrics.hpp"
+#include "smcsim/simulator.hpp"
+
+namespace smcsim::server {
+
+/// A parsed job: the scenario the core runs and the label the user gave it.
+struct JobSpec {
+  std::optional<std::string> name;
+  Scenario scenario;
+};
+
+/// Longest accepted job name, characters.
+inline constexpr std::size_t kMaxNameLength = 200;
+
+/// Strict parse of a job body. Every shape problem is collected, not just the first: unknown
+/// fields, wrong JSON types, arrays of the wrong length, unknown enum values. They are thrown
+/// together as ApiError 400 with one FieldError (JSON Pointer) each. Values are not range
+/// checked here: resolve() leaves that to the core (422). Missing fields take the paper's
+/// defaults; simulation.duration defaults to the trajectory's motion time.
+JobSpec parse_job_spec(const nlohmann::json& body);
+
+/// Parses the body text (400 for malformed JSON, NaN, Infinity or numbers out of double
+/// range), then parse_job_spec().
+JobSpec parse_job_spec_text(const std::string& text);
+
+/// Parses a request body as JSON; ApiError 400 when it is not valid JSON.
+nlohmann::json parse_body_json(const std::string& text);
+
+/// Validates the scenario (InputError -> 422 with its field path) and fills the initial state
+/// with q_d(0), q_d'(0) when not given, so that the stored spec says exactly what ran.
+void resolve(JobSpec& spec);
+
+/// The fully resolved specification as JSON: every field present, parse_job_spec() of it
+/// gives the same scenario back.
+nlohmann::json to_json(const JobSpec& spec);
+
+/// Body of POST /v1/bounds: {robot, trajectory, xi}, same rules as the job spec.
+struct BoundsRequest {
+  ArmModel robot;
+  Trajectory trajectory = Circle{};
+  double xi = 0.0;
+};
+BoundsRequest parse_bounds_request(const nlohmann::json& body);
+
+nlohmann::json to_json(const Bounds& bounds);
+nlohmann::json to_json(const smcsim::Metrics& metrics);
+
+}  // namespace smcsim::server

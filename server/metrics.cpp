@@ -1,0 +1,83 @@
+#include "metrics.hpp"
+
+#include <charconv>
+
+namespace smcsim::server {
+namespace {
+
+std::string number(double v) {
+  char buffer[32];
+  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v);
+  return std::string(buffer, end);
+}
+
+// Label values come from our own route table and status words; escape anyway per the format.
+std::string label(const std::string& value) {
+  std::string out;
+  for (const char c : value) {
+    if (c == '\\' || c == '"') out += '\\';
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    out += c;
+  }
+  return out;
+}
+
+}  // namespace
+
+void Metrics::observe_http(const std::string& method, const std::string& route, int status) {
+  std::lock_guard lock(mutex_);
+  ++http_requests_[{method, route, status}];
+}
+
+void Metrics::observe_job(const std::string& status, double seconds) {
+  std::lock_guard lock(mutex_);
+  ++jobs_finished_[status];
+  for (std::size_t i = 0; i < kJobSecondsBuckets.size(); ++i) {
+    if (seconds <= kJobSecondsBuckets[i]) ++job_seconds_buckets_[i];
+  }
+  ++job_seconds_count_;
+  job_seconds_sum_ += seconds;
+}
+
+std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_status,
+                            std::size_t queue_depth) const {
+  std::lock_guard lock(mutex_);
+  std::string out;
+  out += "# HELP smcsim_jobs Jobs in the store by status.\n# TYPE smcsim_jobs gauge\n";
+  for (const auto& [status, n] : jobs_by_status) {
+    out += "smcsim_jobs{status=\"" + label(status) + "\"} " + std::to_string(n) + "\n";
+  }
+  out += "# HELP smcsim_queue_depth Jobs waiting for a worker.\n# TYPE smcsim_queue_depth gauge\n";
+  out += "smcsim_queue_depth " + std::to_string(queue_depth) + "\n";
+  out +=
+      "# HELP smcsim_jobs_finished_total Runs finished by this process, by final status.\n"
+      "# TYPE smcsim_jobs_finished_total counter\n";
+  for (const auto& [status, n] : jobs_finished_) {
+    out +=
+        "smcsim_jobs_finished_total{status=\"" + label(status) + "\"} " + std::to_string(n) + "\n";
+  }
+  out +=
+      "# HELP smcsim_job_run_seconds Wall time of one run on a worker.\n"
+      "# TYPE smcsim_job_run_seconds histogram\n";
+  for (std::size_t i = 0; i < kJobSecondsBuckets.size(); ++i) {
+    out += "smcsim_job_run_seconds_bucket{le=\"" + number(kJobSecondsBuckets[i]) + "\"} " +
+           std::to_string(job_seconds_buckets_[i]) + "\n";
+  }
+  out += "smcsim_job_run_seconds_bucket{le=\"+Inf\"} " + std::to_string(job_seconds_count_) + "\n";
+  out += "smcsim_job_run_seconds_sum " + number(job_seconds_sum_) + "\n";
+  out += "smcsim_job_run_seconds_count " + std::to_string(job_seconds_count_) + "\n";
+  out +=
+      "# HELP smcsim_http_requests_total HTTP requests by method, route and status code.\n"
+      "# TYPE smcsim_http_requests_total counter\n";
+  for (const auto& [key, n] : http_requests_) {
+    const auto& [method, route, status] = key;
+    out += "smcsim_http_requests_total{method=\"" + label(method) + "\",route=\"" + label(route) +
+           "\",code=\"" + std::to_string(status) + "\"} " + std::to_string(n) + "\n";
+  }
+  return out;
+}
+
+}  // namespace smcsim::server

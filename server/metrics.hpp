@@ -1,0 +1,36 @@
+#pragma once
+// Counters and histograms behind GET /metrics (Prometheus text exposition format 0.0.4).
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <string>
+#include <tuple>
+
+namespace smcsim::server {
+
+class Metrics {
+ public:
+  /// Upper bounds (s) of the job run time histogram buckets; +Inf is implicit.
+  static constexpr std::array<double, 12> kJobSecondsBuckets = {
+      0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 60.0};
+
+  void observe_http(const std::string& method, const std::string& route, int status);
+  void observe_job(const std::string& status, double seconds);
+
+  /// The exposition text; `jobs_by_status` and `queue_depth` are read by the caller at scrape
+  /// time from the store and the runner.
+  std::string render(const std::map<std::string, std::int64_t>& jobs_by_status,
+                     std::size_t queue_depth) const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::map<std::tuple<std::string, std::string, int>, std::uint64_t> http_requests_;
+  std::map<std::string, std::uint64_t> jobs_finished_;
+  std::array<std::uint64_t, kJobSecondsBuckets.size()> job_seconds_buckets_{};
+  std::uint64_t job_seconds_count_ = 0;
+  double job_seconds_sum_ = 0.0;
+};
+
+}  // namespace smcsim::server

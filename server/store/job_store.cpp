@@ -1,0 +1,279 @@
+#include "store/job_store.hpp"
+
+#include <cstring>
+
+namespace smcsim::server {
+namespace {
+
+// Forward-only migrations; index i brings user_version i to i + 1.
+constexpr const char* kMigrations[] = {
+    R"sql(
+CREATE TABLE jobs (
+  seq             INTEGER PRIMARY KEY AUTOINCREMENT,
+  id              TEXT NOT NULL UNIQUE,
+  name            TEXT,
+  status          TEXT NOT NULL
+                  CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
+  spec            TEXT NOT NULL,
+  idempotency_key TEXT UNIQUE,
+  created_at      TEXT NOT NULL,
+  started_at      TEXT,
+  finished_at     TEXT,
+  metrics         TEXT,
+  bounds          TEXT,
+  error           TEXT,
+  samples         INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX jobs_by_status ON jobs (status, seq);
+-- One float64 (native little-endian) BLOB per channel: 5001 samples x 17 channels ~ 680 kB.
+CREATE TABLE trace_channels (
+  job_seq INTEGER NOT NULL REFERENCES jobs (seq) ON DELETE CASCADE,
+  channel TEXT NOT NULL,
+  data    BLOB NOT NULL,
+  PRIMARY KEY (job_seq, channel)
+);
+)sql",
+};
+constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
+static_assert(kMigrationCount == JobStore::kSchemaVersion);
+
+constexpr const char* kColumns =
+    "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
+    "metrics, bounds, error, samples";
+
+std::optional<std::string> optional_text(const Statement& s, int column) {
+  if (s.is_null(column)) return std::nullopt;
+  return s.column_text(column);
+}
+
+JobRecord read_record(const Statement& s) {
+  JobRecord r;
+  r.seq = s.column_int(0);
+  r.id = s.column_text(1);
+  r.name = optional_text(s, 2);
+  r.status = s.column_text(3);
+  r.spec = s.column_text(4);
+  r.idempotency_key = optional_text(s, 5);
+  r.created_at = s.column_text(6);
+  r.started_at = optional_text(s, 7);
+  r.finished_at = optional_text(s, 8);
+  r.metrics = optional_text(s, 9);
+  r.bounds = optional_text(s, 10);
+  r.error = optional_text(s, 11);
+  r.samples = s.column_int(12);
+  return r;
+}
+
+void bind_optional(Statement& s, int index, const std::optional<std::string>& value) {
+  if (value)
+    s.bind(index, *value);
+  else
+    s.bind_null(index);
+}
+
+}  // namespace
+
+JobStore::JobStore(const std::string& path) : db_(path) {
+  migrate();
+}
+
+void JobStore::migrate() {
+  std::lock_guard lock(mutex_);
+  Statement version(db_, "PRAGMA user_version");
+  version.step();
+  const auto current = static_cast<int>(version.column_int(0));
+  if (current > kSchemaVersion) {
+    throw StoreError("database schema version " + std::to_string(current) +
+                     " is newer than this smcsim understands (" + std::to_string(kSchemaVersion) +
+                     ")");
+  }
+  for (int v = current; v < kMigrationCount; ++v) {
+    Transaction tx(db_);
+    db_.exec(kMigrations[v]);
+    db_.exec("PRAGMA user_version = " + std::to_string(v + 1));
+    tx.commit();
+  }
+}
+
+JobRecord JobStore::insert(const std::string& id, const std::optional<std::string>& name,
+                           const std::string& spec,
+                           const std::optional<std::string>& idempotency_key,
+                           const std::string& created_at) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  if (idempotency_key) {
+    Statement existing(db_,
+                       std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?");
+    existing.bind(1, *idempotency_key);
+    if (existing.step()) return read_record(existing);
+  }
+  Statement s(db_,
+              "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
+              "VALUES (?, ?, 'queued', ?, ?, ?)");
+  s.bind(1, id);
+  bind_optional(s, 2, name);
+  s.bind(3, spec);
+  bind_optional(s, 4, idempotency_key);
+  s.bind(5, created_at);
+  s.step();
+  Statement back(db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?");
+  back.bind(1, id);
+  back.step();
+  JobRecord record = read_record(back);
+  tx.commit();  // durable (WAL) before the caller answers 202
+  return record;
+}
+
+std::optional<JobRecord> JobStore::find(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?");
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return read_record(s);
+}
+
+std::optional<JobRecord> JobStore::find_by_key(const std::string& idempotency_key) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?");
+  s.bind(1, idempotency_key);
+  if (!s.step()) return std::nullopt;
+  return read_record(s);
+}
+
+std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, int limit,
+                                      std::optional<std::int64_t> before_seq) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, std::string("SELECT ") + kColumns +
+                       " FROM jobs WHERE (?1 IS NULL OR status = ?1) AND seq < ?2"
+                       " ORDER BY seq DESC LIMIT ?3");
+  bind_optional(s, 1, status);
+  s.bind(2, before_seq.value_or(INT64_MAX));
+  s.bind(3, static_cast<std::int64_t>(limit));
+  std::vector<JobRecord> out;
+  while (s.step()) out.push_back(read_record(s));
+  return out;
+}
+
+bool JobStore::claim(const std::string& id, const std::string& started_at) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "UPDATE jobs SET status = 'running', started_at = ? "
+              "WHERE id = ? AND status = 'queued'");
+  s.bind(1, started_at).bind(2, id);
+  s.step();
+  return db_.changes() == 1;
+}
+
+bool JobStore::cancel_queued(const std::string& id, const std::string& finished_at) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "UPDATE jobs SET status = 'canceled', finished_at = ? "
+              "WHERE id = ? AND status = 'queued'");
+  s.bind(1, finished_at).bind(2, id);
+  s.step();
+  return db_.changes() == 1;
+}
+
+void JobStore::requeue(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "UPDATE jobs SET status = 'queued', started_at = NULL "
+              "WHERE id = ? AND status = 'running'");
+  s.bind(1, id);
+  s.step();
+}
+
+void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  Statement s(db_,
+              "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
+              "samples = ? WHERE id = ? RETURNING seq");
+  s.bind(1, outcome.status).bind(2, outcome.finished_at);
+  bind_optional(s, 3, outcome.metrics);
+  bind_optional(s, 4, outcome.bounds);
+  bind_optional(s, 5, outcome.error);
+  s.bind(6, static_cast<std::int64_t>(outcome.trace ? outcome.trace->size() : 0));
+  s.bind(7, id);
+  if (!s.step()) throw StoreError("job " + id + " vanished before it could be finished");
+  const std::int64_t seq = s.column_int(0);
+  while (s.step()) {
+  }
+  if (outcome.trace) {
+    Statement put(db_,
+                  "INSERT OR REPLACE INTO trace_channels (job_seq, channel, data) "
+                  "VALUES (?, ?, ?)");
+    for (std::size_t c = 0; c < kChannelCount; ++c) {
+      const std::vector<double>& column = outcome.trace->columns[c];
+      put.reset();
+      put.bind(1, seq).bind(2, std::string_view(kChannelNames[c]));
+      put.bind_blob(3, column.data(), column.size() * sizeof(double));
+      put.step();
+    }
+  }
+  tx.commit();
+}
+
+bool JobStore::remove(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "DELETE FROM jobs WHERE id = ? AND status IN ('succeeded', 'failed', 'canceled')");
+  s.bind(1, id);
+  s.step();
+  return db_.changes() == 1;
+}
+
+std::vector<std::string> JobStore::recover() {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  db_.exec("UPDATE jobs SET status = 'queued', started_at = NULL WHERE status = 'running'");
+  Statement s(db_, "SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq");
+  std::vector<std::string> ids;
+  while (s.step()) ids.push_back(s.column_text(0));
+  tx.commit();
+  return ids;
+}
+
+std::map<std::string, std::int64_t> JobStore::count_by_status() {
+  std::lock_guard lock(mutex_);
+  std::map<std::string, std::int64_t> counts{
+      {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
+  Statement s(db_, "SELECT status, COUNT(*) FROM jobs GROUP BY status");
+  while (s.step()) counts[s.column_text(0)] = s.column_int(1);
+  return counts;
+}
+
+std::optional<StoredTrace> JobStore::trace(const std::string& id,
+                                           const std::vector<std::string>& channels) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "SELECT t.channel, t.data, j.samples FROM trace_channels t "
+              "JOIN jobs j ON j.seq = t.job_seq WHERE j.id = ?");
+  s.bind(1, id);
+  std::map<std::string, std::vector<double>> found;
+  StoredTrace out;
+  while (s.step()) {
+    const std::string_view blob = s.column_blob(1);
+    std::vector<double> values(blob.size() / sizeof(double));
+    if (!values.empty()) std::memcpy(values.data(), blob.data(), values.size() * sizeof(double));
+    found[s.column_text(0)] = std::move(values);
+    out.samples = s.column_int(2);
+  }
+  if (found.empty()) return std::nullopt;
+  if (channels.empty()) {
+    for (const std::string_view name : kChannelNames) {
+      out.channels.emplace_back(std::string(name), std::move(found[std::string(name)]));
+    }
+  } else {
+    for (const std::string& name : channels) out.channels.emplace_back(name, found[name]);
+  }
+  return out;
+}
+
+bool JobStore::healthy() {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, "SELECT 1");
+  return s.step() && s.column_int(0) == 1;
+}
+
+}  // namespace smcsim::server

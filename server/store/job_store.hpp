@@ -1,0 +1,106 @@
+#pragma once
+// Jobs and their traces in one SQLite file. Thread-safe: one connection behind a mutex.
+
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "smcsim/trace.hpp"
+#include "store/sqlite.hpp"
+
+namespace smcsim::server {
+
+/// Job statuses as stored and served.
+inline constexpr const char* kQueued = "queued";
+inline constexpr const char* kRunning = "running";
+inline constexpr const char* kSucceeded = "succeeded";
+inline constexpr const char* kFailed = "failed";
+inline constexpr const char* kCanceled = "canceled";
+
+/// One row of the jobs table. JSON columns are kept as text.
+struct JobRecord {
+  std::int64_t seq = 0;  ///< insertion order, the pagination cursor
+  std::string id;
+  std::optional<std::string> name;
+  std::string status;
+  std::string spec;  ///< resolved job specification (JSON)
+  std::optional<std::string> idempotency_key;
+  std::string created_at;
+  std::optional<std::string> started_at;
+  std::optional<std::string> finished_at;
+  std::optional<std::string> metrics;  ///< JSON
+  std::optional<std::string> bounds;   ///< JSON
+  std::optional<std::string> error;    ///< problem JSON
+  std::int64_t samples = 0;
+};
+
+/// What a finished run leaves behind; written in one transaction with the final status.
+struct JobOutcome {
+  std::string status;  ///< kSucceeded, kFailed or kCanceled
+  std::string finished_at;
+  std::optional<std::string> metrics;
+  std::optional<std::string> bounds;
+  std::optional<std::string> error;
+  const Trace* trace = nullptr;  ///< stored when set
+};
+
+/// Selected channels of a stored trace, in the requested order.
+struct StoredTrace {
+  std::int64_t samples = 0;
+  std::vector<std::pair<std::string, std::vector<double>>> channels;
+};
+
+class JobStore {
+ public:
+  /// Opens (creating if needed) and migrates the database to the current schema version.
+  explicit JobStore(const std::string& path);
+
+  /// Current PRAGMA user_version of the schema.
+  static constexpr int kSchemaVersion = 1;
+
+  /// Inserts a queued job. When `idempotency_key` is taken, inserts nothing and returns the
+  /// job that holds it.
+  JobRecord insert(const std::string& id, const std::optional<std::string>& name,
+                   const std::string& spec, const std::optional<std::string>& idempotency_key,
+                   const std::string& created_at);
+
+  std::optional<JobRecord> find(const std::string& id);
+  std::optional<JobRecord> find_by_key(const std::string& idempotency_key);
+
+  /// Newest first; `before_seq` continues a page; `status` filters.
+  std::vector<JobRecord> list(const std::optional<std::string>& status, int limit,
+                              std::optional<std::int64_t> before_seq);
+
+  /// queued -> running; false when the job is no longer queued (canceled meanwhile).
+  bool claim(const std::string& id, const std::string& started_at);
+  /// queued -> canceled; false when the job was not queued.
+  bool cancel_queued(const std::string& id, const std::string& finished_at);
+  /// running -> queued (a drain that could not wait for the run).
+  void requeue(const std::string& id);
+  /// Final state and trace, one transaction.
+  void finish(const std::string& id, const JobOutcome& outcome);
+  /// Deletes a finished job and its trace; false when absent or not finished.
+  bool remove(const std::string& id);
+
+  /// At start: jobs left running by a crash go back to queued; returns all queued ids, oldest
+  /// first.
+  std::vector<std::string> recover();
+
+  std::map<std::string, std::int64_t> count_by_status();
+
+  /// The trace of a job, restricted to `channels` (all when empty), or nullopt if none stored.
+  std::optional<StoredTrace> trace(const std::string& id, const std::vector<std::string>& channels);
+
+  /// The database answers a query (for /readyz).
+  bool healthy();
+
+ private:
+  void migrate();
+  std::mutex mutex_;
+  Database db_;
+};
+
+}  // namespace smcsim::server
