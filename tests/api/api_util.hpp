@@ -1,0 +1,54 @@
+#pragma once
+// Job-level helpers for API tests over the harness.
+#include <nlohmann/json.hpp>
+
+#include <set>
+#include <string>
+
+#include "harness.hpp"
+
+namespace smcsim::testing {
+
+/// About 50 ms of work even under sanitizers: 500 control periods.
+inline const char* const kQuickJob =
+    R"({"name": "quick", "trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}})";
+
+/// Hours of work: 2e6 control periods x 100 RK4 substeps. Tests cancel it.
+inline const char* const kLongJob =
+    R"({"name": "long", "simulation": {"duration": 2000, "substeps": 100, "record_every": 1000}})";
+
+inline nlohmann::json body_json(const HttpResponse& r) {
+  return nlohmann::json::parse(r.body, nullptr, /*allow_exceptions=*/false);
+}
+
+inline HttpResponse post_job(int port, const std::string& body,
+                             std::map<std::string, std::string> headers = {}) {
+  return http(port, "POST", "/v1/jobs", body, headers);
+}
+
+/// Posts and returns the new job's id (fails the test on anything but 202).
+inline std::string submit(int port, const std::string& body) {
+  const HttpResponse r = post_job(port, body);
+  EXPECT_EQ(r.status, 202) << r.body;
+  return body_json(r).value("id", "");
+}
+
+inline nlohmann::json get_job(int port, const std::string& id) {
+  return body_json(http(port, "GET", "/v1/jobs/" + id));
+}
+
+/// Polls the job until its status is one of `statuses` (default: any final one).
+inline nlohmann::json wait_for(int port, const std::string& id,
+                               std::set<std::string> statuses = {"succeeded", "failed", "canceled"},
+                               std::chrono::milliseconds deadline = std::chrono::seconds(120)) {
+  nlohmann::json job;
+  wait_until(
+      [&] {
+        job = get_job(port, id);
+        return job.is_object() && statuses.count(job.value("status", ""));
+      },
+      deadline);
+  return job;
+}
+
+}  // namespace smcsim::testing

@@ -1,0 +1,272 @@
+// The job API end to end: the real binary on a free loopback port with a temporary database.
+#include <gtest/gtest.h>
+
+#include <sstream>
+
+#include "api_util.hpp"
+
+namespace smcsim::testing {
+namespace {
+
+using nlohmann::json;
+
+class JobsApi : public ::testing::Test {
+ protected:
+  void SetUp() override { server_ = std::make_unique<ServerProcess>(args()); }
+  virtual std::vector<std::string> args() { return {"--db", dir_.path() + "/smcsim.db"}; }
+  int port() const { return server_->port(); }
+
+  TempDir dir_;
+  std::unique_ptr<ServerProcess> server_;
+};
+
+TEST_F(JobsApi, PaperJobIsAcceptedRunsAndReportsMetricsAndBounds) {
+  const HttpResponse posted = post_job(port(), R"({"name": "paper"})");
+  ASSERT_EQ(posted.status, 202) << posted.body;
+  const json job = body_json(posted);
+  const std::string id = job["id"];
+  EXPECT_EQ(posted.header("location"), "/v1/jobs/" + id);
+  EXPECT_EQ(posted.header("retry-after"), "1");
+  EXPECT_EQ(job["name"], "paper");
+  EXPECT_EQ(job["status"], "queued");
+  // The stored spec is fully resolved: defaults and the initial state are written out.
+  EXPECT_EQ(job["spec"]["controller"]["tau0"], 50.0);
+  EXPECT_EQ(job["spec"]["simulation"]["duration"], 5.0);
+  EXPECT_TRUE(job["spec"]["simulation"]["initial_state"].contains("q"));
+
+  const json done = wait_for(port(), id);
+  ASSERT_EQ(done["status"], "succeeded") << done.dump();
+  EXPECT_EQ(done["progress"], 1.0);
+  EXPECT_EQ(done["samples"], 5001);
+  EXPECT_LT(done["metrics"]["rms_ee_error"].get<double>(), 5e-3);  // measured 1.2 mm
+  EXPECT_NEAR(done["bounds"]["tau0_min"].get<double>(), 137.5, 0.1);
+  EXPECT_TRUE(done["started_at"].is_string());
+  EXPECT_TRUE(done["finished_at"].get<std::string>().ends_with("Z"));
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id).header("retry-after"), "");
+}
+
+TEST_F(JobsApi, TraceAsJsonAndCsvAgreeAndChannelsSelect) {
+  const std::string id = submit(port(), kQuickJob);
+  ASSERT_EQ(wait_for(port(), id)["status"], "succeeded");
+  const HttpResponse r = http(port(), "GET", "/v1/jobs/" + id + "/trace");
+  ASSERT_EQ(r.status, 200);
+  const json trace = body_json(r);
+  EXPECT_EQ(trace["job"], id);
+  EXPECT_EQ(trace["samples"], 501);
+  ASSERT_EQ(trace["channels"].size(), 17u);
+  EXPECT_EQ(trace["channels"]["t"].size(), 501u);
+  EXPECT_EQ(trace["channels"]["t"].back(), 0.5);
+
+  const HttpResponse csv =
+      http(port(), "GET", "/v1/jobs/" + id + "/trace?format=csv&channels=t,tau1");
+  ASSERT_EQ(csv.status, 200);
+  EXPECT_TRUE(csv.header("content-type").starts_with("text/csv"));
+  std::istringstream lines(csv.body);
+  std::string line;
+  std::getline(lines, line);
+  EXPECT_EQ(line, "t,tau1");
+  std::size_t rows = 0;
+  while (std::getline(lines, line)) {
+    const auto comma = line.find(',');
+    // Shortest round-trip text: reading it back gives the very same double as the JSON.
+    EXPECT_EQ(std::stod(line.substr(comma + 1)), trace["channels"]["tau1"][rows].get<double>());
+    ++rows;
+  }
+  EXPECT_EQ(rows, 501u);
+  const HttpResponse accept =
+      http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=q1", "", {{"Accept", "text/csv"}});
+  EXPECT_TRUE(accept.body.starts_with("q1\n")) << accept.body.substr(0, 50);
+
+  const HttpResponse bad = http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=t,bogus");
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_NE(bad.body.find("bogus"), std::string::npos);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/trace?format=xml").status, 400);
+}
+
+TEST_F(JobsApi, ShapeErrorsAre400ListingEveryField) {
+  const HttpResponse r = post_job(
+      port(),
+      R"({"robot": {"mass": 3}, "controller": {"tau_0": 20}, "simulation": {"substeps": "4"}})");
+  EXPECT_EQ(r.status, 400);
+  EXPECT_EQ(r.header("content-type"), "application/problem+json");
+  const json p = body_json(r);
+  EXPECT_EQ(p["status"], 400);
+  std::set<std::string> paths;
+  for (const json& e : p["errors"]) paths.insert(e["path"]);
+  EXPECT_EQ(paths,
+            (std::set<std::string>{"/robot/mass", "/controller/tau_0", "/simulation/substeps"}));
+}
+
+TEST_F(JobsApi, ImpossibleValuesAre422WithTheFieldAndTheNumbers) {
+  const auto problem = [&](const std::string& body) {
+    const HttpResponse r = post_job(port(), body);
+    EXPECT_EQ(r.status, 422) << body << " -> " << r.body;
+    return body_json(r);
+  };
+  EXPECT_EQ(problem(R"({"robot": {"m1": 0}})")["errors"][0]["path"], "/robot/m1");
+  const json far = problem(R"({"trajectory": {"center": [2, 2]}})");
+  EXPECT_EQ(far["errors"][0]["path"], "/trajectory");
+  EXPECT_NE(far["detail"].get<std::string>().find("t = "), std::string::npos);
+  const json big = problem(R"({"simulation": {"duration": 3000}})");
+  EXPECT_NE(big["detail"].get<std::string>().find("2000000"), std::string::npos) << big.dump();
+  const json samples = problem(R"({"simulation": {"duration": 1500, "control_period": 0.001}})");
+  EXPECT_NE(samples["detail"].get<std::string>().find("1000000"), std::string::npos)
+      << samples.dump();
+}
+
+TEST_F(JobsApi, NonFiniteAndMalformedBodiesAre400) {
+  for (const char* body : {R"({"robot": {"m1": NaN}})", R"({"robot": {"m1": Infinity}})",
+                           R"({"robot": {"m1": 1e999}})", "{\"name\": \"a", "[]"}) {
+    const HttpResponse r = post_job(port(), body);
+    EXPECT_EQ(r.status, 400) << body;
+    EXPECT_EQ(body_json(r)["status"], 400) << r.body;
+  }
+}
+
+TEST_F(JobsApi, TransportErrorsAre404405411413And415) {
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/0123456789abcdef0123456789abcdef").status, 404);
+  EXPECT_EQ(http(port(), "GET", "/v1/nothing").status, 404);
+  const HttpResponse put = http(port(), "PUT", "/v1/jobs", "{}");
+  EXPECT_EQ(put.status, 405);
+  EXPECT_NE(put.header("allow").find("POST"), std::string::npos);
+  EXPECT_EQ(post_job(port(), "{}", {{"Content-Type", "text/plain"}}).status, 415);
+  EXPECT_EQ(post_job(port(), "{}", {{"Content-Encoding", "gzip"}}).status, 415);
+  const std::string chunked =
+      http_raw(port(),
+               "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+               "Transfer-Encoding: chunked\r\nConnection: close\r\n\r\n2\r\n{}\r\n0\r\n\r\n");
+  EXPECT_TRUE(chunked.starts_with("HTTP/1.1 411")) << chunked.substr(0, 100);
+  const std::string huge(2 * 1024 * 1024, ' ');
+  EXPECT_EQ(post_job(port(), "{\"name\": \"x\"}" + huge).status, 413);
+  EXPECT_EQ(http(port(), "GET", "/healthz").status, 200);  // still serving
+}
+
+TEST_F(JobsApi, IdempotencyKeyReplaysTheSameJobAndRejectsAnotherBody) {
+  const HttpResponse first = post_job(port(), kQuickJob, {{"Idempotency-Key", "abc"}});
+  ASSERT_EQ(first.status, 202);
+  const HttpResponse again = post_job(port(), kQuickJob, {{"Idempotency-Key", "abc"}});
+  EXPECT_EQ(again.status, 200);
+  EXPECT_EQ(body_json(again)["id"], body_json(first)["id"]);
+  EXPECT_EQ(again.header("location"), first.header("location"));
+  const HttpResponse other = post_job(port(), R"({"name": "other"})", {{"Idempotency-Key", "abc"}});
+  EXPECT_EQ(other.status, 422);
+  const json list = body_json(http(port(), "GET", "/v1/jobs"));
+  EXPECT_EQ(list["jobs"].size(), 1u);
+}
+
+TEST_F(JobsApi, ListPagesNewestFirstWithACursor) {
+  std::vector<std::string> ids;
+  for (int i = 0; i < 5; ++i) ids.push_back(submit(port(), kQuickJob));
+  std::vector<std::string> seen;
+  std::string target = "/v1/jobs?limit=2";
+  for (int page = 0; page < 5; ++page) {
+    const json body = body_json(http(port(), "GET", target));
+    for (const json& j : body["jobs"]) seen.push_back(j["id"]);
+    if (!body.contains("next_cursor")) break;
+    target = "/v1/jobs?limit=2&cursor=" + body["next_cursor"].get<std::string>();
+  }
+  EXPECT_EQ(seen, std::vector<std::string>(ids.rbegin(), ids.rend()));
+  for (const std::string& id : ids) wait_for(port(), id);
+  EXPECT_EQ(body_json(http(port(), "GET", "/v1/jobs?status=succeeded"))["jobs"].size(), 5u);
+  EXPECT_EQ(body_json(http(port(), "GET", "/v1/jobs?status=queued"))["jobs"].size(), 0u);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?status=done").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=0").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?cursor=xyz").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=100000").status, 200);  // capped, not refused
+}
+
+TEST_F(JobsApi, CancelStopsARunningJobAndAQueuedOneAndDeleteRemovesFinishedOnes) {
+  const std::string long_id = submit(port(), kLongJob);
+  ASSERT_EQ(wait_for(port(), long_id, {"running"})["status"], "running");
+  const HttpResponse trace = http(port(), "GET", "/v1/jobs/" + long_id + "/trace");
+  EXPECT_EQ(trace.status, 409);
+  EXPECT_NE(trace.body.find("running"), std::string::npos);
+
+  const HttpResponse cancel = http(port(), "DELETE", "/v1/jobs/" + long_id);
+  EXPECT_EQ(cancel.status, 202);
+  const json canceled =
+      wait_for(port(), long_id, {"canceled", "succeeded", "failed"}, std::chrono::seconds(10));
+  EXPECT_EQ(canceled["status"], "canceled");
+  EXPECT_LT(canceled["progress"].get<double>(), 1.0);
+
+  const HttpResponse deleted = http(port(), "DELETE", "/v1/jobs/" + long_id);
+  EXPECT_EQ(deleted.status, 204);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + long_id).status, 404);
+  EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + long_id).status, 404);
+}
+
+class JobsApiOneWorker : public JobsApi {
+ protected:
+  std::vector<std::string> args() override {
+    return {"--db", dir_.path() + "/smcsim.db", "--workers", "1", "--queue-limit", "2"};
+  }
+};
+
+TEST_F(JobsApiOneWorker, AQueuedJobIsCanceledAtOnceAndAFullQueueIs503) {
+  const std::string long_id = submit(port(), kLongJob);
+  ASSERT_EQ(wait_for(port(), long_id, {"running"})["status"], "running");
+  const std::string queued = submit(port(), kQuickJob);
+  submit(port(), kQuickJob);
+  const HttpResponse full = post_job(port(), kQuickJob);
+  EXPECT_EQ(full.status, 503);
+  EXPECT_FALSE(full.header("retry-after").empty());
+
+  const HttpResponse cancel = http(port(), "DELETE", "/v1/jobs/" + queued);
+  EXPECT_EQ(cancel.status, 200);
+  EXPECT_EQ(body_json(cancel)["status"], "canceled");
+  EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + long_id).status, 202);
+  EXPECT_EQ(wait_for(port(), long_id)["status"], "canceled");
+}
+
+class JobsApiWithToken : public JobsApi {
+ protected:
+  std::vector<std::string> args() override {
+    return {"--db", dir_.path() + "/smcsim.db", "--token", "s3cret"};
+  }
+};
+
+TEST_F(JobsApiWithToken, MutatingRequestsNeedTheBearerToken) {
+  const HttpResponse none = post_job(port(), kQuickJob);
+  EXPECT_EQ(none.status, 401);
+  EXPECT_EQ(none.header("www-authenticate"), "Bearer realm=\"smcsim\"");
+  EXPECT_EQ(post_job(port(), kQuickJob, {{"Authorization", "Bearer s3cre"}}).status, 401);
+  EXPECT_EQ(post_job(port(), kQuickJob, {{"Authorization", "Bearer s3cret!"}}).status, 401);
+  const HttpResponse ok = post_job(port(), kQuickJob, {{"Authorization", "Bearer s3cret"}});
+  ASSERT_EQ(ok.status, 202);
+  const std::string id = body_json(ok)["id"];
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id).status, 200);  // reads stay open
+  EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + id).status, 401);
+}
+
+TEST_F(JobsApi, BoundsWithoutSimulating) {
+  const HttpResponse r = http(port(), "POST", "/v1/bounds", R"({"xi": 1})");
+  ASSERT_EQ(r.status, 200) << r.body;
+  const json b = body_json(r);
+  EXPECT_NEAR(b["m_plus"].get<double>(), 14.3007, 1e-4);
+  EXPECT_NEAR(b["tau0_min"].get<double>(), 138.5, 0.1);
+  EXPECT_EQ(http(port(), "POST", "/v1/bounds", R"({"robot": {"m9": 1}})").status, 400);
+  EXPECT_EQ(http(port(), "POST", "/v1/bounds", R"({"robot": {"l2": -1}})").status, 422);
+}
+
+TEST_F(JobsApi, MetricsOpenApiAndSchemasAreServed) {
+  const std::string id = submit(port(), kQuickJob);
+  wait_for(port(), id);
+  const HttpResponse m = http(port(), "GET", "/metrics");
+  EXPECT_TRUE(m.header("content-type").starts_with("text/plain; version=0.0.4"));
+  for (const char* name :
+       {"smcsim_jobs{status=\"succeeded\"} 1", "smcsim_queue_depth 0",
+        "smcsim_job_run_seconds_count 1",
+        "smcsim_http_requests_total{method=\"POST\",route=\"/v1/jobs\",code=\"202\"} 1"}) {
+    EXPECT_NE(m.body.find(name), std::string::npos) << name << "\n" << m.body;
+  }
+  const json openapi = body_json(http(port(), "GET", "/openapi.json"));
+  EXPECT_EQ(openapi["openapi"], "3.1.0");
+  EXPECT_TRUE(openapi["paths"].contains("/v1/jobs/{id}/trace"));
+  const json schema = body_json(http(port(), "GET", "/v1/schemas/job"));
+  EXPECT_EQ(schema["$schema"], "https://json-schema.org/draft/2020-12/schema");
+  EXPECT_EQ(body_json(http(port(), "GET", "/v1/schemas/job.schema.json")), schema);
+  EXPECT_EQ(http(port(), "GET", "/v1/schemas/nope").status, 404);
+}
+
+}  // namespace
+}  // namespace smcsim::testing

@@ -1,0 +1,148 @@
+// Durability and lifecycle: kill -9, SIGTERM drain, many concurrent clients.
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <csignal>
+#include <thread>
+
+#include "api_util.hpp"
+
+namespace smcsim::testing {
+namespace {
+
+using nlohmann::json;
+
+/// About 2 s of work under sanitizers (2e4 control periods), well under 1 s in Release.
+const char* const kMediumJob =
+    R"({"name": "medium", "trajectory": {"period": 20}, "simulation": {"duration": 20}})";
+
+std::string integrity_check(const std::string& db) {
+  sqlite3* handle = nullptr;
+  if (sqlite3_open_v2(db.c_str(), &handle, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    sqlite3_close(handle);
+    return "cannot open";
+  }
+  std::string result;
+  sqlite3_exec(
+      handle, "PRAGMA integrity_check",
+      [](void* out, int, char** values, char**) {
+        *static_cast<std::string*>(out) += values[0] ? values[0] : "";
+        return 0;
+      },
+      &result, nullptr);
+  sqlite3_close(handle);
+  return result;
+}
+
+TEST(Lifecycle, KillDashNineLosesNoAcceptedJob) {
+  TempDir dir;
+  const std::string db = dir.path() + "/smcsim.db";
+  std::vector<std::string> ids;
+  {
+    ServerProcess server({"--db", db, "--workers", "1"});
+    ids.push_back(submit(server.port(), kMediumJob));
+    ASSERT_EQ(wait_for(server.port(), ids[0], {"running"})["status"], "running");
+    for (int i = 0; i < 4; ++i) ids.push_back(submit(server.port(), kQuickJob));
+    EXPECT_EQ(server.stop(SIGKILL), 128 + SIGKILL);  // one running, four queued
+  }
+  EXPECT_EQ(integrity_check(db), "ok");
+  ServerProcess restarted({"--db", db, "--workers", "2"});
+  for (const std::string& id : ids) {
+    EXPECT_EQ(wait_for(restarted.port(), id)["status"], "succeeded") << id;
+  }
+  const json list = body_json(http(restarted.port(), "GET", "/v1/jobs?limit=500"));
+  EXPECT_EQ(list["jobs"].size(), ids.size());  // nothing duplicated
+}
+
+TEST(Lifecycle, SigtermDrainsRefusesNewWorkAndRequeuesWhatCannotFinish) {
+  TempDir dir;
+  const std::string db = dir.path() + "/smcsim.db";
+  std::string long_id, queued_id;
+  {
+    ServerProcess server({"--db", db, "--workers", "1"});
+    long_id = submit(server.port(), kLongJob);
+    ASSERT_EQ(wait_for(server.port(), long_id, {"running"})["status"], "running");
+    queued_id = submit(server.port(), kQuickJob);
+    ::kill(server.pid(), SIGTERM);
+    // During the grace period the server still answers, but is not ready and takes no jobs.
+    EXPECT_TRUE(wait_until([&] {
+      try {
+        return http(server.port(), "GET", "/readyz").status == 503;
+      } catch (const std::exception&) {
+        return false;
+      }
+    }));
+    try {
+      const HttpResponse refused = post_job(server.port(), kQuickJob);
+      EXPECT_EQ(refused.status, 503);
+      EXPECT_FALSE(refused.header("retry-after").empty());
+    } catch (const std::exception&) {
+      // Already stopped listening: also a refusal.
+    }
+    const auto start = std::chrono::steady_clock::now();
+    EXPECT_EQ(server.stop(SIGTERM), 0) << server.log();
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(10))
+        << "must exit within Docker's stop timeout";
+  }
+  EXPECT_EQ(integrity_check(db), "ok");
+  ServerProcess restarted({"--db", db, "--workers", "1"});
+  // The long job went back to the queue and runs again; the queued one waits behind it.
+  EXPECT_EQ(wait_for(restarted.port(), long_id, {"running"})["status"], "running");
+  EXPECT_EQ(get_job(restarted.port(), queued_id)["status"], "queued");
+  EXPECT_EQ(http(restarted.port(), "DELETE", "/v1/jobs/" + long_id).status, 202);
+  EXPECT_EQ(wait_for(restarted.port(), queued_id)["status"], "succeeded");
+}
+
+TEST(Lifecycle, SigtermLetsAShortRunningJobFinish) {
+  TempDir dir;
+  const std::string db = dir.path() + "/smcsim.db";
+  std::string id;
+  {
+    ServerProcess server({"--db", db});
+    id = submit(server.port(), kMediumJob);
+    ASSERT_EQ(wait_for(server.port(), id, {"running"})["status"], "running");
+    EXPECT_EQ(server.stop(SIGTERM), 0);
+  }
+  ServerProcess restarted({"--db", db});
+  EXPECT_EQ(get_job(restarted.port(), id)["status"], "succeeded");
+}
+
+TEST(Lifecycle, FiftyConcurrentClientsAreAllAcceptedOrRefusedNoneLostOrDuplicated) {
+  TempDir dir;
+  ServerProcess server({"--db", dir.path() + "/smcsim.db", "--queue-limit", "20"});
+  constexpr int kClients = 50;
+  std::vector<int> status(kClients, 0);
+  std::vector<std::string> ids(kClients);
+  std::vector<std::thread> clients;
+  for (int i = 0; i < kClients; ++i) {
+    clients.emplace_back([&, i] {
+      try {
+        const HttpResponse r = post_job(server.port(), kQuickJob);
+        status[static_cast<std::size_t>(i)] = r.status;
+        if (r.status == 202) ids[static_cast<std::size_t>(i)] = body_json(r)["id"];
+      } catch (const std::exception&) {
+        status[static_cast<std::size_t>(i)] = -1;
+      }
+    });
+  }
+  for (std::thread& t : clients) t.join();
+  std::set<std::string> accepted;
+  for (int i = 0; i < kClients; ++i) {
+    const int s = status[static_cast<std::size_t>(i)];
+    EXPECT_TRUE(s == 202 || s == 503) << "client " << i << " got " << s;
+    if (s == 202) accepted.insert(ids[static_cast<std::size_t>(i)]);
+  }
+  EXPECT_EQ(accepted.size(),
+            static_cast<std::size_t>(std::count(status.begin(), status.end(), 202)));
+  for (const std::string& id : accepted) {
+    EXPECT_EQ(wait_for(server.port(), id)["status"], "succeeded");
+  }
+  const json list = body_json(http(server.port(), "GET", "/v1/jobs?limit=500"));
+  std::set<std::string> stored;
+  for (const json& j : list["jobs"]) stored.insert(j["id"]);
+  EXPECT_EQ(stored, accepted);
+  EXPECT_EQ(list["jobs"].size(), accepted.size());
+}
+
+}  // namespace
+}  // namespace smcsim::testing
