@@ -9,11 +9,13 @@ target_link_libraries(smcsim_api_harness PUBLIC GTest::gtest nlohmann_json::nloh
 smcsim_target_warnings(smcsim_api_harness)
 
 smcsim_add_suite(smcsim_api_tests
-  SOURCES health_test.cpp jobs_test.cpp lifecycle_test.cpp schema_corpus_test.cpp
+  SOURCES health_test.cpp jobs_test.cpp lifecycle_test.cpp readme_test.cpp
+          schema_corpus_test.cpp
   LIBS smcsim_api_harness SQLite::SQLite3)
 add_dependencies(smcsim_api_tests smcsim)
 target_compile_definitions(smcsim_api_tests PRIVATE
-  SMCSIM_SCHEMA_CORPUS="${PROJECT_SOURCE_DIR}/tests/schema/corpus.json")
+  SMCSIM_SCHEMA_CORPUS="${PROJECT_SOURCE_DIR}/tests/schema/corpus.json"
+  SMCSIM_README="${PROJECT_SOURCE_DIR}/README.md")
 
 # The same corpus against the JSON Schemas, with Debian's python3-jsonschema (not a pyenv or
 # virtualenv python that may lack it).

@@ -31,7 +31,8 @@ TEST(SchemaCorpus, ServerAgreesWithTheSchemaOnEveryCase) {
       EXPECT_TRUE(r.status == 202 || r.status == 200 || r.status == 422)
           << c["name"] << ": " << r.status << " " << r.body.substr(0, 300);
     }
-    if (r.status == 202) http(server.port(), "DELETE", "/v1/jobs/" + body_json(r)["id"].get<std::string>());
+    if (r.status == 202)
+      http(server.port(), "DELETE", "/v1/jobs/" + body_json(r)["id"].get<std::string>());
   }
   EXPECT_GE(valid, 15);
 }
