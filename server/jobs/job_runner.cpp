@@ -26,6 +26,8 @@ JobRunner::JobRunner(JobStore& store, Metrics& metrics, int workers)
   const std::vector<std::string> pending = store_.recover();
   queue_.assign(pending.begin(), pending.end());
   if (!pending.empty()) log_line("recovered " + std::to_string(pending.size()) + " queued jobs");
+  // Counted before they start, so /readyz right after start-up does not race the threads.
+  alive_ = workers;
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
 }
 
@@ -89,7 +91,6 @@ void JobRunner::stop(std::chrono::milliseconds grace) {
 }
 
 void JobRunner::work() {
-  ++alive_;
   while (true) {
     std::string id;
     std::shared_ptr<Running> running;

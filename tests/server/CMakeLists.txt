@@ -1,5 +1,6 @@
 smcsim_add_suite(smcsim_server_tests
   SOURCES
+    app_test.cpp
     config_test.cpp
     job_spec_test.cpp
     job_store_test.cpp
