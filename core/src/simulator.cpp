@@ -155,7 +155,11 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
                        " rad/s or a non-finite state (gains too high for control_period?)";
       break;
     }
-    if (k > 0) d = desired_state(nominal, scenario.trajectory, t);
+    if (k > 0) {
+      const double previous_qd1 = d.q[0];
+      d = desired_state(nominal, scenario.trajectory, t);
+      d.q[0] = unwrap_angle(d.q[0], previous_qd1);
+    }
     const ControlOutput u = control(scenario.controller, nominal, controller_state, q, dq, d, ts);
     const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario.torque_limit);
     if (k % o.record_every == 0 || k == steps) {

@@ -138,6 +138,11 @@ void cartesian_target(const Trajectory& trajectory, double t, Eigen::Vector2d& x
       trajectory);
 }
 
+double unwrap_angle(double angle, double reference) {
+  constexpr double kTwoPi = 2.0 * std::numbers::pi;
+  return angle + kTwoPi * std::round((reference - angle) / kTwoPi);
+}
+
 DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t) {
   DesiredState d;
   cartesian_target(trajectory, t, d.x, d.dx, d.ddx);

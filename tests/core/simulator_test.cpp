@@ -2,9 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "smcsim/errors.hpp"
+#include "smcsim/integrator.hpp"
 
 namespace smcsim {
 namespace {
@@ -233,6 +235,59 @@ TEST(Simulator, ValidationNamesTheOffendingField) {
   EXPECT_EQ(input_error_path(s), "/simulation/substeps");
   EXPECT_EQ(input_error_path(paper()), "");
   EXPECT_THROW(simulate(s), InputError);
+}
+
+}  // namespace
+}  // namespace smcsim
+
+namespace smcsim {
+namespace {
+
+TEST(Simulator, MatchesAStraightforwardReferenceLoopForASmoothLaw) {
+  // An independent re-implementation: ZOH, RK4 with std::sin/cos in every stage, q_d from
+  // desired_state. Computed torque is smooth, so the two agree to round-off growth only.
+  Scenario s;
+  s.controller = ComputedTorque{};
+  s.simulation.q0 = Eigen::Vector2d(0.3, 0.7);  // start off the path: a real transient
+  const Result r = simulate(s);
+  ASSERT_EQ(r.outcome, Outcome::kSucceeded);
+  const ArmModel& m = s.robot;
+  Eigen::Matrix<double, 4, 1> x;
+  x << *s.simulation.q0, desired_state(m, s.trajectory, 0.0).dq;
+  ControllerState cs;
+  const double ts = s.simulation.control_period, h = ts / s.simulation.substeps;
+  double worst = 0.0;
+  for (std::int64_t k = 0; k <= s.control_steps(); ++k) {
+    const double t = static_cast<double>(k) * ts;
+    const auto kk = static_cast<std::size_t>(k);
+    worst = std::max({worst, std::abs(x[0] - r.trace[Channel::kQ1][kk]),
+                      std::abs(x[1] - r.trace[Channel::kQ2][kk])});
+    const DesiredState d = desired_state(m, s.trajectory, t);
+    const Eigen::Vector2d tau = control(s.controller, m, cs, x.head<2>(), x.tail<2>(), d, ts).tau;
+    const auto f = [&](double, const Eigen::Matrix<double, 4, 1>& y) {
+      Eigen::Matrix<double, 4, 1> dy;
+      dy << y.tail<2>(),
+          forward_dynamics(m, Eigen::Vector2d(y.head<2>()), Eigen::Vector2d(y.tail<2>()), tau);
+      return dy;
+    };
+    for (int i = 0; i < s.simulation.substeps; ++i) x = rk4_step(f, t + i * h, x, h);
+  }
+  EXPECT_LT(worst, 1e-10);  // measured ~1e-14; both are exact to round-off
+}
+
+TEST(Simulator, FollowsAPathAcrossTheNegativeXAxisWithoutAJumpInQd1) {
+  // atan2 wraps at ±π where the tip crosses the negative x axis; q_d1 must not jump by 2π.
+  Scenario s;
+  s.trajectory = Circle{{-1.0, 0.2}, 0.5, 5.0, Elbow::kDown};
+  const Result r = simulate(s);
+  ASSERT_EQ(r.outcome, Outcome::kSucceeded) << r.message;
+  const auto& qd1 = r.trace[Channel::kQd1];
+  double largest_step = 0.0;
+  for (std::size_t k = 1; k < qd1.size(); ++k) {
+    largest_step = std::max(largest_step, std::abs(qd1[k] - qd1[k - 1]));
+  }
+  EXPECT_LT(largest_step, 0.01);  // ~1 rad/s x 1 ms at most along this path
+  EXPECT_LT(r.metrics.rms_ee_error, 5e-3);
 }
 
 }  // namespace
