@@ -1,4 +1,5 @@
 // smcsim: flags and environment -> Config, wiring, signal handling.
+#include <malloc.h>
 #include <pthread.h>
 #include <csignal>
 #include <cstdio>
@@ -41,6 +42,12 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (config.healthcheck_url) return run_healthcheck(*config.healthcheck_url);
+
+  // Every job allocates its trace (680 kB for the paper scenario) and frees it once stored. By
+  // default glibc hands the freed top of the heap back to the kernel each time, and the next
+  // job page-faults it in again: 2.0 of the 5.1 ms BM_PaperScenario takes on this machine
+  // (3.1 ms with MALLOC_TRIM_THRESHOLD_ set like this). Keep up to 128 MiB for reuse.
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
 
   // Block the stop signals in every thread; one thread waits for them with sigwait, so no
   // work happens in a signal handler.

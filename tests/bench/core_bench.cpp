@@ -1,6 +1,7 @@
 // Release-build performance targets of the core (issue 3): the paper scenario in under 2 ms on
 // one core, about 25 ns per RK4 stage. Run with `make bench`.
 #include <benchmark/benchmark.h>
+#include <malloc.h>
 
 #include "smcsim/arm.hpp"
 #include "smcsim/controllers.hpp"
@@ -28,6 +29,21 @@ void BM_PaperScenario(benchmark::State& state) {
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_PaperScenario)->Unit(benchmark::kMillisecond);
+
+// The same with the heap setting the server uses (mallopt M_TRIM_THRESHOLD, server/main.cpp):
+// freed trace memory is kept for the next run instead of being page-faulted in again.
+void BM_PaperScenarioServerHeap(benchmark::State& state) {
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  const Scenario scenario;
+  for (auto _ : state) {
+    Result r = simulate(scenario);
+    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
+  }
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024);  // glibc's default, for the benchmarks after this one
+  state.SetItemsProcessed(state.iterations() * scenario.control_steps() *
+                          scenario.simulation.substeps);
+}
+BENCHMARK(BM_PaperScenarioServerHeap)->Unit(benchmark::kMillisecond);
 
 void BM_ForwardDynamics(benchmark::State& state) {
   const ArmModel model;
