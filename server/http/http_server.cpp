@@ -76,6 +76,13 @@ struct HttpServer::Impl {
 HttpServer::HttpServer(const Config& config, const Router& router)
     : impl_(std::make_unique<Impl>(config, router)) {
   httplib::Server& s = impl_->server;
+  // httplib's default also sets SO_REUSEPORT, which lets a second smcsim bind the same port
+  // and silently share its connections (and split jobs between two databases). Keep only
+  // SO_REUSEADDR, so that a restart can rebind at once and a port in use is an error.
+  s.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
   s.set_payload_max_length(config.max_body);
   s.set_read_timeout(10, 0);
   s.set_write_timeout(10, 0);

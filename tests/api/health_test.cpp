@@ -45,3 +45,20 @@ TEST(Health, CreatesTheDatabaseDirectory) {
 
 }  // namespace
 }  // namespace smcsim::testing
+
+namespace smcsim::testing {
+namespace {
+
+TEST(Health, ASecondServerOnAPortInUseFailsInsteadOfSharingIt) {
+  TempDir dir;
+  ServerProcess first({"--db", dir.path() + "/a.db"});
+  // timeout: were the port shared, the second server would keep running.
+  const std::string command = "timeout 10 " + std::string(SMCSIM_BINARY) +
+                              " --host 127.0.0.1 --port " + std::to_string(first.port()) +
+                              " --db " + dir.path() + "/b.db > /dev/null 2>&1";
+  EXPECT_NE(std::system(command.c_str()), 0);
+  EXPECT_EQ(http(first.port(), "GET", "/healthz").status, 200);
+}
+
+}  // namespace
+}  // namespace smcsim::testing
