@@ -20,6 +20,13 @@ configure_file(schemas.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp @ONLY)
 set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp PROPERTIES
   COMPILE_OPTIONS "-Wno-overlength-strings")
 
+# The SVG plots: core and the standard library only, so the benchmarks can link them alone.
+add_library(smcsim_plots STATIC plots/chart.cpp plots/plots.cpp)
+add_library(smcsim::plots ALIAS smcsim_plots)
+target_include_directories(smcsim_plots PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(smcsim_plots PUBLIC smcsim::core)
+smcsim_target_warnings(smcsim_plots)
+
 # Everything but main() and the transport, so tests can drive handlers without a socket.
 add_library(smcsim_service STATIC
   api/http_types.cpp
@@ -38,7 +45,7 @@ add_library(smcsim_service STATIC
 )
 add_library(smcsim::service ALIAS smcsim_service)
 target_include_directories(smcsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(smcsim_service PUBLIC smcsim::core nlohmann_json::nlohmann_json
+target_link_libraries(smcsim_service PUBLIC smcsim::core smcsim::plots nlohmann_json::nlohmann_json
                                             SQLite::SQLite3 Threads::Threads)
 target_compile_definitions(smcsim_service PUBLIC SMCSIM_VERSION="${PROJECT_VERSION}")
 smcsim_target_warnings(smcsim_service)

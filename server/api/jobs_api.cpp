@@ -14,8 +14,10 @@
 #include "jobs/job_spec.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
+#include "plots/plots.hpp"
 #include "schemas.hpp"
 #include "smcsim/bounds.hpp"
+#include "smcsim/controllers.hpp"
 #include "store/job_store.hpp"
 
 namespace smcsim::server {
@@ -123,6 +125,64 @@ JobRecord find_job(Services& s, const std::string& id) {
   std::optional<JobRecord> r = s.store.find(id);
   if (!r) throw ApiError(404, "", "no job with id '" + id + "'");
   return *r;
+}
+
+// --- immutable results: ETag and caching ------------------------------------------------------
+
+// A finished job's results never change, so a strong validator can be derived from what was
+// asked (path, query, Accept) and the job's identity and finish time, without rendering.
+std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& request) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
+  const auto mix = [&h](std::string_view text) {
+    for (const char c : text) {
+      h ^= static_cast<unsigned char>(c);
+      h *= 1099511628211ull;
+    }
+    h ^= 0xff;
+    h *= 1099511628211ull;
+  };
+  for (const JobRecord* job : jobs) {
+    mix(job->id);
+    mix(job->finished_at.value_or(""));
+  }
+  mix(request.path);
+  for (const auto& [name, value] : request.query) {
+    mix(name);
+    mix(value);
+  }
+  mix(request.header("Accept").value_or(""));
+  char buffer[20];
+  std::snprintf(buffer, sizeof buffer, "%016llx", static_cast<unsigned long long>(h));
+  return "\"" + std::string(buffer) + "\"";
+}
+
+bool if_none_match(const Request& request, const std::string& etag) {
+  const std::optional<std::string> header = request.header("If-None-Match");
+  if (!header) return false;
+  std::size_t start = 0;
+  while (start < header->size()) {
+    const std::size_t comma = std::min(header->find(',', start), header->size());
+    std::string tag = header->substr(start, comma - start);
+    tag.erase(0, tag.find_first_not_of(' '));
+    tag.erase(tag.find_last_not_of(' ') + 1);
+    if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);  // If-None-Match compares weakly
+    if (tag == "*" || tag == etag) return true;
+    start = comma + 1;
+  }
+  return false;
+}
+
+Response& immutable(Response& r, const std::string& etag) {
+  r.set_header("ETag", etag);
+  r.set_header("Cache-Control", "public, max-age=31536000, immutable");
+  return r;
+}
+
+Response not_modified(const std::string& etag) {
+  Response r;
+  r.status = 304;
+  r.content_type.clear();
+  return immutable(r, etag);
 }
 
 // --- handlers ----------------------------------------------------------------------------------
@@ -268,10 +328,13 @@ Response get_trace(Services& s, const Request& request) {
       start = comma + 1;
     }
   }
+  const std::string etag = etag_for({&job}, request);
+  if (if_none_match(request, etag)) return not_modified(etag);
   const std::optional<StoredTrace> trace = s.store.trace(id, channels);
   if (!trace) throw ApiError(404, "", "job " + id + " has no stored trace");
 
   Response r;
+  immutable(r, etag);
   std::string& out = r.body;
   const std::size_t n = static_cast<std::size_t>(trace->samples);
   out.reserve(n * trace->channels.size() * 20 + 256);
@@ -303,6 +366,168 @@ Response get_trace(Services& s, const Request& request) {
   }
   out += "}}";
   return r;
+}
+
+// --- plots -------------------------------------------------------------------------------------
+
+Trace load_trace(Services& s, const JobRecord& job) {
+  std::optional<StoredTrace> stored = s.store.trace(job.id, {});
+  if (!stored) throw ApiError(404, "", "job " + job.id + " has no stored trace");
+  Trace trace;
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    trace.columns[c] = std::move(stored->channels[c].second);
+  }
+  return trace;
+}
+
+std::string short_number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3g", v);
+  return buffer;
+}
+
+plots::PlotContext plot_context(const JobRecord& job) {
+  const JobSpec spec = parse_job_spec(json::parse(job.spec));
+  const Scenario& sc = spec.scenario;
+  plots::PlotContext ctx;
+  const json metrics = optional_json(job.metrics);
+  const json bounds = optional_json(job.bounds);
+  const std::string type = json::parse(job.spec)["controller"]["type"];
+  ctx.title = job.name ? *job.name : type + " " + job.id.substr(0, 8);
+  ctx.l1 = sc.robot.l1;
+  ctx.l2 = sc.robot.l2;
+  const Eigen::Vector2d c = sliding_gains(sc.controller);
+  ctx.c = std::array<double, 2>{c[0], c[1]};
+  if (sc.torque_limit) {
+    ctx.torque_ref = std::array<double, 2>{(*sc.torque_limit)[0], (*sc.torque_limit)[1]};
+    ctx.torque_ref_name = "limit";
+  } else if (const auto* u = std::get_if<UnitVector>(&sc.controller)) {
+    ctx.torque_ref = std::array<double, 2>{u->tau0, u->tau0};
+  } else if (const auto* cw = std::get_if<Componentwise>(&sc.controller)) {
+    ctx.torque_ref = std::array<double, 2>{cw->tau0[0], cw->tau0[1]};
+  }
+  ctx.reach_threshold = sc.simulation.reach_threshold;
+  if (metrics.is_object()) {
+    if (metrics["reaching_time"].is_number())
+      ctx.reaching_time = metrics["reaching_time"].get<double>();
+    ctx.key_metrics.push_back(type);
+    ctx.key_metrics.push_back("rms tip error " +
+                              short_number(1e3 * metrics["rms_ee_error"].get<double>()) + " mm");
+    ctx.key_metrics.push_back("max |tau| " + short_number(metrics["max_abs_tau"].get<double>()) +
+                              " N·m");
+    ctx.key_metrics.push_back("torque variation " +
+                              short_number(metrics["torque_variation"].get<double>()) + " N·m/s");
+  }
+  if (bounds.is_object()) {
+    ctx.key_metrics.push_back("tau0_min " + short_number(bounds["tau0_min"].get<double>()) +
+                              " N·m");
+  }
+  return ctx;
+}
+
+int size_param(const Request& request, const char* name, int fallback) {
+  const std::optional<std::string> text = request.query_param(name);
+  if (!text) return fallback;
+  int v = 0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+  if (ec != std::errc() || end != text->data() + text->size() || v < plots::kMinSize ||
+      v > plots::kMaxSize) {
+    throw ApiError(400, "",
+                   std::string(name) + " must be an integer in [" +
+                       std::to_string(plots::kMinSize) + ", " + std::to_string(plots::kMaxSize) +
+                       "] px, got '" + *text + "'",
+                   {{std::string("/") + name, "out of range"}});
+  }
+  return v;
+}
+
+std::string list_of(std::span<const std::string_view> names) {
+  std::string out;
+  for (const std::string_view n : names) out += (out.empty() ? "" : ", ") + std::string(n);
+  return out;
+}
+
+Response svg_response(std::string body, const std::string& etag) {
+  Response r;
+  r.content_type = "image/svg+xml";
+  r.body = std::move(body);
+  return immutable(r, etag);
+}
+
+Response get_plot(Services& s, const Request& request) {
+  const JobRecord job = find_job(s, request.param("id"));
+  std::string kind = request.param("kind");
+  const bool svg = kind.size() > 4 && kind.ends_with(".svg");
+  if (svg) kind.resize(kind.size() - 4);
+  if (!svg || std::find(plots::kPlotKinds.begin(), plots::kPlotKinds.end(), kind) ==
+                  plots::kPlotKinds.end()) {
+    throw ApiError(404, "",
+                   "no plot '" + request.param("kind") + "'; plots are " +
+                       list_of(plots::kPlotKinds) + " (as {kind}.svg)");
+  }
+  if (job.status != kSucceeded) {
+    throw ApiError(409, "",
+                   "job " + job.id + " is " + job.status + ": plots exist only for succeeded jobs");
+  }
+  const bool dashboard = kind == "dashboard";
+  const int width =
+      size_param(request, "width", dashboard ? plots::kDashboardWidth : plots::kDefaultWidth);
+  const int height =
+      size_param(request, "height", dashboard ? plots::kDashboardHeight : plots::kDefaultHeight);
+  const std::string scale = request.query_param("scale").value_or("linear");
+  if (scale != "linear" && scale != "log") {
+    throw ApiError(400, "", "scale must be linear or log, got '" + scale + "'",
+                   {{"/scale", "must be linear or log"}});
+  }
+  const std::string etag = etag_for({&job}, request);
+  if (if_none_match(request, etag)) return not_modified(etag);
+  const Trace trace = load_trace(s, job);
+  return svg_response(
+      plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
+}
+
+Response get_compare(Services& s, const Request& request) {
+  const std::string kind = request.query_param("kind").value_or("workspace");
+  if (std::find(plots::kCompareKinds.begin(), plots::kCompareKinds.end(), kind) ==
+      plots::kCompareKinds.end()) {
+    throw ApiError(400, "", "kind must be one of " + list_of(plots::kCompareKinds),
+                   {{"/kind", "unknown kind '" + kind + "'"}});
+  }
+  std::vector<std::string> ids;
+  const std::string list = request.query_param("jobs").value_or("");
+  for (std::size_t start = 0; start < list.size();) {
+    const std::size_t comma = std::min(list.find(',', start), list.size());
+    if (comma > start) ids.push_back(list.substr(start, comma - start));
+    start = comma + 1;
+  }
+  if (ids.empty() || ids.size() > 8) {
+    throw ApiError(
+        400, "",
+        "jobs must list 1 to 8 job ids separated by commas, got " + std::to_string(ids.size()),
+        {{"/jobs", "1 to 8 ids"}});
+  }
+  std::vector<JobRecord> jobs;
+  for (const std::string& id : ids) {
+    jobs.push_back(find_job(s, id));
+    if (jobs.back().status != kSucceeded) {
+      throw ApiError(
+          409, "",
+          "job " + id + " is " + jobs.back().status + ": only succeeded jobs can be compared");
+    }
+  }
+  const int width = size_param(request, "width", plots::kDefaultWidth);
+  const int height = size_param(request, "height", plots::kDefaultHeight);
+  std::vector<const JobRecord*> refs;
+  for (const JobRecord& j : jobs) refs.push_back(&j);
+  const std::string etag = etag_for(refs, request);
+  if (if_none_match(request, etag)) return not_modified(etag);
+  std::vector<Trace> traces;
+  traces.reserve(jobs.size());
+  std::vector<plots::CompareItem> items;
+  for (const JobRecord& j : jobs) traces.push_back(load_trace(s, j));
+  for (std::size_t i = 0; i < jobs.size(); ++i)
+    items.push_back({&traces[i], plot_context(jobs[i])});
+  return svg_response(plots::render_compare(kind, items, width, height), etag);
 }
 
 Response post_bounds(const Request& request) {
@@ -346,6 +571,9 @@ void add_routes(Router& router, Services& s) {
   router.add("GET", "/v1/jobs/{id}", [&s](const Request& r) { return get_job(s, r); });
   router.add("DELETE", "/v1/jobs/{id}", [&s](const Request& r) { return delete_job(s, r); });
   router.add("GET", "/v1/jobs/{id}/trace", [&s](const Request& r) { return get_trace(s, r); });
+  router.add("GET", "/v1/jobs/{id}/plots/{kind}",
+             [&s](const Request& r) { return get_plot(s, r); });
+  router.add("GET", "/v1/plots/compare.svg", [&s](const Request& r) { return get_compare(s, r); });
   router.add("POST", "/v1/bounds", post_bounds);
   router.add("GET", "/v1/schemas/{name}", get_schema);
   router.add("GET", "/openapi.json", [](const Request&) {

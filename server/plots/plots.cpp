@@ -1,0 +1,326 @@
+#include "plots/plots.hpp"
+
+#include <cmath>
+#include <numbers>
+
+#include "plots/chart.hpp"
+
+namespace smcsim::plots {
+namespace {
+
+using C = Channel;
+
+std::vector<double> combine(const Trace& tr, C a, C b, double sign_b) {
+  const auto x = tr[a], y = tr[b];
+  std::vector<double> out(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) out[i] = x[i] + sign_b * y[i];
+  return out;
+}
+
+std::vector<double> tip_error(const Trace& tr) {
+  const auto x = tr[C::kX], y = tr[C::kY], xd = tr[C::kXd], yd = tr[C::kYd];
+  std::vector<double> out(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) out[i] = std::hypot(xd[i] - x[i], yd[i] - y[i]);
+  return out;
+}
+
+std::vector<double> norm2(std::span<const double> a, std::span<const double> b) {
+  std::vector<double> out(a.size());
+  for (std::size_t i = 0; i < a.size(); ++i) out[i] = std::hypot(a[i], b[i]);
+  return out;
+}
+
+std::vector<double> absolute(std::vector<double> v) {
+  for (double& x : v) x = std::abs(x);
+  return v;
+}
+
+// A time series decimated to the pixel columns of a panel `width` wide.
+Series timeline(const Trace& tr, std::span<const double> y, double width, std::string name,
+                const char* colour, bool dashed = false) {
+  const auto t = tr[C::kT];
+  const double t0 = t.empty() ? 0.0 : t.front(), t1 = t.empty() ? 1.0 : t.back();
+  Series s;
+  s.name = std::move(name);
+  s.colour = colour;
+  s.dashed = dashed;
+  s.points = decimate_columns(t, y, t0, t1, static_cast<std::size_t>(std::max(50.0, width - 80)));
+  return s;
+}
+
+Series circle_arc(double radius) {
+  Series s;
+  for (int k = 0; k <= 360; ++k) {
+    const double a = 2.0 * std::numbers::pi * k / 360.0;
+    s.points.push_back({radius * std::cos(a), radius * std::sin(a)});
+  }
+  s.width = 1.0;
+  s.dashed = true;
+  return s;
+}
+
+Chart workspace_chart(const std::vector<const Trace*>& traces,
+                      const std::vector<const PlotContext*>& contexts) {
+  Chart c;
+  c.title = "Tip path";
+  c.x_label = "x (m)";
+  c.y_label = "y (m)";
+  c.equal_aspect = true;
+  c.tight_x = false;
+  const PlotContext& first = *contexts.front();
+  c.background.push_back(circle_arc(first.l1 + first.l2));
+  if (first.l1 != first.l2) c.background.push_back(circle_arc(std::abs(first.l1 - first.l2)));
+  const Trace& t0 = *traces.front();
+  Series desired;
+  desired.name = "desired";
+  desired.colour = kPalette[6];
+  desired.dashed = true;
+  desired.points = decimate_path(t0[C::kXd], t0[C::kYd], 1500);
+  c.series.push_back(desired);
+  for (std::size_t i = 0; i < traces.size(); ++i) {
+    Series actual;
+    actual.name = traces.size() == 1 ? "actual" : contexts[i]->title;
+    actual.colour = kPalette[i % 6];
+    actual.markers = true;
+    actual.points = decimate_path((*traces[i])[C::kX], (*traces[i])[C::kY], 1500);
+    c.series.push_back(std::move(actual));
+  }
+  return c;
+}
+
+Chart joint_chart(const Trace& tr, int joint, double width) {
+  Chart c;
+  c.title = joint == 0 ? "Joint 1" : "Joint 2";
+  c.x_label = "t (s)";
+  c.y_label = joint == 0 ? "q1 (rad)" : "q2 (rad)";
+  c.series.push_back(timeline(tr, tr[joint == 0 ? C::kQd1 : C::kQd2], width,
+                              joint == 0 ? "q1 desired" : "q2 desired", kPalette[6], true));
+  c.series.push_back(timeline(tr, tr[joint == 0 ? C::kQ1 : C::kQ2], width, joint == 0 ? "q1" : "q2",
+                              kPalette[joint == 0 ? 0 : 1]));
+  return c;
+}
+
+Chart joint_error_chart(const Trace& tr, double width, bool log) {
+  Chart c;
+  c.title = "Joint tracking error";
+  c.x_label = "t (s)";
+  c.y_label = log ? "|q_d - q| (rad)" : "q_d - q (rad)";
+  c.log_y = log;
+  std::vector<double> e1 = combine(tr, C::kQd1, C::kQ1, -1.0);
+  std::vector<double> e2 = combine(tr, C::kQd2, C::kQ2, -1.0);
+  if (log) {
+    e1 = absolute(std::move(e1));
+    e2 = absolute(std::move(e2));
+  }
+  c.series.push_back(timeline(tr, e1, width, "joint 1", kPalette[0]));
+  c.series.push_back(timeline(tr, e2, width, "joint 2", kPalette[1]));
+  return c;
+}
+
+Chart tip_error_chart(const std::vector<const Trace*>& traces,
+                      const std::vector<const PlotContext*>& contexts, double width, bool log) {
+  Chart c;
+  c.title = "Tip tracking error";
+  c.x_label = "t (s)";
+  c.y_label = "||x_d - x|| (m)";
+  c.log_y = log;
+  for (std::size_t i = 0; i < traces.size(); ++i) {
+    const std::vector<double> e = tip_error(*traces[i]);
+    c.series.push_back(timeline(*traces[i], e, width,
+                                traces.size() == 1 ? "tip" : contexts[i]->title,
+                                kPalette[traces.size() == 1 ? 2 : i % 6]));
+  }
+  return c;
+}
+
+Chart torque_chart(const Trace& tr, const PlotContext& ctx, int joint, double width,
+                   const std::string& name = "") {
+  Chart c;
+  c.title = joint == 0 ? "Torque, joint 1" : "Torque, joint 2";
+  c.x_label = "t (s)";
+  c.y_label = joint == 0 ? "tau1 (N·m)" : "tau2 (N·m)";
+  // Chattering must look like chattering: thin lines, every column's extremes kept.
+  Series s =
+      timeline(tr, tr[joint == 0 ? C::kTau1 : C::kTau2], width,
+               name.empty() ? (joint == 0 ? "tau1" : "tau2") : name, kPalette[joint == 0 ? 0 : 1]);
+  s.width = 0.8;
+  c.series.push_back(std::move(s));
+  if (ctx.torque_ref) {
+    const double v = (*ctx.torque_ref)[static_cast<std::size_t>(joint)];
+    c.ref_lines.push_back({v, "+" + ctx.torque_ref_name});
+    c.ref_lines.push_back({-v, "-" + ctx.torque_ref_name});
+  }
+  return c;
+}
+
+Chart sliding_chart(const Trace& tr, const PlotContext& ctx, double width, bool log) {
+  Chart c;
+  c.title = "Sliding variable";
+  c.x_label = "t (s)";
+  c.y_label = "s (rad/s)";
+  c.log_y = log;
+  if (log) {
+    c.series.push_back(timeline(tr,
+                                absolute(std::vector<double>(tr[C::kS1].begin(), tr[C::kS1].end())),
+                                width, "|s1|", kPalette[0]));
+    c.series.push_back(timeline(tr,
+                                absolute(std::vector<double>(tr[C::kS2].begin(), tr[C::kS2].end())),
+                                width, "|s2|", kPalette[1]));
+  } else {
+    c.series.push_back(timeline(tr, tr[C::kS1], width, "s1", kPalette[0]));
+    c.series.push_back(timeline(tr, tr[C::kS2], width, "s2", kPalette[1]));
+  }
+  c.series.push_back(timeline(tr, norm2(tr[C::kS1], tr[C::kS2]), width, "||s||", kPalette[6]));
+  c.ref_lines.push_back({ctx.reach_threshold, "reach threshold"});
+  if (ctx.reaching_time) {
+    c.ref_lines.push_back({*ctx.reaching_time, "reached", true});
+  }
+  return c;
+}
+
+Chart phase_chart(const Trace& tr, const PlotContext& ctx, int joint) {
+  Chart c;
+  c.title = joint == 0 ? "Phase plane, joint 1" : "Phase plane, joint 2";
+  c.x_label = joint == 0 ? "q_e1 (rad)" : "q_e2 (rad)";
+  c.y_label = joint == 0 ? "q_e1' (rad/s)" : "q_e2' (rad/s)";
+  c.tight_x = false;
+  const std::vector<double> e =
+      joint == 0 ? combine(tr, C::kQd1, C::kQ1, -1.0) : combine(tr, C::kQd2, C::kQ2, -1.0);
+  const std::vector<double> de =
+      joint == 0 ? combine(tr, C::kDqd1, C::kDq1, -1.0) : combine(tr, C::kDqd2, C::kDq2, -1.0);
+  Series s;
+  s.name = "trajectory";
+  s.colour = kPalette[joint == 0 ? 0 : 1];
+  s.width = 1.0;
+  s.markers = true;
+  s.points = decimate_path(e, de, 1500);
+  if (ctx.c) {
+    double lo = 0.0, hi = 0.0;
+    for (const double v : e) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+    const double span = std::max(hi - lo, 1e-9);
+    const double slope = (*ctx.c)[static_cast<std::size_t>(joint)];
+    Series line;
+    line.name = "sliding line q_e' = -c q_e";
+    line.colour = "#666666";
+    line.width = 1.0;
+    line.dashed = true;
+    line.fit = false;
+    for (const double v : {lo - span, hi + span}) line.points.push_back({v, -slope * v});
+    c.series.push_back(std::move(s));
+    c.series.push_back(std::move(line));
+  } else {
+    c.series.push_back(std::move(s));
+  }
+  return c;
+}
+
+std::string header(const PlotContext& ctx, double width) {
+  std::string out = "<text x=\"" + std::to_string(static_cast<int>(width / 2)) +
+                    "\" y=\"24\" text-anchor=\"middle\" font-size=\"17\" font-weight=\"bold\" "
+                    "fill=\"#111\">" +
+                    xml_escape(ctx.title) + "</text>\n";
+  std::string metrics;
+  for (const std::string& m : ctx.key_metrics) metrics += (metrics.empty() ? "" : "   ") + m;
+  out += "<text x=\"" + std::to_string(static_cast<int>(width / 2)) +
+         "\" y=\"44\" text-anchor=\"middle\" font-size=\"12\" fill=\"#333\">" +
+         xml_escape(metrics) + "</text>\n";
+  return out;
+}
+
+// Charts stacked vertically over the whole width.
+std::string stack(const std::vector<Chart>& charts, double width, double height) {
+  std::string out;
+  const double h = height / static_cast<double>(charts.size());
+  for (std::size_t i = 0; i < charts.size(); ++i) {
+    out += render_chart(charts[i], 0, h * static_cast<double>(i), width, h);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string render_plot(std::string_view kind, const Trace& tr, const PlotContext& ctx, int width,
+                        int height, bool log_scale) {
+  const double w = width, h = height;
+  const std::vector<const Trace*> traces{&tr};
+  const std::vector<const PlotContext*> contexts{&ctx};
+  std::string body;
+  std::string title = ctx.title + ": " + std::string(kind);
+  if (kind == "workspace") {
+    body = render_chart(workspace_chart(traces, contexts), 0, 0, w, h);
+  } else if (kind == "joints") {
+    body = stack({joint_chart(tr, 0, w), joint_chart(tr, 1, w)}, w, h);
+  } else if (kind == "errors") {
+    body = stack(
+        {joint_error_chart(tr, w, log_scale), tip_error_chart(traces, contexts, w, log_scale)}, w,
+        h);
+  } else if (kind == "torques") {
+    body = stack({torque_chart(tr, ctx, 0, w), torque_chart(tr, ctx, 1, w)}, w, h);
+  } else if (kind == "sliding") {
+    body = render_chart(sliding_chart(tr, ctx, w, log_scale), 0, 0, w, h);
+  } else if (kind == "phase") {
+    body = render_chart(phase_chart(tr, ctx, 0), 0, 0, w / 2, h) +
+           render_chart(phase_chart(tr, ctx, 1), w / 2, 0, w / 2, h);
+  } else {  // dashboard: 3 x 2 panels under a header with the key metrics
+    constexpr double kHeader = 56;
+    const double pw = w / 3, ph = (h - kHeader) / 2;
+    body = header(ctx, w);
+    Chart joints = joint_chart(tr, 0, pw);
+    joints.title = "Joints";
+    joints.y_label = "q (rad)";
+    for (Series& s : joint_chart(tr, 1, pw).series) joints.series.push_back(std::move(s));
+    Chart torques = torque_chart(tr, ctx, 0, pw);
+    torques.title = "Torques";
+    torques.y_label = "tau (N·m)";
+    Series tau2 = timeline(tr, tr[C::kTau2], pw, "tau2", kPalette[1]);
+    tau2.width = 0.8;
+    torques.series.push_back(std::move(tau2));
+    const Chart panels[6] = {workspace_chart(traces, contexts),     joints,
+                             joint_error_chart(tr, pw, log_scale),  torques,
+                             sliding_chart(tr, ctx, pw, log_scale), phase_chart(tr, ctx, 0)};
+    for (int i = 0; i < 6; ++i) {
+      body += render_chart(panels[i], pw * (i % 3), kHeader + ph * (i / 3), pw, ph);
+    }
+    title = ctx.title + ": dashboard";
+  }
+  return svg_document(w, h, title, body);
+}
+
+std::string render_compare(std::string_view kind, const std::vector<CompareItem>& items, int width,
+                           int height) {
+  const double w = width, h = height;
+  std::vector<const Trace*> traces;
+  std::vector<const PlotContext*> contexts;
+  for (const CompareItem& item : items) {
+    traces.push_back(item.trace);
+    contexts.push_back(&item.context);
+  }
+  std::string body;
+  if (kind == "workspace") {
+    body = render_chart(workspace_chart(traces, contexts), 0, 0, w, h);
+  } else if (kind == "errors") {
+    body = render_chart(tip_error_chart(traces, contexts, w, false), 0, 0, w, h);
+  } else {
+    Chart c;
+    const bool torques = kind == "torques";
+    c.title = torques ? "Torque, joint 1" : "||s||";
+    c.x_label = "t (s)";
+    c.y_label = torques ? "tau1 (N·m)" : "||s|| (rad/s)";
+    c.log_y = !torques;
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      const Trace& tr = *items[i].trace;
+      Series s = torques ? timeline(tr, tr[C::kTau1], w, items[i].context.title, kPalette[i % 8])
+                         : timeline(tr, norm2(tr[C::kS1], tr[C::kS2]), w, items[i].context.title,
+                                    kPalette[i % 8]);
+      s.width = torques ? 0.8 : 1.2;
+      c.series.push_back(std::move(s));
+    }
+    body = render_chart(c, 0, 0, w, h);
+  }
+  return svg_document(w, h, "comparison: " + std::string(kind), body);
+}
+
+}  // namespace smcsim::plots
