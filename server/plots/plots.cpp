@@ -59,8 +59,9 @@ Series circle_arc(double radius) {
   return s;
 }
 
+// `by_title`: a comparison, where each series is named after its job.
 Chart workspace_chart(const std::vector<const Trace*>& traces,
-                      const std::vector<const PlotContext*>& contexts) {
+                      const std::vector<const PlotContext*>& contexts, bool by_title) {
   Chart c;
   c.title = "Tip path";
   c.x_label = "x (m)";
@@ -79,7 +80,7 @@ Chart workspace_chart(const std::vector<const Trace*>& traces,
   c.series.push_back(desired);
   for (std::size_t i = 0; i < traces.size(); ++i) {
     Series actual;
-    actual.name = traces.size() == 1 ? "actual" : contexts[i]->title;
+    actual.name = by_title ? contexts[i]->title : "actual";
     actual.colour = kPalette[i % 6];
     actual.markers = true;
     actual.points = decimate_path((*traces[i])[C::kX], (*traces[i])[C::kY], 1500);
@@ -118,7 +119,8 @@ Chart joint_error_chart(const Trace& tr, double width, bool log) {
 }
 
 Chart tip_error_chart(const std::vector<const Trace*>& traces,
-                      const std::vector<const PlotContext*>& contexts, double width, bool log) {
+                      const std::vector<const PlotContext*>& contexts, double width, bool log,
+                      bool by_title) {
   Chart c;
   c.title = "Tip tracking error";
   c.x_label = "t (s)";
@@ -126,9 +128,8 @@ Chart tip_error_chart(const std::vector<const Trace*>& traces,
   c.log_y = log;
   for (std::size_t i = 0; i < traces.size(); ++i) {
     const std::vector<double> e = tip_error(*traces[i]);
-    c.series.push_back(timeline(*traces[i], e, width,
-                                traces.size() == 1 ? "tip" : contexts[i]->title,
-                                kPalette[traces.size() == 1 ? 2 : i % 6]));
+    c.series.push_back(timeline(*traces[i], e, width, by_title ? contexts[i]->title : "tip",
+                                kPalette[by_title ? i % 6 : 2]));
   }
   return c;
 }
@@ -250,13 +251,13 @@ std::string render_plot(std::string_view kind, const Trace& tr, const PlotContex
   std::string body;
   std::string title = ctx.title + ": " + std::string(kind);
   if (kind == "workspace") {
-    body = render_chart(workspace_chart(traces, contexts), 0, 0, w, h);
+    body = render_chart(workspace_chart(traces, contexts, false), 0, 0, w, h);
   } else if (kind == "joints") {
     body = stack({joint_chart(tr, 0, w), joint_chart(tr, 1, w)}, w, h);
   } else if (kind == "errors") {
-    body = stack(
-        {joint_error_chart(tr, w, log_scale), tip_error_chart(traces, contexts, w, log_scale)}, w,
-        h);
+    body = stack({joint_error_chart(tr, w, log_scale),
+                  tip_error_chart(traces, contexts, w, log_scale, false)},
+                 w, h);
   } else if (kind == "torques") {
     body = stack({torque_chart(tr, ctx, 0, w), torque_chart(tr, ctx, 1, w)}, w, h);
   } else if (kind == "sliding") {
@@ -278,9 +279,9 @@ std::string render_plot(std::string_view kind, const Trace& tr, const PlotContex
     Series tau2 = timeline(tr, tr[C::kTau2], pw, "tau2", kPalette[1]);
     tau2.width = 0.8;
     torques.series.push_back(std::move(tau2));
-    const Chart panels[6] = {workspace_chart(traces, contexts),     joints,
-                             joint_error_chart(tr, pw, log_scale),  torques,
-                             sliding_chart(tr, ctx, pw, log_scale), phase_chart(tr, ctx, 0)};
+    const Chart panels[6] = {workspace_chart(traces, contexts, false), joints,
+                             joint_error_chart(tr, pw, log_scale),     torques,
+                             sliding_chart(tr, ctx, pw, log_scale),    phase_chart(tr, ctx, 0)};
     for (int i = 0; i < 6; ++i) {
       body += render_chart(panels[i], pw * (i % 3), kHeader + ph * (i / 3), pw, ph);
     }
@@ -300,9 +301,9 @@ std::string render_compare(std::string_view kind, const std::vector<CompareItem>
   }
   std::string body;
   if (kind == "workspace") {
-    body = render_chart(workspace_chart(traces, contexts), 0, 0, w, h);
+    body = render_chart(workspace_chart(traces, contexts, true), 0, 0, w, h);
   } else if (kind == "errors") {
-    body = render_chart(tip_error_chart(traces, contexts, w, false), 0, 0, w, h);
+    body = render_chart(tip_error_chart(traces, contexts, w, false, true), 0, 0, w, h);
   } else {
     Chart c;
     const bool torques = kind == "torques";

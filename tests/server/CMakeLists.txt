@@ -1,8 +1,10 @@
 smcsim_add_suite(smcsim_server_tests
   SOURCES
     app_test.cpp
+    chart_test.cpp
     config_test.cpp
     job_spec_test.cpp
     job_store_test.cpp
+    plots_test.cpp
     router_test.cpp
   LIBS smcsim::service)

@@ -1,0 +1,116 @@
+// Plot endpoints over HTTP: content, caching, errors, comparison.
+#include <gtest/gtest.h>
+
+#include "api_util.hpp"
+
+namespace smcsim::testing {
+namespace {
+
+using nlohmann::json;
+
+class PlotsApi : public ::testing::Test {
+ protected:
+  TempDir dir_;
+  ServerProcess server_{{"--db", dir_.path() + "/smcsim.db"}};
+  int port() const { return server_.port(); }
+};
+
+TEST_F(PlotsApi, EveryKindIsServedAsSvgWithAStrongETagAnd304) {
+  const std::string id = submit(port(), kQuickJob);
+  ASSERT_EQ(wait_for(port(), id)["status"], "succeeded");
+  for (const char* kind :
+       {"workspace", "joints", "errors", "torques", "sliding", "phase", "dashboard"}) {
+    const std::string target = "/v1/jobs/" + id + "/plots/" + kind + ".svg";
+    const HttpResponse r = http(port(), "GET", target);
+    ASSERT_EQ(r.status, 200) << kind << ": " << r.body.substr(0, 200);
+    EXPECT_EQ(r.header("content-type"), "image/svg+xml");
+    EXPECT_TRUE(r.body.starts_with("<?xml")) << kind;
+    const std::string etag = r.header("etag");
+    ASSERT_FALSE(etag.empty());
+    EXPECT_EQ(etag.front(), '"');  // strong: not W/
+    EXPECT_EQ(r.header("cache-control"), "public, max-age=31536000, immutable");
+    const HttpResponse again = http(port(), "GET", target, "", {{"If-None-Match", etag}});
+    EXPECT_EQ(again.status, 304) << kind;
+    EXPECT_TRUE(again.body.empty());
+    EXPECT_EQ(again.header("etag"), etag);
+  }
+  // Another size is another representation.
+  const std::string base = "/v1/jobs/" + id + "/plots/torques.svg";
+  EXPECT_NE(http(port(), "GET", base + "?width=640&height=300").header("etag"),
+            http(port(), "GET", base).header("etag"));
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/errors.svg?scale=log").status, 200);
+}
+
+TEST_F(PlotsApi, TracesAreCachedToo) {
+  const std::string id = submit(port(), kQuickJob);
+  wait_for(port(), id);
+  const HttpResponse r = http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=t");
+  ASSERT_EQ(r.status, 200);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=t", "",
+                 {{"If-None-Match", "\"other\", " + r.header("etag")}})
+                .status,
+            304);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=t", "",
+                 {{"If-None-Match", "\"other\""}})
+                .status,
+            200);
+}
+
+TEST_F(PlotsApi, LargeResponsesAreGzippedWhenAsked) {
+  const std::string id = submit(port(), kQuickJob);
+  wait_for(port(), id);
+  const HttpResponse r = http(port(), "GET", "/v1/jobs/" + id + "/plots/dashboard.svg", "",
+                              {{"Accept-Encoding", "gzip"}});
+  EXPECT_EQ(r.status, 200);
+  EXPECT_EQ(r.header("content-encoding"), "gzip");
+  EXPECT_EQ(static_cast<unsigned char>(r.body[0]), 0x1f);  // gzip magic
+}
+
+TEST_F(PlotsApi, UnknownKindBadSizeAndUnfinishedJobAreProblems) {
+  const std::string id = submit(port(), kQuickJob);
+  wait_for(port(), id);
+  const HttpResponse unknown = http(port(), "GET", "/v1/jobs/" + id + "/plots/bode.svg");
+  EXPECT_EQ(unknown.status, 404);
+  EXPECT_NE(unknown.body.find("workspace"), std::string::npos) << "lists the kinds";
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.png").status, 404);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.svg?width=5").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.svg?width=1e9").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/errors.svg?scale=db").status, 400);
+
+  const std::string long_id = submit(port(), kLongJob);
+  wait_for(port(), long_id, {"running"});
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + long_id + "/plots/workspace.svg").status, 409);
+  http(port(), "DELETE", "/v1/jobs/" + long_id);
+}
+
+TEST_F(PlotsApi, CompareOverlaysUpToEightJobs) {
+  std::vector<std::string> ids;
+  for (int i = 0; i < 8; ++i) {
+    ids.push_back(submit(
+        port(), R"({"name": "phi )" + std::to_string(i) +
+                    R"(", "controller": {"boundary_layer": )" + std::to_string(0.05 * i) +
+                    R"(}, "trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}})"));
+  }
+  std::string all;
+  for (const std::string& id : ids) {
+    wait_for(port(), id);
+    all += (all.empty() ? "" : ",") + id;
+  }
+  for (const char* kind : {"workspace", "torques", "errors", "sliding"}) {
+    const HttpResponse r =
+        http(port(), "GET", "/v1/plots/compare.svg?kind=" + std::string(kind) + "&jobs=" + all);
+    ASSERT_EQ(r.status, 200) << kind << r.body.substr(0, 200);
+    for (int i = 0; i < 8; ++i) {
+      EXPECT_NE(r.body.find("phi " + std::to_string(i)), std::string::npos) << kind << " legend";
+    }
+  }
+  EXPECT_EQ(http(port(), "GET", "/v1/plots/compare.svg?jobs=" + ids[0]).status, 200);
+  EXPECT_EQ(http(port(), "GET", "/v1/plots/compare.svg?jobs=" + all + "," + ids[0]).status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/plots/compare.svg?jobs=").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/plots/compare.svg?jobs=nope").status, 404);
+  EXPECT_EQ(http(port(), "GET", "/v1/plots/compare.svg?jobs=" + ids[0] + "&kind=phase").status,
+            400);
+}
+
+}  // namespace
+}  // namespace smcsim::testing

@@ -1,0 +1,145 @@
+// Every plot kind for every controller type, and for degenerate traces, is SVG that xmllint
+// accepts and rsvg-convert renders.
+#include "plots/plots.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "smcsim/simulator.hpp"
+
+namespace smcsim::plots {
+namespace {
+
+class RenderCheck {
+ public:
+  RenderCheck() {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("smcsim-plots-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::create_directories(dir_);
+  }
+  ~RenderCheck() { std::filesystem::remove_all(dir_); }
+
+  // xmllint parses it (well-formed XML) and rsvg-convert turns it into a PNG.
+  void expect_valid(const std::string& svg, const std::string& label) {
+    const std::string file = (dir_ / "plot.svg").string();
+    std::ofstream(file) << svg;
+    EXPECT_EQ(std::system(("xmllint --noout '" + file + "' 2>&1").c_str()), 0) << label;
+    const std::string png = (dir_ / "plot.png").string();
+    EXPECT_EQ(std::system(("rsvg-convert -o '" + png + "' '" + file + "'").c_str()), 0) << label;
+    EXPECT_GT(std::filesystem::exists(png) ? std::filesystem::file_size(png) : 0u, 1000u) << label;
+    std::filesystem::remove(png);
+  }
+
+ private:
+  std::filesystem::path dir_;
+};
+
+PlotContext context_for(const Scenario& s, const Result& r) {
+  PlotContext ctx;
+  ctx.title = "test <job> & \"quotes\"";
+  ctx.l1 = s.robot.l1;
+  ctx.l2 = s.robot.l2;
+  const Eigen::Vector2d c = sliding_gains(s.controller);
+  ctx.c = std::array<double, 2>{c[0], c[1]};
+  ctx.torque_ref = std::array<double, 2>{50.0, 50.0};
+  ctx.reaching_time = r.metrics.reaching_time;
+  ctx.key_metrics = {"rms tip error 1.2 mm"};
+  return ctx;
+}
+
+class PlotsForController : public ::testing::TestWithParam<Controller> {};
+
+TEST_P(PlotsForController, EveryKindIsValidSvg) {
+  Scenario s;
+  s.controller = GetParam();
+  const Result r = simulate(s);
+  ASSERT_EQ(r.outcome, Outcome::kSucceeded);
+  RenderCheck check;
+  for (const std::string_view kind : kPlotKinds) {
+    for (const bool log : {false, true}) {
+      const std::string svg =
+          render_plot(kind, r.trace, context_for(s, r), kDefaultWidth, kDefaultHeight, log);
+      EXPECT_NE(svg.find("<title>"), std::string::npos);
+      check.expect_valid(svg, std::string(kind) + (log ? " log" : ""));
+    }
+  }
+}
+
+std::string controller_name(const ::testing::TestParamInfo<Controller>& param) {
+  static constexpr const char* kNames[] = {"UnitVector", "Componentwise", "SuperTwisting",
+                                           "ComputedTorque"};
+  return kNames[param.param.index()];
+}
+
+INSTANTIATE_TEST_SUITE_P(Controllers, PlotsForController,
+                         ::testing::Values(Controller{UnitVector{}}, Controller{Componentwise{}},
+                                           Controller{SuperTwisting{}},
+                                           Controller{ComputedTorque{}}),
+                         controller_name);
+
+TEST(Plots, DivergedConstantAndEmptyTracesStillRender) {
+  RenderCheck check;
+  Scenario wild;
+  wild.controller = ComputedTorque{{1e9, 1e9}, {1e5, 1e5}};  // unstable at Ts = 1 ms
+  const Result diverged = simulate(wild);
+  ASSERT_EQ(diverged.outcome, Outcome::kDiverged);
+  Trace constant;
+  for (auto& column : constant.columns) column.assign(50, 0.25);
+  const Trace empty;
+  for (const Trace* trace : std::vector<const Trace*>{&diverged.trace, &constant, &empty}) {
+    for (const std::string_view kind : kPlotKinds) {
+      check.expect_valid(render_plot(kind, *trace, PlotContext{}, 640, 400, kind == "errors"),
+                         std::string(kind));
+    }
+  }
+}
+
+TEST(Plots, AMillionSampleJobStaysUnder400KilobytesPerPlot) {
+  Scenario s;
+  s.simulation.duration = 999.999;  // 999999 periods: the 1e6-sample limit, t = 0 included
+  s.simulation.substeps = 1;
+  s.trajectory = Circle{.period = 999.999};
+  const Result r = simulate(s);
+  ASSERT_EQ(r.trace.size(), 1'000'000u);
+  RenderCheck check;
+  for (const std::string_view kind : kPlotKinds) {
+    const bool dashboard = kind == "dashboard";
+    const std::string svg =
+        render_plot(kind, r.trace, context_for(s, r), dashboard ? kDashboardWidth : kDefaultWidth,
+                    dashboard ? kDashboardHeight : kDefaultHeight, false);
+    EXPECT_LT(svg.size(), 400'000u) << kind;
+    if (dashboard) check.expect_valid(svg, "1e6 dashboard");
+  }
+}
+
+TEST(Plots, CompareOverlaysOneToEightJobs) {
+  std::vector<Result> results;
+  std::vector<Scenario> scenarios;
+  for (int i = 0; i < 8; ++i) {
+    Scenario s;
+    s.controller = UnitVector{{10.0, 10.0}, 30.0 + 10.0 * i, 0.02 * i};
+    scenarios.push_back(s);
+    results.push_back(simulate(s));
+  }
+  RenderCheck check;
+  for (const std::size_t n : {std::size_t{1}, std::size_t{8}}) {
+    std::vector<CompareItem> items;
+    for (std::size_t i = 0; i < n; ++i) {
+      PlotContext ctx = context_for(scenarios[i], results[i]);
+      ctx.title = "tau0 " + std::to_string(30 + 10 * i);
+      items.push_back({&results[i].trace, ctx});
+    }
+    for (const std::string_view kind : kCompareKinds) {
+      const std::string svg = render_compare(kind, items, kDefaultWidth, kDefaultHeight);
+      check.expect_valid(svg, std::string(kind) + " x" + std::to_string(n));
+      EXPECT_NE(svg.find(items.back().context.title), std::string::npos) << "legend entry";
+    }
+  }
+}
+
+}  // namespace
+}  // namespace smcsim::plots
