@@ -162,69 +162,15 @@ std::string tick_label(double value, double step) {
 std::vector<Point> decimate_columns(std::span<const double> x, std::span<const double> y, double x0,
                                     double x1, std::size_t columns) {
   const std::size_t n = std::min(x.size(), y.size());
-  std::vector<Point> out;
-  if (n == 0) return out;
-  if (n <= 4 * columns || !(x1 > x0)) {
-    out.reserve(n);
-    for (std::size_t i = 0; i < n; ++i) out.push_back({x[i], y[i]});
-    return out;
-  }
-  out.reserve(4 * columns + 4);
-  const double scale = static_cast<double>(columns) / (x1 - x0);
-  const auto column_of = [&](double v) {
-    const double c = std::floor((v - x0) * scale);
-    return static_cast<long>(std::clamp(c, 0.0, static_cast<double>(columns - 1)));
-  };
-  std::size_t first = 0, lo = 0, hi = 0, last = 0;
-  long current = column_of(x[0]);
-  const auto flush = [&] {
-    std::size_t idx[4] = {first, lo, hi, last};
-    std::sort(idx, idx + 4);
-    for (int k = 0; k < 4; ++k) {
-      if (k > 0 && idx[k] == idx[k - 1]) continue;
-      out.push_back({x[idx[k]], y[idx[k]]});
-    }
-  };
-  for (std::size_t i = 0; i < n; ++i) {
-    const long c = column_of(x[i]);
-    if (c != current) {
-      flush();
-      current = c;
-      first = lo = hi = i;
-    }
-    if (y[i] < y[lo]) lo = i;
-    if (y[i] > y[hi]) hi = i;
-    last = i;
-  }
-  flush();
-  return out;
+  return decimate_columns_by(
+      x.first(n), [y](std::size_t i) { return y[i]; }, x0, x1, columns);
 }
 
 std::vector<Point> decimate_path(std::span<const double> x, std::span<const double> y,
                                  std::size_t buckets) {
-  const std::size_t n = std::min(x.size(), y.size());
-  std::vector<Point> out;
-  if (n <= 6 * buckets) {
-    for (std::size_t i = 0; i < n; ++i) out.push_back({x[i], y[i]});
-    return out;
-  }
-  const std::size_t size = (n + buckets - 1) / buckets;
-  for (std::size_t start = 0; start < n; start += size) {
-    const std::size_t end = std::min(n, start + size);
-    std::size_t idx[6] = {start, end - 1, start, start, start, start};
-    for (std::size_t i = start; i < end; ++i) {
-      if (x[i] < x[idx[2]]) idx[2] = i;
-      if (x[i] > x[idx[3]]) idx[3] = i;
-      if (y[i] < y[idx[4]]) idx[4] = i;
-      if (y[i] > y[idx[5]]) idx[5] = i;
-    }
-    std::sort(idx, idx + 6);
-    for (int k = 0; k < 6; ++k) {
-      if (k > 0 && idx[k] == idx[k - 1]) continue;
-      out.push_back({x[idx[k]], y[idx[k]]});
-    }
-  }
-  return out;
+  return decimate_path_by(
+      std::min(x.size(), y.size()), [x](std::size_t i) { return x[i]; },
+      [y](std::size_t i) { return y[i]; }, buckets);
 }
 
 std::string xml_escape(const std::string& text) {

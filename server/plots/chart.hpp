@@ -2,6 +2,8 @@
 // A small SVG chart engine: nice ticks, linear or log axes, per-pixel decimation, legends.
 // Pure string output, no I/O: the server and the benchmarks share it.
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <optional>
 #include <span>
@@ -32,11 +34,17 @@ struct Point {
 /// Per pixel column keeps the first, the minimum, the maximum and the last point of a series
 /// whose x is increasing (a time series), in their original order: the envelope of a
 /// chattering signal survives any decimation. `x0`..`x1` maps onto `columns` columns.
+/// `y(i)` gives sample i, so derived series (errors, norms) need no temporary of trace size.
+template <class Y>
+std::vector<Point> decimate_columns_by(std::span<const double> x, const Y& y, double x0, double x1,
+                                       std::size_t columns);
 std::vector<Point> decimate_columns(std::span<const double> x, std::span<const double> y, double x0,
                                     double x1, std::size_t columns);
 
 /// For paths (x not monotone): keeps every sample when there are few, else per index bucket the
 /// first, last and extreme points in x and y, in their original order.
+template <class X, class Y>
+std::vector<Point> decimate_path_by(std::size_t n, const X& x, const Y& y, std::size_t buckets);
 std::vector<Point> decimate_path(std::span<const double> x, std::span<const double> y,
                                  std::size_t buckets);
 
@@ -78,5 +86,98 @@ std::string svg_document(double width, double height, const std::string& title,
 
 /// Text with &, <, >, " and ' escaped for XML, and invalid UTF-8 replaced.
 std::string xml_escape(const std::string& text);
+
+// ---- template definitions -------------------------------------------------------------------
+
+template <class Y>
+std::vector<Point> decimate_columns_by(std::span<const double> x, const Y& y, double x0, double x1,
+                                       std::size_t columns) {
+  const std::size_t n = x.size();
+  std::vector<Point> out;
+  if (n == 0) return out;
+  if (n <= 4 * columns || !(x1 > x0)) {
+    out.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) out.push_back({x[i], y(i)});
+    return out;
+  }
+  out.reserve(4 * columns + 4);
+  const double scale = static_cast<double>(columns) / (x1 - x0);
+  const auto column_of = [&](double v) {
+    const double c = std::floor((v - x0) * scale);
+    return static_cast<long>(std::clamp(c, 0.0, static_cast<double>(columns - 1)));
+  };
+  std::size_t first = 0, lo = 0, hi = 0, last = 0;
+  double y_lo = y(0), y_hi = y_lo;
+  long current = column_of(x[0]);
+  const auto flush = [&] {
+    std::size_t idx[4] = {first, lo, hi, last};
+    std::sort(idx, idx + 4);
+    for (int k = 0; k < 4; ++k) {
+      if (k > 0 && idx[k] == idx[k - 1]) continue;
+      out.push_back({x[idx[k]], y(idx[k])});
+    }
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    const long c = column_of(x[i]);
+    const double v = y(i);
+    if (c != current) {
+      flush();
+      current = c;
+      first = lo = hi = i;
+      y_lo = y_hi = v;
+    }
+    if (v < y_lo) {
+      lo = i;
+      y_lo = v;
+    }
+    if (v > y_hi) {
+      hi = i;
+      y_hi = v;
+    }
+    last = i;
+  }
+  flush();
+  return out;
+}
+
+template <class X, class Y>
+std::vector<Point> decimate_path_by(std::size_t n, const X& x, const Y& y, std::size_t buckets) {
+  std::vector<Point> out;
+  if (n <= 6 * buckets) {
+    for (std::size_t i = 0; i < n; ++i) out.push_back({x(i), y(i)});
+    return out;
+  }
+  const std::size_t size = (n + buckets - 1) / buckets;
+  for (std::size_t start = 0; start < n; start += size) {
+    const std::size_t end = std::min(n, start + size);
+    std::size_t idx[6] = {start, end - 1, start, start, start, start};
+    double x_lo = x(start), x_hi = x_lo, y_lo = y(start), y_hi = y_lo;
+    for (std::size_t i = start; i < end; ++i) {
+      const double xi = x(i), yi = y(i);
+      if (xi < x_lo) {
+        x_lo = xi;
+        idx[2] = i;
+      }
+      if (xi > x_hi) {
+        x_hi = xi;
+        idx[3] = i;
+      }
+      if (yi < y_lo) {
+        y_lo = yi;
+        idx[4] = i;
+      }
+      if (yi > y_hi) {
+        y_hi = yi;
+        idx[5] = i;
+      }
+    }
+    std::sort(idx, idx + 6);
+    for (int k = 0; k < 6; ++k) {
+      if (k > 0 && idx[k] == idx[k - 1]) continue;
+      out.push_back({x(idx[k]), y(idx[k])});
+    }
+  }
+  return out;
+}
 
 }  // namespace smcsim::plots

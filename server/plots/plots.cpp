@@ -10,41 +10,40 @@ namespace {
 
 using C = Channel;
 
-std::vector<double> combine(const Trace& tr, C a, C b, double sign_b) {
-  const auto x = tr[a], y = tr[b];
-  std::vector<double> out(x.size());
-  for (std::size_t i = 0; i < x.size(); ++i) out[i] = x[i] + sign_b * y[i];
-  return out;
+// Per-sample signals evaluated lazily by the decimators: no temporary of trace size (a 1e6-sample
+// trace would need 8 MB per derived series).
+auto channel(const Trace& tr, C c) {
+  return [s = tr[c]](std::size_t i) { return s[i]; };
 }
-
-std::vector<double> tip_error(const Trace& tr) {
-  const auto x = tr[C::kX], y = tr[C::kY], xd = tr[C::kXd], yd = tr[C::kYd];
-  std::vector<double> out(x.size());
-  for (std::size_t i = 0; i < x.size(); ++i) out[i] = std::hypot(xd[i] - x[i], yd[i] - y[i]);
-  return out;
+auto difference(const Trace& tr, C a, C b) {
+  return [x = tr[a], y = tr[b]](std::size_t i) { return x[i] - y[i]; };
 }
-
-std::vector<double> norm2(std::span<const double> a, std::span<const double> b) {
-  std::vector<double> out(a.size());
-  for (std::size_t i = 0; i < a.size(); ++i) out[i] = std::hypot(a[i], b[i]);
-  return out;
+auto tip_error(const Trace& tr) {
+  return [x = tr[C::kX], y = tr[C::kY], xd = tr[C::kXd], yd = tr[C::kYd]](std::size_t i) {
+    const double dx = xd[i] - x[i], dy = yd[i] - y[i];
+    return std::sqrt(dx * dx + dy * dy);
+  };
 }
-
-std::vector<double> absolute(std::vector<double> v) {
-  for (double& x : v) x = std::abs(x);
-  return v;
+auto norm2(const Trace& tr, C a, C b) {
+  return [x = tr[a], y = tr[b]](std::size_t i) { return std::sqrt(x[i] * x[i] + y[i] * y[i]); };
+}
+template <class F>
+auto absolute(F f) {
+  return [f](std::size_t i) { return std::abs(f(i)); };
 }
 
 // A time series decimated to the pixel columns of a panel `width` wide.
-Series timeline(const Trace& tr, std::span<const double> y, double width, std::string name,
-                const char* colour, bool dashed = false) {
+template <class Y>
+Series timeline(const Trace& tr, const Y& y, double width, std::string name, const char* colour,
+                bool dashed = false) {
   const auto t = tr[C::kT];
   const double t0 = t.empty() ? 0.0 : t.front(), t1 = t.empty() ? 1.0 : t.back();
   Series s;
   s.name = std::move(name);
   s.colour = colour;
   s.dashed = dashed;
-  s.points = decimate_columns(t, y, t0, t1, static_cast<std::size_t>(std::max(50.0, width - 80)));
+  s.points =
+      decimate_columns_by(t, y, t0, t1, static_cast<std::size_t>(std::max(50.0, width - 80)));
   return s;
 }
 
@@ -94,10 +93,10 @@ Chart joint_chart(const Trace& tr, int joint, double width) {
   c.title = joint == 0 ? "Joint 1" : "Joint 2";
   c.x_label = "t (s)";
   c.y_label = joint == 0 ? "q1 (rad)" : "q2 (rad)";
-  c.series.push_back(timeline(tr, tr[joint == 0 ? C::kQd1 : C::kQd2], width,
+  c.series.push_back(timeline(tr, channel(tr, joint == 0 ? C::kQd1 : C::kQd2), width,
                               joint == 0 ? "q1 desired" : "q2 desired", kPalette[6], true));
-  c.series.push_back(timeline(tr, tr[joint == 0 ? C::kQ1 : C::kQ2], width, joint == 0 ? "q1" : "q2",
-                              kPalette[joint == 0 ? 0 : 1]));
+  c.series.push_back(timeline(tr, channel(tr, joint == 0 ? C::kQ1 : C::kQ2), width,
+                              joint == 0 ? "q1" : "q2", kPalette[joint == 0 ? 0 : 1]));
   return c;
 }
 
@@ -107,14 +106,15 @@ Chart joint_error_chart(const Trace& tr, double width, bool log) {
   c.x_label = "t (s)";
   c.y_label = log ? "|q_d - q| (rad)" : "q_d - q (rad)";
   c.log_y = log;
-  std::vector<double> e1 = combine(tr, C::kQd1, C::kQ1, -1.0);
-  std::vector<double> e2 = combine(tr, C::kQd2, C::kQ2, -1.0);
+  const auto e1 = difference(tr, C::kQd1, C::kQ1);
+  const auto e2 = difference(tr, C::kQd2, C::kQ2);
   if (log) {
-    e1 = absolute(std::move(e1));
-    e2 = absolute(std::move(e2));
+    c.series.push_back(timeline(tr, absolute(e1), width, "joint 1", kPalette[0]));
+    c.series.push_back(timeline(tr, absolute(e2), width, "joint 2", kPalette[1]));
+  } else {
+    c.series.push_back(timeline(tr, e1, width, "joint 1", kPalette[0]));
+    c.series.push_back(timeline(tr, e2, width, "joint 2", kPalette[1]));
   }
-  c.series.push_back(timeline(tr, e1, width, "joint 1", kPalette[0]));
-  c.series.push_back(timeline(tr, e2, width, "joint 2", kPalette[1]));
   return c;
 }
 
@@ -127,8 +127,8 @@ Chart tip_error_chart(const std::vector<const Trace*>& traces,
   c.y_label = "||x_d - x|| (m)";
   c.log_y = log;
   for (std::size_t i = 0; i < traces.size(); ++i) {
-    const std::vector<double> e = tip_error(*traces[i]);
-    c.series.push_back(timeline(*traces[i], e, width, by_title ? contexts[i]->title : "tip",
+    c.series.push_back(timeline(*traces[i], tip_error(*traces[i]), width,
+                                by_title ? contexts[i]->title : "tip",
                                 kPalette[by_title ? i % 6 : 2]));
   }
   return c;
@@ -142,7 +142,7 @@ Chart torque_chart(const Trace& tr, const PlotContext& ctx, int joint, double wi
   c.y_label = joint == 0 ? "tau1 (N·m)" : "tau2 (N·m)";
   // Chattering must look like chattering: thin lines, every column's extremes kept.
   Series s =
-      timeline(tr, tr[joint == 0 ? C::kTau1 : C::kTau2], width,
+      timeline(tr, channel(tr, joint == 0 ? C::kTau1 : C::kTau2), width,
                name.empty() ? (joint == 0 ? "tau1" : "tau2") : name, kPalette[joint == 0 ? 0 : 1]);
   s.width = 0.8;
   c.series.push_back(std::move(s));
@@ -161,17 +161,13 @@ Chart sliding_chart(const Trace& tr, const PlotContext& ctx, double width, bool 
   c.y_label = "s (rad/s)";
   c.log_y = log;
   if (log) {
-    c.series.push_back(timeline(tr,
-                                absolute(std::vector<double>(tr[C::kS1].begin(), tr[C::kS1].end())),
-                                width, "|s1|", kPalette[0]));
-    c.series.push_back(timeline(tr,
-                                absolute(std::vector<double>(tr[C::kS2].begin(), tr[C::kS2].end())),
-                                width, "|s2|", kPalette[1]));
+    c.series.push_back(timeline(tr, absolute(channel(tr, C::kS1)), width, "|s1|", kPalette[0]));
+    c.series.push_back(timeline(tr, absolute(channel(tr, C::kS2)), width, "|s2|", kPalette[1]));
   } else {
-    c.series.push_back(timeline(tr, tr[C::kS1], width, "s1", kPalette[0]));
-    c.series.push_back(timeline(tr, tr[C::kS2], width, "s2", kPalette[1]));
+    c.series.push_back(timeline(tr, channel(tr, C::kS1), width, "s1", kPalette[0]));
+    c.series.push_back(timeline(tr, channel(tr, C::kS2), width, "s2", kPalette[1]));
   }
-  c.series.push_back(timeline(tr, norm2(tr[C::kS1], tr[C::kS2]), width, "||s||", kPalette[6]));
+  c.series.push_back(timeline(tr, norm2(tr, C::kS1, C::kS2), width, "||s||", kPalette[6]));
   c.ref_lines.push_back({ctx.reach_threshold, "reach threshold"});
   if (ctx.reaching_time) {
     c.ref_lines.push_back({*ctx.reaching_time, "reached", true});
@@ -185,21 +181,20 @@ Chart phase_chart(const Trace& tr, const PlotContext& ctx, int joint) {
   c.x_label = joint == 0 ? "q_e1 (rad)" : "q_e2 (rad)";
   c.y_label = joint == 0 ? "q_e1' (rad/s)" : "q_e2' (rad/s)";
   c.tight_x = false;
-  const std::vector<double> e =
-      joint == 0 ? combine(tr, C::kQd1, C::kQ1, -1.0) : combine(tr, C::kQd2, C::kQ2, -1.0);
-  const std::vector<double> de =
-      joint == 0 ? combine(tr, C::kDqd1, C::kDq1, -1.0) : combine(tr, C::kDqd2, C::kDq2, -1.0);
+  const auto e = joint == 0 ? difference(tr, C::kQd1, C::kQ1) : difference(tr, C::kQd2, C::kQ2);
+  const auto de =
+      joint == 0 ? difference(tr, C::kDqd1, C::kDq1) : difference(tr, C::kDqd2, C::kDq2);
   Series s;
   s.name = "trajectory";
   s.colour = kPalette[joint == 0 ? 0 : 1];
   s.width = 1.0;
   s.markers = true;
-  s.points = decimate_path(e, de, 1500);
+  s.points = decimate_path_by(tr.size(), e, de, 1500);
   if (ctx.c) {
     double lo = 0.0, hi = 0.0;
-    for (const double v : e) {
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
+    for (std::size_t i = 0; i < tr.size(); ++i) {
+      lo = std::min(lo, e(i));
+      hi = std::max(hi, e(i));
     }
     const double span = std::max(hi - lo, 1e-9);
     const double slope = (*ctx.c)[static_cast<std::size_t>(joint)];
@@ -276,7 +271,7 @@ std::string render_plot(std::string_view kind, const Trace& tr, const PlotContex
     Chart torques = torque_chart(tr, ctx, 0, pw);
     torques.title = "Torques";
     torques.y_label = "tau (N·m)";
-    Series tau2 = timeline(tr, tr[C::kTau2], pw, "tau2", kPalette[1]);
+    Series tau2 = timeline(tr, channel(tr, C::kTau2), pw, "tau2", kPalette[1]);
     tau2.width = 0.8;
     torques.series.push_back(std::move(tau2));
     const Chart panels[6] = {workspace_chart(traces, contexts, false), joints,
@@ -313,9 +308,10 @@ std::string render_compare(std::string_view kind, const std::vector<CompareItem>
     c.log_y = !torques;
     for (std::size_t i = 0; i < items.size(); ++i) {
       const Trace& tr = *items[i].trace;
-      Series s = torques ? timeline(tr, tr[C::kTau1], w, items[i].context.title, kPalette[i % 8])
-                         : timeline(tr, norm2(tr[C::kS1], tr[C::kS2]), w, items[i].context.title,
-                                    kPalette[i % 8]);
+      Series s =
+          torques
+              ? timeline(tr, channel(tr, C::kTau1), w, items[i].context.title, kPalette[i % 8])
+              : timeline(tr, norm2(tr, C::kS1, C::kS2), w, items[i].context.title, kPalette[i % 8]);
       s.width = torques ? 0.8 : 1.2;
       c.series.push_back(std::move(s));
     }

@@ -1,4 +1,8 @@
 find_package(benchmark REQUIRED)
 add_executable(smcsim_bench core_bench.cpp)
 target_link_libraries(smcsim_bench PRIVATE smcsim::core benchmark::benchmark benchmark::benchmark_main)
+if(TARGET smcsim::plots)
+  target_link_libraries(smcsim_bench PRIVATE smcsim::plots)
+  target_compile_definitions(smcsim_bench PRIVATE SMCSIM_BENCH_PLOTS=1)
+endif()
 smcsim_target_warnings(smcsim_bench)

@@ -87,3 +87,34 @@ void BM_DesiredState(benchmark::State& state) {
 BENCHMARK(BM_DesiredState);
 
 }  // namespace
+
+#if SMCSIM_BENCH_PLOTS
+#include "plots/plots.hpp"
+
+namespace {
+
+// Issue 5's budget: any plot of a 1e6-sample job renders in under 50 ms and is under 400 KB.
+void BM_RenderDashboard(benchmark::State& state) {
+  Scenario s;
+  s.simulation.duration = 999.999;  // 999999 control periods: 1e6 samples
+  s.simulation.substeps = 1;
+  s.trajectory = Circle{.period = 999.999};
+  const Result r = simulate(s);
+  plots::PlotContext ctx;
+  ctx.title = "paper scenario, 1e6 samples";
+  ctx.torque_ref = std::array<double, 2>{50.0, 50.0};
+  ctx.c = std::array<double, 2>{10.0, 10.0};
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    const std::string svg = plots::render_plot("dashboard", r.trace, ctx, plots::kDashboardWidth,
+                                               plots::kDashboardHeight, false);
+    bytes = svg.size();
+    benchmark::DoNotOptimize(svg.data());
+  }
+  state.counters["samples"] = static_cast<double>(r.trace.size());
+  state.counters["svg_bytes"] = static_cast<double>(bytes);
+}
+BENCHMARK(BM_RenderDashboard)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+#endif
