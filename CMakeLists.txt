@@ -37,6 +37,12 @@ function(smcsim_target_warnings target)
   if(SMCSIM_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  # GCC 12 reports false -Wrestrict overlaps inside std::string concatenation at -O2/-O3
+  # (GCC bug 105329, fixed in 13): not a finding in our code.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12
+     AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
 endfunction()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

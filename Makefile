@@ -3,6 +3,7 @@
 #   make run     install missing Debian packages, Release build, start the server
 #   make test    install missing Debian packages, Debug build with ASan+UBSan, run every suite
 #   make bench   Release build with Google Benchmark, run smcsim_bench
+#   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
 #
 # Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS.
 
@@ -20,7 +21,7 @@ BENCH_PACKAGES := libbenchmark-dev
 
 CMAKE_GENERATOR := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: run test bench build-release build-debug deps deps-test deps-bench format clean help
+.PHONY: run test bench docs-images build-release build-debug deps deps-test deps-bench format clean help
 
 help:
 	@sed -n '1,8p' Makefile | sed 's/^# \{0,1\}//'
@@ -83,6 +84,10 @@ bench: deps-bench
 	  -DSMCSIM_BUILD_TESTS=OFF -DSMCSIM_BUILD_BENCHMARKS=ON
 	cmake --build build/bench --target smcsim_bench -j $(JOBS)
 	build/bench/tests/bench/smcsim_bench $(BENCH_ARGS)
+
+# The README's pictures, drawn by the server itself.
+docs-images: build-release
+	docs/make_images.sh build/release/server/smcsim
 
 format:
 	find core server tests -name '*.cpp' -o -name '*.hpp' | xargs clang-format -i

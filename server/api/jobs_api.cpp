@@ -151,9 +151,10 @@ std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& r
     mix(value);
   }
   mix(request.header("Accept").value_or(""));
-  char buffer[20];
-  std::snprintf(buffer, sizeof buffer, "%016llx", static_cast<unsigned long long>(h));
-  return "\"" + std::string(buffer) + "\"";
+  // Written in one go: `"\"" + std::string(...)` trips GCC 12's -Wrestrict false positive at -O3.
+  char buffer[24];
+  std::snprintf(buffer, sizeof buffer, "\"%016llx\"", static_cast<unsigned long long>(h));
+  return buffer;
 }
 
 bool if_none_match(const Request& request, const std::string& etag) {

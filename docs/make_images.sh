@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Regenerates the README's pictures with the server itself: `make docs-images`.
+# Usage: docs/make_images.sh path/to/smcsim
+set -euo pipefail
+binary=$(realpath "${1:?usage: make_images.sh path/to/smcsim}")
+cd "$(dirname "$0")"
+work=$(mktemp -d)
+trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
+"$binary" --host 127.0.0.1 --port 0 --db "$work/docs.db" > "$work/out.txt" 2> "$work/log.txt" &
+pid=$!
+for _ in $(seq 100); do grep -q listening "$work/out.txt" && break; sleep 0.1; done
+base=$(sed -n 's/.*listening on \(http:[^ ]*\).*/\1/p' "$work/out.txt")
+
+post() {
+  curl -sf -o /dev/null -w '%header{location}' -X POST "$base/v1/jobs" \
+    -H 'Content-Type: application/json' -d "$1"
+}
+wait_done() {
+  until curl -sf "$base$1" | grep -Eq '"status":"(succeeded|failed|canceled)"'; do sleep 0.1; done
+}
+
+ideal=$(post '{"name": "paper: unit vector, tau0 = 50"}')
+layer=$(post '{"name": "boundary layer 0.1", "controller": {"boundary_layer": 0.1}}')
+twist=$(post '{"name": "super-twisting", "controller": {"type": "super_twisting"}}')
+for job in "$ideal" "$layer" "$twist"; do wait_done "$job"; done
+
+curl -sf "$base$ideal/plots/dashboard.svg" -o paper-dashboard.svg
+curl -sf "$base$layer/plots/dashboard.svg" -o boundary-layer-dashboard.svg
+ids="${ideal##*/},${layer##*/},${twist##*/}"
+curl -sf "$base/v1/plots/compare.svg?kind=torques&jobs=$ids" -o compare-torques.svg
+curl -sf "$base/v1/plots/compare.svg?kind=sliding&jobs=$ids" -o compare-sliding.svg
+echo "docs images written to $(pwd)"
