@@ -32,6 +32,7 @@ add_library(smcsim_service STATIC
   api/http_types.cpp
   api/jobs_api.cpp
   api/problem.cpp
+  api/report.cpp
   api/router.cpp
   app.cpp
   config.cpp

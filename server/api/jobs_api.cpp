@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/problem.hpp"
+#include "api/report.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
 #include "log.hpp"
@@ -487,6 +488,21 @@ Response get_plot(Services& s, const Request& request) {
       plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
 }
 
+Response get_report(Services& s, const Request& request) {
+  const JobRecord job = find_job(s, request.param("id"));
+  if (job.status != kSucceeded) {
+    throw ApiError(
+        409, "",
+        "job " + job.id + " is " + job.status + ": a report exists only for succeeded jobs");
+  }
+  const std::string etag = etag_for({&job}, request);
+  if (if_none_match(request, etag)) return not_modified(etag);
+  Response r;
+  r.content_type = "text/html; charset=utf-8";
+  r.body = render_report(job, load_trace(s, job), plot_context(job));
+  return immutable(r, etag);
+}
+
 Response get_compare(Services& s, const Request& request) {
   const std::string kind = request.query_param("kind").value_or("workspace");
   if (std::find(plots::kCompareKinds.begin(), plots::kCompareKinds.end(), kind) ==
@@ -574,6 +590,7 @@ void add_routes(Router& router, Services& s) {
   router.add("GET", "/v1/jobs/{id}/trace", [&s](const Request& r) { return get_trace(s, r); });
   router.add("GET", "/v1/jobs/{id}/plots/{kind}",
              [&s](const Request& r) { return get_plot(s, r); });
+  router.add("GET", "/v1/jobs/{id}/report", [&s](const Request& r) { return get_report(s, r); });
   router.add("GET", "/v1/plots/compare.svg", [&s](const Request& r) { return get_compare(s, r); });
   router.add("POST", "/v1/bounds", post_bounds);
   router.add("GET", "/v1/schemas/{name}", get_schema);

@@ -1,0 +1,149 @@
+#include "api/report.hpp"
+
+#include <cstdio>
+
+#include <nlohmann/json.hpp>
+
+#include "plots/chart.hpp"
+
+namespace smcsim::server {
+namespace {
+
+using nlohmann::json;
+using plots::xml_escape;
+
+struct Quantity {
+  const char* key;
+  const char* label;
+  const char* unit;
+};
+
+constexpr Quantity kMetrics[] = {
+    {"rms_ee_error", "RMS tip error", "m"},
+    {"max_ee_error", "max tip error", "m"},
+    {"final_ee_error", "final tip error", "m"},
+    {"rms_joint_error", "RMS joint error", "rad"},
+    {"max_joint_error", "max joint error", "rad"},
+    {"reaching_time", "reaching time (||s|| <= threshold)", "s"},
+    {"max_abs_tau", "max |tau_i|", "N·m"},
+    {"control_energy", "control energy Σ||tau||² Ts", "N²·m²·s"},
+    {"torque_variation", "torque variation (chattering index)", "N·m/s"},
+};
+
+constexpr Quantity kBounds[] = {
+    {"m_plus", "M+ = max λmax(M)", "kg·m²"},
+    {"m_minus", "M- = min λmin(M)", "kg·m²"},
+    {"n_plus", "N+ = max ||N(q_d, q_d')||", "N·m"},
+    {"a_plus", "A+ = max ||q_d''||", "rad/s²"},
+    {"v_plus", "max ||q_d'||", "rad/s"},
+    {"xi", "margin ξ", "N·m"},
+    {"tau0_min", "sufficient tau0 = M+ (N+/M- + A+) + ξ", "N·m"},
+};
+
+std::string number(const json& v) {
+  if (!v.is_number()) return "—";
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.6g", v.get<double>());
+  return buffer;
+}
+
+std::string table(const json& values, std::span<const Quantity> rows) {
+  std::string out =
+      "<table>\n<thead><tr><th>quantity</th><th>value</th><th>unit</th></tr></thead><tbody>\n";
+  for (const Quantity& q : rows) {
+    out += "<tr><td>" + xml_escape(q.label) + " <code>" + q.key + "</code></td><td class=\"num\">" +
+           number(values.is_object() ? values.value(q.key, json()) : json()) + "</td><td>" +
+           q.unit + "</td></tr>\n";
+  }
+  return out + "</tbody></table>\n";
+}
+
+// Inline SVGs share one HTML id space: give every clip path of a plot a prefix of its own.
+std::string inline_svg(std::string svg, const std::string& prefix) {
+  svg.erase(0, svg.find("<svg"));
+  for (const std::string from : {"id=\"clip", "url(#clip"}) {
+    const std::string to = from.substr(0, from.size() - 4) + prefix + "clip";
+    for (auto at = svg.find(from); at != std::string::npos; at = svg.find(from, at + to.size())) {
+      svg.replace(at, from.size(), to);
+    }
+  }
+  return svg;
+}
+
+constexpr const char* kStyle = R"css(
+body { font-family: "DejaVu Sans", Verdana, Arial, sans-serif; color: #222; margin: 2em auto;
+       max-width: 1240px; padding: 0 1em; line-height: 1.4; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; }
+h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.6em; }
+.meta { color: #555; }
+table { border-collapse: collapse; margin: 0.5em 0; }
+th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: left; }
+th { background: #f3f3f3; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+.tables { display: flex; flex-wrap: wrap; gap: 2em; }
+figure { margin: 1em 0; }
+figure svg { max-width: 100%; height: auto; border: 1px solid #eee; }
+figcaption { color: #555; font-size: 0.9em; }
+pre { background: #f7f7f7; padding: 1em; overflow-x: auto; font-size: 0.85em; }
+.verdict { font-weight: bold; }
+)css";
+
+}  // namespace
+
+std::string render_report(const JobRecord& job, const Trace& trace,
+                          const plots::PlotContext& context) {
+  const json spec = json::parse(job.spec);
+  const json metrics = job.metrics ? json::parse(*job.metrics) : json();
+  const json bounds = job.bounds ? json::parse(*job.bounds) : json();
+  const std::string self = "/v1/jobs/" + job.id;
+
+  std::string out = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
+  out += "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n";
+  out += "<title>smcsim report: " + xml_escape(context.title) + "</title>\n";
+  out += std::string("<style>") + kStyle + "</style>\n</head>\n<body>\n";
+  out += "<h1>" + xml_escape(context.title) + "</h1>\n";
+  out += "<p class=\"meta\">job <code>" + job.id + "</code> · " + job.status + " · created " +
+         job.created_at + " · finished " + job.finished_at.value_or("—") + " · " +
+         std::to_string(job.samples) + " samples</p>\n";
+
+  // The paper's question: how conservative is the sufficient tau0?
+  const json& controller = spec["controller"];
+  if (controller.contains("tau0") && bounds.is_object()) {
+    const double tau0_min = bounds["tau0_min"].get<double>();
+    const double tau0 = controller["tau0"].is_array() ? controller["tau0"][0].get<double>()
+                                                      : controller["tau0"].get<double>();
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "tau0 = %.6g N·m against the sufficient tau0_min = %.6g N·m (ratio %.3g): %s",
+                  tau0, tau0_min, tau0 / tau0_min,
+                  tau0 >= tau0_min ? "the reaching condition is guaranteed"
+                                   : "below the sufficient value; the simulation shows whether it "
+                                     "tracks anyway");
+    out += "<p class=\"verdict\">" + xml_escape(line) + "</p>\n";
+  }
+
+  out += "<div class=\"tables\">\n<section>\n<h2>Metrics</h2>\n" + table(metrics, kMetrics) +
+         "</section>\n<section>\n<h2>Bounds</h2>\n" + table(bounds, kBounds) +
+         "</section>\n</div>\n";
+
+  out += "<h2>Plots</h2>\n";
+  for (const std::string_view kind : plots::kPlotKinds) {
+    if (kind == "dashboard") continue;  // its panels are all here at full size
+    const std::string k(kind);
+    out += "<figure id=\"plot-" + k + "\">\n" +
+           inline_svg(plots::render_plot(kind, trace, context, plots::kDefaultWidth,
+                                         plots::kDefaultHeight, false),
+                      k + "-") +
+           "<figcaption><a href=\"" + self + "/plots/" + k + ".svg\">" + k +
+           ".svg</a></figcaption>\n</figure>\n";
+  }
+
+  out += "<h2>Trace</h2>\n<p><a href=\"" + self + "/trace\">JSON</a> · <a href=\"" + self +
+         "/trace?format=csv\">CSV</a> (" + std::to_string(job.samples) +
+         " samples, 17 channels)</p>\n";
+  out += "<h2>Resolved specification</h2>\n<pre>" + xml_escape(spec.dump(2)) + "</pre>\n";
+  out += "</body>\n</html>\n";
+  return out;
+}
+
+}  // namespace smcsim::server
