@@ -388,6 +388,21 @@ std::string short_number(double v) {
   return buffer;
 }
 
+// "unit_vector tau0=50 phi=0.1": what tells unnamed jobs apart in a legend.
+std::string controller_label(const json& controller) {
+  std::string label = controller["type"];
+  for (const auto& [key, value] : controller.items()) {
+    if (key == "type" || key == "c") continue;
+    label += " " + (key == "boundary_layer" ? std::string("phi") : key) + "=";
+    if (value.is_array()) {
+      label += short_number(value[0].get<double>()) + "," + short_number(value[1].get<double>());
+    } else {
+      label += short_number(value.get<double>());
+    }
+  }
+  return label;
+}
+
 plots::PlotContext plot_context(const JobRecord& job) {
   const JobSpec spec = parse_job_spec(json::parse(job.spec));
   const Scenario& sc = spec.scenario;
@@ -395,7 +410,7 @@ plots::PlotContext plot_context(const JobRecord& job) {
   const json metrics = optional_json(job.metrics);
   const json bounds = optional_json(job.bounds);
   const std::string type = json::parse(job.spec)["controller"]["type"];
-  ctx.title = job.name ? *job.name : type + " " + job.id.substr(0, 8);
+  ctx.title = job.name ? *job.name : controller_label(json::parse(job.spec)["controller"]);
   ctx.l1 = sc.robot.l1;
   ctx.l2 = sc.robot.l2;
   const Eigen::Vector2d c = sliding_gains(sc.controller);

@@ -114,3 +114,27 @@ TEST_F(PlotsApi, CompareOverlaysUpToEightJobs) {
 
 }  // namespace
 }  // namespace smcsim::testing
+
+namespace smcsim::testing {
+namespace {
+
+TEST(PlotsApiLabels, UnnamedJobsAreLabelledByControllerAndGains) {
+  TempDir dir;
+  ServerProcess server({"--db", dir.path() + "/smcsim.db"});
+  const std::string a =
+      submit(server.port(), R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5},
+      "controller": {"tau0": 40, "boundary_layer": 0.05}})");
+  const std::string b =
+      submit(server.port(), R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5},
+      "controller": {"type": "super_twisting"}})");
+  wait_for(server.port(), a);
+  wait_for(server.port(), b);
+  const HttpResponse r =
+      http(server.port(), "GET", "/v1/plots/compare.svg?kind=torques&jobs=" + a + "," + b);
+  ASSERT_EQ(r.status, 200);
+  EXPECT_NE(r.body.find("unit_vector phi=0.05 tau0=40"), std::string::npos);
+  EXPECT_NE(r.body.find("super_twisting k1=30,10 k2=200,50"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace smcsim::testing
