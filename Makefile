@@ -2,6 +2,7 @@
 #
 #   make run     install missing Debian packages, Release build, start the server
 #   make test    install missing Debian packages, Debug build with ASan+UBSan, run every suite
+#   make test-tsan  the server and API suites under ThreadSanitizer
 #   make bench   Release build with Google Benchmark, run smcsim_bench
 #   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
 #
@@ -22,7 +23,7 @@ BENCH_PACKAGES := libbenchmark-dev
 
 CMAKE_GENERATOR := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: run test bench docs-images build-release build-debug deps deps-test deps-bench format clean help
+.PHONY: run test test-tsan bench docs-images build-release build-debug deps deps-test deps-bench format clean help
 
 help:
 	@sed -n '1,8p' Makefile | sed 's/^# \{0,1\}//'
@@ -79,6 +80,16 @@ run: build-release
 test: build-debug
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir build/debug --output-on-failure -j $(JOBS)
+
+# The server, worker pool and API suites under ThreadSanitizer (tests/tsan.supp: httplib's
+# uninstrumented library only).
+test-tsan: deps-test
+	cmake -S . -B build/tsan -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=Debug \
+	  -DSMCSIM_BUILD_TESTS=ON -DSMCSIM_SANITIZE=thread
+	cmake --build build/tsan -j $(JOBS)
+	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
+	  ctest --test-dir build/tsan --output-on-failure -j $(JOBS) \
+	  -R '^(AppTest|JobStoreTest|Health|JobsApi|JobsApiOneWorker|JobsApiWithToken|Lifecycle|PlotsApi|Report|SchemaCorpus|Readme)\.'
 
 bench: deps-bench
 	cmake -S . -B build/bench -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=Release \
