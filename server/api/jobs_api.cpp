@@ -122,7 +122,17 @@ Response job_response(int status, const JobRecord& r, const JobRunner& runner) {
   return response;
 }
 
+// Ids are 32 lowercase hex digits (random, not a sequence): anything else is not looked up.
+bool valid_job_id(const std::string& id) {
+  return id.size() == 32 && std::all_of(id.begin(), id.end(), [](char c) {
+           return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+         });
+}
+
 JobRecord find_job(Services& s, const std::string& id) {
+  if (!valid_job_id(id)) {
+    throw ApiError(404, "", "no job with id '" + id + "' (ids are 32 hexadecimal digits)");
+  }
   std::optional<JobRecord> r = s.store.find(id);
   if (!r) throw ApiError(404, "", "no job with id '" + id + "'");
   return *r;
