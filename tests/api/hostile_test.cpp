@@ -70,9 +70,9 @@ TEST_F(Hostile, HostileJsonBodiesAre400) {
     s += std::string(100000, '}');
     return s;
   }();
-  for (const std::string& body : {nested_arrays, nested_objects, std::string("{\"name\": \"\xff\xfe\"}"),
-                                  std::string("{\"name\": \"a\\ud800\"}"),
-                                  std::string(R"({"robot": {"m1": 1e99999}})")}) {
+  for (const std::string& body :
+       {nested_arrays, nested_objects, std::string("{\"name\": \"\xff\xfe\"}"),
+        std::string("{\"name\": \"a\\ud800\"}"), std::string(R"({"robot": {"m1": 1e99999}})")}) {
     const HttpResponse r = post_job(server_.port(), body);
     EXPECT_EQ(r.status, 400) << r.body.substr(0, 200);
     EXPECT_TRUE(body_json(r).is_object()) << "the problem itself is valid JSON";
@@ -99,8 +99,9 @@ TEST_F(Hostile, QuotesAndSqlInNamesAndIdsAreJustText) {
 
 TEST_F(Hostile, NoResponseLeaksInternals) {
   for (const HttpResponse& r :
-       {http(server_.port(), "GET", "/v1/jobs?cursor=%00"), http(server_.port(), "POST", "/v1/jobs", "{"),
-        http(server_.port(), "GET", "/v1/nope"), http(server_.port(), "DELETE", "/v1/jobs")}) {
+       {http(server_.port(), "GET", "/v1/jobs?cursor=%00"),
+        http(server_.port(), "POST", "/v1/jobs", "{"), http(server_.port(), "GET", "/v1/nope"),
+        http(server_.port(), "DELETE", "/v1/jobs")}) {
     EXPECT_GE(r.status, 400);
     for (const char* leak : {"/work/", ".cpp", "sqlite", "std::", "what()"}) {
       EXPECT_EQ(r.body.find(leak), std::string::npos) << leak << " in " << r.body;

@@ -2,7 +2,10 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <atomic>
 #include <csignal>
+#include <iostream>
+#include <random>
 #include <thread>
 
 #include "api_util.hpp"
@@ -142,6 +145,63 @@ TEST(Lifecycle, FiftyConcurrentClientsAreAllAcceptedOrRefusedNoneLostOrDuplicate
   for (const json& j : list["jobs"]) stored.insert(j["id"]);
   EXPECT_EQ(stored, accepted);
   EXPECT_EQ(list["jobs"].size(), accepted.size());
+}
+
+}  // namespace
+}  // namespace smcsim::testing
+
+namespace smcsim::testing {
+namespace {
+
+TEST(CrashLoop, TwentyKillsDuringTwoHundredPostsLoseAndDuplicateNothing) {
+  TempDir dir;
+  const std::string db = dir.path() + "/smcsim.db";
+  std::mt19937 rng(2026);  // fixed seed: the same kill moments every run
+  std::uniform_int_distribution<int> delay_ms(0, 400);
+  std::set<std::string> accepted;
+  int posted = 0;
+  for (int round = 0; round < 20; ++round) {
+    ServerProcess server({"--db", db, "--workers", "2"});
+    std::atomic<bool> stop{false};
+    std::vector<std::string> round_accepted;
+    std::thread poster([&] {
+      for (int i = 0; i < 10 && !stop; ++i) {
+        const std::string name = "crash-" + std::to_string(round) + "-" + std::to_string(i);
+        try {
+          const HttpResponse r =
+              post_job(server.port(),
+                       R"({"name": ")" + name +
+                           R"(", "trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}})");
+          if (r.status == 202) round_accepted.push_back(body_json(r)["id"]);
+        } catch (const std::exception&) {
+          return;  // the server died under this request: its fate is unknown, not lost
+        }
+      }
+    });
+    // Fault injection at a seeded random moment (not a wait for anything).
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
+    server.stop(SIGKILL);
+    stop = true;
+    poster.join();
+    posted += 10;
+    accepted.insert(round_accepted.begin(), round_accepted.end());
+    ASSERT_EQ(integrity_check(db), "ok") << "after kill " << round;
+  }
+  ASSERT_GT(accepted.size(), 20u) << "the kills came too early to test anything";
+  ServerProcess final_server({"--db", db, "--workers", "2"});
+  for (const std::string& id : accepted) {
+    EXPECT_EQ(wait_for(final_server.port(), id)["status"], "succeeded") << id;
+  }
+  const json list = body_json(http(final_server.port(), "GET", "/v1/jobs?limit=500"));
+  std::set<std::string> names;
+  for (const json& j : list["jobs"]) {
+    EXPECT_TRUE(names.insert(j["name"].get<std::string>()).second) << "duplicate " << j["name"];
+    EXPECT_EQ(wait_for(final_server.port(), j["id"])["status"], "succeeded");
+  }
+  EXPECT_GE(names.size(), accepted.size());
+  EXPECT_LE(static_cast<int>(names.size()), posted);
+  std::cout << "crash loop: " << posted << " posts, " << accepted.size() << " acknowledged, "
+            << names.size() << " stored, 20 kill -9\n";
 }
 
 }  // namespace
