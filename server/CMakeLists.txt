@@ -36,6 +36,7 @@ add_library(smcsim_service STATIC
   api/router.cpp
   app.cpp
   config.cpp
+  jobs/bounds_cache.cpp
   jobs/job_runner.cpp
   jobs/job_spec.cpp
   log.cpp

@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "api/jobs_api.hpp"
+#include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
@@ -15,8 +16,8 @@ struct App::State {
   explicit State(const Config& c)
       : config(c),
         store(prepare(c.db)),
-        runner(store, metrics, c.workers),
-        services{config, store, runner, metrics, draining} {}
+        runner(store, metrics, bounds, c.workers),
+        services{config, store, runner, metrics, bounds, draining} {}
 
   static const std::string& prepare(const std::string& db) {
     const std::filesystem::path path(db);
@@ -27,6 +28,7 @@ struct App::State {
   Config config;
   std::atomic<bool> draining{false};
   Metrics metrics;
+  BoundsCache bounds;
   JobStore store;
   JobRunner runner;
   Services services;

@@ -11,6 +11,7 @@
 
 #include "api/problem.hpp"
 #include "api/report.hpp"
+#include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
 #include "log.hpp"
@@ -572,10 +573,10 @@ Response get_compare(Services& s, const Request& request) {
   return svg_response(plots::render_compare(kind, items, width, height), etag);
 }
 
-Response post_bounds(const Request& request) {
+Response post_bounds(Services& s, const Request& request) {
   require_json_body(request);
   const BoundsRequest b = parse_bounds_request(parse_body_json(request.body));
-  return json_response(200, to_json(compute_bounds(b.robot, b.trajectory, b.xi)));
+  return json_response(200, to_json(s.bounds.get(b.robot, b.trajectory, b.xi)));
 }
 
 Response get_schema(const Request& request) {
@@ -617,7 +618,7 @@ void add_routes(Router& router, Services& s) {
              [&s](const Request& r) { return get_plot(s, r); });
   router.add("GET", "/v1/jobs/{id}/report", [&s](const Request& r) { return get_report(s, r); });
   router.add("GET", "/v1/plots/compare.svg", [&s](const Request& r) { return get_compare(s, r); });
-  router.add("POST", "/v1/bounds", post_bounds);
+  router.add("POST", "/v1/bounds", [&s](const Request& r) { return post_bounds(s, r); });
   router.add("GET", "/v1/schemas/{name}", get_schema);
   router.add("GET", "/openapi.json", [](const Request&) {
     Response r;

@@ -12,6 +12,7 @@ namespace smcsim::server {
 class JobStore;
 class JobRunner;
 class Metrics;
+class BoundsCache;
 
 /// What the handlers work on. Owned by App; the handlers hold references.
 struct Services {
@@ -19,6 +20,7 @@ struct Services {
   JobStore& store;
   JobRunner& runner;
   Metrics& metrics;
+  BoundsCache& bounds;
   const std::atomic<bool>& draining;
 };
 

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/problem.hpp"
+#include "jobs/bounds_cache.hpp"
 #include "jobs/job_spec.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
@@ -21,8 +22,8 @@ std::string problem_text(int status, const std::string& title, const std::string
 
 }  // namespace
 
-JobRunner::JobRunner(JobStore& store, Metrics& metrics, int workers)
-    : store_(store), metrics_(metrics) {
+JobRunner::JobRunner(JobStore& store, Metrics& metrics, BoundsCache& bounds, int workers)
+    : store_(store), metrics_(metrics), bounds_(bounds) {
   const std::vector<std::string> pending = store_.recover();
   queue_.assign(pending.begin(), pending.end());
   if (!pending.empty()) log_line("recovered " + std::to_string(pending.size()) + " queued jobs");
@@ -137,7 +138,7 @@ void JobRunner::run(const std::string& id, Running& running) {
         outcome.status = kSucceeded;
         outcome.metrics = to_json(result.metrics).dump();
         outcome.bounds =
-            to_json(compute_bounds(spec.scenario.robot, spec.scenario.trajectory)).dump();
+            to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
         outcome.trace = &result.trace;
         break;
       case Outcome::kDiverged:

@@ -19,11 +19,12 @@
 namespace smcsim::server {
 
 class Metrics;
+class BoundsCache;
 
 class JobRunner {
  public:
   /// Re-queues what a previous process left queued or running, then starts the threads.
-  JobRunner(JobStore& store, Metrics& metrics, int workers);
+  JobRunner(JobStore& store, Metrics& metrics, BoundsCache& bounds, int workers);
   ~JobRunner();  ///< stop(std::chrono::seconds(0))
   JobRunner(const JobRunner&) = delete;
   JobRunner& operator=(const JobRunner&) = delete;
@@ -56,6 +57,7 @@ class JobRunner {
 
   JobStore& store_;
   Metrics& metrics_;
+  BoundsCache& bounds_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;
