@@ -1,6 +1,7 @@
 #include "http/http_server.hpp"
 
 #include <httplib.h>
+#include <netinet/tcp.h>
 
 #include <regex>
 #include <stdexcept>
@@ -79,9 +80,12 @@ HttpServer::HttpServer(const Config& config, const Router& router)
   // httplib's default also sets SO_REUSEPORT, which lets a second smcsim bind the same port
   // and silently share its connections (and split jobs between two databases). Keep only
   // SO_REUSEADDR, so that a restart can rebind at once and a port in use is an error.
+  // TCP_NODELAY (inherited by accepted sockets): httplib writes headers and body separately,
+  // and Nagle plus delayed ACKs then stall each keep-alive response by ~40 ms.
   s.set_socket_options([](socket_t sock) {
     int yes = 1;
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
   });
   s.set_payload_max_length(config.max_body);
   s.set_read_timeout(10, 0);
