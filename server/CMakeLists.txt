@@ -33,6 +33,7 @@ add_library(smcsim_service STATIC
   api/jobs_api.cpp
   api/problem.cpp
   api/report.cpp
+  api/response_cache.cpp
   api/router.cpp
   app.cpp
   config.cpp

@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "api/jobs_api.hpp"
+#include "api/response_cache.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
@@ -17,7 +18,7 @@ struct App::State {
       : config(c),
         store(prepare(c.db)),
         runner(store, metrics, bounds, c.workers),
-        services{config, store, runner, metrics, bounds, draining} {}
+        services{config, store, runner, metrics, bounds, responses, draining} {}
 
   static const std::string& prepare(const std::string& db) {
     const std::filesystem::path path(db);
@@ -29,6 +30,7 @@ struct App::State {
   std::atomic<bool> draining{false};
   Metrics metrics;
   BoundsCache bounds;
+  ResponseCache responses{ResponseCache::kDefaultBytes};
   JobStore store;
   JobRunner runner;
   Services services;

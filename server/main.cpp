@@ -48,6 +48,9 @@ int main(int argc, char** argv) {
   // job page-faults it in again: 2.0 of the 5.1 ms BM_PaperScenario takes on this machine
   // (3.1 ms with MALLOC_TRIM_THRESHOLD_ set like this). Keep up to 128 MiB for reuse.
   mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  // Response bodies of a few MB (a JSON trace is 1.6 MB) would otherwise each get a fresh
+  // mmap, page-faulted in and unmapped per request: GET trace 114 -> see docs/performance.md.
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
 
   // Block the stop signals in every thread; one thread waits for them with sigwait, so no
   // work happens in a signal handler.

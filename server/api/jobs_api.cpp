@@ -11,6 +11,7 @@
 
 #include "api/problem.hpp"
 #include "api/report.hpp"
+#include "api/response_cache.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
@@ -198,6 +199,18 @@ Response not_modified(const std::string& etag) {
   return immutable(r, etag);
 }
 
+// Serves an immutable result: 304 for a matching If-None-Match, else the body rendered before,
+// else `render()` once (a complete response with its ETag headers) kept for the next client.
+template <class Render>
+Response serve_immutable(Services& s, const Request& request, const std::string& etag,
+                         const Render& render) {
+  if (if_none_match(request, etag)) return not_modified(etag);
+  if (const std::shared_ptr<const Response> cached = s.responses.get(etag)) return *cached;
+  Response r = render();
+  s.responses.put(etag, r);
+  return r;
+}
+
 // --- handlers ----------------------------------------------------------------------------------
 
 Response post_job(Services& s, const Request& request) {
@@ -303,6 +316,9 @@ Response delete_job(Services& s, const Request& request) {
   return r;
 }
 
+Response render_trace(Services& s, const std::string& id, const std::vector<std::string>& channels,
+                      const std::string& format, const std::string& etag);
+
 Response get_trace(Services& s, const Request& request) {
   const std::string& id = request.param("id");
   const JobRecord job = find_job(s, id);
@@ -342,7 +358,12 @@ Response get_trace(Services& s, const Request& request) {
     }
   }
   const std::string etag = etag_for({&job}, request);
-  if (if_none_match(request, etag)) return not_modified(etag);
+  return serve_immutable(s, request, etag,
+                         [&] { return render_trace(s, id, channels, format, etag); });
+}
+
+Response render_trace(Services& s, const std::string& id, const std::vector<std::string>& channels,
+                      const std::string& format, const std::string& etag) {
   const std::optional<StoredTrace> trace = s.store.trace(id, channels);
   if (!trace) throw ApiError(404, "", "job " + id + " has no stored trace");
 
@@ -508,10 +529,11 @@ Response get_plot(Services& s, const Request& request) {
                    {{"/scale", "must be linear or log"}});
   }
   const std::string etag = etag_for({&job}, request);
-  if (if_none_match(request, etag)) return not_modified(etag);
-  const Trace trace = load_trace(s, job);
-  return svg_response(
-      plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
+  return serve_immutable(s, request, etag, [&] {
+    const Trace trace = load_trace(s, job);
+    return svg_response(
+        plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
+  });
 }
 
 Response get_report(Services& s, const Request& request) {
@@ -522,11 +544,12 @@ Response get_report(Services& s, const Request& request) {
         "job " + job.id + " is " + job.status + ": a report exists only for succeeded jobs");
   }
   const std::string etag = etag_for({&job}, request);
-  if (if_none_match(request, etag)) return not_modified(etag);
-  Response r;
-  r.content_type = "text/html; charset=utf-8";
-  r.body = render_report(job, load_trace(s, job), plot_context(job));
-  return immutable(r, etag);
+  return serve_immutable(s, request, etag, [&] {
+    Response r;
+    r.content_type = "text/html; charset=utf-8";
+    r.body = render_report(job, load_trace(s, job), plot_context(job));
+    return immutable(r, etag);
+  });
 }
 
 Response get_compare(Services& s, const Request& request) {
@@ -563,14 +586,16 @@ Response get_compare(Services& s, const Request& request) {
   std::vector<const JobRecord*> refs;
   for (const JobRecord& j : jobs) refs.push_back(&j);
   const std::string etag = etag_for(refs, request);
-  if (if_none_match(request, etag)) return not_modified(etag);
-  std::vector<Trace> traces;
-  traces.reserve(jobs.size());
-  std::vector<plots::CompareItem> items;
-  for (const JobRecord& j : jobs) traces.push_back(load_trace(s, j));
-  for (std::size_t i = 0; i < jobs.size(); ++i)
-    items.push_back({&traces[i], plot_context(jobs[i])});
-  return svg_response(plots::render_compare(kind, items, width, height), etag);
+  return serve_immutable(s, request, etag, [&] {
+    std::vector<Trace> traces;
+    traces.reserve(jobs.size());
+    for (const JobRecord& j : jobs) traces.push_back(load_trace(s, j));
+    std::vector<plots::CompareItem> items;
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+      items.push_back({&traces[i], plot_context(jobs[i])});
+    }
+    return svg_response(plots::render_compare(kind, items, width, height), etag);
+  });
 }
 
 Response post_bounds(Services& s, const Request& request) {

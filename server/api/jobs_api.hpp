@@ -13,6 +13,7 @@ class JobStore;
 class JobRunner;
 class Metrics;
 class BoundsCache;
+class ResponseCache;
 
 /// What the handlers work on. Owned by App; the handlers hold references.
 struct Services {
@@ -21,6 +22,7 @@ struct Services {
   JobRunner& runner;
   Metrics& metrics;
   BoundsCache& bounds;
+  ResponseCache& responses;  ///< rendered immutable results
   const std::atomic<bool>& draining;
 };
 

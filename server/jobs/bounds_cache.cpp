@@ -28,8 +28,8 @@ std::string key_of(const ArmModel& r, const Trajectory& trajectory, double xi) {
             append_bits(key, v);
           }
         } else {
-          for (const double v : {path.start[0], path.start[1], path.end[0], path.end[1],
-                                 path.duration}) {
+          for (const double v :
+               {path.start[0], path.start[1], path.end[0], path.end[1], path.duration}) {
             append_bits(key, v);
           }
         }

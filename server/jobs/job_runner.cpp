@@ -137,8 +137,7 @@ void JobRunner::run(const std::string& id, Running& running) {
       case Outcome::kSucceeded:
         outcome.status = kSucceeded;
         outcome.metrics = to_json(result.metrics).dump();
-        outcome.bounds =
-            to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
+        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
         outcome.trace = &result.trace;
         break;
       case Outcome::kDiverged:

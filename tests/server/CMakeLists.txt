@@ -7,5 +7,6 @@ smcsim_add_suite(smcsim_server_tests
     job_spec_test.cpp
     job_store_test.cpp
     plots_test.cpp
+    response_cache_test.cpp
     router_test.cpp
   LIBS smcsim::service)
