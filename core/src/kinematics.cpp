@@ -44,6 +44,11 @@ Eigen::Matrix2d jacobian_dot(const ArmModel& model, const LinkAngles& a,
 }
 
 Eigen::Vector2d inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p, Elbow elbow) {
+  return solve_inverse_kinematics(model, p, elbow).q;
+}
+
+JointSolution solve_inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p,
+                                       Elbow elbow) {
   const double l1 = model.l1;
   const double l2 = model.l2;
   const double c = (p.squaredNorm() - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
@@ -67,8 +72,13 @@ Eigen::Vector2d inverse_kinematics(const ArmModel& model, const Eigen::Vector2d&
   const double d = elbow == Elbow::kDown ? d_abs : -d_abs;
   const double q2 = std::atan2(d, c);
   // (C, D) is (cos q2, sin q2) to round-off: no need to evaluate them again.
-  const double q1 = std::atan2(p[1], p[0]) - std::atan2(l2 * d, l1 + l2 * c);
-  return {q1, q2};
+  const double k1 = l1 + l2 * c;
+  const double k2 = l2 * d;
+  const double q1 = std::atan2(p[1], p[0]) - std::atan2(k2, k1);
+  const double r2 = p.squaredNorm();
+  const double c1 = (p[0] * k1 + p[1] * k2) / r2;
+  const double s1 = (p[1] * k1 - p[0] * k2) / r2;
+  return {{q1, q2}, {s1, c1, s1 * c + c1 * d, c1 * c - s1 * d}};
 }
 
 }  // namespace smcsim

@@ -146,9 +146,10 @@ double unwrap_angle(double angle, double reference) {
 DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t) {
   DesiredState d;
   cartesian_target(trajectory, t, d.x, d.dx, d.ddx);
-  d.q = inverse_kinematics(model, d.x, elbow_of(trajectory));
+  const JointSolution ik = solve_inverse_kinematics(model, d.x, elbow_of(trajectory));
+  d.q = ik.q;
   // Exact joint rates through the Jacobian, never finite differences of IK.
-  const LinkAngles angles = link_angles(d.q);
+  const LinkAngles& angles = ik.angles;
   const Eigen::Matrix2d j_inv = jacobian(model, angles).inverse();
   d.dq = j_inv * d.dx;
   d.ddq = j_inv * (d.ddx - jacobian_dot(model, angles, d.dq) * d.dq);

@@ -107,3 +107,32 @@ TEST(Kinematics, SingularPointIsATypedError) {
 
 }  // namespace
 }  // namespace smcsim
+
+namespace smcsim {
+namespace {
+
+TEST(Kinematics, SolvedLinkAnglesMatchTheTrigonometryOfTheSolvedJoints) {
+  // The closed-form sines and cosines must be those of q1 and q1 + q2 to round-off
+  // (a few ulps of 1: 1e-14 leaves room for the division by r²).
+  const ArmModel arm{.l1 = 1.2, .l2 = 0.7};
+  testing::StateSampler sampler(11);
+  int checked = 0;
+  for (int n = 0; n < 2000; ++n) {
+    const Eigen::Vector2d q = sampler.angles();
+    if (std::abs(std::sin(q[1])) < 1e-3) continue;
+    const Eigen::Vector2d p = forward_kinematics(arm, q);
+    for (const Elbow elbow : {Elbow::kDown, Elbow::kUp}) {
+      const JointSolution s = solve_inverse_kinematics(arm, p, elbow);
+      const LinkAngles direct = link_angles(s.q);
+      EXPECT_NEAR(s.angles.s1, direct.s1, 1e-14);
+      EXPECT_NEAR(s.angles.c1, direct.c1, 1e-14);
+      EXPECT_NEAR(s.angles.s12, direct.s12, 1e-14);
+      EXPECT_NEAR(s.angles.c12, direct.c12, 1e-14);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 3000);
+}
+
+}  // namespace
+}  // namespace smcsim

@@ -38,4 +38,14 @@ inline constexpr double kSingularSinQ2 = 1e-9;
 /// singular within kSingularSinQ2.
 Eigen::Vector2d inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p, Elbow elbow);
 
+/// inverse_kinematics() with the link angles' sines and cosines, from the same geometry and
+/// without further trigonometry: cos q1 = (x k1 + y k2) / r², sin q1 = (y k1 - x k2) / r² with
+/// k1 = l1 + l2 C, k2 = l2 D, and q1 + q2 by angle addition with (C, D) = (cos q2, sin q2).
+struct JointSolution {
+  Eigen::Vector2d q;
+  LinkAngles angles;
+};
+JointSolution solve_inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p,
+                                       Elbow elbow);
+
 }  // namespace smcsim
