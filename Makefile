@@ -3,6 +3,7 @@
 #   make run     install missing Debian packages, Release build, start the server
 #   make test    install missing Debian packages, Debug build with ASan+UBSan, run every suite
 #   make test-tsan  the server and API suites under ThreadSanitizer
+#   make build-release  the Release server of `make run`, without starting it
 #   make bench   Release build with Google Benchmark, run smcsim_bench
 #   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
 #
