@@ -3,6 +3,8 @@
 // count allocations, so it lives in its own executable.
 #include <gtest/gtest.h>
 
+#include "controller_params.hpp"
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -55,17 +57,8 @@ TEST_P(NoHeapInStepLoop, AllocationsDoNotGrowWithTheNumberOfSteps) {
   EXPECT_GT(short_run, 0);  // the counter really sees simulate()'s reservations
 }
 
-std::string controller_name(const ::testing::TestParamInfo<Controller>& param) {
-  static constexpr const char* kControllerNames[] = {"UnitVector", "Componentwise", "SuperTwisting",
-                                                     "ComputedTorque"};
-  return kControllerNames[param.param.index()];
-}
-
-INSTANTIATE_TEST_SUITE_P(Controllers, NoHeapInStepLoop,
-                         ::testing::Values(Controller{UnitVector{}}, Controller{Componentwise{}},
-                                           Controller{SuperTwisting{}},
-                                           Controller{ComputedTorque{}}),
-                         controller_name);
+INSTANTIATE_TEST_SUITE_P(Controllers, NoHeapInStepLoop, testing::kAllControllers,
+                         testing::controller_name);
 
 }  // namespace
 }  // namespace smcsim

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "controller_params.hpp"
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -69,17 +71,8 @@ TEST_P(PlotsForController, EveryKindIsValidSvg) {
   }
 }
 
-std::string controller_name(const ::testing::TestParamInfo<Controller>& param) {
-  static constexpr const char* kNames[] = {"UnitVector", "Componentwise", "SuperTwisting",
-                                           "ComputedTorque"};
-  return kNames[param.param.index()];
-}
-
-INSTANTIATE_TEST_SUITE_P(Controllers, PlotsForController,
-                         ::testing::Values(Controller{UnitVector{}}, Controller{Componentwise{}},
-                                           Controller{SuperTwisting{}},
-                                           Controller{ComputedTorque{}}),
-                         controller_name);
+INSTANTIATE_TEST_SUITE_P(Controllers, PlotsForController, testing::kAllControllers,
+                         testing::controller_name);
 
 TEST(Plots, DivergedConstantAndEmptyTracesStillRender) {
   RenderCheck check;
