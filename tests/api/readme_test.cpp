@@ -54,6 +54,10 @@ TEST(Readme, WalkthroughRuns) {
   int rows = 0;
   for (std::string line; std::getline(csv, line);) ++rows;
   EXPECT_EQ(rows, 5001);
+  std::ifstream svg(dir.path() + "/dashboard.svg");
+  std::string first_line;
+  std::getline(svg, first_line);
+  EXPECT_EQ(first_line, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
 }
 
 }  // namespace
