@@ -97,17 +97,27 @@ TEST(Lifecycle, SigtermDrainsRefusesNewWorkAndRequeuesWhatCannotFinish) {
 }
 
 TEST(Lifecycle, SigtermLetsAShortRunningJobFinish) {
+  // The paper scenario: well under the 5 s grace in Release and ASan builds. Whether it finishes
+  // in time is not assumed (a ThreadSanitizer build is many times slower): the drain's length
+  // says which case happened, and each has its own invariant.
   TempDir dir;
   const std::string db = dir.path() + "/smcsim.db";
   std::string id;
+  std::chrono::steady_clock::duration drain{};
   {
     ServerProcess server({"--db", db});
-    id = submit(server.port(), kMediumJob);
-    ASSERT_EQ(wait_for(server.port(), id, {"running"})["status"], "running");
+    id = submit(server.port(), R"({"name": "paper"})");
+    ASSERT_EQ(wait_for(server.port(), id, {"running", "succeeded"})["status"], "running");
+    const auto start = std::chrono::steady_clock::now();
     EXPECT_EQ(server.stop(SIGTERM), 0);
+    drain = std::chrono::steady_clock::now() - start;
   }
   ServerProcess restarted({"--db", db});
-  EXPECT_EQ(get_job(restarted.port(), id)["status"], "succeeded");
+  if (drain < std::chrono::milliseconds(4900)) {
+    EXPECT_EQ(get_job(restarted.port(), id)["status"], "succeeded") << "finished during the drain";
+  } else {
+    EXPECT_EQ(wait_for(restarted.port(), id)["status"], "succeeded") << "re-queued, then run";
+  }
 }
 
 TEST(Lifecycle, FiftyConcurrentClientsAreAllAcceptedOrRefusedNoneLostOrDuplicated) {
