@@ -170,18 +170,25 @@ std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& r
   return buffer;
 }
 
+// The comma-separated pieces of a header or query value, empty ones included ("a,,b" has 3).
+std::vector<std::string> split_list(const std::string& text) {
+  std::vector<std::string> pieces;
+  for (std::size_t start = 0; start <= text.size();) {
+    const std::size_t comma = std::min(text.find(',', start), text.size());
+    pieces.push_back(text.substr(start, comma - start));
+    start = comma + 1;
+  }
+  return pieces;
+}
+
 bool if_none_match(const Request& request, const std::string& etag) {
   const std::optional<std::string> header = request.header("If-None-Match");
   if (!header) return false;
-  std::size_t start = 0;
-  while (start < header->size()) {
-    const std::size_t comma = std::min(header->find(',', start), header->size());
-    std::string tag = header->substr(start, comma - start);
+  for (std::string tag : split_list(*header)) {
     tag.erase(0, tag.find_first_not_of(' '));
     tag.erase(tag.find_last_not_of(' ') + 1);
     if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);  // If-None-Match compares weakly
     if (tag == "*" || tag == etag) return true;
-    start = comma + 1;
   }
   return false;
 }
@@ -340,10 +347,7 @@ Response get_trace(Services& s, const Request& request) {
   }
   std::vector<std::string> channels;
   if (const std::optional<std::string> list = request.query_param("channels")) {
-    std::size_t start = 0;
-    while (start <= list->size()) {
-      const std::size_t comma = std::min(list->find(',', start), list->size());
-      const std::string name = list->substr(start, comma - start);
+    for (const std::string& name : split_list(*list)) {
       if (std::find(kChannelNames.begin(), kChannelNames.end(), name) == kChannelNames.end()) {
         std::string known;
         for (const std::string_view n : kChannelNames)
@@ -354,7 +358,6 @@ Response get_trace(Services& s, const Request& request) {
       if (std::find(channels.begin(), channels.end(), name) == channels.end()) {
         channels.push_back(name);
       }
-      start = comma + 1;
     }
   }
   const std::string etag = etag_for({&job}, request);
@@ -436,13 +439,14 @@ std::string controller_label(const json& controller) {
 }
 
 plots::PlotContext plot_context(const JobRecord& job) {
-  const JobSpec spec = parse_job_spec(json::parse(job.spec));
+  const json spec_json = json::parse(job.spec);
+  const JobSpec spec = parse_job_spec(spec_json);
   const Scenario& sc = spec.scenario;
   plots::PlotContext ctx;
   const json metrics = optional_json(job.metrics);
   const json bounds = optional_json(job.bounds);
-  const std::string type = json::parse(job.spec)["controller"]["type"];
-  ctx.title = job.name ? *job.name : controller_label(json::parse(job.spec)["controller"]);
+  const std::string type = spec_json["controller"]["type"];
+  ctx.title = job.name ? *job.name : controller_label(spec_json["controller"]);
   ctx.l1 = sc.robot.l1;
   ctx.l2 = sc.robot.l2;
   const Eigen::Vector2d c = sliding_gains(sc.controller);
@@ -560,11 +564,8 @@ Response get_compare(Services& s, const Request& request) {
                    {{"/kind", "unknown kind '" + kind + "'"}});
   }
   std::vector<std::string> ids;
-  const std::string list = request.query_param("jobs").value_or("");
-  for (std::size_t start = 0; start < list.size();) {
-    const std::size_t comma = std::min(list.find(',', start), list.size());
-    if (comma > start) ids.push_back(list.substr(start, comma - start));
-    start = comma + 1;
+  for (std::string& id : split_list(request.query_param("jobs").value_or(""))) {
+    if (!id.empty()) ids.push_back(std::move(id));
   }
   if (ids.empty() || ids.size() > 8) {
     throw ApiError(
