@@ -172,11 +172,15 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
       result.message = "canceled at t = " + format_number(t) + " s";
       break;
     }
-    const auto rhs = [&](double time, const State& s) -> State {
+    // always_inline: GCC otherwise keeps the lambda out of line in rk4_step and every stage
+    // returns its derivative through memory. With the inline forward_dynamics this took the
+    // paper scenario from 3.07 ms to 2.75 ms (BM_PaperScenarioServerHeap).
+    const auto rhs = [&](double time, const State& s) __attribute__((always_inline)) -> State {
       Eigen::Vector2d applied = tau;
       if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
       State dx;
-      dx << s.tail<2>(), forward_dynamics(plant, s.head<2>(), s.tail<2>(), applied);
+      dx << s.tail<2>(),
+          forward_dynamics(plant, ElbowTrig{std::cos(s[1]), std::sin(s[1])}, s.tail<2>(), applied);
       return dx;
     };
     for (int i = 0; i < o.substeps; ++i) x = rk4_step(rhs, t + i * h, x, h);
