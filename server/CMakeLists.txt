@@ -21,7 +21,7 @@ set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp PROPERTIES
   COMPILE_OPTIONS "-Wno-overlength-strings")
 
 # The SVG plots: core and the standard library only, so the benchmarks can link them alone.
-add_library(smcsim_plots STATIC plots/chart.cpp plots/plots.cpp)
+add_library(smcsim_plots STATIC plots/chart.cpp plots/plots.cpp plots/sweep_plots.cpp)
 add_library(smcsim::plots ALIAS smcsim_plots)
 target_include_directories(smcsim_plots PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smcsim_plots PUBLIC smcsim::core)
@@ -30,10 +30,12 @@ smcsim_target_warnings(smcsim_plots)
 # Everything but main() and the transport, so tests can drive handlers without a socket.
 add_library(smcsim_service STATIC
   api/http_types.cpp
+  api/api_common.cpp
   api/jobs_api.cpp
   api/problem.cpp
   api/report.cpp
   api/response_cache.cpp
+  api/sweeps_api.cpp
   api/router.cpp
   app.cpp
   config.cpp
@@ -44,6 +46,8 @@ add_library(smcsim_service STATIC
   metrics.cpp
   store/job_store.cpp
   store/sqlite.cpp
+  store/sweep_store.cpp
+  sweeps/sweep_spec.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp
 )
 add_library(smcsim::service ALIAS smcsim_service)

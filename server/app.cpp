@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "api/jobs_api.hpp"
+#include "api/sweeps_api.hpp"
 #include "api/response_cache.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
@@ -42,6 +43,7 @@ App::App(const Config& config) : state_(std::make_unique<State>(config)) {
     state_->metrics.observe_http(method, route, status);
   });
   add_routes(router_, state_->services);
+  add_sweep_routes(router_, state_->services);
 }
 
 App::~App() = default;

@@ -42,6 +42,11 @@ void Metrics::observe_job(const std::string& status, double seconds) {
   job_seconds_sum_ += seconds;
 }
 
+void Metrics::observe_point(const std::string& status) {
+  std::lock_guard lock(mutex_);
+  ++points_finished_[status];
+}
+
 std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_status,
                             std::size_t queue_depth) const {
   std::lock_guard lock(mutex_);
@@ -58,6 +63,13 @@ std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_s
   for (const auto& [status, n] : jobs_finished_) {
     out +=
         "smcsim_jobs_finished_total{status=\"" + label(status) + "\"} " + std::to_string(n) + "\n";
+  }
+  out +=
+      "# HELP smcsim_sweep_points_finished_total Sweep points finished by this process, by "
+      "status.\n# TYPE smcsim_sweep_points_finished_total counter\n";
+  for (const auto& [status, n] : points_finished_) {
+    out += "smcsim_sweep_points_finished_total{status=\"" + label(status) + "\"} " +
+           std::to_string(n) + "\n";
   }
   out +=
       "# HELP smcsim_job_run_seconds Wall time of one run on a worker.\n"

@@ -18,6 +18,7 @@ class Metrics {
 
   void observe_http(const std::string& method, const std::string& route, int status);
   void observe_job(const std::string& status, double seconds);
+  void observe_point(const std::string& status);
 
   /// The exposition text; `jobs_by_status` and `queue_depth` are read by the caller at scrape
   /// time from the store and the runner.
@@ -28,6 +29,7 @@ class Metrics {
   mutable std::mutex mutex_;
   std::map<std::tuple<std::string, std::string, int>, std::uint64_t> http_requests_;
   std::map<std::string, std::uint64_t> jobs_finished_;
+  std::map<std::string, std::uint64_t> points_finished_;
   std::array<std::uint64_t, kJobSecondsBuckets.size()> job_seconds_buckets_{};
   std::uint64_t job_seconds_count_ = 0;
   double job_seconds_sum_ = 0.0;

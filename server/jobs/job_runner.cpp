@@ -12,9 +12,12 @@
 #include "smcsim/bounds.hpp"
 #include "smcsim/errors.hpp"
 #include "smcsim/simulator.hpp"
+#include "sweeps/sweep_spec.hpp"
 
 namespace smcsim::server {
 namespace {
+
+using nlohmann::json;
 
 std::string problem_text(int status, const std::string& title, const std::string& detail) {
   return problem_json(status, title, detail).dump();
@@ -27,6 +30,9 @@ JobRunner::JobRunner(JobStore& store, Metrics& metrics, BoundsCache& bounds, int
   const std::vector<std::string> pending = store_.recover();
   queue_.assign(pending.begin(), pending.end());
   if (!pending.empty()) log_line("recovered " + std::to_string(pending.size()) + " queued jobs");
+  const std::vector<std::string> sweeps = store_.recover_sweeps();
+  for (const std::string& id : sweeps) submit_sweep(id);
+  if (!sweeps.empty()) log_line("recovered " + std::to_string(sweeps.size()) + " active sweeps");
   // Counted before they start, so /readyz right after start-up does not race the threads.
   alive_ = workers;
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
@@ -58,6 +64,41 @@ JobRunner::CancelResult JobRunner::cancel(const std::string& id) {
   return CancelResult::kNotActive;
 }
 
+void JobRunner::submit_sweep(const std::string& id) {
+  const std::optional<SweepRecord> record = store_.find_sweep(id);
+  if (!record) return;
+  auto sweep = std::make_shared<ActiveSweep>();
+  sweep->id = id;
+  try {
+    sweep->spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(record->spec, false));
+  } catch (const std::exception& e) {
+    log_line("sweep " + id + ": stored spec unreadable: " + e.what());
+    store_.finish_sweep(id, kFailed, now_rfc3339(), std::nullopt,
+                        problem_text(500, "", "the stored sweep specification could not be read"));
+    return;
+  }
+  {
+    std::lock_guard lock(mutex_);
+    sweeps_[id] = sweep;
+    ready_sweeps_.push_back(id);
+  }
+  wake_.notify_all();
+}
+
+JobRunner::CancelResult JobRunner::cancel_sweep(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  if (!store_.cancel_sweep(id, now_rfc3339())) return CancelResult::kNotActive;
+  std::erase(ready_sweeps_, id);
+  const auto it = sweeps_.find(id);
+  if (it == sweeps_.end() || it->second->in_flight == 0) {
+    if (it != sweeps_.end()) sweeps_.erase(it);
+    return CancelResult::kCanceledQueued;
+  }
+  it->second->exhausted = true;
+  for (auto& [n, running] : it->second->running) running->cancel = true;
+  return CancelResult::kStopping;
+}
+
 std::optional<double> JobRunner::progress(const std::string& id) const {
   std::lock_guard lock(mutex_);
   const auto it = running_.find(id);
@@ -80,10 +121,14 @@ void JobRunner::stop(std::chrono::milliseconds grace) {
   if (threads_.empty()) return;
   stopping_ = true;
   wake_.notify_all();
-  if (!idle_.wait_for(lock, grace, [this] { return running_.empty(); })) {
-    log_line("drain: " + std::to_string(running_.size()) +
-             " running jobs did not finish in time, re-queuing them");
+  if (!idle_.wait_for(lock, grace, [this] { return idle(); })) {
+    log_line("drain: " + std::to_string(running_.size()) + " running jobs and " +
+             std::to_string(points_in_flight_) +
+             " sweep points did not finish in time, re-queuing them");
     for (auto& [id, running] : running_) running->requeue = true;
+    for (auto& [id, sweep] : sweeps_) {
+      for (auto& [n, running] : sweep->running) running->requeue = true;
+    }
   }
   std::vector<std::thread> threads = std::move(threads_);
   threads_.clear();
@@ -91,33 +136,198 @@ void JobRunner::stop(std::chrono::milliseconds grace) {
   for (std::thread& t : threads) t.join();
 }
 
+bool JobRunner::idle() const {
+  return running_.empty() && points_in_flight_ == 0;
+}
+
 void JobRunner::work() {
   while (true) {
     std::string id;
     std::shared_ptr<Running> running;
+    std::optional<PointTask> point;
     {
       std::unique_lock lock(mutex_);
-      wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+      wake_.wait(lock,
+                 [this] { return stopping_ || !queue_.empty() || !ready_sweeps_.empty(); });
       if (stopping_) break;
-      id = queue_.front();
-      queue_.pop_front();
-      try {
-        if (!store_.claim(id, now_rfc3339())) continue;  // canceled or deleted meanwhile
-      } catch (const std::exception& e) {
-        log_line("job " + id + ": could not be claimed: " + e.what());
-        continue;
+      if (!ready_sweeps_.empty() && (queue_.empty() || sweep_turn_)) {
+        sweep_turn_ = false;
+        try {
+          point = next_point();
+        } catch (const std::exception& e) {
+          log_line(std::string("sweep point could not be claimed: ") + e.what());
+        }
+        if (!point) continue;
+      } else {
+        sweep_turn_ = !ready_sweeps_.empty();
+        id = queue_.front();
+        queue_.pop_front();
+        try {
+          if (!store_.claim(id, now_rfc3339())) continue;  // canceled or deleted meanwhile
+        } catch (const std::exception& e) {
+          log_line("job " + id + ": could not be claimed: " + e.what());
+          continue;
+        }
+        running = std::make_shared<Running>();
+        running_[id] = running;
       }
-      running = std::make_shared<Running>();
-      running_[id] = running;
     }
-    run(id, *running);
-    {
+    if (point) {
+      run_point(*point);
+      std::lock_guard lock(mutex_);
+      ActiveSweep& sweep = *point->sweep;
+      sweep.running.erase(point->point.n);
+      --sweep.in_flight;
+      --points_in_flight_;
+      // A search plans its next point from this one's result.
+      if (sweep.spec->mode == SweepMode::kSearch && !sweep.exhausted) {
+        ready_sweeps_.push_back(sweep.id);
+        wake_.notify_one();
+      }
+      try {
+        finish_sweep_if_done(point->sweep);
+      } catch (const std::exception& e) {
+        log_line("sweep " + sweep.id + ": could not be finished: " + e.what());
+      }
+    } else {
+      run(id, *running);
       std::lock_guard lock(mutex_);
       running_.erase(id);
     }
     idle_.notify_all();
   }
   --alive_;
+}
+
+std::optional<JobRunner::PointTask> JobRunner::next_point() {
+  const std::string id = ready_sweeps_.front();
+  ready_sweeps_.pop_front();
+  const auto it = sweeps_.find(id);
+  if (it == sweeps_.end()) return std::nullopt;
+  const std::shared_ptr<ActiveSweep> sweep = it->second;
+  const bool search = sweep->spec->mode == SweepMode::kSearch;
+  std::optional<PointRecord> point = store_.claim_point(id, now_rfc3339());
+  if (!point && search) {
+    std::vector<SearchEvaluation> done;
+    for (const PointRecord& p : store_.points(id)) {
+      SearchEvaluation e;
+      e.value = json::parse(p.values).at(0).get<double>();
+      if (p.status == kSucceeded && p.metrics) {
+        const json m = json::parse(*p.metrics);
+        if (m.at(sweep->spec->metric).is_number()) e.metric = m[sweep->spec->metric].get<double>();
+      }
+      done.push_back(e);
+    }
+    const SearchStep step = plan_search(*sweep->spec, done);
+    if (step.kind == SearchStep::Kind::kEvaluate) {
+      PointRecord planned;
+      planned.n = static_cast<std::int64_t>(done.size());
+      planned.values = json::array({step.value}).dump();
+      planned.status = kRunning;
+      store_.add_running_point(id, planned.n, planned.values, now_rfc3339());
+      point = planned;
+    }
+  }
+  if (!point) {
+    sweep->exhausted = true;
+    finish_sweep_if_done(sweep);
+    return std::nullopt;
+  }
+  // Points of a grid or random sweep run in parallel; a search waits for each result.
+  if (!search) ready_sweeps_.push_back(id);
+  PointTask task{sweep, *point, std::make_shared<Running>()};
+  sweep->running[point->n] = task.running;
+  ++sweep->in_flight;
+  ++points_in_flight_;
+  return task;
+}
+
+void JobRunner::finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep) {
+  if (!sweep->exhausted || sweep->in_flight > 0) return;
+  sweeps_.erase(sweep->id);
+  if (sweep->spec->mode == SweepMode::kSearch) {
+    finish_search(*sweep);
+  } else {
+    store_.finish_sweep(sweep->id, kSucceeded, now_rfc3339(), std::nullopt, std::nullopt);
+  }
+}
+
+void JobRunner::finish_search(ActiveSweep& sweep) {
+  const SweepSpec& spec = *sweep.spec;
+  std::vector<SearchEvaluation> done;
+  for (const PointRecord& p : store_.points(sweep.id)) {
+    if (p.status == kCanceled) return;  // the sweep was canceled and is final already
+    SearchEvaluation e;
+    e.value = json::parse(p.values).at(0).get<double>();
+    if (p.status == kSucceeded && p.metrics) {
+      const json m = json::parse(*p.metrics);
+      if (m.at(spec.metric).is_number()) e.metric = m[spec.metric].get<double>();
+    }
+    done.push_back(e);
+  }
+  const SearchStep step = plan_search(spec, done);
+  if (step.kind == SearchStep::Kind::kFound) {
+    json result = {{"param", spec.parameters[0].pointer},
+                   {"value", step.value},
+                   {"metric", spec.metric},
+                   {"metric_value", step.metric_value},
+                   {"target", spec.target},
+                   {"evaluations", done.size()}};
+    store_.finish_sweep(sweep.id, kSucceeded, now_rfc3339(), result.dump(), std::nullopt);
+  } else {
+    store_.finish_sweep(sweep.id, kFailed, now_rfc3339(), std::nullopt,
+                        problem_text(422, "Search range does not bracket the target",
+                                     step.message));
+  }
+}
+
+void JobRunner::run_point(const PointTask& task) {
+  Running& running = *task.running;
+  std::string status;
+  std::optional<std::string> metrics;
+  std::optional<std::string> error;
+  try {
+    const JobSpec spec = point_job(*task.sweep->spec, json::parse(task.point.values));
+    const Result result = simulate(spec.scenario, [&running](double done) {
+      running.progress = done;
+      return !running.cancel && !running.requeue;
+    });
+    switch (result.outcome) {
+      case Outcome::kSucceeded:
+        status = kSucceeded;
+        metrics = to_json(result.metrics).dump();
+        break;
+      case Outcome::kDiverged:
+        status = kFailed;
+        error = problem_text(422, "Simulation diverged", result.message);
+        break;
+      case Outcome::kCanceled:
+        if (running.requeue && !running.cancel) {
+          store_.requeue_point(task.sweep->id, task.point.n);
+          return;
+        }
+        status = kCanceled;
+        break;
+    }
+  } catch (const InputError& e) {
+    status = kFailed;
+    error = problem_json(422, "", e.what(), {{e.path(), e.what()}}).dump();
+  } catch (const ApiError& e) {
+    status = kFailed;
+    error = problem_json(e.status(), e.title(), e.what(), e.errors()).dump();
+  } catch (const std::exception& e) {
+    log_line("sweep " + task.sweep->id + " point " + std::to_string(task.point.n) +
+             ": internal error: " + e.what());
+    status = kFailed;
+    error = problem_text(500, "", "the simulation failed with an internal error");
+  }
+  try {
+    store_.finish_point(task.sweep->id, task.point.n, status, metrics, error);
+  } catch (const std::exception& e) {
+    log_line("sweep " + task.sweep->id + " point " + std::to_string(task.point.n) +
+             ": could not store the result: " + e.what());
+  }
+  metrics_.observe_point(status);
 }
 
 void JobRunner::run(const std::string& id, Running& running) {

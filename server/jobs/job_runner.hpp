@@ -20,6 +20,7 @@ namespace smcsim::server {
 
 class Metrics;
 class BoundsCache;
+struct SweepSpec;
 
 class JobRunner {
  public:
@@ -35,6 +36,13 @@ class JobRunner {
   enum class CancelResult { kCanceledQueued, kStopping, kNotActive };
   /// A queued job is canceled at once; a running one is asked to stop (within 100 ms).
   CancelResult cancel(const std::string& id);
+
+  /// Adds a stored, active sweep. Its points run on the same threads, interleaved with single
+  /// jobs: while both wait, the workers alternate between the job queue and the sweeps (and
+  /// round-robin between sweeps), so a big sweep delays a single job by at most one point.
+  void submit_sweep(const std::string& id);
+  /// Queued points are canceled at once; running ones are asked to stop (kStopping).
+  CancelResult cancel_sweep(const std::string& id);
 
   /// Fraction done of a running job.
   std::optional<double> progress(const std::string& id) const;
@@ -52,8 +60,28 @@ class JobRunner {
     std::atomic<bool> requeue{false};
     std::atomic<double> progress{0.0};
   };
+  struct ActiveSweep {
+    std::string id;
+    std::shared_ptr<const SweepSpec> spec;
+    int in_flight = 0;       ///< points running now
+    bool exhausted = false;  ///< no point left to start
+    std::map<std::int64_t, std::shared_ptr<Running>> running;
+  };
+  struct PointTask {
+    std::shared_ptr<ActiveSweep> sweep;
+    PointRecord point;
+    std::shared_ptr<Running> running;
+  };
   void work();
   void run(const std::string& id, Running& running);
+  // Under mutex_: the next point of the sweep at the front of ready_sweeps_, or nullopt
+  // (the sweep may have finished).
+  std::optional<PointTask> next_point();
+  void run_point(const PointTask& task);
+  // Under mutex_: a sweep with nothing left to start or running is finished in the store.
+  void finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep);
+  void finish_search(ActiveSweep& sweep);
+  [[nodiscard]] bool idle() const;  // under mutex_
 
   JobStore& store_;
   Metrics& metrics_;
@@ -63,6 +91,10 @@ class JobRunner {
   std::condition_variable idle_;
   std::deque<std::string> queue_;
   std::map<std::string, std::shared_ptr<Running>> running_;
+  std::map<std::string, std::shared_ptr<ActiveSweep>> sweeps_;
+  std::deque<std::string> ready_sweeps_;  ///< sweeps that can start a point, round-robin
+  bool sweep_turn_ = false;               ///< the next pick prefers a sweep point
+  int points_in_flight_ = 0;
   bool stopping_ = false;
   std::atomic<int> alive_{0};
   std::vector<std::thread> threads_;

@@ -242,17 +242,19 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
   for (const Series& s : chart.series) {
     if (!s.fit) continue;
     for (const Point& p : s.points) {
-      rx.add(p.x);
+      if (!chart.log_x || p.x > 0.0) rx.add(p.x);
       if (!chart.log_y || p.y > 0.0) ry.add(p.y);
     }
   }
   for (const RefLine& r : chart.ref_lines) {
-    if (r.vertical)
+    if (r.vertical && (!chart.log_x || r.value > 0.0))
       rx.add(r.value);
+    else if (r.vertical)
+      continue;
     else if (!chart.log_y || r.value > 0.0)
       ry.add(r.value);
   }
-  rx = drawable(rx, false);
+  rx = drawable(rx, chart.log_x);
   ry = drawable(ry, chart.log_y);
   const int max_x_ticks = std::clamp(static_cast<int>(pw / 75.0), 2, 10);
   const int max_y_ticks = std::clamp(static_cast<int>(ph / 38.0), 2, 10);
@@ -263,7 +265,7 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
     rx = {cx - 0.5 * units * pw, cx + 0.5 * units * pw};
     ry = {cy - 0.5 * units * ph, cy + 0.5 * units * ph};
   } else {
-    if (!chart.tight_x) {
+    if (!chart.tight_x && !chart.log_x) {
       const double sx = nice_step(rx.lo, rx.hi, max_x_ticks);
       rx = {std::floor(rx.lo / sx + 1e-9) * sx, std::ceil(rx.hi / sx - 1e-9) * sx};
     }
@@ -276,7 +278,7 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
       ry = {std::floor(ry.lo / sy + 1e-9) * sy, std::ceil(ry.hi / sy - 1e-9) * sy};
     }
   }
-  const Axis ax{rx.lo, rx.hi, kLeft, kLeft + pw};
+  const Axis ax{rx.lo, rx.hi, kLeft, kLeft + pw, chart.log_x};
   const Axis ay{ry.lo, ry.hi, kTop + ph, kTop, chart.log_y};
   const std::string clip =
       "clip" + std::to_string(static_cast<long>(x)) + "_" + std::to_string(static_cast<long>(y));
@@ -291,8 +293,9 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
          "font-weight=\"bold\" fill=\"#222\">" + xml_escape(chart.title) + "</text>\n";
 
   // Grid and tick labels.
-  const std::vector<double> xt = nice_ticks(rx.lo, rx.hi, max_x_ticks);
-  const double x_step = nice_step(rx.lo, rx.hi, max_x_ticks);
+  const std::vector<double> xt =
+      chart.log_x ? log_ticks(rx.lo, rx.hi, max_x_ticks) : nice_ticks(rx.lo, rx.hi, max_x_ticks);
+  const double x_step = chart.log_x ? 1.0 : nice_step(rx.lo, rx.hi, max_x_ticks);
   const std::vector<double> yt =
       chart.log_y ? log_ticks(ry.lo, ry.hi, max_y_ticks) : nice_ticks(ry.lo, ry.hi, max_y_ticks);
   const double y_step = chart.log_y ? 1.0 : nice_step(ry.lo, ry.hi, max_y_ticks);
@@ -308,7 +311,8 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
   out += "</g>\n<g font-size=\"11\" fill=\"#333\">\n";
   for (const double t : xt) {
     out += "<text x=\"" + num(ax.map(t)) + "\" y=\"" + num(kTop + ph + 15) +
-           "\" text-anchor=\"middle\">" + tick_label(t, x_step) + "</text>\n";
+           "\" text-anchor=\"middle\">" + (chart.log_x ? log_label(t) : tick_label(t, x_step)) +
+           "</text>\n";
   }
   for (const double t : yt) {
     out += "<text x=\"" + num(kLeft - 5) + "\" y=\"" + num(ay.map(t) + 4) +
@@ -328,6 +332,7 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
   }
   for (const RefLine& r : chart.ref_lines) {
     if (chart.log_y && !r.vertical && r.value <= 0.0) continue;
+    if (chart.log_x && r.vertical && r.value <= 0.0) continue;
     const double p = r.vertical ? ax.map(r.value) : ay.map(r.value);
     if (r.vertical) {
       out += "<line x1=\"" + num(p) + "\" y1=\"" + num(kTop) + "\" x2=\"" + num(p) + "\" y2=\"" +
@@ -346,7 +351,15 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
     }
   }
   for (const Series& s : chart.series) {
-    polyline(out, s.points, ax, ay, s.colour, s.width, s.dashed, clip);
+    if (s.line) polyline(out, s.points, ax, ay, s.colour, s.width, s.dashed, clip);
+    if (s.dots) {
+      out += "<g fill=\"" + std::string(s.colour) + "\" clip-path=\"url(#" + clip + ")\">\n";
+      for (const Point& p : s.points) {
+        if ((chart.log_x && p.x <= 0.0) || (chart.log_y && p.y <= 0.0)) continue;
+        out += "<circle cx=\"" + num(ax.map(p.x)) + "\" cy=\"" + num(ay.map(p.y)) + "\" r=\"3\"/>\n";
+      }
+      out += "</g>\n";
+    }
     if (s.markers && !s.points.empty()) {
       const Point a = s.points.front(), b = s.points.back();
       out += "<circle cx=\"" + num(ax.map(a.x)) + "\" cy=\"" + num(ay.map(a.y)) +

@@ -55,6 +55,8 @@ struct Series {
   double width = 1.5;
   bool dashed = false;
   bool markers = false;  ///< start (circle) and end (square) markers
+  bool dots = false;     ///< a dot at every point (sweep results)
+  bool line = true;      ///< false: dots only, no connecting line
   bool fit = true;       ///< the axes range over it (false: a guide such as a sliding line)
 };
 
@@ -75,6 +77,7 @@ struct Chart {
   bool equal_aspect = false;       ///< same metres per pixel on both axes
   bool tight_x = true;             ///< x axis spans exactly the data (time), else nice bounds
   bool log_y = false;
+  bool log_x = false;  ///< decades on x (a log-spaced sweep); tight to the data
 };
 
 /// The chart as an SVG fragment (a <g>) placed at (x, y) with the given size in pixels.

@@ -33,6 +33,36 @@ CREATE TABLE trace_channels (
   PRIMARY KEY (job_seq, channel)
 );
 )sql",
+    R"sql(
+CREATE TABLE sweeps (
+  seq         INTEGER PRIMARY KEY AUTOINCREMENT,
+  id          TEXT NOT NULL UNIQUE,
+  name        TEXT,
+  mode        TEXT NOT NULL CHECK (mode IN ('grid', 'random', 'search')),
+  status      TEXT NOT NULL
+              CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
+  spec        TEXT NOT NULL,
+  total       INTEGER NOT NULL,
+  created_at  TEXT NOT NULL,
+  started_at  TEXT,
+  finished_at TEXT,
+  result      TEXT,
+  error       TEXT
+);
+CREATE INDEX sweeps_by_status ON sweeps (status, seq);
+-- Metrics only: a point's trace is simulated again when asked for (the core is deterministic).
+CREATE TABLE sweep_points (
+  sweep_seq INTEGER NOT NULL REFERENCES sweeps (seq) ON DELETE CASCADE,
+  n         INTEGER NOT NULL,
+  vals      TEXT NOT NULL,
+  status    TEXT NOT NULL
+            CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
+  metrics   TEXT,
+  error     TEXT,
+  PRIMARY KEY (sweep_seq, n)
+) WITHOUT ROWID;
+CREATE INDEX sweep_points_by_status ON sweep_points (sweep_seq, status, n);
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 static_assert(kMigrationCount == JobStore::kSchemaVersion);
@@ -41,34 +71,22 @@ constexpr const char* kColumns =
     "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
     "metrics, bounds, error, samples";
 
-std::optional<std::string> optional_text(const Statement& s, int column) {
-  if (s.is_null(column)) return std::nullopt;
-  return s.column_text(column);
-}
-
 JobRecord read_record(const Statement& s) {
   JobRecord r;
   r.seq = s.column_int(0);
   r.id = s.column_text(1);
-  r.name = optional_text(s, 2);
+  r.name = s.column_optional_text(2);
   r.status = s.column_text(3);
   r.spec = s.column_text(4);
-  r.idempotency_key = optional_text(s, 5);
+  r.idempotency_key = s.column_optional_text(5);
   r.created_at = s.column_text(6);
-  r.started_at = optional_text(s, 7);
-  r.finished_at = optional_text(s, 8);
-  r.metrics = optional_text(s, 9);
-  r.bounds = optional_text(s, 10);
-  r.error = optional_text(s, 11);
+  r.started_at = s.column_optional_text(7);
+  r.finished_at = s.column_optional_text(8);
+  r.metrics = s.column_optional_text(9);
+  r.bounds = s.column_optional_text(10);
+  r.error = s.column_optional_text(11);
   r.samples = s.column_int(12);
   return r;
-}
-
-void bind_optional(Statement& s, int index, const std::optional<std::string>& value) {
-  if (value)
-    s.bind(index, *value);
-  else
-    s.bind_null(index);
 }
 
 }  // namespace
@@ -111,9 +129,9 @@ JobRecord JobStore::insert(const std::string& id, const std::optional<std::strin
               "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
               "VALUES (?, ?, 'queued', ?, ?, ?)");
   s.bind(1, id);
-  bind_optional(s, 2, name);
+  s.bind_optional(2, name);
   s.bind(3, spec);
-  bind_optional(s, 4, idempotency_key);
+  s.bind_optional(4, idempotency_key);
   s.bind(5, created_at);
   s.step();
   Statement back(db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?");
@@ -146,7 +164,7 @@ std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, 
   Statement s(db_, std::string("SELECT ") + kColumns +
                        " FROM jobs WHERE (?1 IS NULL OR status = ?1) AND seq < ?2"
                        " ORDER BY seq DESC LIMIT ?3");
-  bind_optional(s, 1, status);
+  s.bind_optional(1, status);
   s.bind(2, before_seq.value_or(INT64_MAX));
   s.bind(3, static_cast<std::int64_t>(limit));
   std::vector<JobRecord> out;
@@ -190,9 +208,9 @@ void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
               "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
               "samples = ? WHERE id = ? RETURNING seq");
   s.bind(1, outcome.status).bind(2, outcome.finished_at);
-  bind_optional(s, 3, outcome.metrics);
-  bind_optional(s, 4, outcome.bounds);
-  bind_optional(s, 5, outcome.error);
+  s.bind_optional(3, outcome.metrics);
+  s.bind_optional(4, outcome.bounds);
+  s.bind_optional(5, outcome.error);
   s.bind(6, static_cast<std::int64_t>(outcome.trace ? outcome.trace->size() : 0));
   s.bind(7, id);
   if (!s.step()) throw StoreError("job " + id + " vanished before it could be finished");

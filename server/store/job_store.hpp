@@ -53,13 +53,38 @@ struct StoredTrace {
   std::vector<std::pair<std::string, std::vector<double>>> channels;
 };
 
+/// One row of the sweeps table.
+struct SweepRecord {
+  std::int64_t seq = 0;
+  std::string id;
+  std::optional<std::string> name;
+  std::string mode;    ///< grid, random or search
+  std::string status;  ///< as for jobs
+  std::string spec;    ///< normalized sweep request (JSON text, keys in the given order)
+  std::int64_t total = 0;  ///< points planned (search: the most evaluations it can take)
+  std::string created_at;
+  std::optional<std::string> started_at;
+  std::optional<std::string> finished_at;
+  std::optional<std::string> result;  ///< JSON, search mode
+  std::optional<std::string> error;   ///< problem JSON
+};
+
+/// One point of a sweep: its parameter values and, once run, its metrics (no trace).
+struct PointRecord {
+  std::int64_t n = 0;
+  std::string values;  ///< JSON array, one value per varied parameter
+  std::string status;
+  std::optional<std::string> metrics;  ///< JSON
+  std::optional<std::string> error;    ///< problem JSON
+};
+
 class JobStore {
  public:
   /// Opens (creating if needed) and migrates the database to the current schema version.
   explicit JobStore(const std::string& path);
 
   /// Current PRAGMA user_version of the schema.
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
   /// Inserts a queued job. When `idempotency_key` is taken, inserts nothing and returns the
   /// job that holds it.
@@ -93,6 +118,41 @@ class JobStore {
 
   /// The trace of a job, restricted to `channels` (all when empty), or nullopt if none stored.
   std::optional<StoredTrace> trace(const std::string& id, const std::vector<std::string>& channels);
+
+  // --- sweeps (store/sweep_store.cpp) ---
+
+  /// Inserts a queued sweep with its points (`values`, all queued; none for a search), one
+  /// transaction.
+  SweepRecord insert_sweep(const SweepRecord& sweep, const std::vector<std::string>& values);
+  std::optional<SweepRecord> find_sweep(const std::string& id);
+  /// Newest first, as list().
+  std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq);
+  /// The lowest queued point of an active sweep -> running (the sweep -> running too).
+  std::optional<PointRecord> claim_point(const std::string& sweep_id,
+                                         const std::string& started_at);
+  /// Appends point `n` as running (search mode plans its points one at a time).
+  void add_running_point(const std::string& sweep_id, std::int64_t n, const std::string& values,
+                         const std::string& started_at);
+  void finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
+                    const std::optional<std::string>& metrics,
+                    const std::optional<std::string>& error);
+  /// running -> queued (a drain).
+  void requeue_point(const std::string& sweep_id, std::int64_t n);
+  /// Final state of an active sweep; false when it had already finished (e.g. canceled).
+  bool finish_sweep(const std::string& sweep_id, const std::string& status,
+                    const std::string& finished_at, const std::optional<std::string>& result,
+                    const std::optional<std::string>& error);
+  /// An active sweep and its queued points -> canceled; false when it was not active.
+  bool cancel_sweep(const std::string& sweep_id, const std::string& finished_at);
+  /// Deletes a finished sweep and its points; false when absent or still active.
+  bool remove_sweep(const std::string& sweep_id);
+  /// Points in order; `from`/`limit` page them.
+  std::vector<PointRecord> points(const std::string& sweep_id, std::int64_t from = 0,
+                                  std::int64_t limit = INT64_MAX);
+  std::optional<PointRecord> point(const std::string& sweep_id, std::int64_t n);
+  std::map<std::string, std::int64_t> point_counts(const std::string& sweep_id);
+  /// At start: points left running go back to queued; returns the active sweeps, oldest first.
+  std::vector<std::string> recover_sweeps();
 
   /// The database answers a query (for /readyz).
   bool healthy();

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -46,6 +47,8 @@ class Statement {
   Statement& bind(int index, std::string_view text);
   Statement& bind_blob(int index, const void* data, std::size_t bytes);
   Statement& bind_null(int index);
+  /// The text, or NULL when empty.
+  Statement& bind_optional(int index, const std::optional<std::string>& text);
   /// true while a row is available; false when done.
   bool step();
   void reset();
@@ -54,6 +57,8 @@ class Statement {
   [[nodiscard]] std::int64_t column_int(int column) const;
   [[nodiscard]] double column_double(int column) const;
   [[nodiscard]] std::string column_text(int column) const;
+  /// nullopt for NULL.
+  [[nodiscard]] std::optional<std::string> column_optional_text(int column) const;
   [[nodiscard]] std::string_view column_blob(int column) const;
 
  private:

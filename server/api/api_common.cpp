@@ -1,0 +1,365 @@
+#include "api/api_common.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <mutex>
+#include <random>
+
+#include "api/problem.hpp"
+#include "jobs/job_spec.hpp"
+#include "smcsim/controllers.hpp"
+
+namespace smcsim::server {
+
+using nlohmann::json;
+
+namespace {
+
+constexpr int kDefaultPageSize = 50;
+constexpr int kMaxPageSize = 500;
+
+}  // namespace
+
+Response json_response(int status, const json& body) {
+  Response r;
+  r.status = status;
+  r.body = body.dump(-1, ' ', false, json::error_handler_t::replace);
+  return r;
+}
+
+std::string new_id() {
+  static std::mutex mutex;
+  static std::mt19937_64 rng{std::random_device{}()};
+  std::lock_guard lock(mutex);
+  char out[33];
+  for (int half = 0; half < 2; ++half) {
+    std::snprintf(out + 16 * half, 17, "%016llx", static_cast<unsigned long long>(rng()));
+  }
+  return std::string(out, 32);
+}
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+// Mutating routes need the token when one is configured. The comparison does not stop at the
+// first differing byte, so its time does not reveal how much of a guess was right.
+void require_token(const Request& request, const Config& config) {
+  if (config.token.empty()) return;
+  const std::string given = request.header("Authorization").value_or("");
+  const std::string expected = "Bearer " + config.token;
+  unsigned char diff = given.size() == expected.size() ? 0 : 1;
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    diff |= static_cast<unsigned char>(expected[i] ^ (i < given.size() ? given[i] : 0));
+  }
+  if (diff != 0) {
+    throw ApiError(401, "",
+                   given.empty() ? "this request needs 'Authorization: Bearer <token>'"
+                                 : "the bearer token is not valid")
+        .with_header("WWW-Authenticate", "Bearer realm=\"smcsim\"");
+  }
+}
+
+void require_json_body(const Request& request) {
+  const std::string type = lower(request.header("Content-Type").value_or(""));
+  const std::string media = type.substr(0, type.find(';'));
+  if (media.find_first_not_of(' ') == std::string::npos ||
+      media.substr(0, media.find_last_not_of(' ') + 1) != "application/json") {
+    throw ApiError(415, "",
+                   "the body must be application/json, got '" +
+                       request.header("Content-Type").value_or("no Content-Type") + "'");
+  }
+}
+
+
+json optional_json(const std::optional<std::string>& text) {
+  return text ? json::parse(*text) : json(nullptr);
+}
+
+
+// Ids are 32 lowercase hex digits (random, not a sequence): anything else is not looked up.
+bool valid_job_id(const std::string& id) {
+  return id.size() == 32 && std::all_of(id.begin(), id.end(), [](char c) {
+           return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+         });
+}
+
+
+// --- immutable results: ETag and caching ------------------------------------------------------
+
+// A finished job's results never change, so a strong validator can be derived from what was
+// asked (path, query, Accept) and the job's identity and finish time, without rendering.
+std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& request) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
+  const auto mix = [&h](std::string_view text) {
+    for (const char c : text) {
+      h ^= static_cast<unsigned char>(c);
+      h *= 1099511628211ull;
+    }
+    h ^= 0xff;
+    h *= 1099511628211ull;
+  };
+  for (const JobRecord* job : jobs) {
+    mix(job->id);
+    mix(job->finished_at.value_or(""));
+  }
+  mix(request.path);
+  for (const auto& [name, value] : request.query) {
+    mix(name);
+    mix(value);
+  }
+  mix(request.header("Accept").value_or(""));
+  // Written in one go: `"\"" + std::string(...)` trips GCC 12's -Wrestrict false positive at -O3.
+  char buffer[24];
+  std::snprintf(buffer, sizeof buffer, "\"%016llx\"", static_cast<unsigned long long>(h));
+  return buffer;
+}
+
+// The comma-separated pieces of a header or query value, empty ones included ("a,,b" has 3).
+std::vector<std::string> split_list(const std::string& text) {
+  std::vector<std::string> pieces;
+  for (std::size_t start = 0; start <= text.size();) {
+    const std::size_t comma = std::min(text.find(',', start), text.size());
+    pieces.push_back(text.substr(start, comma - start));
+    start = comma + 1;
+  }
+  return pieces;
+}
+
+bool if_none_match(const Request& request, const std::string& etag) {
+  const std::optional<std::string> header = request.header("If-None-Match");
+  if (!header) return false;
+  for (std::string tag : split_list(*header)) {
+    tag.erase(0, tag.find_first_not_of(' '));
+    tag.erase(tag.find_last_not_of(' ') + 1);
+    if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);  // If-None-Match compares weakly
+    if (tag == "*" || tag == etag) return true;
+  }
+  return false;
+}
+
+Response& immutable(Response& r, const std::string& etag) {
+  r.set_header("ETag", etag);
+  r.set_header("Cache-Control", "public, max-age=31536000, immutable");
+  return r;
+}
+
+Response not_modified(const std::string& etag) {
+  Response r;
+  r.status = 304;
+  r.content_type.clear();
+  return immutable(r, etag);
+}
+
+int parse_limit(const Request& request) {
+  const std::optional<std::string> text = request.query_param("limit");
+  if (!text) return kDefaultPageSize;
+  int limit = 0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), limit);
+  if (ec != std::errc() || end != text->data() + text->size() || limit < 1) {
+    throw ApiError(400, "", "limit must be an integer >= 1, got '" + *text + "'",
+                   {{"/limit", "must be an integer >= 1"}});
+  }
+  return std::min(limit, kMaxPageSize);
+}
+
+
+std::string short_number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3g", v);
+  return buffer;
+}
+
+// "unit_vector tau0=50 phi=0.1": what tells unnamed jobs apart in a legend.
+std::string controller_label(const json& controller) {
+  std::string label = controller["type"];
+  for (const auto& [key, value] : controller.items()) {
+    if (key == "type" || key == "c") continue;
+    label += " " + (key == "boundary_layer" ? std::string("phi") : key) + "=";
+    if (value.is_array()) {
+      label += short_number(value[0].get<double>()) + "," + short_number(value[1].get<double>());
+    } else {
+      label += short_number(value.get<double>());
+    }
+  }
+  return label;
+}
+
+plots::PlotContext plot_context(const JobRecord& job) {
+  const json spec_json = json::parse(job.spec);
+  const JobSpec spec = parse_job_spec(spec_json);
+  const Scenario& sc = spec.scenario;
+  plots::PlotContext ctx;
+  const json metrics = optional_json(job.metrics);
+  const json bounds = optional_json(job.bounds);
+  const std::string type = spec_json["controller"]["type"];
+  ctx.title = job.name ? *job.name : controller_label(spec_json["controller"]);
+  ctx.l1 = sc.robot.l1;
+  ctx.l2 = sc.robot.l2;
+  const Eigen::Vector2d c = sliding_gains(sc.controller);
+  ctx.c = std::array<double, 2>{c[0], c[1]};
+  if (sc.torque_limit) {
+    ctx.torque_ref = std::array<double, 2>{(*sc.torque_limit)[0], (*sc.torque_limit)[1]};
+    ctx.torque_ref_name = "limit";
+  } else if (const auto* u = std::get_if<UnitVector>(&sc.controller)) {
+    ctx.torque_ref = std::array<double, 2>{u->tau0, u->tau0};
+  } else if (const auto* cw = std::get_if<Componentwise>(&sc.controller)) {
+    ctx.torque_ref = std::array<double, 2>{cw->tau0[0], cw->tau0[1]};
+  }
+  ctx.reach_threshold = sc.simulation.reach_threshold;
+  if (metrics.is_object()) {
+    if (metrics["reaching_time"].is_number())
+      ctx.reaching_time = metrics["reaching_time"].get<double>();
+    ctx.key_metrics.push_back(type);
+    ctx.key_metrics.push_back("rms tip error " +
+                              short_number(1e3 * metrics["rms_ee_error"].get<double>()) + " mm");
+    ctx.key_metrics.push_back("max |tau| " + short_number(metrics["max_abs_tau"].get<double>()) +
+                              " N·m");
+    ctx.key_metrics.push_back("torque variation " +
+                              short_number(metrics["torque_variation"].get<double>()) + " N·m/s");
+  }
+  if (bounds.is_object()) {
+    ctx.key_metrics.push_back("tau0_min " + short_number(bounds["tau0_min"].get<double>()) +
+                              " N·m");
+  }
+  return ctx;
+}
+
+int size_param(const Request& request, const char* name, int fallback) {
+  const std::optional<std::string> text = request.query_param(name);
+  if (!text) return fallback;
+  int v = 0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+  if (ec != std::errc() || end != text->data() + text->size() || v < plots::kMinSize ||
+      v > plots::kMaxSize) {
+    throw ApiError(400, "",
+                   std::string(name) + " must be an integer in [" +
+                       std::to_string(plots::kMinSize) + ", " + std::to_string(plots::kMaxSize) +
+                       "] px, got '" + *text + "'",
+                   {{std::string("/") + name, "out of range"}});
+  }
+  return v;
+}
+
+std::string list_of(std::span<const std::string_view> names) {
+  std::string out;
+  for (const std::string_view n : names) out += (out.empty() ? "" : ", ") + std::string(n);
+  return out;
+}
+
+Response svg_response(std::string body, const std::string& etag) {
+  Response r;
+  r.content_type = "image/svg+xml";
+  r.body = std::move(body);
+  return immutable(r, etag);
+}
+
+
+Response trace_answer(Services& s, const Request& request, const JobRecord& run,
+                      const std::function<std::optional<StoredTrace>(
+                          const std::vector<std::string>&)>& load) {
+  const std::string& id = run.id;
+  std::string format = request.query_param("format").value_or("");
+  if (format.empty()) {
+    format = lower(request.header("Accept").value_or("")).find("text/csv") != std::string::npos
+                 ? "csv"
+                 : "json";
+  }
+  if (format != "json" && format != "csv") {
+    throw ApiError(400, "", "format must be json or csv, got '" + format + "'",
+                   {{"/format", "must be json or csv"}});
+  }
+  std::vector<std::string> channels;
+  if (const std::optional<std::string> list = request.query_param("channels")) {
+    for (const std::string& name : split_list(*list)) {
+      if (std::find(kChannelNames.begin(), kChannelNames.end(), name) == kChannelNames.end()) {
+        std::string known;
+        for (const std::string_view n : kChannelNames)
+          known += (known.empty() ? "" : ",") + std::string(n);
+        throw ApiError(400, "", "unknown channel '" + name + "'; channels are " + known,
+                       {{"/channels", "unknown channel '" + name + "'"}});
+      }
+      if (std::find(channels.begin(), channels.end(), name) == channels.end()) {
+        channels.push_back(name);
+      }
+    }
+  }
+  const std::string etag = etag_for({&run}, request);
+  return serve_immutable(s, request, etag, [&] {
+  const std::optional<StoredTrace> trace = load(channels);
+  if (!trace) throw ApiError(404, "", id + " has no stored trace");
+  Response r;
+  immutable(r, etag);
+  std::string& out = r.body;
+  const std::size_t n = static_cast<std::size_t>(trace->samples);
+  out.reserve(n * trace->channels.size() * 20 + 256);
+  if (format == "csv") {
+    r.content_type = "text/csv; charset=utf-8";
+    r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
+    for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+      out += (c ? "," : "") + trace->channels[c].first;
+    }
+    out += "\n";
+    for (std::size_t k = 0; k < n; ++k) {
+      for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+        if (c) out += ',';
+        out += format_double(trace->channels[c].second[k]);
+      }
+      out += '\n';
+    }
+    return r;
+  }
+  out += "{\"job\":\"" + id + "\",\"samples\":" + std::to_string(n) + ",\"channels\":{";
+  for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+    out += (c ? ",\"" : "\"") + trace->channels[c].first + "\":[";
+    const std::vector<double>& values = trace->channels[c].second;
+    for (std::size_t k = 0; k < values.size(); ++k) {
+      if (k) out += ',';
+      out += format_double(values[k]);
+    }
+    out += ']';
+  }
+  out += "}}";
+  return r;
+  });
+}
+
+Response plot_answer(Services& s, const Request& request, const JobRecord& run,
+                     const std::function<Trace()>& load) {
+  const JobRecord& job = run;
+  std::string kind = request.param("kind");
+  const bool svg = kind.size() > 4 && kind.ends_with(".svg");
+  if (svg) kind.resize(kind.size() - 4);
+  if (!svg || std::find(plots::kPlotKinds.begin(), plots::kPlotKinds.end(), kind) ==
+                  plots::kPlotKinds.end()) {
+    throw ApiError(404, "",
+                   "no plot '" + request.param("kind") + "'; plots are " +
+                       list_of(plots::kPlotKinds) + " (as {kind}.svg)");
+  }
+  if (job.status != kSucceeded) {
+    throw ApiError(409, "",
+                   job.id + " is " + job.status + ": plots exist only for succeeded runs");
+  }
+  const bool dashboard = kind == "dashboard";
+  const int width =
+      size_param(request, "width", dashboard ? plots::kDashboardWidth : plots::kDefaultWidth);
+  const int height =
+      size_param(request, "height", dashboard ? plots::kDashboardHeight : plots::kDefaultHeight);
+  const std::string scale = request.query_param("scale").value_or("linear");
+  if (scale != "linear" && scale != "log") {
+    throw ApiError(400, "", "scale must be linear or log, got '" + scale + "'",
+                   {{"/scale", "must be linear or log"}});
+  }
+  const std::string etag = etag_for({&job}, request);
+  return serve_immutable(s, request, etag, [&] {
+    const Trace trace = load();
+    return svg_response(
+        plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
+  });
+}
+
+
+}  // namespace smcsim::server

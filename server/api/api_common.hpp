@@ -1,0 +1,80 @@
+#pragma once
+// What the /v1 handlers share: JSON and problem answers, auth, ids, ETags and the response
+// cache for immutable results, query parameters, and the trace and plot answers of one run
+// (a job or a sweep point).
+
+#include <functional>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "api/http_types.hpp"
+#include "api/jobs_api.hpp"
+#include "api/response_cache.hpp"
+#include "plots/plots.hpp"
+#include "smcsim/trace.hpp"
+#include "store/job_store.hpp"
+
+namespace smcsim::server {
+
+Response json_response(int status, const nlohmann::json& body);
+/// 32 random lowercase hex digits: job and sweep ids (not guessable, not a sequence).
+std::string new_id();
+/// Ids are 32 lowercase hex digits: anything else is not looked up.
+bool valid_job_id(const std::string& id);
+std::string lower(std::string s);
+/// 401 unless the configured token (if any) is given as a Bearer token; constant time.
+void require_token(const Request& request, const Config& config);
+/// 415 unless the Content-Type is application/json.
+void require_json_body(const Request& request);
+nlohmann::json optional_json(const std::optional<std::string>& text);
+/// ?limit=, 1..500, default 50.
+int parse_limit(const Request& request);
+
+/// A strong validator of an immutable result: what was asked (path, query, Accept) and the
+/// identity and finish time of the runs it shows.
+std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& request);
+/// The comma-separated pieces of a header or query value, empty ones included ("a,,b" has 3).
+std::vector<std::string> split_list(const std::string& text);
+bool if_none_match(const Request& request, const std::string& etag);
+/// Sets ETag and a one-year immutable Cache-Control.
+Response& immutable(Response& r, const std::string& etag);
+Response not_modified(const std::string& etag);
+
+// Serves an immutable result: 304 for a matching If-None-Match, else the body rendered before,
+// else `render()` once (a complete response with its ETag headers) kept for the next client.
+template <class Render>
+Response serve_immutable(Services& s, const Request& request, const std::string& etag,
+                         const Render& render) {
+  if (if_none_match(request, etag)) return not_modified(etag);
+  if (const std::shared_ptr<const Response> cached = s.responses.get(etag)) return *cached;
+  Response r = render();
+  s.responses.put(etag, r);
+  return r;
+}
+
+
+
+std::string short_number(double v);
+/// The plot context (title, geometry, reference lines, key metrics) of a run.
+plots::PlotContext plot_context(const JobRecord& job);
+/// ?width= / ?height= within the plot size bounds.
+int size_param(const Request& request, const char* name, int fallback);
+std::string list_of(std::span<const std::string_view> names);
+Response svg_response(std::string body, const std::string& etag);
+
+/// GET .../trace of a finished run: ?format=json|csv (or Accept), ?channels=; `load(channels)`
+/// is called only when the answer is not cached.
+Response trace_answer(Services& s, const Request& request, const JobRecord& run,
+                      const std::function<std::optional<StoredTrace>(
+                          const std::vector<std::string>&)>& load);
+/// GET .../plots/{kind}.svg of a finished run: kind, width, height, scale checked; `load()`
+/// is called only when the answer is not cached.
+Response plot_answer(Services& s, const Request& request, const JobRecord& run,
+                     const std::function<Trace()>& load);
+
+}  // namespace smcsim::server

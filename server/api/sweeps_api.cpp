@@ -1,0 +1,459 @@
+#include "api/sweeps_api.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+
+#include <nlohmann/json.hpp>
+
+#include "api/api_common.hpp"
+#include "api/problem.hpp"
+#include "jobs/bounds_cache.hpp"
+#include "jobs/job_runner.hpp"
+#include "jobs/job_spec.hpp"
+#include "log.hpp"
+#include "plots/sweep_plots.hpp"
+#include "smcsim/bounds.hpp"
+#include "store/job_store.hpp"
+#include "sweeps/sweep_spec.hpp"
+
+namespace smcsim::server {
+namespace {
+
+using nlohmann::json;
+using nlohmann::ordered_json;
+
+SweepRecord find_sweep(Services& s, const std::string& id) {
+  if (!valid_job_id(id)) {
+    throw ApiError(404, "", "no sweep with id '" + id + "' (ids are 32 hexadecimal digits)");
+  }
+  std::optional<SweepRecord> r = s.store.find_sweep(id);
+  if (!r) throw ApiError(404, "", "no sweep with id '" + id + "'");
+  return *r;
+}
+
+bool active(const SweepRecord& r) {
+  return r.status == kQueued || r.status == kRunning;
+}
+
+SweepSpec spec_of(const SweepRecord& r) {
+  return parse_sweep_spec_text(r.spec, false);
+}
+
+std::optional<Bounds> base_bounds(Services& s, const SweepSpec& spec) {
+  try {
+    const JobSpec base = parse_job_spec(spec.base);
+    return s.bounds.get(base.scenario.robot, base.scenario.trajectory);
+  } catch (const std::exception&) {
+    return std::nullopt;  // a base whose bounds cannot be computed still runs
+  }
+}
+
+std::string metric_param(const Request& request, const char* name) {
+  const std::string value = request.query_param(name).value_or("");
+  if (std::find(metric_names().begin(), metric_names().end(), value) != metric_names().end()) {
+    return value;
+  }
+  std::string list;
+  for (const std::string& m : metric_names()) list += (list.empty() ? "" : ", ") + m;
+  throw ApiError(400, "", std::string(name) + " must be a metric name (" + list + "), got '" +
+                              value + "'",
+                 {{std::string("/") + name, "unknown metric '" + value + "'"}});
+}
+
+std::optional<double> metric_of(const PointRecord& p, const std::string& metric) {
+  if (p.status != kSucceeded || !p.metrics) return std::nullopt;
+  const json m = json::parse(*p.metrics);
+  const auto it = m.find(metric);
+  if (it == m.end() || !it->is_number()) return std::nullopt;
+  return it->get<double>();
+}
+
+json values_object(const SweepSpec& spec, const std::string& values_text) {
+  const json values = json::parse(values_text);
+  json out = json::object();
+  for (std::size_t i = 0; i < spec.parameters.size() && i < values.size(); ++i) {
+    out[spec.parameters[i].pointer] = values[i];
+  }
+  return out;
+}
+
+json point_json(const SweepSpec& spec, const std::string& sweep_id, const PointRecord& p) {
+  const std::string self = "/v1/sweeps/" + sweep_id + "/points/" + std::to_string(p.n);
+  json j = {{"n", p.n},
+            {"values", values_object(spec, p.values)},
+            {"status", p.status},
+            {"metrics", optional_json(p.metrics)},
+            {"error", optional_json(p.error)}};
+  if (p.status == kSucceeded) {
+    j["links"] = {{"trace", self + "/trace"}, {"dashboard", self + "/plots/dashboard.svg"}};
+  }
+  return j;
+}
+
+json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::string>& best) {
+  const SweepSpec spec = spec_of(r);
+  const std::map<std::string, std::int64_t> counts = s.store.point_counts(r.id);
+  const std::int64_t finished = counts.at(kSucceeded) + counts.at(kFailed) + counts.at(kCanceled);
+  std::int64_t total = r.total;
+  if (spec.mode == SweepMode::kSearch && !active(r)) total = finished;  // the bound, now exact
+  json parameters = json::array();
+  for (const SweepParameter& p : spec.parameters) parameters.push_back(p.pointer);
+  const std::string self = "/v1/sweeps/" + r.id;
+  json j = {{"id", r.id},
+            {"name", r.name ? json(*r.name) : json(nullptr)},
+            {"mode", r.mode},
+            {"status", r.status},
+            {"parameters", parameters},
+            {"progress",
+             {{"done", finished},
+              {"total", total},
+              {"fraction", total > 0 ? static_cast<double>(finished) / static_cast<double>(total)
+                                     : 0.0}}},
+            {"counts", counts},
+            {"spec", json::parse(r.spec)},
+            {"created_at", r.created_at},
+            {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
+            {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
+            {"result", optional_json(r.result)},
+            {"error", optional_json(r.error)},
+            {"links",
+             {{"self", self},
+              {"points", self + "/points"},
+              {"points_csv", self + "/points?format=csv"},
+              {"plot", self + "/plots/" + (spec.mode == SweepMode::kSearch ? spec.metric : "rms_ee_error") + ".svg"}}}};
+  const std::optional<Bounds> bounds = base_bounds(s, spec);
+  j["bounds"] = bounds ? to_json(*bounds) : json(nullptr);
+  if (j["result"].is_object() && bounds && spec.parameters[0].pointer == "/controller/tau0") {
+    j["result"]["tau0_min"] = bounds->tau0_min;
+  }
+  if (best) {
+    std::optional<PointRecord> best_point;
+    double best_value = 0.0;
+    for (const PointRecord& p : s.store.points(r.id)) {
+      const std::optional<double> v = metric_of(p, *best);
+      if (v && (!best_point || *v < best_value)) {
+        best_point = p;
+        best_value = *v;
+      }
+    }
+    j["best"] = best_point ? json{{"metric", *best},
+                                  {"value", best_value},
+                                  {"point", point_json(spec, r.id, *best_point)}}
+                           : json(nullptr);
+  }
+  return j;
+}
+
+Response sweep_response(Services& s, int status, const SweepRecord& r,
+                        const std::optional<std::string>& best = std::nullopt) {
+  Response response = json_response(status, sweep_json(s, r, best));
+  if (active(r)) response.set_header("Retry-After", "1");
+  return response;
+}
+
+Response post_sweep(Services& s, const Request& request) {
+  require_token(request, s.config);
+  if (s.draining) {
+    throw ApiError(503, "", "the server is shutting down and accepts no new sweeps")
+        .with_header("Retry-After", "5");
+  }
+  require_json_body(request);
+  const SweepSpec spec = parse_sweep_spec_text(request.body);
+  std::vector<std::string> values;
+  for (const json& v : expand_points(spec)) values.push_back(v.dump());
+  SweepRecord record;
+  record.id = new_id();
+  record.name = spec.name;
+  record.mode = mode_name(spec.mode);
+  record.spec = spec.request;
+  record.total = spec.total_points();
+  record.created_at = now_rfc3339();
+  const SweepRecord stored = s.store.insert_sweep(record, values);
+  s.runner.submit_sweep(stored.id);
+  return sweep_response(s, 202, stored).set_header("Location", "/v1/sweeps/" + stored.id);
+}
+
+Response get_sweep(Services& s, const Request& request) {
+  std::optional<std::string> best;
+  if (request.query_param("best")) best = metric_param(request, "best");
+  return sweep_response(s, 200, find_sweep(s, request.param("id")), best);
+}
+
+Response list_sweeps(Services& s, const Request& request) {
+  const int limit = parse_limit(request);
+  std::optional<std::int64_t> before;
+  if (const std::optional<std::string> cursor = request.query_param("cursor")) {
+    std::int64_t seq = 0;
+    const auto [end, ec] = std::from_chars(cursor->data(), cursor->data() + cursor->size(), seq);
+    if (ec != std::errc() || end != cursor->data() + cursor->size() || seq < 1) {
+      throw ApiError(400, "", "cursor is not one this server handed out",
+                     {{"/cursor", "invalid cursor '" + *cursor + "'"}});
+    }
+    before = seq;
+  }
+  std::vector<SweepRecord> rows = s.store.list_sweeps(limit + 1, before);
+  const bool more = rows.size() > static_cast<std::size_t>(limit);
+  if (more) rows.pop_back();
+  json body = {{"sweeps", json::array()}};
+  for (const SweepRecord& r : rows) body["sweeps"].push_back(sweep_json(s, r, std::nullopt));
+  if (more) body["next_cursor"] = std::to_string(rows.back().seq);
+  return json_response(200, body);
+}
+
+Response delete_sweep(Services& s, const Request& request) {
+  require_token(request, s.config);
+  const std::string& id = request.param("id");
+  find_sweep(s, id);
+  switch (s.runner.cancel_sweep(id)) {
+    case JobRunner::CancelResult::kCanceledQueued:
+      return sweep_response(s, 200, find_sweep(s, id));
+    case JobRunner::CancelResult::kStopping:
+      return sweep_response(s, 202, find_sweep(s, id));
+    case JobRunner::CancelResult::kNotActive:
+      break;
+  }
+  if (!s.store.remove_sweep(id)) throw ApiError(404, "", "no sweep with id '" + id + "'");
+  Response r;
+  r.status = 204;
+  r.content_type.clear();
+  return r;
+}
+
+// CSV cell of a value: numbers as numbers, anything else as quoted JSON.
+std::string csv_cell(const json& v) {
+  if (v.is_number()) return format_double(v.get<double>());
+  if (v.is_null()) return "";
+  std::string text = v.is_string() ? v.get<std::string>() : v.dump();
+  std::string out = "\"";
+  for (const char c : text) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+Response get_points(Services& s, const Request& request) {
+  const SweepRecord r = find_sweep(s, request.param("id"));
+  const SweepSpec spec = spec_of(r);
+  std::string format = request.query_param("format").value_or("");
+  if (format.empty()) {
+    format = lower(request.header("Accept").value_or("")).find("text/csv") != std::string::npos
+                 ? "csv"
+                 : "json";
+  }
+  if (format != "json" && format != "csv") {
+    throw ApiError(400, "", "format must be json or csv, got '" + format + "'",
+                   {{"/format", "must be json or csv"}});
+  }
+  const std::vector<PointRecord> points = s.store.points(r.id);
+  Response response;
+  if (format == "json") {
+    json body = {{"sweep", r.id}, {"status", r.status}, {"points", json::array()}};
+    for (const PointRecord& p : points) body["points"].push_back(point_json(spec, r.id, p));
+    response = json_response(200, body);
+  } else {
+    // Array values (e.g. /controller/c) get one column per component, so the file loads into
+    // a spreadsheet or pandas as plain numbers.
+    std::vector<std::size_t> widths(spec.parameters.size(), 0);
+    std::vector<json> all_values;
+    for (const PointRecord& p : points) {
+      all_values.push_back(json::parse(p.values));
+      for (std::size_t i = 0; i < widths.size(); ++i) {
+        const json& v = all_values.back().at(i);
+        if (v.is_array() && std::all_of(v.begin(), v.end(), [](const json& x) { return x.is_number(); })) {
+          widths[i] = std::max(widths[i], v.size());
+        }
+      }
+    }
+    std::string& out = response.body;
+    out = "n";
+    for (std::size_t i = 0; i < widths.size(); ++i) {
+      if (widths[i] == 0) {
+        out += "," + spec.parameters[i].pointer;
+      } else {
+        for (std::size_t k = 0; k < widths[i]; ++k) out += "," + spec.parameters[i].pointer + "/" + std::to_string(k);
+      }
+    }
+    out += ",status";
+    for (const std::string& m : metric_names()) out += "," + m;
+    out += ",error\n";
+    for (std::size_t row = 0; row < points.size(); ++row) {
+      const PointRecord& p = points[row];
+      out += std::to_string(p.n);
+      for (std::size_t i = 0; i < widths.size(); ++i) {
+        const json& v = all_values[row].at(i);
+        if (widths[i] == 0) {
+          out += "," + csv_cell(v);
+        } else {
+          for (std::size_t k = 0; k < widths[i]; ++k) out += "," + (k < v.size() ? csv_cell(v[k]) : "");
+        }
+      }
+      out += "," + p.status;
+      const json metrics = optional_json(p.metrics);
+      for (const std::string& m : metric_names()) {
+        out += "," + (metrics.is_object() ? csv_cell(metrics.value(m, json(nullptr))) : std::string());
+      }
+      const json error = optional_json(p.error);
+      out += "," + (error.is_object() ? csv_cell(error.value("detail", json(""))) : std::string()) + "\n";
+    }
+    response.content_type = "text/csv; charset=utf-8";
+    response.set_header("Content-Disposition", "inline; filename=\"sweep-" + r.id + ".csv\"");
+  }
+  if (active(r)) response.set_header("Retry-After", "1");
+  return response;
+}
+
+// A succeeded point as a run the trace and plot answers understand: its job spec, metrics and
+// bounds; the trace is simulated again on demand (the core is deterministic).
+struct PointRun {
+  JobRecord record;
+  JobSpec job;
+};
+
+PointRun point_run(Services& s, const Request& request) {
+  const SweepRecord r = find_sweep(s, request.param("id"));
+  const std::string& n_text = request.param("n");
+  std::int64_t n = -1;
+  const auto [end, ec] = std::from_chars(n_text.data(), n_text.data() + n_text.size(), n);
+  if (ec != std::errc() || end != n_text.data() + n_text.size() || n < 0) {
+    throw ApiError(404, "", "no point '" + n_text + "' (points are numbered from 0)");
+  }
+  const std::optional<PointRecord> p = s.store.point(r.id, n);
+  if (!p) throw ApiError(404, "", "sweep " + r.id + " has no point " + n_text);
+  if (p->status != kSucceeded) {
+    ApiError e(409, "", "point " + n_text + " of sweep " + r.id + " is " + p->status +
+                            ": traces and plots exist only for succeeded points");
+    if (p->status == kQueued || p->status == kRunning) e.with_header("Retry-After", "1");
+    throw e;
+  }
+  const SweepSpec spec = spec_of(r);
+  PointRun run{JobRecord{}, point_job(spec, json::parse(p->values))};
+  run.record.id = r.id + "-p" + n_text;
+  run.record.status = kSucceeded;
+  run.record.name = (r.name ? *r.name + " " : std::string()) + "point " + n_text;
+  run.record.spec = to_json(run.job).dump();
+  run.record.metrics = p->metrics;
+  run.record.finished_at = r.created_at;  // a point's result never changes once succeeded
+  try {
+    run.record.bounds =
+        to_json(s.bounds.get(run.job.scenario.robot, run.job.scenario.trajectory)).dump();
+  } catch (const std::exception&) {
+    // The dashboard shows tau0_min when it can; a point without it still plots.
+  }
+  return run;
+}
+
+Trace simulate_point(const JobSpec& job) {
+  Result result = simulate(job.scenario);
+  if (result.outcome != Outcome::kSucceeded) {
+    throw ApiError(500, "", "the point did not simulate again as it first did: " + result.message);
+  }
+  return std::move(result.trace);
+}
+
+Response get_point_trace(Services& s, const Request& request) {
+  const PointRun run = point_run(s, request);
+  return trace_answer(s, request, run.record, [&](const std::vector<std::string>& channels) {
+    const Trace trace = simulate_point(run.job);
+    StoredTrace out;
+    out.samples = static_cast<std::int64_t>(trace.size());
+    for (std::size_t c = 0; c < kChannelCount; ++c) {
+      const std::string name(kChannelNames[c]);
+      if (channels.empty() || std::find(channels.begin(), channels.end(), name) != channels.end()) {
+        out.channels.emplace_back(name, trace.columns[c]);
+      }
+    }
+    if (!channels.empty()) {
+      // In the order asked for.
+      std::vector<std::pair<std::string, std::vector<double>>> ordered;
+      for (const std::string& name : channels) {
+        for (auto& c : out.channels) {
+          if (c.first == name) ordered.push_back(std::move(c));
+        }
+      }
+      out.channels = std::move(ordered);
+    }
+    return std::optional<StoredTrace>(std::move(out));
+  });
+}
+
+Response get_point_plot(Services& s, const Request& request) {
+  const PointRun run = point_run(s, request);
+  return plot_answer(s, request, run.record, [&] { return simulate_point(run.job); });
+}
+
+Response get_sweep_plot(Services& s, const Request& request) {
+  const SweepRecord r = find_sweep(s, request.param("id"));
+  std::string metric = request.param("metric");
+  if (!metric.ends_with(".svg") ||
+      std::find(metric_names().begin(), metric_names().end(), metric.substr(0, metric.size() - 4)) ==
+          metric_names().end()) {
+    std::string list;
+    for (const std::string& m : metric_names()) list += (list.empty() ? "" : ", ") + m;
+    throw ApiError(404, "", "no sweep plot '" + metric + "'; plots are {metric}.svg for " + list);
+  }
+  metric.resize(metric.size() - 4);
+  const SweepSpec spec = spec_of(r);
+  if (spec.mode == SweepMode::kGrid && spec.parameters.size() > 2) {
+    throw ApiError(409, "",
+                   "this grid varies " + std::to_string(spec.parameters.size()) +
+                       " parameters; a plot shows one (line) or two (heatmap): use the points CSV");
+  }
+  const int width = size_param(request, "width", plots::kDefaultWidth);
+  const int height = size_param(request, "height", plots::kDefaultHeight);
+  const std::string scale = request.query_param("scale").value_or("linear");
+  if (scale != "linear" && scale != "log") {
+    throw ApiError(400, "", "scale must be linear or log, got '" + scale + "'",
+                   {{"/scale", "must be linear or log"}});
+  }
+  plots::SweepPlotInput in;
+  in.title = (r.name ? *r.name : "sweep " + r.id.substr(0, 8)) + ": " + metric;
+  in.mode = r.mode;
+  in.metric = metric;
+  for (const SweepParameter& p : spec.parameters) {
+    in.parameters.push_back(p.pointer);
+    in.log_scale.push_back(p.log_scale);
+  }
+  for (const PointRecord& p : s.store.points(r.id)) {
+    plots::SweepPlotPoint pp;
+    const json values = json::parse(p.values);
+    for (const json& v : values) {
+      pp.x.push_back(v.is_number() ? std::optional<double>(v.get<double>()) : std::nullopt);
+      pp.x_text.push_back(v.is_number() ? short_number(v.get<double>()) : v.dump());
+    }
+    pp.metric = metric_of(p, metric);
+    pp.failed = p.status == kFailed;
+    in.points.push_back(std::move(pp));
+  }
+  if (const std::optional<Bounds> b = base_bounds(s, spec)) in.tau0_min = b->tau0_min;
+  if (spec.mode == SweepMode::kSearch) {
+    in.target = spec.target;
+    const json result = optional_json(r.result);
+    if (result.is_object()) in.found = result["value"].get<double>();
+  }
+  Response response = svg_response(plots::render_sweep_plot(in, width, height, scale == "log"), "");
+  response.headers.clear();  // a sweep still running changes its plot: no immutable caching
+  if (!active(r)) {
+    JobRecord identity;
+    identity.id = r.id;
+    identity.finished_at = r.finished_at;
+    immutable(response, etag_for({&identity}, request));
+  }
+  return response;
+}
+
+}  // namespace
+
+void add_sweep_routes(Router& router, Services& s) {
+  router.add("POST", "/v1/sweeps", [&s](const Request& r) { return post_sweep(s, r); });
+  router.add("GET", "/v1/sweeps", [&s](const Request& r) { return list_sweeps(s, r); });
+  router.add("GET", "/v1/sweeps/{id}", [&s](const Request& r) { return get_sweep(s, r); });
+  router.add("DELETE", "/v1/sweeps/{id}", [&s](const Request& r) { return delete_sweep(s, r); });
+  router.add("GET", "/v1/sweeps/{id}/points", [&s](const Request& r) { return get_points(s, r); });
+  router.add("GET", "/v1/sweeps/{id}/points/{n}/trace",
+             [&s](const Request& r) { return get_point_trace(s, r); });
+  router.add("GET", "/v1/sweeps/{id}/points/{n}/plots/{kind}",
+             [&s](const Request& r) { return get_point_plot(s, r); });
+  router.add("GET", "/v1/sweeps/{id}/plots/{metric}",
+             [&s](const Request& r) { return get_sweep_plot(s, r); });
+}
+
+}  // namespace smcsim::server

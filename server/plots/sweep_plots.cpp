@@ -1,0 +1,250 @@
+#include "plots/sweep_plots.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "plots/chart.hpp"
+
+namespace smcsim::plots {
+namespace {
+
+constexpr const char* kFailedColour = "#D55E00";
+
+std::string num(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.2f", v);
+  return buffer;
+}
+
+std::string short_number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.4g", v);
+  return buffer;
+}
+
+std::string failed_note(std::size_t failed) {
+  return failed == 0 ? "" : " (" + std::to_string(failed) + " failed)";
+}
+
+std::string line_plot(const SweepPlotInput& in, int width, int height, bool log_y) {
+  Chart chart;
+  chart.title = in.title;
+  chart.x_label = in.parameters.at(0);
+  chart.y_label = in.metric;
+  chart.log_y = log_y;
+  chart.log_x = in.log_scale.at(0);
+  chart.tight_x = false;
+  Series ok;
+  ok.name = in.metric;
+  ok.dots = true;
+  std::vector<Point> failed_x, done;
+  for (const SweepPlotPoint& p : in.points) {
+    if (!p.x.at(0)) continue;
+    if (p.failed) {
+      failed_x.push_back({*p.x[0], 0.0});
+    } else if (p.metric && std::isfinite(*p.metric)) {
+      done.push_back({*p.x[0], *p.metric});
+    }
+  }
+  std::stable_sort(done.begin(), done.end(), [](Point a, Point b) { return a.x < b.x; });
+  ok.points = done;
+  chart.series.push_back(ok);
+  if (in.tau0_min && in.parameters[0] == "/controller/tau0") {
+    chart.ref_lines.push_back({*in.tau0_min, "tau0_min (eq. 33)", true});
+  }
+  // A failed point has no metric to place it by: a dashed vertical at its parameter value.
+  for (const Point& f : failed_x) chart.ref_lines.push_back({f.x, "failed", true});
+  chart.title += failed_note(failed_x.size());
+  const std::string body = render_chart(chart, 0, 0, width, height);
+  return svg_document(width, height, in.title, body);
+}
+
+// Viridis-like ramp (5 stops) from low (dark blue) to high (yellow).
+std::string ramp(double f) {
+  static constexpr double kStops[5][3] = {
+      {68, 1, 84}, {59, 82, 139}, {33, 145, 140}, {94, 201, 98}, {253, 231, 37}};
+  f = std::clamp(f, 0.0, 1.0) * 4.0;
+  const int i = std::min(3, static_cast<int>(f));
+  const double t = f - i;
+  char buffer[8];
+  std::snprintf(buffer, sizeof buffer, "#%02x%02x%02x",
+                static_cast<int>(std::lround(kStops[i][0] + t * (kStops[i + 1][0] - kStops[i][0]))),
+                static_cast<int>(std::lround(kStops[i][1] + t * (kStops[i + 1][1] - kStops[i][1]))),
+                static_cast<int>(std::lround(kStops[i][2] + t * (kStops[i + 1][2] - kStops[i][2]))));
+  return buffer;
+}
+
+std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y) {
+  // Distinct values of each parameter in order of appearance (a grid lists them so).
+  std::vector<std::string> xs, ys;
+  for (const SweepPlotPoint& p : in.points) {
+    if (std::find(xs.begin(), xs.end(), p.x_text.at(0)) == xs.end()) xs.push_back(p.x_text[0]);
+    if (std::find(ys.begin(), ys.end(), p.x_text.at(1)) == ys.end()) ys.push_back(p.x_text[1]);
+  }
+  double lo = INFINITY, hi = -INFINITY;
+  const auto scaled = [&](double v) { return log_y ? std::log10(v) : v; };
+  for (const SweepPlotPoint& p : in.points) {
+    if (!p.metric || !std::isfinite(*p.metric) || (log_y && *p.metric <= 0.0)) continue;
+    lo = std::min(lo, scaled(*p.metric));
+    hi = std::max(hi, scaled(*p.metric));
+  }
+  if (!(lo <= hi)) lo = 0.0, hi = 1.0;
+  if (lo == hi) hi = lo + 1.0;
+  const double left = 90, right = 90, top = 34, bottom = 56;
+  const double pw = std::max(40.0, width - left - right), ph = std::max(40.0, height - top - bottom);
+  const double cw = pw / static_cast<double>(xs.size()), ch = ph / static_cast<double>(ys.size());
+  std::string out;
+  out += "<text x=\"" + num(left + pw / 2) + "\" y=\"20\" text-anchor=\"middle\" font-size=\"14\" "
+         "font-weight=\"bold\" fill=\"#222\">" + xml_escape(in.title) + "</text>\n";
+  std::size_t failed = 0;
+  for (const SweepPlotPoint& p : in.points) {
+    const auto ix = std::find(xs.begin(), xs.end(), p.x_text[0]) - xs.begin();
+    const auto iy = std::find(ys.begin(), ys.end(), p.x_text[1]) - ys.begin();
+    const double x = left + static_cast<double>(ix) * cw;
+    const double y = top + ph - static_cast<double>(iy + 1) * ch;  // first value at the bottom
+    std::string fill = "#bdbdbd";
+    std::string tip = p.x_text[0] + ", " + p.x_text[1] + ": ";
+    if (p.failed) {
+      ++failed;
+      tip += "failed";
+    } else if (p.metric && std::isfinite(*p.metric) && (!log_y || *p.metric > 0.0)) {
+      fill = ramp((scaled(*p.metric) - lo) / (hi - lo));
+      tip += short_number(*p.metric);
+    } else {
+      tip += "not run";
+    }
+    out += "<rect x=\"" + num(x) + "\" y=\"" + num(y) + "\" width=\"" + num(cw + 0.5) +
+           "\" height=\"" + num(ch + 0.5) + "\" fill=\"" + fill + "\"><title>" + xml_escape(tip) +
+           "</title></rect>\n";
+  }
+  // Axis labels: at most ~12 per axis.
+  out += "<g font-size=\"10\" fill=\"#333\">\n";
+  const std::size_t step_x = std::max<std::size_t>(1, xs.size() / 12);
+  for (std::size_t i = 0; i < xs.size(); i += step_x) {
+    out += "<text x=\"" + num(left + (static_cast<double>(i) + 0.5) * cw) + "\" y=\"" +
+           num(top + ph + 14) + "\" text-anchor=\"middle\">" + xml_escape(xs[i]) + "</text>\n";
+  }
+  const std::size_t step_y = std::max<std::size_t>(1, ys.size() / 12);
+  for (std::size_t i = 0; i < ys.size(); i += step_y) {
+    out += "<text x=\"" + num(left - 5) + "\" y=\"" +
+           num(top + ph - (static_cast<double>(i) + 0.5) * ch + 3) + "\" text-anchor=\"end\">" +
+           xml_escape(ys[i]) + "</text>\n";
+  }
+  out += "</g>\n";
+  out += "<text x=\"" + num(left + pw / 2) + "\" y=\"" + num(top + ph + 34) +
+         "\" text-anchor=\"middle\" font-size=\"12\" fill=\"#222\">" +
+         xml_escape(in.parameters[0]) + "</text>\n";
+  out += "<text transform=\"translate(14," + num(top + ph / 2) +
+         ") rotate(-90)\" text-anchor=\"middle\" font-size=\"12\" fill=\"#222\">" +
+         xml_escape(in.parameters[1]) + "</text>\n";
+  // Colour bar.
+  const double bx = left + pw + 20, bw = 14;
+  for (int k = 0; k < 50; ++k) {
+    const double f = (k + 0.5) / 50.0;
+    out += "<rect x=\"" + num(bx) + "\" y=\"" + num(top + ph * (1.0 - (k + 1) / 50.0)) +
+           "\" width=\"" + num(bw) + "\" height=\"" + num(ph / 50.0 + 0.5) + "\" fill=\"" +
+           ramp(f) + "\"/>\n";
+  }
+  out += "<g font-size=\"10\" fill=\"#333\">\n";
+  for (int k = 0; k <= 4; ++k) {
+    const double v = lo + (hi - lo) * k / 4.0;
+    out += "<text x=\"" + num(bx + bw + 4) + "\" y=\"" + num(top + ph * (1.0 - k / 4.0) + 3) +
+           "\">" + short_number(log_y ? std::pow(10.0, v) : v) + "</text>\n";
+  }
+  out += "</g>\n<text x=\"" + num(bx) + "\" y=\"" + num(top - 6) +
+         "\" font-size=\"11\" fill=\"#222\">" + xml_escape(in.metric) + "</text>\n";
+  if (failed > 0) {
+    out += "<text x=\"" + num(left) + "\" y=\"" + num(height - 6.0) + "\" font-size=\"10\" fill=\"" +
+           kFailedColour + "\">grey cells: " + std::to_string(failed) + " failed points</text>\n";
+  }
+  return svg_document(width, height, in.title, out);
+}
+
+std::string histogram(const SweepPlotInput& in, int width, int height, bool log_y) {
+  std::vector<double> v;
+  std::size_t failed = 0;
+  for (const SweepPlotPoint& p : in.points) {
+    if (p.failed) ++failed;
+    if (p.metric && std::isfinite(*p.metric) && (!log_y || *p.metric > 0.0)) {
+      v.push_back(log_y ? std::log10(*p.metric) : *p.metric);
+    }
+  }
+  Chart chart;
+  chart.title = in.title + failed_note(failed);
+  chart.x_label = log_y ? "log10 " + in.metric : in.metric;
+  chart.y_label = "points";
+  chart.tight_x = false;
+  Series bars;
+  bars.name = "";
+  if (!v.empty()) {
+    const auto [mn, mx] = std::minmax_element(v.begin(), v.end());
+    // Sturges' rule, at least 5 bins.
+    const auto bins = static_cast<std::size_t>(
+        std::max(5.0, std::ceil(std::log2(static_cast<double>(v.size())) + 1.0)));
+    const double lo = *mn, hi = *mx > *mn ? *mx : *mn + 1.0;
+    const double w = (hi - lo) / static_cast<double>(bins);
+    std::vector<double> count(bins, 0.0);
+    for (const double x : v) {
+      count[std::min(bins - 1, static_cast<std::size_t>((x - lo) / w))] += 1.0;
+    }
+    bars.points.push_back({lo, 0.0});
+    for (std::size_t b = 0; b < bins; ++b) {
+      bars.points.push_back({lo + w * static_cast<double>(b), count[b]});
+      bars.points.push_back({lo + w * static_cast<double>(b + 1), count[b]});
+    }
+    bars.points.push_back({hi, 0.0});
+  }
+  chart.series.push_back(bars);
+  if (in.target) chart.ref_lines.push_back({log_y ? std::log10(*in.target) : *in.target, "target", true});
+  return svg_document(width, height, in.title, render_chart(chart, 0, 0, width, height));
+}
+
+std::string search_plot(const SweepPlotInput& in, int width, int height) {
+  Chart chart;
+  chart.title = in.title;
+  chart.x_label = "evaluation";
+  chart.y_label = in.parameters.at(0);
+  chart.tight_x = false;
+  Series met;
+  met.name = "meets " + in.metric + " <= " + (in.target ? short_number(*in.target) : "target");
+  met.dots = true;
+  met.line = false;
+  met.colour = kPalette[2];
+  Series missed;
+  missed.name = "does not meet it";
+  missed.dots = true;
+  missed.line = false;
+  missed.colour = kFailedColour;
+  Series path;
+  path.name = "";
+  path.colour = "#9a9a9a";
+  path.width = 1.0;
+  for (std::size_t i = 0; i < in.points.size(); ++i) {
+    const SweepPlotPoint& p = in.points[i];
+    if (!p.x.at(0)) continue;
+    const Point pt{static_cast<double>(i), *p.x[0]};
+    path.points.push_back(pt);
+    const bool meets = p.metric && in.target && *p.metric <= *in.target;
+    (meets ? met : missed).points.push_back(pt);
+  }
+  chart.series.push_back(path);
+  chart.series.push_back(met);
+  chart.series.push_back(missed);
+  if (in.found) chart.ref_lines.push_back({*in.found, "found " + short_number(*in.found), false});
+  if (in.tau0_min && in.parameters[0] == "/controller/tau0") {
+    chart.ref_lines.push_back({*in.tau0_min, "tau0_min (eq. 33)", false});
+  }
+  return svg_document(width, height, in.title, render_chart(chart, 0, 0, width, height));
+}
+
+}  // namespace
+
+std::string render_sweep_plot(const SweepPlotInput& input, int width, int height, bool log_y) {
+  if (input.mode == "random") return histogram(input, width, height, log_y);
+  if (input.mode == "search") return search_plot(input, width, height);
+  if (input.parameters.size() >= 2) return heatmap(input, width, height, log_y);
+  return line_plot(input, width, height, log_y);
+}
+
+}  // namespace smcsim::plots

@@ -1,0 +1,39 @@
+#pragma once
+// The plots of a sweep (GET /v1/sweeps/{id}/plots/{metric}.svg): a metric against one varied
+// parameter, a heatmap over two, a histogram of a Monte Carlo sweep, the steps of a search.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace smcsim::plots {
+
+/// One point of a sweep as the plots see it.
+struct SweepPlotPoint {
+  std::vector<std::optional<double>> x;  ///< per varied parameter; nullopt when not a number
+  std::vector<std::string> x_text;       ///< per varied parameter, the value as JSON text
+  std::optional<double> metric;          ///< nullopt when the point failed or is not done
+  bool failed = false;
+};
+
+struct SweepPlotInput {
+  std::string title;
+  std::string mode;    ///< grid, random or search
+  std::string metric;  ///< the metric plotted, e.g. rms_ee_error
+  std::vector<std::string> parameters;  ///< JSON Pointers
+  std::vector<bool> log_scale;          ///< per parameter: the grid was log-spaced
+  std::vector<SweepPlotPoint> points;   ///< in point order
+  std::optional<double> tau0_min;       ///< N·m: drawn when the parameter is /controller/tau0
+  std::optional<double> target;         ///< search: the metric's target
+  std::optional<double> found;          ///< search: the value found
+};
+
+/// A complete SVG document. Grid with one parameter: the metric against it (log x when the
+/// grid was log-spaced, failed points as red crosses along the bottom); with two: a heatmap
+/// with a colour bar (failed cells grey, log colour scale when `log_y`). Random: a histogram
+/// of the metric. Search: the parameter value at each evaluation, marked by whether it met the
+/// target. `log_y` puts the metric on a log axis. The caller checks that a grid has one or two
+/// parameters.
+std::string render_sweep_plot(const SweepPlotInput& input, int width, int height, bool log_y);
+
+}  // namespace smcsim::plots

@@ -1,0 +1,244 @@
+// The sweep half of JobStore: the sweeps and sweep_points tables (schema version 2).
+#include "store/job_store.hpp"
+
+namespace smcsim::server {
+namespace {
+
+constexpr const char* kSweepColumns =
+    "seq, id, name, mode, status, spec, total, created_at, started_at, finished_at, result, error";
+
+SweepRecord read_sweep(const Statement& s) {
+  SweepRecord r;
+  r.seq = s.column_int(0);
+  r.id = s.column_text(1);
+  r.name = s.column_optional_text(2);
+  r.mode = s.column_text(3);
+  r.status = s.column_text(4);
+  r.spec = s.column_text(5);
+  r.total = s.column_int(6);
+  r.created_at = s.column_text(7);
+  r.started_at = s.column_optional_text(8);
+  r.finished_at = s.column_optional_text(9);
+  r.result = s.column_optional_text(10);
+  r.error = s.column_optional_text(11);
+  return r;
+}
+
+constexpr const char* kPointColumns = "p.n, p.vals, p.status, p.metrics, p.error";
+
+PointRecord read_point(const Statement& s) {
+  PointRecord p;
+  p.n = s.column_int(0);
+  p.values = s.column_text(1);
+  p.status = s.column_text(2);
+  p.metrics = s.column_optional_text(3);
+  p.error = s.column_optional_text(4);
+  return p;
+}
+
+// The sweep's seq, which the points table is keyed by; nullopt when there is no such sweep.
+std::optional<std::int64_t> sweep_seq(Database& db, const std::string& id) {
+  Statement s(db, "SELECT seq FROM sweeps WHERE id = ?");
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return s.column_int(0);
+}
+
+void mark_started(Database& db, std::int64_t seq, const std::string& started_at) {
+  Statement s(db,
+              "UPDATE sweeps SET status = 'running', started_at = ? "
+              "WHERE seq = ? AND status = 'queued'");
+  s.bind(1, started_at).bind(2, seq);
+  s.step();
+}
+
+}  // namespace
+
+SweepRecord JobStore::insert_sweep(const SweepRecord& sweep,
+                                   const std::vector<std::string>& values) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  Statement s(db_,
+              "INSERT INTO sweeps (id, name, mode, status, spec, total, created_at) "
+              "VALUES (?, ?, ?, 'queued', ?, ?, ?) RETURNING seq");
+  s.bind(1, sweep.id).bind_optional(2, sweep.name).bind(3, sweep.mode).bind(4, sweep.spec);
+  s.bind(5, sweep.total).bind(6, sweep.created_at);
+  s.step();
+  const std::int64_t seq = s.column_int(0);
+  while (s.step()) {
+  }
+  Statement put(db_, "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'queued')");
+  for (std::size_t n = 0; n < values.size(); ++n) {
+    put.reset();
+    put.bind(1, seq).bind(2, static_cast<std::int64_t>(n)).bind(3, values[n]);
+    put.step();
+  }
+  Statement back(db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE seq = ?");
+  back.bind(1, seq);
+  back.step();
+  SweepRecord record = read_sweep(back);
+  tx.commit();
+  return record;
+}
+
+std::optional<SweepRecord> JobStore::find_sweep(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = ?");
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return read_sweep(s);
+}
+
+std::vector<SweepRecord> JobStore::list_sweeps(int limit, std::optional<std::int64_t> before_seq) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, std::string("SELECT ") + kSweepColumns +
+                       " FROM sweeps WHERE seq < ? ORDER BY seq DESC LIMIT ?");
+  s.bind(1, before_seq.value_or(INT64_MAX)).bind(2, static_cast<std::int64_t>(limit));
+  std::vector<SweepRecord> out;
+  while (s.step()) out.push_back(read_sweep(s));
+  return out;
+}
+
+std::optional<PointRecord> JobStore::claim_point(const std::string& sweep_id,
+                                                 const std::string& started_at) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  Statement s(db_,
+              std::string("SELECT ") + kPointColumns +
+                  " FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq"
+                  " WHERE w.id = ? AND w.status IN ('queued', 'running') AND p.status = 'queued'"
+                  " ORDER BY p.n LIMIT 1");
+  s.bind(1, sweep_id);
+  if (!s.step()) return std::nullopt;
+  PointRecord point = read_point(s);
+  const std::int64_t seq = *sweep_seq(db_, sweep_id);
+  Statement claim(db_, "UPDATE sweep_points SET status = 'running' WHERE sweep_seq = ? AND n = ?");
+  claim.bind(1, seq).bind(2, point.n);
+  claim.step();
+  mark_started(db_, seq, started_at);
+  tx.commit();
+  point.status = kRunning;
+  return point;
+}
+
+void JobStore::add_running_point(const std::string& sweep_id, std::int64_t n,
+                                 const std::string& values, const std::string& started_at) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  const std::optional<std::int64_t> seq = sweep_seq(db_, sweep_id);
+  if (!seq) throw StoreError("sweep " + sweep_id + " vanished");
+  Statement s(db_,
+              "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'running')");
+  s.bind(1, *seq).bind(2, n).bind(3, values);
+  s.step();
+  mark_started(db_, *seq, started_at);
+  tx.commit();
+}
+
+void JobStore::finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
+                            const std::optional<std::string>& metrics,
+                            const std::optional<std::string>& error) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "UPDATE sweep_points SET status = ?, metrics = ?, error = ? "
+              "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ?");
+  s.bind(1, status).bind_optional(2, metrics).bind_optional(3, error).bind(4, sweep_id).bind(5, n);
+  s.step();
+}
+
+void JobStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "UPDATE sweep_points SET status = 'queued' "
+              "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ? "
+              "AND status = 'running'");
+  s.bind(1, sweep_id).bind(2, n);
+  s.step();
+}
+
+bool JobStore::finish_sweep(const std::string& sweep_id, const std::string& status,
+                            const std::string& finished_at,
+                            const std::optional<std::string>& result,
+                            const std::optional<std::string>& error) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "UPDATE sweeps SET status = ?, finished_at = ?, result = ?, error = ?, "
+              "started_at = COALESCE(started_at, ?) "
+              "WHERE id = ? AND status IN ('queued', 'running')");
+  s.bind(1, status).bind(2, finished_at).bind_optional(3, result).bind_optional(4, error);
+  s.bind(5, finished_at).bind(6, sweep_id);
+  s.step();
+  return db_.changes() == 1;
+}
+
+bool JobStore::cancel_sweep(const std::string& sweep_id, const std::string& finished_at) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  Statement s(db_,
+              "UPDATE sweeps SET status = 'canceled', finished_at = ? "
+              "WHERE id = ? AND status IN ('queued', 'running')");
+  s.bind(1, finished_at).bind(2, sweep_id);
+  s.step();
+  if (db_.changes() != 1) return false;
+  Statement points(db_,
+                   "UPDATE sweep_points SET status = 'canceled' "
+                   "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND status = 'queued'");
+  points.bind(1, sweep_id);
+  points.step();
+  tx.commit();
+  return true;
+}
+
+bool JobStore::remove_sweep(const std::string& sweep_id) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              "DELETE FROM sweeps WHERE id = ? AND status IN ('succeeded', 'failed', 'canceled')");
+  s.bind(1, sweep_id);
+  s.step();
+  return db_.changes() == 1;
+}
+
+std::vector<PointRecord> JobStore::points(const std::string& sweep_id, std::int64_t from,
+                                          std::int64_t limit) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, std::string("SELECT ") + kPointColumns +
+                       " FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq"
+                       " WHERE w.id = ? AND p.n >= ? ORDER BY p.n LIMIT ?");
+  s.bind(1, sweep_id).bind(2, from).bind(3, limit);
+  std::vector<PointRecord> out;
+  while (s.step()) out.push_back(read_point(s));
+  return out;
+}
+
+std::optional<PointRecord> JobStore::point(const std::string& sweep_id, std::int64_t n) {
+  std::vector<PointRecord> one = points(sweep_id, n, 1);
+  if (one.empty() || one.front().n != n) return std::nullopt;
+  return one.front();
+}
+
+std::map<std::string, std::int64_t> JobStore::point_counts(const std::string& sweep_id) {
+  std::lock_guard lock(mutex_);
+  std::map<std::string, std::int64_t> counts{
+      {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
+  Statement s(db_,
+              "SELECT p.status, COUNT(*) FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
+              "WHERE w.id = ? GROUP BY p.status");
+  s.bind(1, sweep_id);
+  while (s.step()) counts[s.column_text(0)] = s.column_int(1);
+  return counts;
+}
+
+std::vector<std::string> JobStore::recover_sweeps() {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  db_.exec(
+      "UPDATE sweep_points SET status = 'queued' WHERE status = 'running' AND sweep_seq IN "
+      "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
+  Statement s(db_, "SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
+  std::vector<std::string> ids;
+  while (s.step()) ids.push_back(s.column_text(0));
+  tx.commit();
+  return ids;
+}
+
+}  // namespace smcsim::server

@@ -1,0 +1,512 @@
+#include "sweeps/sweep_spec.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "api/problem.hpp"
+#include "smcsim/errors.hpp"
+
+namespace smcsim::server {
+namespace {
+
+using nlohmann::json;
+using nlohmann::ordered_json;
+
+std::string token(const std::string& key) {
+  std::string out;
+  for (const char c : key) {
+    if (c == '~')
+      out += "~0";
+    else if (c == '/')
+      out += "~1";
+    else
+      out += c;
+  }
+  return out;
+}
+
+template <class J>
+std::string type_name(const J& v) {
+  if (v.is_null()) return "null";
+  if (v.is_boolean()) return "a boolean";
+  if (v.is_number()) return "a number";
+  if (v.is_string()) return "a string";
+  if (v.is_array()) return "an array";
+  return "an object";
+}
+
+[[noreturn]] void shape_error(const std::string& path, const std::string& message) {
+  throw ApiError(400, "Invalid request body", path + ": " + message, {{path, message}});
+}
+
+[[noreturn]] void value_error(const std::string& path, const std::string& message) {
+  throw ApiError(422, "", path + ": " + message, {{path, message}});
+}
+
+void allow_only(const ordered_json& object, const std::string& path,
+                std::initializer_list<std::string_view> allowed) {
+  for (const auto& [key, unused] : object.items()) {
+    if (std::find(allowed.begin(), allowed.end(), key) != allowed.end()) continue;
+    std::string list;
+    for (const std::string_view a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+    shape_error(path + "/" + token(key), "unknown field '" + key + "' (allowed: " + list + ")");
+  }
+}
+
+double number_at(const ordered_json& object, const char* key, const std::string& path) {
+  const auto it = object.find(key);
+  if (it == object.end()) shape_error(path, "is required");
+  if (!it->is_number()) shape_error(path, "must be a number, got " + type_name(*it));
+  return it->get<double>();
+}
+
+std::int64_t integer_at(const ordered_json& object, const char* key, const std::string& path,
+                        std::int64_t lo, std::int64_t hi) {
+  const double v = number_at(object, key, path);
+  if (v != std::floor(v)) shape_error(path, "must be an integer, got " + object.at(key).dump());
+  if (v < static_cast<double>(lo) || v > static_cast<double>(hi)) {
+    value_error(path, "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                          "], got " + object.at(key).dump());
+  }
+  return static_cast<std::int64_t>(v);
+}
+
+// The numbers of [x, y] or of [[x0, x1], [y0, y1]]: a pair of scalars or of equal vectors.
+bool read_pair(const ordered_json& v, const std::string& path, std::vector<double>& a,
+               std::vector<double>& b) {
+  if (!v.is_array() || v.size() != 2) {
+    shape_error(path, "must be an array of 2 numbers or of 2 arrays of numbers");
+  }
+  const auto numbers = [&](const ordered_json& x, const std::string& p) {
+    std::vector<double> out;
+    if (x.is_number()) return std::vector<double>{x.get<double>()};
+    if (!x.is_array() || x.empty()) shape_error(p, "must be a number or an array of numbers");
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      if (!x[i].is_number()) shape_error(p + "/" + std::to_string(i), "must be a number");
+      out.push_back(x[i].get<double>());
+    }
+    return out;
+  };
+  a = numbers(v[0], path + "/0");
+  b = numbers(v[1], path + "/1");
+  const bool vector = v[0].is_array();
+  if (vector != v[1].is_array() || a.size() != b.size()) {
+    shape_error(path, "both entries must be numbers, or arrays of the same length");
+  }
+  return vector;
+}
+
+// Which metric values a sweep can use; the same names as a job's "metrics".
+const std::vector<std::string> kMetricNames = [] {
+  std::vector<std::string> names;
+  const json metrics = to_json(smcsim::Metrics{});
+  for (const auto& [key, unused] : metrics.items()) names.push_back(key);
+  return names;
+}();
+
+// SplitMix64: tiny, fast and specified bit for bit, unlike std::normal_distribution, whose
+// output differs between standard libraries. The seed alone fixes every draw.
+class Rng {
+ public:
+  explicit Rng(std::uint64_t seed) : state_(seed) {}
+  std::uint64_t next() {
+    std::uint64_t z = (state_ += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+  }
+  double uniform01() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }  // [0, 1)
+  double normal() {
+    // Box-Muller with 1 - u in (0, 1] so the logarithm is finite.
+    const double u1 = 1.0 - uniform01();
+    const double u2 = uniform01();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+  }
+
+ private:
+  std::uint64_t state_;
+};
+
+json::json_pointer pointer_of(const ordered_json& value, const std::string& path,
+                              const json& full) {
+  if (!value.is_string()) shape_error(path, "must be a JSON Pointer string");
+  const std::string text = value.get<std::string>();
+  json::json_pointer pointer;
+  try {
+    pointer = json::json_pointer(text);
+  } catch (const json::exception&) {
+    value_error(path, "'" + text + "' is not a JSON Pointer (RFC 6901: '/controller/tau0')");
+  }
+  if (text.empty() || text == "/name" || !full.contains(pointer)) {
+    value_error(path, "'" + text +
+                          "' does not name a field of the job spec (see GET /v1/schemas/job; "
+                          "e.g. /controller/tau0, /plant/payload, /controller/c/0)");
+  }
+  return pointer;
+}
+
+std::string format_value(const json& v) {
+  return v.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+}  // namespace
+
+const char* mode_name(SweepMode mode) {
+  switch (mode) {
+    case SweepMode::kGrid:
+      return "grid";
+    case SweepMode::kRandom:
+      return "random";
+    case SweepMode::kSearch:
+      return "search";
+  }
+  return "grid";
+}
+
+const std::vector<std::string>& metric_names() {
+  return kMetricNames;
+}
+
+std::int64_t SweepSpec::total_points() const {
+  switch (mode) {
+    case SweepMode::kGrid: {
+      std::int64_t n = 1;
+      for (const auto& values : grid_values) n *= static_cast<std::int64_t>(values.size());
+      return n;
+    }
+    case SweepMode::kRandom:
+      return samples;
+    case SweepMode::kSearch: {
+      double steps = 0.0;
+      if (lo > 0.0) {
+        steps = std::log2(std::log(hi / lo) / std::log1p(tolerance));
+      } else {
+        steps = std::log2((hi - lo) / (tolerance * std::max(std::abs(lo), std::abs(hi))));
+      }
+      return 2 + std::clamp<std::int64_t>(static_cast<std::int64_t>(std::ceil(steps)), 0,
+                                          kMaxSearchSteps);
+    }
+  }
+  return 0;
+}
+
+SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
+  ordered_json body;
+  try {
+    body = ordered_json::parse(text);
+  } catch (const ordered_json::exception& e) {
+    throw ApiError(400, "Malformed JSON", std::string("the body is not valid JSON: ") + e.what());
+  }
+  if (!body.is_object()) shape_error("", "the body must be a JSON object");
+  SweepSpec spec;
+  ordered_json request = ordered_json::object();
+
+  const auto mode_it = body.find("mode");
+  if (mode_it == body.end()) shape_error("/mode", "is required: grid, random or search");
+  const std::string mode = mode_it->is_string() ? mode_it->get<std::string>() : "";
+  if (mode == "grid") {
+    spec.mode = SweepMode::kGrid;
+    allow_only(body, "", {"name", "base", "mode", "vary"});
+  } else if (mode == "random") {
+    spec.mode = SweepMode::kRandom;
+    allow_only(body, "", {"name", "base", "mode", "samples", "seed", "draw"});
+  } else if (mode == "search") {
+    spec.mode = SweepMode::kSearch;
+    allow_only(body, "", {"name", "base", "mode", "param", "range", "metric", "target",
+                          "tolerance"});
+  } else {
+    shape_error("/mode", "must be one of grid, random, search, got " + mode_it->dump());
+  }
+
+  if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
+    if (!it->is_string()) shape_error("/name", "must be a string or null");
+    if (it->get<std::string>().size() > kMaxNameLength * 4) {
+      shape_error("/name", "must be at most " + std::to_string(kMaxNameLength) + " characters");
+    }
+    spec.name = it->get<std::string>();
+  }
+  request["name"] = spec.name ? ordered_json(*spec.name) : ordered_json(nullptr);
+
+  // The base job: its own errors point into /base.
+  const ordered_json base_body = body.value("base", ordered_json::object());
+  if (!base_body.is_object()) shape_error("/base", "must be a job spec object");
+  json base_json = json::parse(base_body.dump());
+  base_json.erase("name");
+  JobSpec base;
+  try {
+    base = parse_job_spec(base_json);
+  } catch (const ApiError& e) {
+    std::vector<FieldError> errors = e.errors();
+    for (FieldError& f : errors) f.path = "/base" + f.path;
+    throw ApiError(e.status(), e.title(), std::string("base: ") + e.what(), errors);
+  }
+  json full = to_json(base);
+  spec.base = full;
+  spec.base.erase("name");
+  if (!base_json.contains(json::json_pointer("/simulation/duration"))) {
+    spec.base["simulation"].erase("duration");
+  }
+  try {
+    resolve(base);
+  } catch (const InputError& e) {
+    throw ApiError(422, "", std::string("base: ") + e.what(), {{"/base" + e.path(), e.what()}});
+  }
+  full = to_json(base);  // initial_state filled: every pointer a point may set exists here
+  request["base"] = ordered_json::parse(spec.base.dump());
+  request["mode"] = mode;
+
+  if (spec.mode == SweepMode::kGrid) {
+    const auto vary = body.find("vary");
+    if (vary == body.end() || !vary->is_object() || vary->empty()) {
+      shape_error("/vary", "must be an object of at least one JSON Pointer -> values");
+    }
+    ordered_json vary_out = ordered_json::object();
+    std::int64_t count = 1;
+    for (const auto& [key, axis] : vary->items()) {
+      const std::string path = "/vary/" + token(key);
+      pointer_of(ordered_json(key), path, full);
+      SweepParameter p{key};
+      std::vector<json> values;
+      if (axis.is_array()) {
+        if (axis.empty() || static_cast<std::int64_t>(axis.size()) > kMaxSweepPoints) {
+          value_error(path, "must list 1 to " + std::to_string(kMaxSweepPoints) + " values");
+        }
+        for (const auto& v : axis) values.push_back(json::parse(v.dump()));
+      } else if (axis.is_object()) {
+        allow_only(axis, path, {"from", "to", "steps", "scale"});
+        const double from = number_at(axis, "from", path + "/from");
+        const double to = number_at(axis, "to", path + "/to");
+        const std::int64_t steps = integer_at(axis, "steps", path + "/steps", 1, kMaxSweepPoints);
+        const std::string scale = axis.value("scale", "linear");
+        if (scale != "linear" && scale != "log") {
+          shape_error(path + "/scale", "must be linear or log, got '" + scale + "'");
+        }
+        p.log_scale = scale == "log";
+        if (p.log_scale && !(from > 0.0 && to > 0.0)) {
+          value_error(path, "a log scale needs from > 0 and to > 0");
+        }
+        for (std::int64_t i = 0; i < steps; ++i) {
+          const double f = steps == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(steps - 1);
+          // The ends are exact, not the result of a rounding power.
+          double v = p.log_scale ? from * std::pow(to / from, f) : from + (to - from) * f;
+          if (i == steps - 1) v = to;
+          if (i == 0) v = from;
+          values.push_back(v);
+        }
+      } else {
+        shape_error(path, "must be an array of values or {from, to, steps, scale}");
+      }
+      // An overflow-safe product: stop counting once above the limit.
+      count = count > kMaxSweepPoints ? count : count * static_cast<std::int64_t>(values.size());
+      vary_out[key] = axis;
+      spec.parameters.push_back(p);
+      spec.grid_values.push_back(std::move(values));
+    }
+    if (count > kMaxSweepPoints) {
+      value_error("/vary", "the grid has " + std::to_string(count) +
+                               (count > kMaxSweepPoints ? " or more" : "") +
+                               " points, above the limit of " + std::to_string(kMaxSweepPoints));
+    }
+    request["vary"] = vary_out;
+  } else if (spec.mode == SweepMode::kRandom) {
+    spec.samples = integer_at(body, "samples", "/samples", 1, kMaxSweepPoints);
+    if (body.contains("seed")) {
+      spec.seed = static_cast<std::uint64_t>(
+          integer_at(body, "seed", "/seed", 0, (std::int64_t{1} << 53)));
+    }
+    const auto draw = body.find("draw");
+    if (draw == body.end() || !draw->is_object() || draw->empty()) {
+      shape_error("/draw", "must be an object of at least one JSON Pointer -> distribution");
+    }
+    for (const auto& [key, dist] : draw->items()) {
+      const std::string path = "/draw/" + token(key);
+      pointer_of(ordered_json(key), path, full);
+      if (!dist.is_object() || dist.size() != 1) {
+        shape_error(path, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
+      }
+      Draw d;
+      if (dist.contains("uniform")) {
+        d.kind = Draw::Kind::kUniform;
+        d.vector = read_pair(dist["uniform"], path + "/uniform", d.a, d.b);
+        for (std::size_t i = 0; i < d.a.size(); ++i) {
+          if (!(d.a[i] <= d.b[i])) value_error(path + "/uniform", "needs a <= b");
+        }
+      } else if (dist.contains("normal")) {
+        d.kind = Draw::Kind::kNormal;
+        d.vector = read_pair(dist["normal"], path + "/normal", d.a, d.b);
+        for (const double sd : d.b) {
+          if (!(sd >= 0.0)) value_error(path + "/normal", "needs a standard deviation >= 0");
+        }
+      } else {
+        shape_error(path, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
+      }
+      spec.parameters.push_back({key});
+      spec.draws.push_back(d);
+    }
+    request["samples"] = spec.samples;
+    request["seed"] = spec.seed;
+    request["draw"] = *draw;
+  } else {
+    const auto param = body.find("param");
+    if (param == body.end()) shape_error("/param", "is required (a JSON Pointer)");
+    const json::json_pointer pointer = pointer_of(*param, "/param", full);
+    if (!full.at(pointer).is_number()) {
+      value_error("/param", "'" + param->get<std::string>() +
+                                "' is not a number in the job spec; search varies one number");
+    }
+    spec.parameters.push_back({param->get<std::string>()});
+    const auto range = body.find("range");
+    if (range == body.end() || !range->is_array() || range->size() != 2 ||
+        !(*range)[0].is_number() || !(*range)[1].is_number()) {
+      shape_error("/range", "must be [lo, hi], two numbers");
+    }
+    spec.lo = (*range)[0].get<double>();
+    spec.hi = (*range)[1].get<double>();
+    if (!(spec.lo < spec.hi)) value_error("/range", "needs lo < hi");
+    const auto metric = body.find("metric");
+    if (metric == body.end() || !metric->is_string() ||
+        std::find(kMetricNames.begin(), kMetricNames.end(), metric->get<std::string>()) ==
+            kMetricNames.end()) {
+      std::string list;
+      for (const std::string& m : kMetricNames) list += (list.empty() ? "" : ", ") + m;
+      shape_error("/metric", "must be one of " + list);
+    }
+    spec.metric = metric->get<std::string>();
+    spec.target = number_at(body, "target", "/target");
+    if (body.contains("tolerance")) spec.tolerance = number_at(body, "tolerance", "/tolerance");
+    if (!(spec.tolerance > 0.0 && spec.tolerance < 1.0)) {
+      value_error("/tolerance", "must be in (0, 1) (relative on the parameter)");
+    }
+    request["param"] = spec.parameters[0].pointer;
+    request["range"] = {spec.lo, spec.hi};
+    request["metric"] = spec.metric;
+    request["target"] = spec.target;
+    request["tolerance"] = spec.tolerance;
+  }
+  spec.request = request.dump(-1, ' ', false, ordered_json::error_handler_t::replace);
+
+  // Every point is a job that must be valid before anything runs.
+  if (!validate_points) return spec;
+  if (spec.mode == SweepMode::kSearch) {
+    for (const double v : {spec.lo, spec.hi, 0.5 * (spec.lo + spec.hi)}) {
+      try {
+        point_job(spec, json::array({v}));
+      } catch (const std::exception& e) {
+        value_error("/range", "the value " + format_number(v) + " of " +
+                                  spec.parameters[0].pointer + " is not a valid job: " + e.what());
+      }
+    }
+  } else {
+    const std::vector<json> points = expand_points(spec);
+    const char* section = spec.mode == SweepMode::kGrid ? "/vary/" : "/draw/";
+    // Names the varied parameter the job's error points into (the first when none matches).
+    const auto reject = [&](std::size_t n, const std::string& field, const std::string& what) {
+      std::size_t which = 0;
+      for (std::size_t i = 0; i < spec.parameters.size(); ++i) {
+        if (field.rfind(spec.parameters[i].pointer, 0) == 0) which = i;
+      }
+      value_error(section + token(spec.parameters[which].pointer),
+                  "point " + std::to_string(n) + " sets " + spec.parameters[which].pointer + " = " +
+                      format_value(points[n][which]) + ": " + what);
+    };
+    for (std::size_t n = 0; n < points.size(); ++n) {
+      try {
+        point_job(spec, points[n]);
+      } catch (const ApiError& e) {
+        reject(n, e.errors().empty() ? "" : e.errors().front().path, e.what());
+      } catch (const InputError& e) {
+        reject(n, e.path(), e.what());
+      }
+    }
+  }
+  return spec;
+}
+
+std::vector<json> expand_points(const SweepSpec& spec) {
+  std::vector<json> points;
+  if (spec.mode == SweepMode::kGrid) {
+    const std::int64_t total = spec.total_points();
+    points.reserve(static_cast<std::size_t>(total));
+    std::vector<std::size_t> index(spec.grid_values.size(), 0);
+    for (std::int64_t n = 0; n < total; ++n) {
+      json values = json::array();
+      for (std::size_t p = 0; p < index.size(); ++p) values.push_back(spec.grid_values[p][index[p]]);
+      points.push_back(std::move(values));
+      // Odometer: the last parameter varies fastest.
+      for (std::size_t p = index.size(); p-- > 0;) {
+        if (++index[p] < spec.grid_values[p].size()) break;
+        index[p] = 0;
+      }
+    }
+  } else if (spec.mode == SweepMode::kRandom) {
+    Rng rng(spec.seed);
+    points.reserve(static_cast<std::size_t>(spec.samples));
+    for (std::int64_t n = 0; n < spec.samples; ++n) {
+      json values = json::array();
+      for (const Draw& d : spec.draws) {
+        json drawn = json::array();
+        for (std::size_t i = 0; i < d.a.size(); ++i) {
+          drawn.push_back(d.kind == Draw::Kind::kUniform ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
+                                                         : d.a[i] + d.b[i] * rng.normal());
+        }
+        values.push_back(d.vector ? drawn : drawn[0]);
+      }
+      points.push_back(std::move(values));
+    }
+  }
+  return points;
+}
+
+JobSpec point_job(const SweepSpec& spec, const json& values) {
+  json job = spec.base;
+  for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
+    job[json::json_pointer(spec.parameters[p].pointer)] = values.at(p);
+  }
+  JobSpec parsed = parse_job_spec(job);
+  resolve(parsed);
+  return parsed;
+}
+
+SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> evaluations) {
+  const auto meets = [&](const SearchEvaluation& e) { return e.metric && *e.metric <= spec.target; };
+  const auto shown = [](const SearchEvaluation& e) {
+    return e.metric ? format_number(*e.metric) : std::string("unavailable (the point failed)");
+  };
+  const std::string& name = spec.parameters.at(0).pointer;
+  if (evaluations.empty()) return {SearchStep::Kind::kEvaluate, spec.hi, 0.0, ""};
+  if (!meets(evaluations[0])) {
+    return {SearchStep::Kind::kOutOfRange, spec.hi, 0.0,
+            "the upper end of the range does not meet the target: " + name + " = " +
+                format_number(spec.hi) + " gives " + spec.metric + " = " + shown(evaluations[0]) +
+                ", above " + format_number(spec.target) +
+                ". Raise hi, or run a grid: the metric need not fall monotonically"};
+  }
+  if (evaluations.size() == 1) return {SearchStep::Kind::kEvaluate, spec.lo, 0.0, ""};
+  if (meets(evaluations[1])) {
+    return {SearchStep::Kind::kOutOfRange, spec.lo, 0.0,
+            "the lower end of the range already meets the target: " + name + " = " +
+                format_number(spec.lo) + " gives " + spec.metric + " = " + shown(evaluations[1]) +
+                ". Lower lo, or run a grid to see where the metric crosses the target"};
+  }
+  double a = spec.lo, b = spec.hi, metric_b = *evaluations[0].metric;
+  for (std::size_t i = 2; i < evaluations.size(); ++i) {
+    if (meets(evaluations[i])) {
+      b = evaluations[i].value;
+      metric_b = *evaluations[i].metric;
+    } else {
+      a = evaluations[i].value;
+    }
+  }
+  const bool geometric = spec.lo > 0.0;
+  const bool converged =
+      geometric ? b <= a * (1.0 + spec.tolerance)
+                : b - a <= spec.tolerance * std::max(std::abs(spec.lo), std::abs(spec.hi));
+  if (converged || static_cast<int>(evaluations.size()) - 2 >= kMaxSearchSteps) {
+    return {SearchStep::Kind::kFound, b, metric_b, ""};
+  }
+  return {SearchStep::Kind::kEvaluate, geometric ? std::sqrt(a * b) : 0.5 * (a + b), 0.0, ""};
+}
+
+}  // namespace smcsim::server
