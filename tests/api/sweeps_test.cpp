@@ -1,0 +1,253 @@
+// Sweeps over HTTP: the three modes end to end, points as JSON and CSV, re-simulated point
+// traces, every sweep plot kind, fairness with single jobs, cancellation, restart, auth.
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <cstdlib>
+#include <fstream>
+
+#include "api_util.hpp"
+
+namespace smcsim::testing {
+namespace {
+
+using nlohmann::json;
+
+// The quick job's base (500 control periods): sweeps of it finish in seconds under sanitizers.
+const std::string kQuickBase =
+    R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}})";
+
+json get_sweep(int port, const std::string& id, const std::string& query = "") {
+  return body_json(http(port, "GET", "/v1/sweeps/" + id + query));
+}
+
+std::string submit_sweep(int port, const std::string& body,
+                         std::map<std::string, std::string> headers = {}) {
+  const HttpResponse r = http(port, "POST", "/v1/sweeps", body, headers);
+  EXPECT_EQ(r.status, 202) << r.body;
+  EXPECT_EQ(r.header("location"), "/v1/sweeps/" + body_json(r).value("id", ""));
+  return body_json(r).value("id", "");
+}
+
+json wait_for_sweep(int port, const std::string& id,
+                    std::chrono::milliseconds deadline = std::chrono::seconds(180)) {
+  json sweep;
+  wait_until(
+      [&] {
+        sweep = get_sweep(port, id);
+        const std::string status = sweep.value("status", "");
+        return status == "succeeded" || status == "failed" || status == "canceled";
+      },
+      deadline);
+  return sweep;
+}
+
+// xmllint accepts it and rsvg-convert renders it.
+void expect_valid_svg(const std::string& svg, const std::string& label) {
+  const std::string file = ::testing::TempDir() + "/sweep_plot.svg";
+  std::ofstream(file) << svg;
+  EXPECT_EQ(std::system(("xmllint --noout '" + file + "' 2>&1").c_str()), 0) << label;
+  EXPECT_EQ(std::system(("rsvg-convert -o '" + file + ".png' '" + file + "'").c_str()), 0)
+      << label;
+}
+
+class SweepsApi : public ::testing::Test {
+ protected:
+  TempDir dir_;
+  ServerProcess server_{{"--db", dir_.path() + "/smcsim.db"}};
+  int port() const { return server_.port(); }
+};
+
+TEST_F(SweepsApi, SearchFindsTheSmallestTau0ThatTracksAndItIsBelowTheBound) {
+  // The paper's circle: how much tau0 does it really need for 5 mm RMS tip error?
+  const std::string id = submit_sweep(port(), R"({"name": "tau0 needed", "mode": "search",
+      "param": "/controller/tau0", "range": [10, 200], "metric": "rms_ee_error",
+      "target": 0.005, "tolerance": 0.01})");
+  const json sweep = wait_for_sweep(port(), id);
+  ASSERT_EQ(sweep["status"], "succeeded") << sweep.dump();
+  const json& result = sweep["result"];
+  const double value = result["value"].get<double>();
+  EXPECT_LE(result["metric_value"].get<double>(), 0.005);
+  EXPECT_EQ(result["evaluations"], sweep["progress"]["done"]);
+  // The sufficient bound of eq. 33 (137.5 N·m) is conservative: far less tracks.
+  EXPECT_LT(value, result["tau0_min"].get<double>());
+  EXPECT_GT(value, 10.0);
+  // Every evaluation is kept: hi first, then lo, then the bisection.
+  const json points = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"))["points"];
+  ASSERT_EQ(points.size(), result["evaluations"].get<std::size_t>());
+  EXPECT_EQ(points[0]["values"]["/controller/tau0"], 200.0);
+  EXPECT_EQ(points[1]["values"]["/controller/tau0"], 10.0);
+  // A job at the value found meets the target, as a job.
+  const std::string job = submit(port(), R"({"controller": {"tau0": )" + std::to_string(value) + "}}");
+  EXPECT_LE(wait_for(port(), job)["metrics"]["rms_ee_error"].get<double>(), 0.005 * 1.001);
+  const HttpResponse plot = http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg");
+  ASSERT_EQ(plot.status, 200);
+  expect_valid_svg(plot.body, "search");
+}
+
+TEST_F(SweepsApi, SearchWithABadRangeFailsSayingWhichEnd) {
+  const std::string id = submit_sweep(port(), R"({"mode": "search", "base": )" + kQuickBase +
+                                                  R"(, "param": "/controller/tau0",
+      "range": [1, 2], "metric": "rms_ee_error", "target": 0.001})");
+  const json sweep = wait_for_sweep(port(), id);
+  ASSERT_EQ(sweep["status"], "failed");
+  EXPECT_NE(sweep["error"]["detail"].get<std::string>().find("upper end"), std::string::npos)
+      << sweep.dump();
+  EXPECT_NE(sweep["error"]["detail"].get<std::string>().find("grid"), std::string::npos);
+}
+
+TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
+  const std::string id = submit_sweep(port(), R"({"name": "grid", "mode": "grid", "base": )" +
+                                                  kQuickBase + R"(, "vary": {
+      "/controller/tau0": {"from": 10, "to": 100, "steps": 4, "scale": "log"},
+      "/controller/c": [[5, 5], [10, 10]]}})");
+  const json sweep = wait_for_sweep(port(), id);
+  ASSERT_EQ(sweep["status"], "succeeded") << sweep.dump();
+  EXPECT_EQ(sweep["counts"]["succeeded"], 8);
+  EXPECT_EQ(sweep["progress"]["total"], 8);
+  EXPECT_EQ(sweep["parameters"], json::parse(R"(["/controller/tau0", "/controller/c"])"));
+
+  const HttpResponse csv = http(port(), "GET", "/v1/sweeps/" + id + "/points?format=csv");
+  ASSERT_EQ(csv.status, 200);
+  EXPECT_EQ(csv.header("content-type"), "text/csv; charset=utf-8");
+  const std::string header = csv.body.substr(0, csv.body.find('\n'));
+  EXPECT_EQ(header,
+            "n,/controller/tau0,/controller/c/0,/controller/c/1,status,control_energy,"
+            "final_ee_error,max_abs_tau,max_ee_error,max_joint_error,reaching_time,rms_ee_error,"
+            "rms_joint_error,torque_variation,error");
+  EXPECT_EQ(std::count(csv.body.begin(), csv.body.end(), '\n'), 9);  // header + 8 rows
+  EXPECT_NE(csv.body.find("\n1,10,10,10,succeeded,"), std::string::npos) << csv.body;
+
+  const json best = get_sweep(port(), id, "?best=rms_ee_error")["best"];
+  ASSERT_TRUE(best.is_object());
+  const json points = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"))["points"];
+  for (const json& p : points) {
+    EXPECT_GE(p["metrics"]["rms_ee_error"].get<double>(), best["value"].get<double>());
+  }
+  // A point's trace is simulated again and ends where its metrics say it did.
+  const std::string n = std::to_string(best["point"]["n"].get<int>());
+  const json trace =
+      body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points/" + n + "/trace"));
+  ASSERT_EQ(trace["samples"], 501);
+  const json& ch = trace["channels"];
+  const double ex = ch["xd"].back().get<double>() - ch["x"].back().get<double>();
+  const double ey = ch["yd"].back().get<double>() - ch["y"].back().get<double>();
+  // The same deterministic run: the final tip error agrees to rounding of the text form.
+  EXPECT_NEAR(std::hypot(ex, ey), best["point"]["metrics"]["final_ee_error"].get<double>(), 1e-12);
+  const HttpResponse dashboard =
+      http(port(), "GET", "/v1/sweeps/" + id + "/points/" + n + "/plots/dashboard.svg");
+  ASSERT_EQ(dashboard.status, 200);
+  expect_valid_svg(dashboard.body, "point dashboard");
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/points/99/trace").status, 404);
+
+  // Two parameters: a heatmap.
+  const HttpResponse heatmap = http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg?scale=log");
+  ASSERT_EQ(heatmap.status, 200);
+  expect_valid_svg(heatmap.body, "heatmap");
+  EXPECT_NE(heatmap.body.find("<rect"), std::string::npos);
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/plots/speed.svg").status, 404);
+}
+
+TEST_F(SweepsApi, OneParameterGridIsALinePlotWithTau0MinAndRandomModeAHistogram) {
+  const std::string grid = submit_sweep(port(), R"({"mode": "grid", "base": )" + kQuickBase +
+                                                    R"(, "vary": {"/controller/tau0": [20, 50, 150]}})");
+  const std::string random = R"({"mode": "random", "base": )" + kQuickBase +
+                             R"(, "samples": 12, "seed": 3, "draw": {
+      "/plant/payload": {"uniform": [0, 2]}, "/disturbance/constant": {"normal": [[0, 0], [2, 2]]}}})";
+  const std::string first = submit_sweep(port(), random);
+  const std::string second = submit_sweep(port(), random);
+  ASSERT_EQ(wait_for_sweep(port(), grid)["status"], "succeeded");
+  ASSERT_EQ(wait_for_sweep(port(), first)["status"], "succeeded");
+  ASSERT_EQ(wait_for_sweep(port(), second)["status"], "succeeded");
+  const HttpResponse line = http(port(), "GET", "/v1/sweeps/" + grid + "/plots/max_abs_tau.svg");
+  ASSERT_EQ(line.status, 200);
+  expect_valid_svg(line.body, "line");
+  EXPECT_NE(line.body.find("tau0_min"), std::string::npos);
+  EXPECT_FALSE(line.header("etag").empty());  // finished: immutable
+  const HttpResponse histogram = http(port(), "GET", "/v1/sweeps/" + first + "/plots/rms_ee_error.svg");
+  ASSERT_EQ(histogram.status, 200);
+  expect_valid_svg(histogram.body, "histogram");
+  // The same seed gives the same points and the same metrics.
+  const json a = body_json(http(port(), "GET", "/v1/sweeps/" + first + "/points"))["points"];
+  const json b = body_json(http(port(), "GET", "/v1/sweeps/" + second + "/points"))["points"];
+  ASSERT_EQ(a.size(), 12u);
+  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i]["values"], b[i]["values"]) << i;
+}
+
+TEST_F(SweepsApi, ASingleJobIsNotStarvedByABigSweepWhichThenCancels) {
+  const std::string sweep = submit_sweep(port(), R"({"mode": "grid", "base": )" + kQuickBase +
+                                                     R"(, "vary": {"/controller/tau0": {"from": 10, "to": 100, "steps": 2000}}})");
+  wait_until([&] { return get_sweep(port(), sweep)["progress"]["done"].get<int>() >= 4; });
+  const std::string job = submit(port(), kQuickJob);
+  ASSERT_EQ(wait_for(port(), job)["status"], "succeeded");
+  // Finished while the sweep still had most of its points ahead of it: interleaved, not queued
+  // behind 2,000 points.
+  const json during = get_sweep(port(), sweep);
+  EXPECT_EQ(during["status"], "running");
+  EXPECT_LT(during["progress"]["done"].get<int>(), 1000) << during["progress"].dump();
+
+  const HttpResponse cancel = http(port(), "DELETE", "/v1/sweeps/" + sweep);
+  EXPECT_TRUE(cancel.status == 200 || cancel.status == 202) << cancel.status;
+  const json canceled = wait_for_sweep(port(), sweep);
+  EXPECT_EQ(canceled["status"], "canceled");
+  wait_until([&] { return get_sweep(port(), sweep)["counts"]["running"] == 0; });
+  const json counts = get_sweep(port(), sweep)["counts"];
+  EXPECT_EQ(counts["queued"], 0);
+  EXPECT_GT(counts["canceled"].get<int>(), 900);
+  // Canceled means canceled: nothing more runs.
+  const int done = counts["succeeded"].get<int>();
+  EXPECT_EQ(submit(port(), kQuickJob).size(), 32u);
+  EXPECT_EQ(get_sweep(port(), sweep)["counts"]["succeeded"].get<int>(), done);
+  // A finished sweep is deleted with its points.
+  EXPECT_EQ(http(port(), "DELETE", "/v1/sweeps/" + sweep).status, 204);
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + sweep).status, 404);
+}
+
+TEST_F(SweepsApi, BadRequestsAreProblemsWithPointers) {
+  HttpResponse r = http(port(), "POST", "/v1/sweeps",
+                        R"({"mode": "grid", "vary": {"/controller/tau0": [50, -1]}})");
+  ASSERT_EQ(r.status, 422);
+  EXPECT_EQ(r.header("content-type"), "application/problem+json");
+  EXPECT_EQ(body_json(r)["errors"][0]["path"], "/vary/~1controller~1tau0");
+  r = http(port(), "POST", "/v1/sweeps", R"({"mode": "grid", "vary": {"/controller/tau0":
+      {"from": 1, "to": 2, "steps": 101}, "/plant/payload": {"from": 0, "to": 1, "steps": 100}}})");
+  EXPECT_EQ(r.status, 422);
+  EXPECT_NE(body_json(r)["detail"].get<std::string>().find("10100"), std::string::npos);
+  EXPECT_EQ(http(port(), "POST", "/v1/sweeps", R"({"mode": "sideways"})").status, 400);
+  EXPECT_EQ(http(port(), "POST", "/v1/sweeps", "{").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/0123456789abcdef0123456789abcdef").status, 404);
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/%27%3B%20DROP%20TABLE%20sweeps%3B%20--").status, 404);
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps").status, 200);
+}
+
+TEST(SweepsApiRestart, AnAcceptedSweepSurvivesKill9AndFinishesAfterRestart) {
+  TempDir dir;
+  const std::vector<std::string> args = {"--db", dir.path() + "/smcsim.db"};
+  std::string id;
+  {
+    ServerProcess server(args);
+    id = submit_sweep(server.port(), R"({"mode": "grid", "base": )" + kQuickBase +
+                                         R"(, "vary": {"/controller/tau0": {"from": 20, "to": 80, "steps": 60}}})");
+    wait_until([&] { return get_sweep(server.port(), id)["progress"]["done"].get<int>() >= 2; });
+    EXPECT_EQ(server.stop(SIGKILL), 128 + SIGKILL);
+  }
+  ServerProcess server(args);
+  const json sweep = wait_for_sweep(server.port(), id);
+  EXPECT_EQ(sweep["status"], "succeeded");
+  EXPECT_EQ(sweep["counts"]["succeeded"], 60);
+}
+
+TEST(SweepsApiWithToken, PostAndDeleteNeedTheToken) {
+  TempDir dir;
+  ServerProcess server({"--db", dir.path() + "/smcsim.db", "--token", "s3cret"});
+  const std::string body = R"({"mode": "grid", "base": )" + kQuickBase +
+                           R"(, "vary": {"/controller/tau0": [50]}})";
+  EXPECT_EQ(http(server.port(), "POST", "/v1/sweeps", body).status, 401);
+  const std::string id =
+      submit_sweep(server.port(), body, {{"Authorization", "Bearer s3cret"}});
+  EXPECT_EQ(http(server.port(), "DELETE", "/v1/sweeps/" + id).status, 401);
+  EXPECT_EQ(http(server.port(), "GET", "/v1/sweeps/" + id).status, 200);
+}
+
+}  // namespace
+}  // namespace smcsim::testing

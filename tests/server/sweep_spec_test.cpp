@@ -1,0 +1,193 @@
+// Sweep specs: grid expansion, seeded draws, pointer and point validation, the search planner.
+#include "sweeps/sweep_spec.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "api/problem.hpp"
+
+namespace smcsim::server {
+namespace {
+
+using nlohmann::json;
+
+// The status and the first field path of the error a body is rejected with.
+std::pair<int, std::string> rejection(const std::string& body) {
+  try {
+    parse_sweep_spec_text(body);
+  } catch (const ApiError& e) {
+    return {e.status(), e.errors().empty() ? std::string("<none>") : e.errors().front().path};
+  }
+  ADD_FAILURE() << "accepted: " << body;
+  return {0, ""};
+}
+
+std::string rejection_message(const std::string& body) {
+  try {
+    parse_sweep_spec_text(body);
+  } catch (const ApiError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SweepSpec, GridIsTheCartesianProductWithTheLastParameterFastest) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "grid", "vary": {"/controller/tau0": [20, 50],
+          "/controller/c": [[5, 5], [10, 10], [20, 20]]}})");
+  ASSERT_EQ(spec.total_points(), 6);
+  const std::vector<json> points = expand_points(spec);
+  ASSERT_EQ(points.size(), 6u);
+  EXPECT_EQ(points[0], json::parse("[20, [5, 5]]"));
+  EXPECT_EQ(points[1], json::parse("[20, [10, 10]]"));
+  EXPECT_EQ(points[2], json::parse("[20, [20, 20]]"));
+  EXPECT_EQ(points[3], json::parse("[50, [5, 5]]"));
+  EXPECT_EQ(points[5], json::parse("[50, [20, 20]]"));
+}
+
+TEST(SweepSpec, ParameterOrderIsTheOrderGivenNotAlphabetical) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "grid", "vary": {"/plant/payload": [0, 1], "/controller/tau0": [20, 50]}})");
+  ASSERT_EQ(spec.parameters.size(), 2u);
+  EXPECT_EQ(spec.parameters[0].pointer, "/plant/payload");
+  EXPECT_EQ(expand_points(spec)[1], json::parse("[0, 50]"));
+  // The stored text parses back to the same order.
+  const SweepSpec again = parse_sweep_spec_text(spec.request, false);
+  EXPECT_EQ(again.parameters[0].pointer, "/plant/payload");
+  EXPECT_EQ(expand_points(again), expand_points(spec));
+}
+
+TEST(SweepSpec, LogRangeIsGeometricWithExactEnds) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "grid", "vary": {"/controller/tau0": {"from": 5, "to": 500, "steps": 5, "scale": "log"}}})");
+  const std::vector<json> points = expand_points(spec);
+  ASSERT_EQ(points.size(), 5u);
+  EXPECT_EQ(points.front()[0].get<double>(), 5.0);
+  EXPECT_EQ(points.back()[0].get<double>(), 500.0);
+  // Each step multiplies by 100^(1/4) = sqrt(10); a few ulps from pow.
+  for (std::size_t i = 1; i < points.size(); ++i) {
+    EXPECT_NEAR(points[i][0].get<double>() / points[i - 1][0].get<double>(), std::sqrt(10.0),
+                1e-12);
+  }
+  EXPECT_TRUE(spec.parameters[0].log_scale);
+  const SweepSpec linear = parse_sweep_spec_text(
+      R"({"mode": "grid", "vary": {"/controller/tau0": {"from": 10, "to": 50, "steps": 5}}})");
+  EXPECT_EQ(expand_points(linear)[1][0].get<double>(), 20.0);
+}
+
+TEST(SweepSpec, PointersMustNameAFieldOfTheJobSpec) {
+  EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"/controller/nope": [1]}})"),
+            std::make_pair(422, std::string("/vary/~1controller~1nope")));
+  EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"controller/tau0": [1]}})").first, 422);
+  EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"/controller/c/2": [1]}})").first, 422);
+  // A component of an array is a field.
+  EXPECT_NO_THROW(parse_sweep_spec_text(R"({"mode": "grid", "vary": {"/controller/c/0": [5, 10]}})"));
+}
+
+TEST(SweepSpec, AnInvalidPointFailsTheWholeRequestNamingItsValue) {
+  const std::string body = R"({"mode": "grid", "vary": {"/controller/tau0": [50, -5]}})";
+  EXPECT_EQ(rejection(body), std::make_pair(422, std::string("/vary/~1controller~1tau0")));
+  const std::string message = rejection_message(body);
+  EXPECT_NE(message.find("point 1"), std::string::npos) << message;
+  EXPECT_NE(message.find("-5"), std::string::npos) << message;
+  // A radius that leaves the workspace is caught the same way, by the core's reachability check.
+  EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"/trajectory/radius": [0.5, 5]}})").first, 422);
+}
+
+TEST(SweepSpec, MoreThanTenThousandPointsIsRejectedWithTheCount) {
+  const std::string body =
+      R"({"mode": "grid", "vary": {"/controller/tau0": {"from": 1, "to": 100, "steps": 101},
+          "/plant/payload": {"from": 0, "to": 1, "steps": 100}}})";
+  EXPECT_EQ(rejection(body), std::make_pair(422, std::string("/vary")));
+  EXPECT_NE(rejection_message(body).find("10100"), std::string::npos) << rejection_message(body);
+}
+
+TEST(SweepSpec, ShapeErrorsAre400WithTheirPointer) {
+  EXPECT_EQ(rejection(R"({"vary": {}})"), std::make_pair(400, std::string("/mode")));
+  EXPECT_EQ(rejection(R"({"mode": "grid"})"), std::make_pair(400, std::string("/vary")));
+  EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"/controller/tau0": [50]}, "x": 1})"),
+            std::make_pair(400, std::string("/x")));
+  EXPECT_EQ(rejection(R"({"mode": "grid", "base": {"robot": {"m1": "a"}}, "vary": {"/controller/tau0": [50]}})"),
+            std::make_pair(400, std::string("/base/robot/m1")));
+  EXPECT_EQ(rejection(R"({"mode": "search", "param": "/controller/tau0", "range": [10, 100], "metric": "speed", "target": 1})"),
+            std::make_pair(400, std::string("/metric")));
+  EXPECT_EQ(rejection(R"({"mode": "search", "param": "/controller/tau0", "range": [100, 10], "metric": "rms_ee_error", "target": 1})"),
+            std::make_pair(422, std::string("/range")));
+}
+
+TEST(SweepSpec, RandomDrawsAreReproducibleFromTheSeed) {
+  const std::string body =
+      R"({"mode": "random", "samples": 50, "seed": 42, "draw": {
+          "/plant/payload": {"uniform": [0, 2]},
+          "/disturbance/constant": {"normal": [[0, 0], [1, 1]]}}})";
+  const std::vector<json> a = expand_points(parse_sweep_spec_text(body));
+  const std::vector<json> b = expand_points(parse_sweep_spec_text(body));
+  ASSERT_EQ(a.size(), 50u);
+  EXPECT_EQ(a, b);
+  std::string other = body;
+  other.replace(other.find("42"), 2, "43");
+  EXPECT_NE(expand_points(parse_sweep_spec_text(other)), a);
+  double mean = 0.0;
+  for (const json& p : a) {
+    const double payload = p[0].get<double>();
+    EXPECT_GE(payload, 0.0);
+    EXPECT_LT(payload, 2.0);
+    ASSERT_TRUE(p[1].is_array());
+    ASSERT_EQ(p[1].size(), 2u);
+    mean += p[1][0].get<double>() / 50.0;
+  }
+  // The mean of 50 standard normals has sd 1/sqrt(50) = 0.14: 5 sd is 0.71.
+  EXPECT_LT(std::abs(mean), 0.71);
+}
+
+// The planner against a metric with a known threshold: below 37.5 it misses, from it on it meets.
+TEST(SweepSpec, SearchBisectsToTheThresholdWithinTheTolerance) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
+          "metric": "rms_ee_error", "target": 0.005, "tolerance": 0.01})");
+  std::vector<SearchEvaluation> done;
+  SearchStep step;
+  for (int i = 0; i < 100; ++i) {
+    step = plan_search(spec, done);
+    if (step.kind != SearchStep::Kind::kEvaluate) break;
+    done.push_back({step.value, step.value >= 37.5 ? 0.001 : 0.5});
+  }
+  ASSERT_EQ(step.kind, SearchStep::Kind::kFound);
+  EXPECT_GE(step.value, 37.5);
+  EXPECT_LE(step.value, 37.5 * 1.01);
+  EXPECT_EQ(step.metric_value, 0.001);
+  EXPECT_LE(static_cast<std::int64_t>(done.size()), spec.total_points());
+  EXPECT_EQ(done[0].value, 200.0);
+  EXPECT_EQ(done[1].value, 10.0);
+}
+
+TEST(SweepSpec, SearchRefusesARangeThatDoesNotBracketTheTarget) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
+          "metric": "rms_ee_error", "target": 0.005})");
+  std::vector<SearchEvaluation> high_misses = {{200.0, 0.5}};
+  SearchStep step = plan_search(spec, high_misses);
+  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  EXPECT_NE(step.message.find("upper end"), std::string::npos);
+  std::vector<SearchEvaluation> low_meets = {{200.0, 0.001}, {10.0, 0.001}};
+  step = plan_search(spec, low_meets);
+  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  EXPECT_NE(step.message.find("lower end"), std::string::npos);
+  // A failed point (no metric) does not meet the target.
+  std::vector<SearchEvaluation> high_failed = {{200.0, std::nullopt}};
+  EXPECT_EQ(plan_search(spec, high_failed).kind, SearchStep::Kind::kOutOfRange);
+}
+
+TEST(SweepSpec, PointJobSetsTheValueAndKeepsDefaultsThatDependOnIt) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "grid", "vary": {"/trajectory/period": [5, 10]}})");
+  const JobSpec job = point_job(spec, json::array({10}));
+  const json resolved = to_json(job);
+  EXPECT_EQ(resolved["trajectory"]["period"], 10.0);
+  // The base left the duration to its default, the trajectory's motion time: it follows.
+  EXPECT_EQ(resolved["simulation"]["duration"], 10.0);
+}
+
+}  // namespace
+}  // namespace smcsim::server
