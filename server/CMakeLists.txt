@@ -10,11 +10,13 @@ find_package(Threads REQUIRED)
 set(smcsim_schema_dir ${PROJECT_SOURCE_DIR}/schemas)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
   ${smcsim_schema_dir}/openapi.json ${smcsim_schema_dir}/job.schema.json
-  ${smcsim_schema_dir}/bounds_request.schema.json ${smcsim_schema_dir}/problem.schema.json)
+  ${smcsim_schema_dir}/bounds_request.schema.json ${smcsim_schema_dir}/problem.schema.json
+  ${smcsim_schema_dir}/sweep.schema.json)
 file(READ ${smcsim_schema_dir}/openapi.json SMCSIM_OPENAPI)
 file(READ ${smcsim_schema_dir}/job.schema.json SMCSIM_JOB_SCHEMA)
 file(READ ${smcsim_schema_dir}/bounds_request.schema.json SMCSIM_BOUNDS_REQUEST_SCHEMA)
 file(READ ${smcsim_schema_dir}/problem.schema.json SMCSIM_PROBLEM_SCHEMA)
+file(READ ${smcsim_schema_dir}/sweep.schema.json SMCSIM_SWEEP_SCHEMA)
 configure_file(schemas.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp @ONLY)
 # Long string literals are the point of this file.
 set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp PROPERTIES

@@ -8,7 +8,7 @@
 namespace smcsim::server {
 
 /// The names GET /v1/schemas/{name} knows, for error messages.
-inline constexpr std::string_view kSchemaNames = "job, bounds_request, problem";
+inline constexpr std::string_view kSchemaNames = "job, sweep, bounds_request, problem";
 
 /// schemas/{name}.schema.json, or nullopt for an unknown name.
 std::optional<std::string_view> schema_document(const std::string& name);

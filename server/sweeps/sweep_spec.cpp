@@ -92,9 +92,8 @@ bool read_pair(const ordered_json& v, const std::string& path, std::vector<doubl
   a = numbers(v[0], path + "/0");
   b = numbers(v[1], path + "/1");
   const bool vector = v[0].is_array();
-  if (vector != v[1].is_array() || a.size() != b.size()) {
-    shape_error(path, "both entries must be numbers, or arrays of the same length");
-  }
+  if (vector != v[1].is_array()) shape_error(path, "both entries must be numbers, or both arrays");
+  if (a.size() != b.size()) value_error(path, "both arrays must have the same length");
   return vector;
 }
 
@@ -222,7 +221,12 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
 
   if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
     if (!it->is_string()) shape_error("/name", "must be a string or null");
-    if (it->get<std::string>().size() > kMaxNameLength * 4) {
+    const std::string& label = it->get_ref<const std::string&>();
+    // Characters as JSON Schema's maxLength counts them: code points, not UTF-8 bytes.
+    const auto code_points = std::count_if(label.begin(), label.end(), [](char c) {
+      return (static_cast<unsigned char>(c) & 0xC0) != 0x80;
+    });
+    if (static_cast<std::size_t>(code_points) > kMaxNameLength) {
       shape_error("/name", "must be at most " + std::to_string(kMaxNameLength) + " characters");
     }
     spec.name = it->get<std::string>();
@@ -270,8 +274,9 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
       SweepParameter p{key};
       std::vector<json> values;
       if (axis.is_array()) {
-        if (axis.empty() || static_cast<std::int64_t>(axis.size()) > kMaxSweepPoints) {
-          value_error(path, "must list 1 to " + std::to_string(kMaxSweepPoints) + " values");
+        if (axis.empty()) shape_error(path, "must list at least one value");
+        if (static_cast<std::int64_t>(axis.size()) > kMaxSweepPoints) {
+          value_error(path, "must list at most " + std::to_string(kMaxSweepPoints) + " values");
         }
         for (const auto& v : axis) values.push_back(json::parse(v.dump()));
       } else if (axis.is_object()) {
@@ -279,7 +284,11 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
         const double from = number_at(axis, "from", path + "/from");
         const double to = number_at(axis, "to", path + "/to");
         const std::int64_t steps = integer_at(axis, "steps", path + "/steps", 1, kMaxSweepPoints);
-        const std::string scale = axis.value("scale", "linear");
+        const auto scale_it = axis.find("scale");
+        if (scale_it != axis.end() && !scale_it->is_string()) {
+          shape_error(path + "/scale", "must be linear or log, got " + type_name(*scale_it));
+        }
+        const std::string scale = scale_it == axis.end() ? "linear" : scale_it->get<std::string>();
         if (scale != "linear" && scale != "log") {
           shape_error(path + "/scale", "must be linear or log, got '" + scale + "'");
         }

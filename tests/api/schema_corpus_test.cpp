@@ -20,7 +20,9 @@ TEST(SchemaCorpus, ServerAgreesWithTheSchemaOnEveryCase) {
   ServerProcess server({"--db", dir.path() + "/smcsim.db", "--workers", "1"});
   int valid = 0;
   for (const json& c : corpus) {
-    const std::string target = c["target"] == "job" ? "/v1/jobs" : "/v1/bounds";
+    const std::string target = c["target"] == "job"     ? "/v1/jobs"
+                               : c["target"] == "sweep" ? "/v1/sweeps"
+                                                        : "/v1/bounds";
     const HttpResponse r = http(server.port(), "POST", target, c["body"].dump());
     const bool accepted_shape = r.status != 400;
     EXPECT_EQ(accepted_shape, c["valid"].get<bool>())
@@ -31,8 +33,10 @@ TEST(SchemaCorpus, ServerAgreesWithTheSchemaOnEveryCase) {
       EXPECT_TRUE(r.status == 202 || r.status == 200 || r.status == 422)
           << c["name"] << ": " << r.status << " " << r.body.substr(0, 300);
     }
-    if (r.status == 202)
-      http(server.port(), "DELETE", "/v1/jobs/" + body_json(r)["id"].get<std::string>());
+    if (r.status == 202) {
+      const std::string collection = c["target"] == "sweep" ? "/v1/sweeps/" : "/v1/jobs/";
+      http(server.port(), "DELETE", collection + body_json(r)["id"].get<std::string>());
+    }
   }
   EXPECT_GE(valid, 15);
 }
