@@ -110,7 +110,8 @@ std::string help_text() {
       "Usage: smcsim [OPTIONS]\n"
       "       smcsim --healthcheck URL\n\n"
       "Sliding-mode control simulation server for a planar two-link arm. Jobs are POSTed to\n"
-      "/v1/jobs, run on a pool of worker threads and stored in SQLite.\n\n"
+      "/v1/jobs and parameter sweeps to /v1/sweeps; both run on a pool of worker threads and\n"
+      "are stored in SQLite.\n\n"
       "Options (each flag falls back to the environment variable shown):\n";
   for (const Option& o : kOptions) {
     std::string left = std::string("  ") + o.flag + " " + o.value_name;

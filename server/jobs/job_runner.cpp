@@ -79,7 +79,7 @@ void JobRunner::submit_sweep(const std::string& id) {
   }
   {
     std::lock_guard lock(mutex_);
-    sweeps_[id] = sweep;
+    if (!sweeps_.emplace(id, sweep).second) return;  // already active (recovered at start)
     ready_sweeps_.push_back(id);
   }
   wake_.notify_all();

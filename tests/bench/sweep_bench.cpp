@@ -1,0 +1,61 @@
+// Issue 6: sweep points per second for a 1,000-point tau0 grid on the paper scenario with the
+// server's 2 workers, through the store and the worker pool (no HTTP). Run with `make bench`.
+#include <benchmark/benchmark.h>
+#include <malloc.h>
+#include <stdlib.h>
+
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include "jobs/bounds_cache.hpp"
+#include "jobs/job_runner.hpp"
+#include "log.hpp"
+#include "metrics.hpp"
+#include "store/job_store.hpp"
+#include "sweeps/sweep_spec.hpp"
+
+namespace {
+
+using namespace smcsim::server;
+
+void BM_SweepPoints(benchmark::State& state) {
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);  // as server/main.cpp
+  const auto points = static_cast<int>(state.range(0));
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "grid", "vary": {"/controller/tau0": {"from": 10, "to": 500, "steps": )" +
+      std::to_string(points) + R"(, "scale": "log"}}})");
+  std::vector<std::string> values;
+  for (const nlohmann::json& v : expand_points(spec)) values.push_back(v.dump());
+  char pattern[] = "/tmp/smcsim_bench_XXXXXX";
+  const std::string dir = mkdtemp(pattern);
+  for (auto _ : state) {
+    state.PauseTiming();
+    std::filesystem::remove(dir + "/bench.db");
+    JobStore store(dir + "/bench.db");
+    Metrics metrics;
+    BoundsCache bounds;
+    SweepRecord record;
+    record.id = "0123456789abcdef0123456789abcdef";
+    record.mode = "grid";
+    record.spec = spec.request;
+    record.total = spec.total_points();
+    record.created_at = now_rfc3339();
+    JobRunner runner(store, metrics, bounds, 2);
+    store.insert_sweep(record, values);
+    state.ResumeTiming();
+    runner.submit_sweep(record.id);
+    // A benchmark, not a test: polling with a short sleep costs at most 1 ms of the figure.
+    while (store.find_sweep(record.id)->status != kSucceeded) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    state.PauseTiming();
+    runner.stop(std::chrono::milliseconds(0));
+    state.ResumeTiming();
+  }
+  std::filesystem::remove_all(dir);
+  state.SetItemsProcessed(state.iterations() * points);  // points per second
+}
+BENCHMARK(BM_SweepPoints)->Arg(1000)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+
+}  // namespace
