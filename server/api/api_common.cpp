@@ -74,11 +74,9 @@ void require_json_body(const Request& request) {
   }
 }
 
-
 json optional_json(const std::optional<std::string>& text) {
   return text ? json::parse(*text) : json(nullptr);
 }
-
 
 // Ids are 32 lowercase hex digits (random, not a sequence): anything else is not looked up.
 bool valid_job_id(const std::string& id) {
@@ -86,7 +84,6 @@ bool valid_job_id(const std::string& id) {
            return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
          });
 }
-
 
 // --- immutable results: ETag and caching ------------------------------------------------------
 
@@ -165,7 +162,6 @@ int parse_limit(const Request& request) {
   }
   return std::min(limit, kMaxPageSize);
 }
-
 
 std::string short_number(double v) {
   char buffer[32];
@@ -257,11 +253,7 @@ Response svg_response(std::string body, const std::string& etag) {
   return immutable(r, etag);
 }
 
-
-Response trace_answer(Services& s, const Request& request, const JobRecord& run,
-                      const std::function<std::optional<StoredTrace>(
-                          const std::vector<std::string>&)>& load) {
-  const std::string& id = run.id;
+std::string csv_or_json(const Request& request) {
   std::string format = request.query_param("format").value_or("");
   if (format.empty()) {
     format = lower(request.header("Accept").value_or("")).find("text/csv") != std::string::npos
@@ -272,6 +264,28 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
     throw ApiError(400, "", "format must be json or csv, got '" + format + "'",
                    {{"/format", "must be json or csv"}});
   }
+  return format;
+}
+
+std::optional<std::int64_t> parse_cursor(const Request& request) {
+  std::optional<std::int64_t> before;
+  if (const std::optional<std::string> cursor = request.query_param("cursor")) {
+    std::int64_t seq = 0;
+    const auto [end, ec] = std::from_chars(cursor->data(), cursor->data() + cursor->size(), seq);
+    if (ec != std::errc() || end != cursor->data() + cursor->size() || seq < 1) {
+      throw ApiError(400, "", "cursor is not one this server handed out",
+                     {{"/cursor", "invalid cursor '" + *cursor + "'"}});
+    }
+    before = seq;
+  }
+  return before;
+}
+
+Response trace_answer(
+    Services& s, const Request& request, const JobRecord& run,
+    const std::function<std::optional<StoredTrace>(const std::vector<std::string>&)>& load) {
+  const std::string& id = run.id;
+  const std::string format = csv_or_json(request);
   std::vector<std::string> channels;
   if (const std::optional<std::string> list = request.query_param("channels")) {
     for (const std::string& name : split_list(*list)) {
@@ -289,41 +303,41 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
   }
   const std::string etag = etag_for({&run}, request);
   return serve_immutable(s, request, etag, [&] {
-  const std::optional<StoredTrace> trace = load(channels);
-  if (!trace) throw ApiError(404, "", id + " has no stored trace");
-  Response r;
-  immutable(r, etag);
-  std::string& out = r.body;
-  const std::size_t n = static_cast<std::size_t>(trace->samples);
-  out.reserve(n * trace->channels.size() * 20 + 256);
-  if (format == "csv") {
-    r.content_type = "text/csv; charset=utf-8";
-    r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
-    for (std::size_t c = 0; c < trace->channels.size(); ++c) {
-      out += (c ? "," : "") + trace->channels[c].first;
-    }
-    out += "\n";
-    for (std::size_t k = 0; k < n; ++k) {
+    const std::optional<StoredTrace> trace = load(channels);
+    if (!trace) throw ApiError(404, "", id + " has no stored trace");
+    Response r;
+    immutable(r, etag);
+    std::string& out = r.body;
+    const std::size_t n = static_cast<std::size_t>(trace->samples);
+    out.reserve(n * trace->channels.size() * 20 + 256);
+    if (format == "csv") {
+      r.content_type = "text/csv; charset=utf-8";
+      r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
       for (std::size_t c = 0; c < trace->channels.size(); ++c) {
-        if (c) out += ',';
-        out += format_double(trace->channels[c].second[k]);
+        out += (c ? "," : "") + trace->channels[c].first;
       }
-      out += '\n';
+      out += "\n";
+      for (std::size_t k = 0; k < n; ++k) {
+        for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+          if (c) out += ',';
+          out += format_double(trace->channels[c].second[k]);
+        }
+        out += '\n';
+      }
+      return r;
     }
+    out += "{\"job\":\"" + id + "\",\"samples\":" + std::to_string(n) + ",\"channels\":{";
+    for (std::size_t c = 0; c < trace->channels.size(); ++c) {
+      out += (c ? ",\"" : "\"") + trace->channels[c].first + "\":[";
+      const std::vector<double>& values = trace->channels[c].second;
+      for (std::size_t k = 0; k < values.size(); ++k) {
+        if (k) out += ',';
+        out += format_double(values[k]);
+      }
+      out += ']';
+    }
+    out += "}}";
     return r;
-  }
-  out += "{\"job\":\"" + id + "\",\"samples\":" + std::to_string(n) + ",\"channels\":{";
-  for (std::size_t c = 0; c < trace->channels.size(); ++c) {
-    out += (c ? ",\"" : "\"") + trace->channels[c].first + "\":[";
-    const std::vector<double>& values = trace->channels[c].second;
-    for (std::size_t k = 0; k < values.size(); ++k) {
-      if (k) out += ',';
-      out += format_double(values[k]);
-    }
-    out += ']';
-  }
-  out += "}}";
-  return r;
   });
 }
 
@@ -340,8 +354,7 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                        list_of(plots::kPlotKinds) + " (as {kind}.svg)");
   }
   if (job.status != kSucceeded) {
-    throw ApiError(409, "",
-                   job.id + " is " + job.status + ": plots exist only for succeeded runs");
+    throw ApiError(409, "", job.id + " is " + job.status + ": plots exist only for succeeded runs");
   }
   const bool dashboard = kind == "dashboard";
   const int width =
@@ -360,6 +373,5 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
         plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
   });
 }
-
 
 }  // namespace smcsim::server

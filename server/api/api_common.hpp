@@ -3,6 +3,7 @@
 // cache for immutable results, query parameters, and the trace and plot answers of one run
 // (a job or a sweep point).
 
+#include <cstdint>
 #include <functional>
 #include <optional>
 #include <span>
@@ -34,6 +35,10 @@ void require_json_body(const Request& request);
 nlohmann::json optional_json(const std::optional<std::string>& text);
 /// ?limit=, 1..500, default 50.
 int parse_limit(const Request& request);
+/// ?cursor= of a list page (the seq handed out as next_cursor), 400 when not one.
+std::optional<std::int64_t> parse_cursor(const Request& request);
+/// ?format=json|csv, else csv when Accept asks for text/csv, else json; 400 for others.
+std::string csv_or_json(const Request& request);
 
 /// A strong validator of an immutable result: what was asked (path, query, Accept) and the
 /// identity and finish time of the runs it shows.
@@ -57,8 +62,6 @@ Response serve_immutable(Services& s, const Request& request, const std::string&
   return r;
 }
 
-
-
 std::string short_number(double v);
 /// The plot context (title, geometry, reference lines, key metrics) of a run.
 plots::PlotContext plot_context(const JobRecord& job);
@@ -69,9 +72,9 @@ Response svg_response(std::string body, const std::string& etag);
 
 /// GET .../trace of a finished run: ?format=json|csv (or Accept), ?channels=; `load(channels)`
 /// is called only when the answer is not cached.
-Response trace_answer(Services& s, const Request& request, const JobRecord& run,
-                      const std::function<std::optional<StoredTrace>(
-                          const std::vector<std::string>&)>& load);
+Response trace_answer(
+    Services& s, const Request& request, const JobRecord& run,
+    const std::function<std::optional<StoredTrace>(const std::vector<std::string>&)>& load);
 /// GET .../plots/{kind}.svg of a finished run: kind, width, height, scale checked; `load()`
 /// is called only when the answer is not cached.
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,

@@ -127,16 +127,7 @@ Response list_jobs(Services& s, const Request& request) {
                    {{"/status", "unknown status '" + *status + "'"}});
   }
   const int limit = parse_limit(request);
-  std::optional<std::int64_t> before;
-  if (const std::optional<std::string> cursor = request.query_param("cursor")) {
-    std::int64_t seq = 0;
-    const auto [end, ec] = std::from_chars(cursor->data(), cursor->data() + cursor->size(), seq);
-    if (ec != std::errc() || end != cursor->data() + cursor->size() || seq < 1) {
-      throw ApiError(400, "", "cursor is not one this server handed out",
-                     {{"/cursor", "invalid cursor '" + *cursor + "'"}});
-    }
-    before = seq;
-  }
+  const std::optional<std::int64_t> before = parse_cursor(request);
   std::vector<JobRecord> rows = s.store.list(status, limit + 1, before);
   json body = {{"jobs", json::array()}};
   const bool more = rows.size() > static_cast<std::size_t>(limit);

@@ -56,8 +56,8 @@ std::string metric_param(const Request& request, const char* name) {
   }
   std::string list;
   for (const std::string& m : metric_names()) list += (list.empty() ? "" : ", ") + m;
-  throw ApiError(400, "", std::string(name) + " must be a metric name (" + list + "), got '" +
-                              value + "'",
+  throw ApiError(400, "",
+                 std::string(name) + " must be a metric name (" + list + "), got '" + value + "'",
                  {{std::string("/") + name, "unknown metric '" + value + "'"}});
 }
 
@@ -100,28 +100,30 @@ json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::stri
   json parameters = json::array();
   for (const SweepParameter& p : spec.parameters) parameters.push_back(p.pointer);
   const std::string self = "/v1/sweeps/" + r.id;
-  json j = {{"id", r.id},
-            {"name", r.name ? json(*r.name) : json(nullptr)},
-            {"mode", r.mode},
-            {"status", r.status},
-            {"parameters", parameters},
-            {"progress",
-             {{"done", finished},
-              {"total", total},
-              {"fraction", total > 0 ? static_cast<double>(finished) / static_cast<double>(total)
-                                     : 0.0}}},
-            {"counts", counts},
-            {"spec", json::parse(r.spec)},
-            {"created_at", r.created_at},
-            {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
-            {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
-            {"result", optional_json(r.result)},
-            {"error", optional_json(r.error)},
-            {"links",
-             {{"self", self},
-              {"points", self + "/points"},
-              {"points_csv", self + "/points?format=csv"},
-              {"plot", self + "/plots/" + (spec.mode == SweepMode::kSearch ? spec.metric : "rms_ee_error") + ".svg"}}}};
+  json j = {
+      {"id", r.id},
+      {"name", r.name ? json(*r.name) : json(nullptr)},
+      {"mode", r.mode},
+      {"status", r.status},
+      {"parameters", parameters},
+      {"progress",
+       {{"done", finished},
+        {"total", total},
+        {"fraction",
+         total > 0 ? static_cast<double>(finished) / static_cast<double>(total) : 0.0}}},
+      {"counts", counts},
+      {"spec", json::parse(r.spec)},
+      {"created_at", r.created_at},
+      {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
+      {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
+      {"result", optional_json(r.result)},
+      {"error", optional_json(r.error)},
+      {"links",
+       {{"self", self},
+        {"points", self + "/points"},
+        {"points_csv", self + "/points?format=csv"},
+        {"plot", self + "/plots/" +
+                     (spec.mode == SweepMode::kSearch ? spec.metric : "rms_ee_error") + ".svg"}}}};
   const std::optional<Bounds> bounds = base_bounds(s, spec);
   j["bounds"] = bounds ? to_json(*bounds) : json(nullptr);
   if (j["result"].is_object() && bounds && spec.parameters[0].pointer == "/controller/tau0") {
@@ -182,16 +184,7 @@ Response get_sweep(Services& s, const Request& request) {
 
 Response list_sweeps(Services& s, const Request& request) {
   const int limit = parse_limit(request);
-  std::optional<std::int64_t> before;
-  if (const std::optional<std::string> cursor = request.query_param("cursor")) {
-    std::int64_t seq = 0;
-    const auto [end, ec] = std::from_chars(cursor->data(), cursor->data() + cursor->size(), seq);
-    if (ec != std::errc() || end != cursor->data() + cursor->size() || seq < 1) {
-      throw ApiError(400, "", "cursor is not one this server handed out",
-                     {{"/cursor", "invalid cursor '" + *cursor + "'"}});
-    }
-    before = seq;
-  }
+  const std::optional<std::int64_t> before = parse_cursor(request);
   std::vector<SweepRecord> rows = s.store.list_sweeps(limit + 1, before);
   const bool more = rows.size() > static_cast<std::size_t>(limit);
   if (more) rows.pop_back();
@@ -233,16 +226,7 @@ std::string csv_cell(const json& v) {
 Response get_points(Services& s, const Request& request) {
   const SweepRecord r = find_sweep(s, request.param("id"));
   const SweepSpec spec = spec_of(r);
-  std::string format = request.query_param("format").value_or("");
-  if (format.empty()) {
-    format = lower(request.header("Accept").value_or("")).find("text/csv") != std::string::npos
-                 ? "csv"
-                 : "json";
-  }
-  if (format != "json" && format != "csv") {
-    throw ApiError(400, "", "format must be json or csv, got '" + format + "'",
-                   {{"/format", "must be json or csv"}});
-  }
+  const std::string format = csv_or_json(request);
   const std::vector<PointRecord> points = s.store.points(r.id);
   Response response;
   if (format == "json") {
@@ -258,7 +242,8 @@ Response get_points(Services& s, const Request& request) {
       all_values.push_back(json::parse(p.values));
       for (std::size_t i = 0; i < widths.size(); ++i) {
         const json& v = all_values.back().at(i);
-        if (v.is_array() && std::all_of(v.begin(), v.end(), [](const json& x) { return x.is_number(); })) {
+        if (v.is_array() &&
+            std::all_of(v.begin(), v.end(), [](const json& x) { return x.is_number(); })) {
           widths[i] = std::max(widths[i], v.size());
         }
       }
@@ -269,7 +254,8 @@ Response get_points(Services& s, const Request& request) {
       if (widths[i] == 0) {
         out += "," + spec.parameters[i].pointer;
       } else {
-        for (std::size_t k = 0; k < widths[i]; ++k) out += "," + spec.parameters[i].pointer + "/" + std::to_string(k);
+        for (std::size_t k = 0; k < widths[i]; ++k)
+          out += "," + spec.parameters[i].pointer + "/" + std::to_string(k);
       }
     }
     out += ",status";
@@ -283,16 +269,19 @@ Response get_points(Services& s, const Request& request) {
         if (widths[i] == 0) {
           out += "," + csv_cell(v);
         } else {
-          for (std::size_t k = 0; k < widths[i]; ++k) out += "," + (k < v.size() ? csv_cell(v[k]) : "");
+          for (std::size_t k = 0; k < widths[i]; ++k)
+            out += "," + (k < v.size() ? csv_cell(v[k]) : "");
         }
       }
       out += "," + p.status;
       const json metrics = optional_json(p.metrics);
       for (const std::string& m : metric_names()) {
-        out += "," + (metrics.is_object() ? csv_cell(metrics.value(m, json(nullptr))) : std::string());
+        out +=
+            "," + (metrics.is_object() ? csv_cell(metrics.value(m, json(nullptr))) : std::string());
       }
       const json error = optional_json(p.error);
-      out += "," + (error.is_object() ? csv_cell(error.value("detail", json(""))) : std::string()) + "\n";
+      out += "," + (error.is_object() ? csv_cell(error.value("detail", json(""))) : std::string()) +
+             "\n";
     }
     response.content_type = "text/csv; charset=utf-8";
     response.set_header("Content-Disposition", "inline; filename=\"sweep-" + r.id + ".csv\"");
@@ -319,8 +308,9 @@ PointRun point_run(Services& s, const Request& request) {
   const std::optional<PointRecord> p = s.store.point(r.id, n);
   if (!p) throw ApiError(404, "", "sweep " + r.id + " has no point " + n_text);
   if (p->status != kSucceeded) {
-    ApiError e(409, "", "point " + n_text + " of sweep " + r.id + " is " + p->status +
-                            ": traces and plots exist only for succeeded points");
+    ApiError e(409, "",
+               "point " + n_text + " of sweep " + r.id + " is " + p->status +
+                   ": traces and plots exist only for succeeded points");
     if (p->status == kQueued || p->status == kRunning) e.with_header("Retry-After", "1");
     throw e;
   }
@@ -384,8 +374,8 @@ Response get_sweep_plot(Services& s, const Request& request) {
   const SweepRecord r = find_sweep(s, request.param("id"));
   std::string metric = request.param("metric");
   if (!metric.ends_with(".svg") ||
-      std::find(metric_names().begin(), metric_names().end(), metric.substr(0, metric.size() - 4)) ==
-          metric_names().end()) {
+      std::find(metric_names().begin(), metric_names().end(),
+                metric.substr(0, metric.size() - 4)) == metric_names().end()) {
     std::string list;
     for (const std::string& m : metric_names()) list += (list.empty() ? "" : ", ") + m;
     throw ApiError(404, "", "no sweep plot '" + metric + "'; plots are {metric}.svg for " + list);
@@ -429,8 +419,10 @@ Response get_sweep_plot(Services& s, const Request& request) {
     const json result = optional_json(r.result);
     if (result.is_object()) in.found = result["value"].get<double>();
   }
-  Response response = svg_response(plots::render_sweep_plot(in, width, height, scale == "log"), "");
-  response.headers.clear();  // a sweep still running changes its plot: no immutable caching
+  Response response;
+  response.content_type = "image/svg+xml";
+  response.body = plots::render_sweep_plot(in, width, height, scale == "log");
+  // A sweep still running changes its plot: immutable only once finished.
   if (!active(r)) {
     JobRecord identity;
     identity.id = r.id;

@@ -23,6 +23,25 @@ std::string problem_text(int status, const std::string& title, const std::string
   return problem_json(status, title, detail).dump();
 }
 
+// The evaluations of a search so far, in order; nullopt once a point was canceled (the sweep
+// was canceled).
+std::optional<std::vector<SearchEvaluation>> search_evaluations(JobStore& store,
+                                                                const std::string& sweep_id,
+                                                                const std::string& metric) {
+  std::vector<SearchEvaluation> done;
+  for (const PointRecord& p : store.points(sweep_id)) {
+    if (p.status == kCanceled) return std::nullopt;
+    SearchEvaluation e;
+    e.value = json::parse(p.values).at(0).get<double>();
+    if (p.status == kSucceeded && p.metrics) {
+      const json m = json::parse(*p.metrics);
+      if (m.at(metric).is_number()) e.metric = m[metric].get<double>();
+    }
+    done.push_back(e);
+  }
+  return done;
+}
+
 }  // namespace
 
 JobRunner::JobRunner(JobStore& store, Metrics& metrics, BoundsCache& bounds, int workers)
@@ -147,8 +166,7 @@ void JobRunner::work() {
     std::optional<PointTask> point;
     {
       std::unique_lock lock(mutex_);
-      wake_.wait(lock,
-                 [this] { return stopping_ || !queue_.empty() || !ready_sweeps_.empty(); });
+      wake_.wait(lock, [this] { return stopping_ || !queue_.empty() || !ready_sweeps_.empty(); });
       if (stopping_) break;
       if (!ready_sweeps_.empty() && (queue_.empty() || sweep_turn_)) {
         sweep_turn_ = false;
@@ -208,20 +226,13 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
   const bool search = sweep->spec->mode == SweepMode::kSearch;
   std::optional<PointRecord> point = store_.claim_point(id, now_rfc3339());
   if (!point && search) {
-    std::vector<SearchEvaluation> done;
-    for (const PointRecord& p : store_.points(id)) {
-      SearchEvaluation e;
-      e.value = json::parse(p.values).at(0).get<double>();
-      if (p.status == kSucceeded && p.metrics) {
-        const json m = json::parse(*p.metrics);
-        if (m.at(sweep->spec->metric).is_number()) e.metric = m[sweep->spec->metric].get<double>();
-      }
-      done.push_back(e);
-    }
-    const SearchStep step = plan_search(*sweep->spec, done);
+    const std::optional<std::vector<SearchEvaluation>> done =
+        search_evaluations(store_, id, sweep->spec->metric);
+    const SearchStep step = done ? plan_search(*sweep->spec, *done)
+                                 : SearchStep{SearchStep::Kind::kOutOfRange, 0.0, 0.0, ""};
     if (step.kind == SearchStep::Kind::kEvaluate) {
       PointRecord planned;
-      planned.n = static_cast<std::int64_t>(done.size());
+      planned.n = static_cast<std::int64_t>(done->size());
       planned.values = json::array({step.value}).dump();
       planned.status = kRunning;
       store_.add_running_point(id, planned.n, planned.values, now_rfc3339());
@@ -254,30 +265,22 @@ void JobRunner::finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep) 
 
 void JobRunner::finish_search(ActiveSweep& sweep) {
   const SweepSpec& spec = *sweep.spec;
-  std::vector<SearchEvaluation> done;
-  for (const PointRecord& p : store_.points(sweep.id)) {
-    if (p.status == kCanceled) return;  // the sweep was canceled and is final already
-    SearchEvaluation e;
-    e.value = json::parse(p.values).at(0).get<double>();
-    if (p.status == kSucceeded && p.metrics) {
-      const json m = json::parse(*p.metrics);
-      if (m.at(spec.metric).is_number()) e.metric = m[spec.metric].get<double>();
-    }
-    done.push_back(e);
-  }
-  const SearchStep step = plan_search(spec, done);
+  const std::optional<std::vector<SearchEvaluation>> done =
+      search_evaluations(store_, sweep.id, spec.metric);
+  if (!done) return;  // the sweep was canceled and is final already
+  const SearchStep step = plan_search(spec, *done);
   if (step.kind == SearchStep::Kind::kFound) {
     json result = {{"param", spec.parameters[0].pointer},
                    {"value", step.value},
                    {"metric", spec.metric},
                    {"metric_value", step.metric_value},
                    {"target", spec.target},
-                   {"evaluations", done.size()}};
+                   {"evaluations", done->size()}};
     store_.finish_sweep(sweep.id, kSucceeded, now_rfc3339(), result.dump(), std::nullopt);
   } else {
-    store_.finish_sweep(sweep.id, kFailed, now_rfc3339(), std::nullopt,
-                        problem_text(422, "Search range does not bracket the target",
-                                     step.message));
+    store_.finish_sweep(
+        sweep.id, kFailed, now_rfc3339(), std::nullopt,
+        problem_text(422, "Search range does not bracket the target", step.message));
   }
 }
 

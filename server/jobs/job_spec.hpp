@@ -18,6 +18,11 @@ struct JobSpec {
   Scenario scenario;
 };
 
+/// `key` escaped as one JSON Pointer reference token (RFC 6901: ~ -> ~0, / -> ~1).
+std::string pointer_token(const std::string& key);
+/// "a number", "an array", ...: for error messages.
+std::string json_type_name(const nlohmann::json& value);
+
 /// Longest accepted job name, characters.
 inline constexpr std::size_t kMaxNameLength = 200;
 

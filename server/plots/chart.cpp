@@ -356,7 +356,8 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
       out += "<g fill=\"" + std::string(s.colour) + "\" clip-path=\"url(#" + clip + ")\">\n";
       for (const Point& p : s.points) {
         if ((chart.log_x && p.x <= 0.0) || (chart.log_y && p.y <= 0.0)) continue;
-        out += "<circle cx=\"" + num(ax.map(p.x)) + "\" cy=\"" + num(ay.map(p.y)) + "\" r=\"3\"/>\n";
+        out +=
+            "<circle cx=\"" + num(ax.map(p.x)) + "\" cy=\"" + num(ay.map(p.y)) + "\" r=\"3\"/>\n";
       }
       out += "</g>\n";
     }

@@ -68,10 +68,11 @@ std::string ramp(double f) {
   const int i = std::min(3, static_cast<int>(f));
   const double t = f - i;
   char buffer[8];
-  std::snprintf(buffer, sizeof buffer, "#%02x%02x%02x",
-                static_cast<int>(std::lround(kStops[i][0] + t * (kStops[i + 1][0] - kStops[i][0]))),
-                static_cast<int>(std::lround(kStops[i][1] + t * (kStops[i + 1][1] - kStops[i][1]))),
-                static_cast<int>(std::lround(kStops[i][2] + t * (kStops[i + 1][2] - kStops[i][2]))));
+  std::snprintf(
+      buffer, sizeof buffer, "#%02x%02x%02x",
+      static_cast<int>(std::lround(kStops[i][0] + t * (kStops[i + 1][0] - kStops[i][0]))),
+      static_cast<int>(std::lround(kStops[i][1] + t * (kStops[i + 1][1] - kStops[i][1]))),
+      static_cast<int>(std::lround(kStops[i][2] + t * (kStops[i + 1][2] - kStops[i][2]))));
   return buffer;
 }
 
@@ -92,11 +93,14 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
   if (!(lo <= hi)) lo = 0.0, hi = 1.0;
   if (lo == hi) hi = lo + 1.0;
   const double left = 90, right = 90, top = 34, bottom = 56;
-  const double pw = std::max(40.0, width - left - right), ph = std::max(40.0, height - top - bottom);
+  const double pw = std::max(40.0, width - left - right),
+               ph = std::max(40.0, height - top - bottom);
   const double cw = pw / static_cast<double>(xs.size()), ch = ph / static_cast<double>(ys.size());
   std::string out;
-  out += "<text x=\"" + num(left + pw / 2) + "\" y=\"20\" text-anchor=\"middle\" font-size=\"14\" "
-         "font-weight=\"bold\" fill=\"#222\">" + xml_escape(in.title) + "</text>\n";
+  out += "<text x=\"" + num(left + pw / 2) +
+         "\" y=\"20\" text-anchor=\"middle\" font-size=\"14\" "
+         "font-weight=\"bold\" fill=\"#222\">" +
+         xml_escape(in.title) + "</text>\n";
   std::size_t failed = 0;
   for (const SweepPlotPoint& p : in.points) {
     const auto ix = std::find(xs.begin(), xs.end(), p.x_text[0]) - xs.begin();
@@ -155,8 +159,9 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
   out += "</g>\n<text x=\"" + num(bx) + "\" y=\"" + num(top - 6) +
          "\" font-size=\"11\" fill=\"#222\">" + xml_escape(in.metric) + "</text>\n";
   if (failed > 0) {
-    out += "<text x=\"" + num(left) + "\" y=\"" + num(height - 6.0) + "\" font-size=\"10\" fill=\"" +
-           kFailedColour + "\">grey cells: " + std::to_string(failed) + " failed points</text>\n";
+    out += "<text x=\"" + num(left) + "\" y=\"" + num(height - 6.0) +
+           "\" font-size=\"10\" fill=\"" + kFailedColour +
+           "\">grey cells: " + std::to_string(failed) + " failed points</text>\n";
   }
   return svg_document(width, height, in.title, out);
 }
@@ -196,7 +201,8 @@ std::string histogram(const SweepPlotInput& in, int width, int height, bool log_
     bars.points.push_back({hi, 0.0});
   }
   chart.series.push_back(bars);
-  if (in.target) chart.ref_lines.push_back({log_y ? std::log10(*in.target) : *in.target, "target", true});
+  if (in.target)
+    chart.ref_lines.push_back({log_y ? std::log10(*in.target) : *in.target, "target", true});
   return svg_document(width, height, in.title, render_chart(chart, 0, 0, width, height));
 }
 

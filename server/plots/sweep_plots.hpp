@@ -18,8 +18,8 @@ struct SweepPlotPoint {
 
 struct SweepPlotInput {
   std::string title;
-  std::string mode;    ///< grid, random or search
-  std::string metric;  ///< the metric plotted, e.g. rms_ee_error
+  std::string mode;                     ///< grid, random or search
+  std::string metric;                   ///< the metric plotted, e.g. rms_ee_error
   std::vector<std::string> parameters;  ///< JSON Pointers
   std::vector<bool> log_scale;          ///< per parameter: the grid was log-spaced
   std::vector<SweepPlotPoint> points;   ///< in point order

@@ -67,7 +67,8 @@ SweepRecord JobStore::insert_sweep(const SweepRecord& sweep,
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {
   }
-  Statement put(db_, "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'queued')");
+  Statement put(db_,
+                "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'queued')");
   for (std::size_t n = 0; n < values.size(); ++n) {
     put.reset();
     put.bind(1, seq).bind(2, static_cast<std::int64_t>(n)).bind(3, values[n]);

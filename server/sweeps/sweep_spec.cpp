@@ -14,27 +14,9 @@ namespace {
 using nlohmann::json;
 using nlohmann::ordered_json;
 
-std::string token(const std::string& key) {
-  std::string out;
-  for (const char c : key) {
-    if (c == '~')
-      out += "~0";
-    else if (c == '/')
-      out += "~1";
-    else
-      out += c;
-  }
-  return out;
-}
-
-template <class J>
-std::string type_name(const J& v) {
-  if (v.is_null()) return "null";
-  if (v.is_boolean()) return "a boolean";
-  if (v.is_number()) return "a number";
-  if (v.is_string()) return "a string";
-  if (v.is_array()) return "an array";
-  return "an object";
+// The ordered body's values, named as the job spec's errors name them (error paths only).
+std::string type_name(const ordered_json& v) {
+  return json_type_name(json::parse(v.dump()));
 }
 
 [[noreturn]] void shape_error(const std::string& path, const std::string& message) {
@@ -51,7 +33,8 @@ void allow_only(const ordered_json& object, const std::string& path,
     if (std::find(allowed.begin(), allowed.end(), key) != allowed.end()) continue;
     std::string list;
     for (const std::string_view a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-    shape_error(path + "/" + token(key), "unknown field '" + key + "' (allowed: " + list + ")");
+    shape_error(path + "/" + pointer_token(key),
+                "unknown field '" + key + "' (allowed: " + list + ")");
   }
 }
 
@@ -213,8 +196,8 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
     allow_only(body, "", {"name", "base", "mode", "samples", "seed", "draw"});
   } else if (mode == "search") {
     spec.mode = SweepMode::kSearch;
-    allow_only(body, "", {"name", "base", "mode", "param", "range", "metric", "target",
-                          "tolerance"});
+    allow_only(body, "",
+               {"name", "base", "mode", "param", "range", "metric", "target", "tolerance"});
   } else {
     shape_error("/mode", "must be one of grid, random, search, got " + mode_it->dump());
   }
@@ -269,7 +252,7 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
     ordered_json vary_out = ordered_json::object();
     std::int64_t count = 1;
     for (const auto& [key, axis] : vary->items()) {
-      const std::string path = "/vary/" + token(key);
+      const std::string path = "/vary/" + pointer_token(key);
       pointer_of(ordered_json(key), path, full);
       SweepParameter p{key};
       std::vector<json> values;
@@ -297,7 +280,8 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
           value_error(path, "a log scale needs from > 0 and to > 0");
         }
         for (std::int64_t i = 0; i < steps; ++i) {
-          const double f = steps == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(steps - 1);
+          const double f =
+              steps == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(steps - 1);
           // The ends are exact, not the result of a rounding power.
           double v = p.log_scale ? from * std::pow(to / from, f) : from + (to - from) * f;
           if (i == steps - 1) v = to;
@@ -322,15 +306,15 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
   } else if (spec.mode == SweepMode::kRandom) {
     spec.samples = integer_at(body, "samples", "/samples", 1, kMaxSweepPoints);
     if (body.contains("seed")) {
-      spec.seed = static_cast<std::uint64_t>(
-          integer_at(body, "seed", "/seed", 0, (std::int64_t{1} << 53)));
+      spec.seed =
+          static_cast<std::uint64_t>(integer_at(body, "seed", "/seed", 0, (std::int64_t{1} << 53)));
     }
     const auto draw = body.find("draw");
     if (draw == body.end() || !draw->is_object() || draw->empty()) {
       shape_error("/draw", "must be an object of at least one JSON Pointer -> distribution");
     }
     for (const auto& [key, dist] : draw->items()) {
-      const std::string path = "/draw/" + token(key);
+      const std::string path = "/draw/" + pointer_token(key);
       pointer_of(ordered_json(key), path, full);
       if (!dist.is_object() || dist.size() != 1) {
         shape_error(path, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
@@ -416,7 +400,7 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
       for (std::size_t i = 0; i < spec.parameters.size(); ++i) {
         if (field.rfind(spec.parameters[i].pointer, 0) == 0) which = i;
       }
-      value_error(section + token(spec.parameters[which].pointer),
+      value_error(section + pointer_token(spec.parameters[which].pointer),
                   "point " + std::to_string(n) + " sets " + spec.parameters[which].pointer + " = " +
                       format_value(points[n][which]) + ": " + what);
     };
@@ -441,7 +425,8 @@ std::vector<json> expand_points(const SweepSpec& spec) {
     std::vector<std::size_t> index(spec.grid_values.size(), 0);
     for (std::int64_t n = 0; n < total; ++n) {
       json values = json::array();
-      for (std::size_t p = 0; p < index.size(); ++p) values.push_back(spec.grid_values[p][index[p]]);
+      for (std::size_t p = 0; p < index.size(); ++p)
+        values.push_back(spec.grid_values[p][index[p]]);
       points.push_back(std::move(values));
       // Odometer: the last parameter varies fastest.
       for (std::size_t p = index.size(); p-- > 0;) {
@@ -457,8 +442,9 @@ std::vector<json> expand_points(const SweepSpec& spec) {
       for (const Draw& d : spec.draws) {
         json drawn = json::array();
         for (std::size_t i = 0; i < d.a.size(); ++i) {
-          drawn.push_back(d.kind == Draw::Kind::kUniform ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
-                                                         : d.a[i] + d.b[i] * rng.normal());
+          drawn.push_back(d.kind == Draw::Kind::kUniform
+                              ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
+                              : d.a[i] + d.b[i] * rng.normal());
         }
         values.push_back(d.vector ? drawn : drawn[0]);
       }
@@ -479,7 +465,9 @@ JobSpec point_job(const SweepSpec& spec, const json& values) {
 }
 
 SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> evaluations) {
-  const auto meets = [&](const SearchEvaluation& e) { return e.metric && *e.metric <= spec.target; };
+  const auto meets = [&](const SearchEvaluation& e) {
+    return e.metric && *e.metric <= spec.target;
+  };
   const auto shown = [](const SearchEvaluation& e) {
     return e.metric ? format_number(*e.metric) : std::string("unavailable (the point failed)");
   };

@@ -25,7 +25,7 @@ const char* mode_name(SweepMode mode);
 
 /// One varied parameter: a JSON Pointer into the job spec.
 struct SweepParameter {
-  std::string pointer;  ///< e.g. "/controller/tau0"
+  std::string pointer;     ///< e.g. "/controller/tau0"
   bool log_scale = false;  ///< grid given as {"from", "to", "steps", "scale": "log"}
 };
 
@@ -47,15 +47,15 @@ struct SweepSpec {
   /// simulation.duration and initial_state when the base left them to their defaults (so a
   /// point that varies the trajectory gets its own).
   nlohmann::json base;
-  std::vector<SweepParameter> parameters;  ///< grid: in the order given; search: one
+  std::vector<SweepParameter> parameters;                ///< grid: in the order given; search: one
   std::vector<std::vector<nlohmann::json>> grid_values;  ///< grid: the values of each parameter
-  std::vector<Draw> draws;                             ///< random: one per parameter
-  std::int64_t samples = 0;                            ///< random
-  std::uint64_t seed = 0;                              ///< random
-  double lo = 0.0, hi = 0.0;                           ///< search range of the parameter
-  std::string metric;                                  ///< search: a metric name
-  double target = 0.0;                                 ///< search: metric <= target meets it
-  double tolerance = 0.01;                             ///< search: relative on the parameter
+  std::vector<Draw> draws;                               ///< random: one per parameter
+  std::int64_t samples = 0;                              ///< random
+  std::uint64_t seed = 0;                                ///< random
+  double lo = 0.0, hi = 0.0;                             ///< search range of the parameter
+  std::string metric;                                    ///< search: a metric name
+  double target = 0.0;                                   ///< search: metric <= target meets it
+  double tolerance = 0.01;                               ///< search: relative on the parameter
   std::string request;  ///< JSON text, keys in the order given (the grid order depends on it)
 
   /// Points of a grid or random sweep, or the most evaluations a search can take.

@@ -47,8 +47,7 @@ void expect_valid_svg(const std::string& svg, const std::string& label) {
   const std::string file = ::testing::TempDir() + "/sweep_plot.svg";
   std::ofstream(file) << svg;
   EXPECT_EQ(std::system(("xmllint --noout '" + file + "' 2>&1").c_str()), 0) << label;
-  EXPECT_EQ(std::system(("rsvg-convert -o '" + file + ".png' '" + file + "'").c_str()), 0)
-      << label;
+  EXPECT_EQ(std::system(("rsvg-convert -o '" + file + ".png' '" + file + "'").c_str()), 0) << label;
 }
 
 class SweepsApi : public ::testing::Test {
@@ -78,7 +77,8 @@ TEST_F(SweepsApi, SearchFindsTheSmallestTau0ThatTracksAndItIsBelowTheBound) {
   EXPECT_EQ(points[0]["values"]["/controller/tau0"], 200.0);
   EXPECT_EQ(points[1]["values"]["/controller/tau0"], 10.0);
   // A job at the value found meets the target, as a job.
-  const std::string job = submit(port(), R"({"controller": {"tau0": )" + std::to_string(value) + "}}");
+  const std::string job =
+      submit(port(), R"({"controller": {"tau0": )" + std::to_string(value) + "}}");
   EXPECT_LE(wait_for(port(), job)["metrics"]["rms_ee_error"].get<double>(), 0.005 * 1.001);
   const HttpResponse plot = http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg");
   ASSERT_EQ(plot.status, 200);
@@ -97,8 +97,8 @@ TEST_F(SweepsApi, SearchWithABadRangeFailsSayingWhichEnd) {
 }
 
 TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
-  const std::string id = submit_sweep(port(), R"({"name": "grid", "mode": "grid", "base": )" +
-                                                  kQuickBase + R"(, "vary": {
+  const std::string id = submit_sweep(
+      port(), R"({"name": "grid", "mode": "grid", "base": )" + kQuickBase + R"(, "vary": {
       "/controller/tau0": {"from": 10, "to": 100, "steps": 4, "scale": "log"},
       "/controller/c": [[5, 5], [10, 10]]}})");
   const json sweep = wait_for_sweep(port(), id);
@@ -126,8 +126,7 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   }
   // A point's trace is simulated again and ends where its metrics say it did.
   const std::string n = std::to_string(best["point"]["n"].get<int>());
-  const json trace =
-      body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points/" + n + "/trace"));
+  const json trace = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points/" + n + "/trace"));
   ASSERT_EQ(trace["samples"], 501);
   const json& ch = trace["channels"];
   const double ex = ch["xd"].back().get<double>() - ch["x"].back().get<double>();
@@ -141,7 +140,8 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/points/99/trace").status, 404);
 
   // Two parameters: a heatmap.
-  const HttpResponse heatmap = http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg?scale=log");
+  const HttpResponse heatmap =
+      http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg?scale=log");
   ASSERT_EQ(heatmap.status, 200);
   expect_valid_svg(heatmap.body, "heatmap");
   EXPECT_NE(heatmap.body.find("<rect"), std::string::npos);
@@ -149,8 +149,9 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
 }
 
 TEST_F(SweepsApi, OneParameterGridIsALinePlotWithTau0MinAndRandomModeAHistogram) {
-  const std::string grid = submit_sweep(port(), R"({"mode": "grid", "base": )" + kQuickBase +
-                                                    R"(, "vary": {"/controller/tau0": [20, 50, 150]}})");
+  const std::string grid =
+      submit_sweep(port(), R"({"mode": "grid", "base": )" + kQuickBase +
+                               R"(, "vary": {"/controller/tau0": [20, 50, 150]}})");
   const std::string random = R"({"mode": "random", "base": )" + kQuickBase +
                              R"(, "samples": 12, "seed": 3, "draw": {
       "/plant/payload": {"uniform": [0, 2]}, "/disturbance/constant": {"normal": [[0, 0], [2, 2]]}}})";
@@ -164,7 +165,8 @@ TEST_F(SweepsApi, OneParameterGridIsALinePlotWithTau0MinAndRandomModeAHistogram)
   expect_valid_svg(line.body, "line");
   EXPECT_NE(line.body.find("tau0_min"), std::string::npos);
   EXPECT_FALSE(line.header("etag").empty());  // finished: immutable
-  const HttpResponse histogram = http(port(), "GET", "/v1/sweeps/" + first + "/plots/rms_ee_error.svg");
+  const HttpResponse histogram =
+      http(port(), "GET", "/v1/sweeps/" + first + "/plots/rms_ee_error.svg");
   ASSERT_EQ(histogram.status, 200);
   expect_valid_svg(histogram.body, "histogram");
   // The same seed gives the same points and the same metrics.
@@ -175,8 +177,9 @@ TEST_F(SweepsApi, OneParameterGridIsALinePlotWithTau0MinAndRandomModeAHistogram)
 }
 
 TEST_F(SweepsApi, ASingleJobIsNotStarvedByABigSweepWhichThenCancels) {
-  const std::string sweep = submit_sweep(port(), R"({"mode": "grid", "base": )" + kQuickBase +
-                                                     R"(, "vary": {"/controller/tau0": {"from": 10, "to": 100, "steps": 2000}}})");
+  const std::string sweep = submit_sweep(
+      port(), R"({"mode": "grid", "base": )" + kQuickBase +
+                  R"(, "vary": {"/controller/tau0": {"from": 10, "to": 100, "steps": 2000}}})");
   wait_until([&] { return get_sweep(port(), sweep)["progress"]["done"].get<int>() >= 4; });
   const std::string job = submit(port(), kQuickJob);
   ASSERT_EQ(wait_for(port(), job)["status"], "succeeded");
@@ -226,8 +229,10 @@ TEST(SweepsApiRestart, AnAcceptedSweepSurvivesKill9AndFinishesAfterRestart) {
   std::string id;
   {
     ServerProcess server(args);
-    id = submit_sweep(server.port(), R"({"mode": "grid", "base": )" + kQuickBase +
-                                         R"(, "vary": {"/controller/tau0": {"from": 20, "to": 80, "steps": 60}}})");
+    id =
+        submit_sweep(server.port(),
+                     R"({"mode": "grid", "base": )" + kQuickBase +
+                         R"(, "vary": {"/controller/tau0": {"from": 20, "to": 80, "steps": 60}}})");
     wait_until([&] { return get_sweep(server.port(), id)["progress"]["done"].get<int>() >= 2; });
     EXPECT_EQ(server.stop(SIGKILL), 128 + SIGKILL);
   }
@@ -240,11 +245,10 @@ TEST(SweepsApiRestart, AnAcceptedSweepSurvivesKill9AndFinishesAfterRestart) {
 TEST(SweepsApiWithToken, PostAndDeleteNeedTheToken) {
   TempDir dir;
   ServerProcess server({"--db", dir.path() + "/smcsim.db", "--token", "s3cret"});
-  const std::string body = R"({"mode": "grid", "base": )" + kQuickBase +
-                           R"(, "vary": {"/controller/tau0": [50]}})";
+  const std::string body =
+      R"({"mode": "grid", "base": )" + kQuickBase + R"(, "vary": {"/controller/tau0": [50]}})";
   EXPECT_EQ(http(server.port(), "POST", "/v1/sweeps", body).status, 401);
-  const std::string id =
-      submit_sweep(server.port(), body, {{"Authorization", "Bearer s3cret"}});
+  const std::string id = submit_sweep(server.port(), body, {{"Authorization", "Bearer s3cret"}});
   EXPECT_EQ(http(server.port(), "DELETE", "/v1/sweeps/" + id).status, 401);
   EXPECT_EQ(http(server.port(), "GET", "/v1/sweeps/" + id).status, 200);
 }

@@ -82,7 +82,8 @@ TEST(SweepSpec, PointersMustNameAFieldOfTheJobSpec) {
   EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"controller/tau0": [1]}})").first, 422);
   EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"/controller/c/2": [1]}})").first, 422);
   // A component of an array is a field.
-  EXPECT_NO_THROW(parse_sweep_spec_text(R"({"mode": "grid", "vary": {"/controller/c/0": [5, 10]}})"));
+  EXPECT_NO_THROW(
+      parse_sweep_spec_text(R"({"mode": "grid", "vary": {"/controller/c/0": [5, 10]}})"));
 }
 
 TEST(SweepSpec, AnInvalidPointFailsTheWholeRequestNamingItsValue) {
@@ -108,12 +109,18 @@ TEST(SweepSpec, ShapeErrorsAre400WithTheirPointer) {
   EXPECT_EQ(rejection(R"({"mode": "grid"})"), std::make_pair(400, std::string("/vary")));
   EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"/controller/tau0": [50]}, "x": 1})"),
             std::make_pair(400, std::string("/x")));
-  EXPECT_EQ(rejection(R"({"mode": "grid", "base": {"robot": {"m1": "a"}}, "vary": {"/controller/tau0": [50]}})"),
-            std::make_pair(400, std::string("/base/robot/m1")));
-  EXPECT_EQ(rejection(R"({"mode": "search", "param": "/controller/tau0", "range": [10, 100], "metric": "speed", "target": 1})"),
-            std::make_pair(400, std::string("/metric")));
-  EXPECT_EQ(rejection(R"({"mode": "search", "param": "/controller/tau0", "range": [100, 10], "metric": "rms_ee_error", "target": 1})"),
-            std::make_pair(422, std::string("/range")));
+  EXPECT_EQ(
+      rejection(
+          R"({"mode": "grid", "base": {"robot": {"m1": "a"}}, "vary": {"/controller/tau0": [50]}})"),
+      std::make_pair(400, std::string("/base/robot/m1")));
+  EXPECT_EQ(
+      rejection(
+          R"({"mode": "search", "param": "/controller/tau0", "range": [10, 100], "metric": "speed", "target": 1})"),
+      std::make_pair(400, std::string("/metric")));
+  EXPECT_EQ(
+      rejection(
+          R"({"mode": "search", "param": "/controller/tau0", "range": [100, 10], "metric": "rms_ee_error", "target": 1})"),
+      std::make_pair(422, std::string("/range")));
 }
 
 TEST(SweepSpec, RandomDrawsAreReproducibleFromTheSeed) {
@@ -180,8 +187,8 @@ TEST(SweepSpec, SearchRefusesARangeThatDoesNotBracketTheTarget) {
 }
 
 TEST(SweepSpec, PointJobSetsTheValueAndKeepsDefaultsThatDependOnIt) {
-  const SweepSpec spec = parse_sweep_spec_text(
-      R"({"mode": "grid", "vary": {"/trajectory/period": [5, 10]}})");
+  const SweepSpec spec =
+      parse_sweep_spec_text(R"({"mode": "grid", "vary": {"/trajectory/period": [5, 10]}})");
   const JobSpec job = point_job(spec, json::array({10}));
   const json resolved = to_json(job);
   EXPECT_EQ(resolved["trajectory"]["period"], 10.0);
