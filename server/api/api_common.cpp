@@ -253,6 +253,15 @@ Response svg_response(std::string body, const std::string& etag) {
   return immutable(r, etag);
 }
 
+std::optional<std::string> idempotency_key(const Request& request) {
+  constexpr std::size_t kMaxLength = 200;
+  std::optional<std::string> key = request.header("Idempotency-Key");
+  if (key && (key->empty() || key->size() > kMaxLength)) {
+    throw ApiError(400, "", "Idempotency-Key must be 1 to 200 characters");
+  }
+  return key;
+}
+
 std::string csv_or_json(const Request& request) {
   std::string format = request.query_param("format").value_or("");
   if (format.empty()) {

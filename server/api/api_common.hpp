@@ -33,6 +33,8 @@ void require_token(const Request& request, const Config& config);
 /// 415 unless the Content-Type is application/json.
 void require_json_body(const Request& request);
 nlohmann::json optional_json(const std::optional<std::string>& text);
+/// The Idempotency-Key header, 1 to 200 characters (400 otherwise), when given.
+std::optional<std::string> idempotency_key(const Request& request);
 /// ?limit=, 1..500, default 50.
 int parse_limit(const Request& request);
 /// ?cursor= of a list page (the seq handed out as next_cursor), 400 when not one.

@@ -26,8 +26,6 @@ namespace {
 
 using nlohmann::json;
 
-constexpr std::size_t kMaxIdempotencyKeyLength = 200;
-
 double progress_of(const JobRecord& r, const JobRunner& runner) {
   if (r.status == kSucceeded) return 1.0;
   if (r.status == kRunning) return runner.progress(r.id).value_or(0.0);
@@ -81,10 +79,7 @@ Response post_job(Services& s, const Request& request) {
         .with_header("Retry-After", "5");
   }
   require_json_body(request);
-  const std::optional<std::string> key = request.header("Idempotency-Key");
-  if (key && (key->empty() || key->size() > kMaxIdempotencyKeyLength)) {
-    throw ApiError(400, "", "Idempotency-Key must be 1 to 200 characters");
-  }
+  const std::optional<std::string> key = idempotency_key(request);
   JobSpec spec = parse_job_spec_text(request.body);
   resolve(spec);
   const std::string resolved = to_json(spec).dump();

@@ -161,7 +161,23 @@ Response post_sweep(Services& s, const Request& request) {
         .with_header("Retry-After", "5");
   }
   require_json_body(request);
+  const std::optional<std::string> key = idempotency_key(request);
   const SweepSpec spec = parse_sweep_spec_text(request.body);
+  const auto replay = [&](const SweepRecord& existing) {
+    if (existing.spec != spec.request) {
+      throw ApiError(422, "",
+                     "Idempotency-Key '" + *key +
+                         "' was already used for a sweep with another body (sweep " + existing.id +
+                         ")",
+                     {{"", "the body differs from the one first sent with this key"}});
+    }
+    return sweep_response(s, 200, existing).set_header("Location", "/v1/sweeps/" + existing.id);
+  };
+  if (key) {
+    if (const std::optional<SweepRecord> existing = s.store.find_sweep_by_key(*key)) {
+      return replay(*existing);
+    }
+  }
   std::vector<std::string> values;
   for (const json& v : expand_points(spec)) values.push_back(v.dump());
   SweepRecord record;
@@ -169,9 +185,11 @@ Response post_sweep(Services& s, const Request& request) {
   record.name = spec.name;
   record.mode = mode_name(spec.mode);
   record.spec = spec.request;
+  record.idempotency_key = key;
   record.total = spec.total_points();
   record.created_at = now_rfc3339();
   const SweepRecord stored = s.store.insert_sweep(record, values);
+  if (stored.id != record.id) return replay(stored);  // a concurrent request with the key won
   s.runner.submit_sweep(stored.id);
   return sweep_response(s, 202, stored).set_header("Location", "/v1/sweeps/" + stored.id);
 }

@@ -42,6 +42,7 @@ CREATE TABLE sweeps (
   status      TEXT NOT NULL
               CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
   spec        TEXT NOT NULL,
+  idempotency_key TEXT UNIQUE,
   total       INTEGER NOT NULL,
   created_at  TEXT NOT NULL,
   started_at  TEXT,

@@ -61,6 +61,7 @@ struct SweepRecord {
   std::string mode;    ///< grid, random or search
   std::string status;  ///< as for jobs
   std::string spec;    ///< normalized sweep request (JSON text, keys in the given order)
+  std::optional<std::string> idempotency_key;
   std::int64_t total = 0;  ///< points planned (search: the most evaluations it can take)
   std::string created_at;
   std::optional<std::string> started_at;
@@ -122,9 +123,11 @@ class JobStore {
   // --- sweeps (store/sweep_store.cpp) ---
 
   /// Inserts a queued sweep with its points (`values`, all queued; none for a search), one
-  /// transaction.
+  /// transaction. When its idempotency key is taken, inserts nothing and returns the sweep that
+  /// holds it.
   SweepRecord insert_sweep(const SweepRecord& sweep, const std::vector<std::string>& values);
   std::optional<SweepRecord> find_sweep(const std::string& id);
+  std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key);
   /// Newest first, as list().
   std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq);
   /// The lowest queued point of an active sweep -> running (the sweep -> running too).

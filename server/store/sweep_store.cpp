@@ -5,7 +5,8 @@ namespace smcsim::server {
 namespace {
 
 constexpr const char* kSweepColumns =
-    "seq, id, name, mode, status, spec, total, created_at, started_at, finished_at, result, error";
+    "seq, id, name, mode, status, spec, total, created_at, started_at, finished_at, result, error, "
+    "idempotency_key";
 
 SweepRecord read_sweep(const Statement& s) {
   SweepRecord r;
@@ -21,6 +22,7 @@ SweepRecord read_sweep(const Statement& s) {
   r.finished_at = s.column_optional_text(9);
   r.result = s.column_optional_text(10);
   r.error = s.column_optional_text(11);
+  r.idempotency_key = s.column_optional_text(12);
   return r;
 }
 
@@ -58,11 +60,17 @@ SweepRecord JobStore::insert_sweep(const SweepRecord& sweep,
                                    const std::vector<std::string>& values) {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
+  if (sweep.idempotency_key) {
+    Statement existing(
+        db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE idempotency_key = ?");
+    existing.bind(1, *sweep.idempotency_key);
+    if (existing.step()) return read_sweep(existing);
+  }
   Statement s(db_,
-              "INSERT INTO sweeps (id, name, mode, status, spec, total, created_at) "
-              "VALUES (?, ?, ?, 'queued', ?, ?, ?) RETURNING seq");
+              "INSERT INTO sweeps (id, name, mode, status, spec, total, created_at, "
+              "idempotency_key) VALUES (?, ?, ?, 'queued', ?, ?, ?, ?) RETURNING seq");
   s.bind(1, sweep.id).bind_optional(2, sweep.name).bind(3, sweep.mode).bind(4, sweep.spec);
-  s.bind(5, sweep.total).bind(6, sweep.created_at);
+  s.bind(5, sweep.total).bind(6, sweep.created_at).bind_optional(7, sweep.idempotency_key);
   s.step();
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {
@@ -86,6 +94,15 @@ std::optional<SweepRecord> JobStore::find_sweep(const std::string& id) {
   std::lock_guard lock(mutex_);
   Statement s(db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = ?");
   s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return read_sweep(s);
+}
+
+std::optional<SweepRecord> JobStore::find_sweep_by_key(const std::string& idempotency_key) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_,
+              std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE idempotency_key = ?");
+  s.bind(1, idempotency_key);
   if (!s.step()) return std::nullopt;
   return read_sweep(s);
 }

@@ -206,6 +206,22 @@ TEST_F(SweepsApi, ASingleJobIsNotStarvedByABigSweepWhichThenCancels) {
   EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + sweep).status, 404);
 }
 
+TEST_F(SweepsApi, IdempotencyKeyReplaysTheSameSweepAndRejectsAnotherBody) {
+  const std::string body =
+      R"({"mode": "grid", "base": )" + kQuickBase + R"(, "vary": {"/controller/tau0": [20, 50]}})";
+  const std::string id = submit_sweep(port(), body, {{"Idempotency-Key", "k1"}});
+  const HttpResponse again = http(port(), "POST", "/v1/sweeps", body, {{"Idempotency-Key", "k1"}});
+  EXPECT_EQ(again.status, 200);
+  EXPECT_EQ(body_json(again)["id"], id);
+  EXPECT_EQ(again.header("location"), "/v1/sweeps/" + id);
+  const HttpResponse other =
+      http(port(), "POST", "/v1/sweeps", R"({"mode": "grid", "vary": {"/controller/tau0": [30]}})",
+           {{"Idempotency-Key", "k1"}});
+  EXPECT_EQ(other.status, 422);
+  EXPECT_EQ(wait_for_sweep(port(), id)["counts"]["succeeded"], 2);  // ran once, not twice
+  EXPECT_EQ(body_json(http(port(), "GET", "/v1/sweeps"))["sweeps"].size(), 1u);
+}
+
 TEST_F(SweepsApi, BadRequestsAreProblemsWithPointers) {
   HttpResponse r = http(port(), "POST", "/v1/sweeps",
                         R"({"mode": "grid", "vary": {"/controller/tau0": [50, -1]}})");
