@@ -17,7 +17,7 @@ namespace smcsim::server {
 struct App::State {
   explicit State(const Config& c)
       : config(c),
-        store(prepare(c.db)),
+        store(prepare(c.db), c.max_db_mb << 20),
         runner(store, metrics, bounds, c.workers),
         services{config, store, runner, metrics, bounds, responses, draining} {}
 

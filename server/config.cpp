@@ -25,6 +25,8 @@ constexpr Option kOptions[] = {
     {"--max-body", "SMCSIM_MAX_BODY", "BYTES", "largest request body accepted (default 1048576)"},
     {"--token", "SMCSIM_TOKEN", "TOKEN",
      "require 'Authorization: Bearer TOKEN' on mutating requests"},
+    {"--max-db-mb", "SMCSIM_MAX_DB_MB", "MIB",
+     "cap the database at MIB MiB; writes beyond it fail with 507 (default 0: no cap)"},
 };
 
 long long parse_integer(const std::string& name, const std::string& text, long long lo,
@@ -57,6 +59,8 @@ void apply(Config& config, const std::string& flag, const std::string& name,
     config.max_body = static_cast<std::size_t>(parse_integer(name, value, 1024, 64LL << 20));
   } else if (flag == "--token") {
     config.token = value;
+  } else if (flag == "--max-db-mb") {
+    config.max_db_mb = static_cast<std::uint64_t>(parse_integer(name, value, 0, 1LL << 30));
   }
 }
 

@@ -19,6 +19,7 @@ struct Config {
   std::size_t queue_limit = 1000;              ///< queued jobs before POST answers 503
   std::size_t max_body = 1024 * 1024;          ///< bytes
   std::string token;                           ///< empty: no authentication
+  std::uint64_t max_db_mb = 0;                 ///< database size cap, MiB; 0: none
   std::optional<std::string> healthcheck_url;  ///< --healthcheck URL: probe and exit
   bool show_help = false;
   bool show_version = false;

@@ -6,6 +6,7 @@
 
 #include "api/problem.hpp"
 #include "smcsim/errors.hpp"
+#include "store/sqlite.hpp"
 
 namespace smcsim::server {
 namespace {
@@ -92,6 +93,13 @@ Response Router::dispatch_unobserved(Request request) const {
   } catch (const smcsim::InputError& e) {
     const std::string where = e.path().empty() ? "" : e.path() + ": ";
     return problem_response(422, "", where + e.what(), {{e.path(), e.what()}});
+  } catch (const StoreError& e) {
+    if (log_) log_("store error on " + request.method + " " + request.path + ": " + e.what());
+    if (e.full()) {
+      return problem_response(507, "",
+                              "the database is full (disk or --max-db-mb): delete finished jobs "
+                              "or sweeps, or make room, and try again");
+    }
   } catch (const std::exception& e) {
     if (log_) log_("internal error on " + request.method + " " + request.path + ": " + e.what());
   } catch (...) {

@@ -92,8 +92,9 @@ JobRecord read_record(const Statement& s) {
 
 }  // namespace
 
-JobStore::JobStore(const std::string& path) : db_(path) {
+JobStore::JobStore(const std::string& path, std::uint64_t max_bytes) : db_(path) {
   migrate();
+  db_.limit_size(max_bytes);
 }
 
 void JobStore::migrate() {

@@ -81,8 +81,9 @@ struct PointRecord {
 
 class JobStore {
  public:
-  /// Opens (creating if needed) and migrates the database to the current schema version.
-  explicit JobStore(const std::string& path);
+  /// Opens (creating if needed) and migrates the database to the current schema version;
+  /// `max_bytes` > 0 caps the file size (Database::limit_size).
+  explicit JobStore(const std::string& path, std::uint64_t max_bytes = 0);
 
   /// Current PRAGMA user_version of the schema.
   static constexpr int kSchemaVersion = 2;

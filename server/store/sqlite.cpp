@@ -2,11 +2,14 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
+
 namespace smcsim::server {
 namespace {
 
 [[noreturn]] void fail(sqlite3* db, const std::string& what) {
-  throw StoreError(what + ": " + (db ? sqlite3_errmsg(db) : "out of memory"));
+  throw StoreError(what + ": " + (db ? sqlite3_errmsg(db) : "out of memory"),
+                   db && (sqlite3_extended_errcode(db) & 0xff) == SQLITE_FULL);
 }
 
 }  // namespace
@@ -40,8 +43,18 @@ void Database::exec(const std::string& sql) {
   if (sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, &error) != SQLITE_OK) {
     const std::string message = error ? error : sqlite3_errmsg(db_);
     sqlite3_free(error);
-    throw StoreError("SQL failed (" + sql.substr(0, 60) + "): " + message);
+    throw StoreError("SQL failed (" + sql.substr(0, 60) + "): " + message,
+                     (sqlite3_extended_errcode(db_) & 0xff) == SQLITE_FULL);
   }
+}
+
+void Database::limit_size(std::uint64_t bytes) {
+  if (bytes == 0) return;
+  Statement page(*this, "PRAGMA page_size");
+  page.step();
+  const auto pages =
+      std::max<std::uint64_t>(1, bytes / static_cast<std::uint64_t>(page.column_int(0)));
+  exec("PRAGMA max_page_count = " + std::to_string(pages));
 }
 
 std::int64_t Database::changes() const {

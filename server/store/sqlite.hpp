@@ -14,7 +14,13 @@ namespace smcsim::server {
 /// A SQLite call failed; the message carries SQLite's own text.
 class StoreError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit StoreError(const std::string& message, bool full = false)
+      : std::runtime_error(message), full_(full) {}
+  /// SQLITE_FULL: the disk, or the size limit (--max-db-mb), has no room left.
+  [[nodiscard]] bool full() const noexcept { return full_; }
+
+ private:
+  bool full_;
 };
 
 /// Owning handle of one SQLite connection (WAL, busy_timeout, foreign keys on).
@@ -26,6 +32,9 @@ class Database {
   Database& operator=(const Database&) = delete;
 
   void exec(const std::string& sql);
+  /// Caps the database file at about `bytes` (PRAGMA max_page_count); 0 leaves it unlimited.
+  /// Writes beyond it fail with StoreError::full(), as on a full disk.
+  void limit_size(std::uint64_t bytes);
   /// Rows changed by the last INSERT, UPDATE or DELETE on this connection.
   [[nodiscard]] std::int64_t changes() const;
   [[nodiscard]] sqlite3* handle() const { return db_; }

@@ -46,12 +46,20 @@ TEST(Config, BadValuesNameTheirSource) {
   EXPECT_THROW(parse_config({"--bogus"}, env_of({})), ConfigError);
 }
 
+TEST(Config, MaxDbMbIsAnIntegerOfMebibytes) {
+  EXPECT_EQ(parse_config({}, env_of({})).max_db_mb, 0u);
+  EXPECT_EQ(parse_config({"--max-db-mb", "64"}, env_of({})).max_db_mb, 64u);
+  EXPECT_EQ(parse_config({}, env_of({{"SMCSIM_MAX_DB_MB", "8"}})).max_db_mb, 8u);
+  EXPECT_THROW(parse_config({"--max-db-mb", "-1"}, env_of({})), ConfigError);
+  EXPECT_THROW(parse_config({"--max-db-mb", "1.5"}, env_of({})), ConfigError);
+}
+
 TEST(Config, HelpListsEveryFlagAndVariable) {
   const std::string help = help_text();
   for (const char* word :
        {"--host", "--port", "--db", "--workers", "--queue-limit", "--max-body", "--token",
-        "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT", "SMCSIM_DB", "SMCSIM_WORKERS",
-        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN"}) {
+        "--max-db-mb", "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT", "SMCSIM_DB", "SMCSIM_WORKERS",
+        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN", "SMCSIM_MAX_DB_MB"}) {
     EXPECT_NE(help.find(word), std::string::npos) << word;
   }
 }
