@@ -6,8 +6,10 @@
 #   make build-release  the Release server of `make run`, without starting it
 #   make bench   Release build with Google Benchmark, run smcsim_bench
 #   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
+#   make fuzz    libFuzzer targets (clang, ASan+UBSan), each for FUZZ_SECONDS from tests/fuzz/corpus
 #
-# Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS.
+# Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS;
+# FUZZ_SECONDS (default 60).
 
 HOST    ?= 127.0.0.1
 PORT    ?= 8080
@@ -15,19 +17,22 @@ DB      ?= ./data/smcsim.db
 WORKERS ?= 2
 JOBS    ?= $(shell nproc 2>/dev/null || echo 2)
 BENCH_ARGS ?=
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS := job_spec sweep_spec query
 
 BUILD_PACKAGES := cmake g++ make ninja-build pkg-config \
                   libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev
 TEST_PACKAGES  := libgtest-dev libgmock-dev python3 python3-jsonschema curl libxml2-utils librsvg2-bin \
                   chromium
 BENCH_PACKAGES := libbenchmark-dev
+FUZZ_PACKAGES  := clang libclang-rt-14-dev
 
 CMAKE_GENERATOR := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: run test test-tsan bench docs-images build-release build-debug deps deps-test deps-bench format clean help
+.PHONY: run test test-tsan bench fuzz docs-images build-release build-debug deps deps-test deps-bench deps-fuzz format clean help
 
 help:
-	@sed -n '1,8p' Makefile | sed 's/^# \{0,1\}//'
+	@sed -n '1,12p' Makefile | sed 's/^# \{0,1\}//'
 
 # --- dependencies ------------------------------------------------------------------------------
 # Installs only what is missing, says what it installs, and stops with a clear message when it
@@ -61,6 +66,9 @@ deps-test:
 
 deps-bench:
 	$(call install_missing,$(BUILD_PACKAGES) $(BENCH_PACKAGES))
+
+deps-fuzz:
+	$(call install_missing,$(BUILD_PACKAGES) $(FUZZ_PACKAGES))
 
 # --- builds ------------------------------------------------------------------------------------
 build-release: deps
@@ -101,6 +109,26 @@ bench: deps-bench
 # The README's pictures, drawn by the server itself.
 docs-images: build-release
 	docs/make_images.sh build/release/server/smcsim
+
+# New inputs go to build/fuzz/corpus/<target>; the committed seeds are read, not written. A crash
+# leaves its input as build/fuzz/crash-* and fails the target.
+fuzz: deps-fuzz
+	cmake -S . -B build/fuzz -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_COMPILER=clang++ -DSMCSIM_BUILD_TESTS=OFF -DSMCSIM_BUILD_FUZZERS=ON \
+	  -DSMCSIM_SANITIZE=address,undefined
+	cmake --build build/fuzz -j $(JOBS)
+	@for t in $(FUZZ_TARGETS); do \
+	  mkdir -p build/fuzz/corpus/$$t; \
+	  echo "fuzz: $$t for $(FUZZ_SECONDS) s"; \
+	  ( cd build/fuzz && tests/fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=60 \
+	      -rss_limit_mb=4096 -print_final_stats=1 corpus/$$t $(CURDIR)/tests/fuzz/corpus/$$t \
+	      > fuzz_$$t.log 2>&1 ); rc=$$?; \
+	  tail -n 12 build/fuzz/fuzz_$$t.log; \
+	  if [ $$rc -ne 0 ]; then \
+	    echo "fuzz: $$t failed (exit $$rc); log build/fuzz/fuzz_$$t.log, input build/fuzz/crash-*" >&2; \
+	    exit 1; \
+	  fi; \
+	done
 
 format:
 	find core server tests -name '*.cpp' -o -name '*.hpp' | xargs clang-format -i
