@@ -1,5 +1,8 @@
 # docker compose -f docker/compose.yml up --build
-# smcsim on http://127.0.0.1:8080 with its SQLite database in the named volume smcsim-data.
+# smcsim behind Debian's nginx (docker/nginx.conf) on http://127.0.0.1:8080, with its SQLite
+# database in the named volume smcsim-data. smcsim itself is not published: only nginx is,
+# because nginx bounds header sizes, slow clients and connections that cpp-httplib cannot.
+# To listen on every interface, change the nginx port to "8080:8080" (and set SMCSIM_TOKEN).
 services:
   smcsim:
     build:
@@ -10,11 +13,22 @@ services:
     environment:
       SMCSIM_WORKERS: "2"
       # SMCSIM_TOKEN: "change-me"   # require Authorization: Bearer <token> on mutating requests
-    ports:
-      - "127.0.0.1:8080:8080"
+    expose:
+      - "8080"
     volumes:
       - smcsim-data:/data
     stop_grace_period: 15s
+
+  nginx:
+    build:
+      context: ..
+      dockerfile: docker/nginx.Dockerfile
+    image: smcsim-nginx:latest
+    restart: unless-stopped
+    depends_on:
+      - smcsim
+    ports:
+      - "127.0.0.1:8080:8080"
 
 volumes:
   smcsim-data:
