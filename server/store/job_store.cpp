@@ -92,8 +92,10 @@ JobRecord read_record(const Statement& s) {
 
 }  // namespace
 
-JobStore::JobStore(const std::string& path, std::uint64_t max_bytes) : db_(path) {
+JobStore::JobStore(const std::string& path, std::uint64_t max_bytes)
+    : db_(path), read_db_(path) {
   migrate();
+  read_db_.exec("PRAGMA query_only = 1");
   db_.limit_size(max_bytes);
 }
 
@@ -145,16 +147,16 @@ JobRecord JobStore::insert(const std::string& id, const std::optional<std::strin
 }
 
 std::optional<JobRecord> JobStore::find(const std::string& id) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?");
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?");
   s.bind(1, id);
   if (!s.step()) return std::nullopt;
   return read_record(s);
 }
 
 std::optional<JobRecord> JobStore::find_by_key(const std::string& idempotency_key) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?");
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?");
   s.bind(1, idempotency_key);
   if (!s.step()) return std::nullopt;
   return read_record(s);
@@ -162,8 +164,8 @@ std::optional<JobRecord> JobStore::find_by_key(const std::string& idempotency_ke
 
 std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, int limit,
                                       std::optional<std::int64_t> before_seq) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_, std::string("SELECT ") + kColumns +
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, std::string("SELECT ") + kColumns +
                        " FROM jobs WHERE (?1 IS NULL OR status = ?1) AND seq < ?2"
                        " ORDER BY seq DESC LIMIT ?3");
   s.bind_optional(1, status);
@@ -255,18 +257,18 @@ std::vector<std::string> JobStore::recover() {
 }
 
 std::map<std::string, std::int64_t> JobStore::count_by_status() {
-  std::lock_guard lock(mutex_);
+  std::lock_guard lock(read_mutex_);
   std::map<std::string, std::int64_t> counts{
       {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
-  Statement s(db_, "SELECT status, COUNT(*) FROM jobs GROUP BY status");
+  Statement s(read_db_, "SELECT status, COUNT(*) FROM jobs GROUP BY status");
   while (s.step()) counts[s.column_text(0)] = s.column_int(1);
   return counts;
 }
 
 std::optional<StoredTrace> JobStore::trace(const std::string& id,
                                            const std::vector<std::string>& channels) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_,
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_,
               "SELECT t.channel, t.data, j.samples FROM trace_channels t "
               "JOIN jobs j ON j.seq = t.job_seq WHERE j.id = ?");
   s.bind(1, id);
@@ -291,8 +293,8 @@ std::optional<StoredTrace> JobStore::trace(const std::string& id,
 }
 
 bool JobStore::healthy() {
-  std::lock_guard lock(mutex_);
-  Statement s(db_, "SELECT 1");
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, "SELECT 1");
   return s.step() && s.column_int(0) == 1;
 }
 

@@ -1,5 +1,6 @@
 #pragma once
-// Jobs and their traces in one SQLite file. Thread-safe: one connection behind a mutex.
+// Jobs, sweeps and traces in one SQLite file. Thread-safe: a writing and a reading connection,
+// each behind its own mutex.
 
 #include <cstdint>
 #include <map>
@@ -163,8 +164,13 @@ class JobStore {
 
  private:
   void migrate();
+  // Writes go through db_; reads through read_db_, a second connection, so that a GET never
+  // waits behind a worker writing a trace: in WAL mode a reader sees every committed
+  // transaction and does not block the writer.
   std::mutex mutex_;
   Database db_;
+  std::mutex read_mutex_;
+  Database read_db_;
 };
 
 }  // namespace smcsim::server

@@ -91,16 +91,16 @@ SweepRecord JobStore::insert_sweep(const SweepRecord& sweep,
 }
 
 std::optional<SweepRecord> JobStore::find_sweep(const std::string& id) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = ?");
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = ?");
   s.bind(1, id);
   if (!s.step()) return std::nullopt;
   return read_sweep(s);
 }
 
 std::optional<SweepRecord> JobStore::find_sweep_by_key(const std::string& idempotency_key) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_,
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_,
               std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE idempotency_key = ?");
   s.bind(1, idempotency_key);
   if (!s.step()) return std::nullopt;
@@ -108,8 +108,8 @@ std::optional<SweepRecord> JobStore::find_sweep_by_key(const std::string& idempo
 }
 
 std::vector<SweepRecord> JobStore::list_sweeps(int limit, std::optional<std::int64_t> before_seq) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_, std::string("SELECT ") + kSweepColumns +
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, std::string("SELECT ") + kSweepColumns +
                        " FROM sweeps WHERE seq < ? ORDER BY seq DESC LIMIT ?");
   s.bind(1, before_seq.value_or(INT64_MAX)).bind(2, static_cast<std::int64_t>(limit));
   std::vector<SweepRecord> out;
@@ -218,8 +218,8 @@ bool JobStore::remove_sweep(const std::string& sweep_id) {
 
 std::vector<PointRecord> JobStore::points(const std::string& sweep_id, std::int64_t from,
                                           std::int64_t limit) {
-  std::lock_guard lock(mutex_);
-  Statement s(db_, std::string("SELECT ") + kPointColumns +
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, std::string("SELECT ") + kPointColumns +
                        " FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq"
                        " WHERE w.id = ? AND p.n >= ? ORDER BY p.n LIMIT ?");
   s.bind(1, sweep_id).bind(2, from).bind(3, limit);
@@ -235,10 +235,10 @@ std::optional<PointRecord> JobStore::point(const std::string& sweep_id, std::int
 }
 
 std::map<std::string, std::int64_t> JobStore::point_counts(const std::string& sweep_id) {
-  std::lock_guard lock(mutex_);
+  std::lock_guard lock(read_mutex_);
   std::map<std::string, std::int64_t> counts{
       {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
-  Statement s(db_,
+  Statement s(read_db_,
               "SELECT p.status, COUNT(*) FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
               "WHERE w.id = ? GROUP BY p.status");
   s.bind(1, sweep_id);

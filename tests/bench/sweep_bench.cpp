@@ -13,6 +13,7 @@
 #include "log.hpp"
 #include "metrics.hpp"
 #include "store/job_store.hpp"
+#include "smcsim/simulator.hpp"
 #include "sweeps/sweep_spec.hpp"
 
 namespace {
@@ -57,5 +58,38 @@ void BM_SweepPoints(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * points);  // points per second
 }
 BENCHMARK(BM_SweepPoints)->Arg(1000)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+
+}  // namespace
+
+namespace {
+
+// Issue 7's end-to-end target needs storage well under the 2.75 ms a paper job simulates:
+// one job's insert, claim and finish with its 5001-sample trace (17 BLOBs, 680 kB).
+void BM_StoreJobWithTrace(benchmark::State& state) {
+  const smcsim::Result result = smcsim::simulate(smcsim::Scenario{});
+  char pattern[] = "/tmp/smcsim_bench_XXXXXX";
+  const std::string dir = mkdtemp(pattern);
+  {
+    JobStore store(dir + "/bench.db");
+    std::int64_t n = 0;
+    for (auto _ : state) {
+      char id[33];
+      std::snprintf(id, sizeof id, "%032lld", static_cast<long long>(n++));
+      store.insert(id, std::nullopt, "{}", std::nullopt, now_rfc3339());
+      store.claim(id, now_rfc3339());
+      JobOutcome outcome;
+      outcome.status = kSucceeded;
+      outcome.finished_at = now_rfc3339();
+      outcome.metrics = "{}";
+      outcome.trace = &result.trace;
+      store.finish(id, outcome);
+    }
+    state.SetItemsProcessed(state.iterations());
+    state.SetBytesProcessed(state.iterations() *
+                            static_cast<std::int64_t>(result.trace.size() * 17 * sizeof(double)));
+  }
+  std::filesystem::remove_all(dir);
+}
+BENCHMARK(BM_StoreJobWithTrace)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
