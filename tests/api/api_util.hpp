@@ -2,6 +2,7 @@
 // Job-level helpers for API tests over the harness.
 #include <nlohmann/json.hpp>
 
+#include <fstream>
 #include <set>
 #include <string>
 
@@ -16,6 +17,16 @@ inline const char* const kQuickJob =
 /// Hours of work: 2e6 control periods x 100 RK4 substeps. Tests cancel it.
 inline const char* const kLongJob =
     R"({"name": "long", "simulation": {"duration": 2000, "substeps": 100, "record_every": 1000}})";
+
+/// Resident memory of a process, KiB (VmRSS), or -1.
+inline long rss_kib(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+  }
+  return -1;
+}
 
 inline nlohmann::json body_json(const HttpResponse& r) {
   return nlohmann::json::parse(r.body, nullptr, /*allow_exceptions=*/false);

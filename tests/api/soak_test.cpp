@@ -12,15 +12,6 @@
 namespace smcsim::testing {
 namespace {
 
-long rss_kib(pid_t pid) {
-  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
-  }
-  return -1;
-}
-
 // 20 control periods: the cost is the HTTP, the store and the bookkeeping, which is where a
 // leak per job would be.
 const std::string kTinyJob =
