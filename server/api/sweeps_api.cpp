@@ -51,14 +51,11 @@ std::optional<Bounds> base_bounds(Services& s, const SweepSpec& spec) {
 
 std::string metric_param(const Request& request, const char* name) {
   const std::string value = request.query_param(name).value_or("");
-  if (std::find(metric_names().begin(), metric_names().end(), value) != metric_names().end()) {
-    return value;
-  }
-  std::string list;
-  for (const std::string& m : metric_names()) list += (list.empty() ? "" : ", ") + m;
-  throw ApiError(400, "",
-                 std::string(name) + " must be a metric name (" + list + "), got '" + value + "'",
-                 {{std::string("/") + name, "unknown metric '" + value + "'"}});
+  if (is_metric(value)) return value;
+  throw ApiError(
+      400, "",
+      std::string(name) + " must be a metric name (" + metric_list() + "), got '" + value + "'",
+      {{std::string("/") + name, "unknown metric '" + value + "'"}});
 }
 
 std::optional<double> metric_of(const PointRecord& p, const std::string& metric) {
@@ -363,21 +360,16 @@ Response get_point_trace(Services& s, const Request& request) {
     const Trace trace = simulate_point(run.job);
     StoredTrace out;
     out.samples = static_cast<std::int64_t>(trace.size());
-    for (std::size_t c = 0; c < kChannelCount; ++c) {
-      const std::string name(kChannelNames[c]);
-      if (channels.empty() || std::find(channels.begin(), channels.end(), name) != channels.end()) {
-        out.channels.emplace_back(name, trace.columns[c]);
+    // All channels, or those asked for in the order asked for (trace_answer checked the names).
+    if (channels.empty()) {
+      for (std::size_t c = 0; c < kChannelCount; ++c) {
+        out.channels.emplace_back(std::string(kChannelNames[c]), trace.columns[c]);
       }
     }
-    if (!channels.empty()) {
-      // In the order asked for.
-      std::vector<std::pair<std::string, std::vector<double>>> ordered;
-      for (const std::string& name : channels) {
-        for (auto& c : out.channels) {
-          if (c.first == name) ordered.push_back(std::move(c));
-        }
-      }
-      out.channels = std::move(ordered);
+    for (const std::string& name : channels) {
+      const auto c = static_cast<std::size_t>(
+          std::find(kChannelNames.begin(), kChannelNames.end(), name) - kChannelNames.begin());
+      out.channels.emplace_back(name, trace.columns[c]);
     }
     return std::optional<StoredTrace>(std::move(out));
   });
@@ -391,12 +383,9 @@ Response get_point_plot(Services& s, const Request& request) {
 Response get_sweep_plot(Services& s, const Request& request) {
   const SweepRecord r = find_sweep(s, request.param("id"));
   std::string metric = request.param("metric");
-  if (!metric.ends_with(".svg") ||
-      std::find(metric_names().begin(), metric_names().end(),
-                metric.substr(0, metric.size() - 4)) == metric_names().end()) {
-    std::string list;
-    for (const std::string& m : metric_names()) list += (list.empty() ? "" : ", ") + m;
-    throw ApiError(404, "", "no sweep plot '" + metric + "'; plots are {metric}.svg for " + list);
+  if (!metric.ends_with(".svg") || !is_metric(metric.substr(0, metric.size() - 4))) {
+    throw ApiError(404, "",
+                   "no sweep plot '" + metric + "'; plots are {metric}.svg for " + metric_list());
   }
   metric.resize(metric.size() - 4);
   const SweepSpec spec = spec_of(r);

@@ -151,6 +151,16 @@ const std::vector<std::string>& metric_names() {
   return kMetricNames;
 }
 
+bool is_metric(const std::string& name) {
+  return std::find(kMetricNames.begin(), kMetricNames.end(), name) != kMetricNames.end();
+}
+
+std::string metric_list() {
+  std::string list;
+  for (const std::string& m : kMetricNames) list += (list.empty() ? "" : ", ") + m;
+  return list;
+}
+
 std::int64_t SweepSpec::total_points() const {
   switch (mode) {
     case SweepMode::kGrid: {
@@ -359,12 +369,8 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
     spec.hi = (*range)[1].get<double>();
     if (!(spec.lo < spec.hi)) value_error("/range", "needs lo < hi");
     const auto metric = body.find("metric");
-    if (metric == body.end() || !metric->is_string() ||
-        std::find(kMetricNames.begin(), kMetricNames.end(), metric->get<std::string>()) ==
-            kMetricNames.end()) {
-      std::string list;
-      for (const std::string& m : kMetricNames) list += (list.empty() ? "" : ", ") + m;
-      shape_error("/metric", "must be one of " + list);
+    if (metric == body.end() || !metric->is_string() || !is_metric(metric->get<std::string>())) {
+      shape_error("/metric", "must be one of " + metric_list());
     }
     spec.metric = metric->get<std::string>();
     spec.target = number_at(body, "target", "/target");

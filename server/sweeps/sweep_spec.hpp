@@ -100,5 +100,9 @@ SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> 
 
 /// Names of the metrics a sweep can search on or plot (the keys of a job's "metrics").
 const std::vector<std::string>& metric_names();
+/// Whether `name` is one of metric_names().
+bool is_metric(const std::string& name);
+/// metric_names() joined with ", ", for error messages.
+std::string metric_list();
 
 }  // namespace smcsim::server

@@ -137,6 +137,12 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
       http(port(), "GET", "/v1/sweeps/" + id + "/points/" + n + "/plots/dashboard.svg");
   ASSERT_EQ(dashboard.status, 200);
   expect_valid_svg(dashboard.body, "point dashboard");
+  // Channels in the order asked for, as for a job's trace.
+  const HttpResponse some = http(
+      port(), "GET", "/v1/sweeps/" + id + "/points/" + n + "/trace?format=csv&channels=tau1,t");
+  ASSERT_EQ(some.status, 200);
+  EXPECT_EQ(some.body.substr(0, some.body.find('\n')), "tau1,t");
+  EXPECT_EQ(std::count(some.body.begin(), some.body.end(), '\n'), 502);  // header + 501 samples
   EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/points/99/trace").status, 404);
 
   // Two parameters: a heatmap.
