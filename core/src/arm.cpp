@@ -4,6 +4,7 @@
 #include <string>
 
 #include "smcsim/errors.hpp"
+#include "smcsim/trig.hpp"
 
 namespace smcsim {
 namespace {
@@ -37,7 +38,7 @@ ArmModel with_payload(const ArmModel& model, double payload) {
 
 Eigen::Matrix2d mass_matrix(const ArmModel& model, const Eigen::Vector2d& q) {
   const double m22 = model.l2 * model.l2 * model.m2;
-  const double m12 = m22 + model.l1 * model.l2 * model.m2 * std::cos(q[1]);
+  const double m12 = m22 + model.l1 * model.l2 * model.m2 * sin_cos(q[1]).cos;
   const double m11 = model.l1 * model.l1 * (model.m1 + model.m2) + 2.0 * m12 - m22;
   Eigen::Matrix2d m;
   m << m11, m12, m12, m22;
@@ -46,20 +47,21 @@ Eigen::Matrix2d mass_matrix(const ArmModel& model, const Eigen::Vector2d& q) {
 
 Eigen::Matrix2d coriolis_matrix(const ArmModel& model, const Eigen::Vector2d& q,
                                 const Eigen::Vector2d& dq) {
-  const double h = model.l1 * model.l2 * model.m2 * std::sin(q[1]);
+  const double h = model.l1 * model.l2 * model.m2 * sin_cos(q[1]).sin;
   Eigen::Matrix2d vm;
   vm << -h * dq[1], -h * (dq[0] + dq[1]), h * dq[0], 0.0;
   return vm;
 }
 
 Eigen::Vector2d bias(const ArmModel& model, const Eigen::Vector2d& q, const Eigen::Vector2d& dq) {
-  const double h = model.l1 * model.l2 * model.m2 * std::sin(q[1]);
+  const double h = model.l1 * model.l2 * model.m2 * sin_cos(q[1]).sin;
   return {-h * (2.0 * dq[0] * dq[1] + dq[1] * dq[1]), h * dq[0] * dq[0]};
 }
 
 Eigen::Vector2d forward_dynamics(const ArmModel& model, const Eigen::Vector2d& q,
                                  const Eigen::Vector2d& dq, const Eigen::Vector2d& tau) {
-  return forward_dynamics(model, ElbowTrig{std::cos(q[1]), std::sin(q[1])}, dq, tau);
+  const SinCos trig = sin_cos(q[1]);
+  return forward_dynamics(model, ElbowTrig{trig.cos, trig.sin}, dq, tau);
 }
 
 double kinetic_energy(const ArmModel& model, const Eigen::Vector2d& q, const Eigen::Vector2d& dq) {

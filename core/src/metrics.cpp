@@ -24,10 +24,16 @@ Metrics compute_metrics(const Trace& trace, double reach_threshold) {
     const double e2 = qd2[k] - q2[k];
     joint_sq += e1 * e1 + e2 * e2;
     m.max_joint_error = std::max({m.max_joint_error, std::abs(e1), std::abs(e2)});
-    const double ee = std::hypot(xd[k] - x[k], yd[k] - y[k]);
-    ee_sq += ee * ee;
-    m.max_ee_error = std::max(m.max_ee_error, ee);
-    if (!m.reaching_time && std::hypot(s1[k], s2[k]) <= reach_threshold) m.reaching_time = t[k];
+    // Squares, not std::hypot: the values are bounded (tip within l1 + l2, |dq| below
+    // kMaxJointSpeed), so nothing overflows, and hypot was 2 % of the paper scenario.
+    const double dx = xd[k] - x[k];
+    const double dy = yd[k] - y[k];
+    const double ee2 = dx * dx + dy * dy;
+    ee_sq += ee2;
+    m.max_ee_error = std::max(m.max_ee_error, std::sqrt(ee2));
+    if (!m.reaching_time && std::sqrt(s1[k] * s1[k] + s2[k] * s2[k]) <= reach_threshold) {
+      m.reaching_time = t[k];
+    }
     m.max_abs_tau = std::max({m.max_abs_tau, std::abs(tau1[k]), std::abs(tau2[k])});
     if (k + 1 < n) {
       m.control_energy += (tau1[k] * tau1[k] + tau2[k] * tau2[k]) * (t[k + 1] - t[k]);

@@ -8,11 +8,14 @@
 #include "smcsim/errors.hpp"
 #include "smcsim/integrator.hpp"
 #include "smcsim/kinematics.hpp"
+#include "smcsim/trig.hpp"
 
 namespace smcsim {
 namespace {
 
 using State = Eigen::Matrix<double, 4, 1>;
+// (q1, q2, dq1, dq2, cos q2, sin q2) inside a hold interval.
+using PlantState = Eigen::Matrix<double, 6, 1>;
 
 void require_finite(const Eigen::Vector2d& v, const std::string& path) {
   for (Eigen::Index i = 0; i < 2; ++i) {
@@ -42,7 +45,7 @@ void append(Trace& trace, double t, const State& x, const DesiredState& d, const
 Eigen::Vector2d disturbance_torque(const Disturbance& disturbance, double t) {
   if (disturbance.frequency == 0.0) return disturbance.constant;
   return disturbance.constant +
-         disturbance.amplitude * std::sin(2.0 * std::numbers::pi * disturbance.frequency * t);
+         disturbance.amplitude * sin_cos(2.0 * std::numbers::pi * disturbance.frequency * t).sin;
 }
 
 std::int64_t Scenario::control_steps() const {
@@ -156,9 +159,8 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
       break;
     }
     if (k > 0) {
-      const double previous_qd1 = d.q[0];
-      d = desired_state(nominal, scenario.trajectory, t);
-      d.q[0] = unwrap_angle(d.q[0], previous_qd1);
+      // q_d1 on the previous sample's branch: continuous where atan2 wraps at ±π.
+      d = desired_state(nominal, scenario.trajectory, t, d.q[0]);
     }
     const ControlOutput u = control(scenario.controller, nominal, controller_state, q, dq, d, ts);
     const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario.torque_limit);
@@ -172,18 +174,29 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
       result.message = "canceled at t = " + format_number(t) + " s";
       break;
     }
+    // The plant's state carries (cos q2, sin q2) beside q and dq and integrates it with them,
+    // d/dt (cos q2, sin q2) = (-sin q2, cos q2) dq2, so no RK4 stage evaluates a sine: in the
+    // step loop's dependency chain each stage used to wait for one (2.72 -> 2.30 ms on the
+    // paper scenario). It is set from q2 at every control instant, so its round-off cannot
+    // drift; against a loop with std::sin/cos in every stage, q differs by 2.2e-16 rad over
+    // the paper scenario (Simulator.MatchesAStraightforwardReferenceLoopForASmoothLaw).
     // always_inline: GCC otherwise keeps the lambda out of line in rk4_step and every stage
-    // returns its derivative through memory. With the inline forward_dynamics this took the
-    // paper scenario from 3.07 ms to 2.75 ms (BM_PaperScenarioServerHeap).
-    const auto rhs = [&](double time, const State& s) __attribute__((always_inline)) -> State {
+    // returns its derivative through memory (3.07 -> 2.75 ms).
+    const auto rhs = [&](double time, const PlantState& s) __attribute__((always_inline))
+                         -> PlantState {
       Eigen::Vector2d applied = tau;
       if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
-      State dx;
-      dx << s.tail<2>(),
-          forward_dynamics(plant, ElbowTrig{std::cos(s[1]), std::sin(s[1])}, s.tail<2>(), applied);
+      const Eigen::Vector2d dq_s = s.segment<2>(2);
+      PlantState dx;
+      dx << dq_s, forward_dynamics(plant, ElbowTrig{s[4], s[5]}, dq_s, applied),
+          -s[5] * dq_s[1], s[4] * dq_s[1];
       return dx;
     };
-    for (int i = 0; i < o.substeps; ++i) x = rk4_step(rhs, t + i * h, x, h);
+    const SinCos elbow = sin_cos(x[1]);
+    PlantState p;
+    p << x, elbow.cos, elbow.sin;
+    for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
+    x = p.head<4>();
   }
   if (hook && result.outcome == Outcome::kSucceeded) hook(1.0);
   result.metrics = compute_metrics(result.trace, o.reach_threshold);

@@ -10,6 +10,7 @@
 
 #include "overloaded.hpp"
 #include "smcsim/errors.hpp"
+#include "smcsim/trig.hpp"
 
 namespace smcsim {
 namespace {
@@ -83,8 +84,8 @@ PathProgress cycloidal_progress(double t, double period) {
   constexpr double kTwoPi = 2.0 * std::numbers::pi;
   const double w = kTwoPi / period;
   const double phase = w * t;
-  return {(phase - std::sin(phase)) / kTwoPi, (1.0 - std::cos(phase)) / period,
-          w * std::sin(phase) / period};
+  const SinCos trig = sin_cos(phase);
+  return {(phase - trig.sin) / kTwoPi, (1.0 - trig.cos) / period, w * trig.sin / period};
 }
 
 double motion_time(const Trajectory& trajectory) {
@@ -121,8 +122,9 @@ void cartesian_target(const Trajectory& trajectory, double t, Eigen::Vector2d& x
             const double psi = kTwoPi * s.value;
             const double dpsi = kTwoPi * s.rate;
             const double ddpsi = kTwoPi * s.accel;
-            const double cp = std::cos(psi);
-            const double sp = std::sin(psi);
+            const SinCos trig = sin_cos(psi);
+            const double cp = trig.cos;
+            const double sp = trig.sin;
             const double r = c.radius;
             x = {c.center[0] + r * cp, c.center[1] - r * sp};
             dx = {-r * sp * dpsi, -r * cp * dpsi};
@@ -138,15 +140,10 @@ void cartesian_target(const Trajectory& trajectory, double t, Eigen::Vector2d& x
       trajectory);
 }
 
-double unwrap_angle(double angle, double reference) {
-  constexpr double kTwoPi = 2.0 * std::numbers::pi;
-  return angle + kTwoPi * std::round((reference - angle) / kTwoPi);
-}
+namespace {
 
-DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t) {
-  DesiredState d;
-  cartesian_target(trajectory, t, d.x, d.dx, d.ddx);
-  const JointSolution ik = solve_inverse_kinematics(model, d.x, elbow_of(trajectory));
+// The joint side of a desired state, from its Cartesian target and inverse kinematics.
+DesiredState joint_targets(const ArmModel& model, DesiredState d, const JointSolution& ik) {
   d.q = ik.q;
   // Exact joint rates through the Jacobian, never finite differences of IK.
   const LinkAngles& angles = ik.angles;
@@ -154,6 +151,22 @@ DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, 
   d.dq = j_inv * d.dx;
   d.ddq = j_inv * (d.ddx - jacobian_dot(model, angles, d.dq) * d.dq);
   return d;
+}
+
+}  // namespace
+
+DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t) {
+  DesiredState d;
+  cartesian_target(trajectory, t, d.x, d.dx, d.ddx);
+  return joint_targets(model, d, solve_inverse_kinematics(model, d.x, elbow_of(trajectory)));
+}
+
+DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t,
+                           double qd1_reference) {
+  DesiredState d;
+  cartesian_target(trajectory, t, d.x, d.dx, d.ddx);
+  return joint_targets(
+      model, d, solve_inverse_kinematics(model, d.x, elbow_of(trajectory), qd1_reference));
 }
 
 void check_reachable(const ArmModel& model, const Trajectory& trajectory) {

@@ -9,6 +9,7 @@ smcsim_add_suite(smcsim_core_tests
     purity_test.cpp
     simulator_test.cpp
     trajectory_test.cpp
+    trig_test.cpp
   LIBS smcsim::core)
 target_compile_definitions(smcsim_core_tests PRIVATE
   SMCSIM_CORE_DIR="${PROJECT_SOURCE_DIR}/core")

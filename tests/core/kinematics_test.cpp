@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "smcsim/errors.hpp"
@@ -45,6 +46,29 @@ TEST(Kinematics, ForwardThenInverseReturnsTheAnglesOnTheirBranch) {
     // Compare as angles (modulo 2π).
     EXPECT_NEAR(std::remainder(back[0] - q[0], 2 * M_PI), 0.0, 1e-9);
     EXPECT_NEAR(std::remainder(back[1] - q[1], 2 * M_PI), 0.0, 1e-9);
+  }
+}
+
+TEST(Kinematics, InverseWithAReferenceIsTheNotesFormulaOnTheNearestBranch) {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> radius(0.55, 1.85);
+  std::uniform_real_distribution<double> angle(-3.1, 3.1);
+  std::uniform_int_distribution<int> turns(-3, 3);
+  for (int i = 0; i < 500; ++i) {
+    const double a = angle(rng);
+    const Eigen::Vector2d p = radius(rng) * Eigen::Vector2d(std::cos(a), std::sin(a));
+    for (const Elbow elbow : {Elbow::kDown, Elbow::kUp}) {
+      const JointSolution notes = solve_inverse_kinematics(kArm, p, elbow);
+      // A reference within 3 rad of a branch 2πk away picks that branch.
+      const double branch = notes.q[0] + 2.0 * std::numbers::pi * turns(rng);
+      const double reference = branch + angle(rng);
+      const JointSolution near = solve_inverse_kinematics(kArm, p, elbow, reference);
+      // atan2 of (sin q1, cos q1) against the difference of two atan2: a few ulps of 2π·4.
+      EXPECT_NEAR(near.q[0], branch, 1e-14);
+      EXPECT_EQ(near.q[1], notes.q[1]);
+      EXPECT_EQ(near.angles.c1, notes.angles.c1);
+      EXPECT_EQ(near.angles.s12, notes.angles.s12);
+    }
   }
 }
 

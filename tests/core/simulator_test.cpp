@@ -79,8 +79,11 @@ TEST(Simulator, SampleHoldsTheStateAtTkAndTheTorqueAppliedFromTk) {
     const double t = r.trace[Channel::kT][k];
     const Eigen::Vector2d q(r.trace[Channel::kQ1][k], r.trace[Channel::kQ2][k]);
     const Eigen::Vector2d dq(r.trace[Channel::kDq1][k], r.trace[Channel::kDq2][k]);
-    const ControlOutput u =
-        control(s.controller, s.robot, state, q, dq, desired_state(s.robot, s.trajectory, t), 1e-3);
+    // The simulator starts from the notes' q_d(0), then follows q_d1 from sample to sample
+    // (desired_state with a reference).
+    const DesiredState d = k == 0 ? desired_state(s.robot, s.trajectory, t)
+                                  : desired_state(s.robot, s.trajectory, t, r.trace[Channel::kQd1][k]);
+    const ControlOutput u = control(s.controller, s.robot, state, q, dq, d, 1e-3);
     EXPECT_DOUBLE_EQ(u.tau[0], r.trace[Channel::kTau1][k]) << "k = " << k;
     EXPECT_DOUBLE_EQ(u.tau[1], r.trace[Channel::kTau2][k]) << "k = " << k;
   }
@@ -244,8 +247,9 @@ namespace smcsim {
 namespace {
 
 TEST(Simulator, MatchesAStraightforwardReferenceLoopForASmoothLaw) {
-  // An independent re-implementation: ZOH, RK4 with std::sin/cos in every stage, q_d from
-  // desired_state. Computed torque is smooth, so the two agree to round-off growth only.
+  // An independent re-implementation: ZOH, RK4 on (q, dq) with std::sin/cos in every stage
+  // (the simulator carries cos q2 and sin q2 in its state instead), q_d from desired_state.
+  // Computed torque is smooth, so the two agree to round-off growth only.
   Scenario s;
   s.controller = ComputedTorque{};
   s.simulation.q0 = Eigen::Vector2d(0.3, 0.7);  // start off the path: a real transient
@@ -272,7 +276,7 @@ TEST(Simulator, MatchesAStraightforwardReferenceLoopForASmoothLaw) {
     };
     for (int i = 0; i < s.simulation.substeps; ++i) x = rk4_step(f, t + i * h, x, h);
   }
-  EXPECT_LT(worst, 1e-10);  // measured ~1e-14; both are exact to round-off
+  EXPECT_LT(worst, 1e-10);  // measured 2.2e-16; both are exact to round-off
 }
 
 TEST(Simulator, FollowsAPathAcrossTheNegativeXAxisWithoutAJumpInQd1) {

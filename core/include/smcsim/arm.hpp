@@ -55,12 +55,18 @@ inline Eigen::Vector2d forward_dynamics(const ArmModel& model, const ElbowTrig& 
   const double m22 = model.l2 * model.l2 * model.m2;
   const double m12 = m22 + l1l2m2 * trig.cos_q2;
   const double m11 = model.l1 * model.l1 * (model.m1 + model.m2) + 2.0 * m12 - m22;
-  const double h = l1l2m2 * trig.sin_q2;
-  const double r0 = tau[0] + h * (2.0 * dq[0] * dq[1] + dq[1] * dq[1]) - model.friction[0] * dq[0];
-  const double r1 = tau[1] - h * dq[0] * dq[0] - model.friction[1] * dq[1];
+  // M⁻¹ first: it depends on q2 only, so in an RK4 stage it is ready before the rates are,
+  // and the chain from dq to q'' is two products and a sum.
   // det M = l1² l2² m2 (m1 + m2 sin² q2) > 0 for positive masses and lengths.
   const double inv_det = 1.0 / (m11 * m22 - m12 * m12);
-  return {(m22 * r0 - m12 * r1) * inv_det, (m11 * r1 - m12 * r0) * inv_det};
+  const double a11 = m22 * inv_det;
+  const double a12 = -m12 * inv_det;
+  const double a22 = m11 * inv_det;
+  const double h = l1l2m2 * trig.sin_q2;
+  // tau - N - F dq, with N = [-h dq2 (2 dq1 + dq2), h dq1²].
+  const double r0 = (tau[0] - model.friction[0] * dq[0]) + (h * dq[1]) * (2.0 * dq[0] + dq[1]);
+  const double r1 = (tau[1] - model.friction[1] * dq[1]) - (h * dq[0]) * dq[0];
+  return {a11 * r0 + a12 * r1, a12 * r0 + a22 * r1};
 }
 
 /// ½ dqᵀ M(q) dq, J. Conserved when tau = 0 and F = 0.

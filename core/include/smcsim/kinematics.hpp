@@ -48,4 +48,14 @@ struct JointSolution {
 JointSolution solve_inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p,
                                        Elbow elbow);
 
+/// angle + 2πk for the integer k that puts it closest to `reference`, rad: keeps q_d1
+/// continuous where atan2 wraps at ±π (a path crossing the negative x axis).
+double unwrap_angle(double angle, double reference);
+
+/// solve_inverse_kinematics() with q1 taken on the branch nearest `q1_reference` (rad):
+/// q1 = atan2(sin q1, cos q1) + 2πk, equal to the formula above modulo 2π. For following a
+/// path sample by sample, where the previous sample's q1 is the reference: one atan2 fewer.
+JointSolution solve_inverse_kinematics(const ArmModel& model, const Eigen::Vector2d& p,
+                                       Elbow elbow, double q1_reference);
+
 }  // namespace smcsim

@@ -61,13 +61,15 @@ void validate(const Trajectory& trajectory);
 void cartesian_target(const Trajectory& trajectory, double t, Eigen::Vector2d& x,
                       Eigen::Vector2d& dx, Eigen::Vector2d& ddx);
 
-/// angle + 2πk for the integer k that puts it closest to `reference`, rad: keeps q_d1
-/// continuous where atan2 wraps at ±π (a path crossing the negative x axis).
-double unwrap_angle(double angle, double reference);
-
 /// Desired state at t; throws KinematicsError where the path is not regularly reachable.
 /// q_d1 is in (-2π, 2π): see unwrap_angle() to follow it continuously.
 DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t);
+
+/// desired_state() with q_d1 on the branch nearest `qd1_reference` (rad), the previous
+/// sample's when following the path: continuous across the atan2 wrap and one atan2 cheaper
+/// (solve_inverse_kinematics with a reference). The simulator calls this once per period.
+DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t,
+                           double qd1_reference);
 
 /// Margin kept from both edges of the reachable annulus, as a fraction of l1 + l2: close to
 /// the edges J is near-singular and q_d' = J⁻¹ x_d' grows without bound.
