@@ -6,6 +6,7 @@ add_library(smcsim_core
   src/kinematics.cpp
   src/metrics.cpp
   src/simulator.cpp
+  src/trace.cpp
   src/trajectory.cpp
 )
 add_library(smcsim::core ALIAS smcsim_core)

@@ -34,10 +34,8 @@ void require_nonnegative(const Eigen::Vector2d& v, const std::string& path) {
 
 void append(Trace& trace, double t, const State& x, const DesiredState& d, const ControlOutput& u,
             const Eigen::Vector2d& tau, const Eigen::Vector2d& tip) {
-  const double row[kChannelCount] = {t,      x[0],    x[1],    x[2],   x[3],   d.q[0],
-                                     d.q[1], d.dq[0], d.dq[1], u.s[0], u.s[1], tau[0],
-                                     tau[1], tip[0],  tip[1],  d.x[0], d.x[1]};
-  for (std::size_t c = 0; c < kChannelCount; ++c) trace.columns[c].push_back(row[c]);
+  trace.push_back({t, x[0], x[1], x[2], x[3], d.q[0], d.q[1], d.dq[0], d.dq[1], u.s[0], u.s[1],
+                   tau[0], tau[1], tip[0], tip[1], d.x[0], d.x[1]});
 }
 
 }  // namespace

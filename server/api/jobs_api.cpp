@@ -170,11 +170,11 @@ Response get_trace(Services& s, const Request& request) {
 Trace load_trace(Services& s, const JobRecord& job) {
   std::optional<StoredTrace> stored = s.store.trace(job.id, {});
   if (!stored) throw ApiError(404, "", "job " + job.id + " has no stored trace");
-  Trace trace;
+  std::array<std::vector<double>, kChannelCount> columns;
   for (std::size_t c = 0; c < kChannelCount; ++c) {
-    trace.columns[c] = std::move(stored->channels[c].second);
+    columns[c] = std::move(stored->channels[c].second);
   }
-  return trace;
+  return Trace::from_columns(columns);
 }
 
 Response get_plot(Services& s, const Request& request) {

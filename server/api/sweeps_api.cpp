@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <span>
 
 #include <nlohmann/json.hpp>
 
@@ -363,13 +364,16 @@ Response get_point_trace(Services& s, const Request& request) {
     // All channels, or those asked for in the order asked for (trace_answer checked the names).
     if (channels.empty()) {
       for (std::size_t c = 0; c < kChannelCount; ++c) {
-        out.channels.emplace_back(std::string(kChannelNames[c]), trace.columns[c]);
+        const std::span<const double> column = trace.column(c);
+        out.channels.emplace_back(std::string(kChannelNames[c]),
+                                  std::vector<double>(column.begin(), column.end()));
       }
     }
     for (const std::string& name : channels) {
       const auto c = static_cast<std::size_t>(
           std::find(kChannelNames.begin(), kChannelNames.end(), name) - kChannelNames.begin());
-      out.channels.emplace_back(name, trace.columns[c]);
+      const std::span<const double> column = trace.column(c);
+      out.channels.emplace_back(name, std::vector<double>(column.begin(), column.end()));
     }
     return std::optional<StoredTrace>(std::move(out));
   });

@@ -1,6 +1,7 @@
 #include "store/job_store.hpp"
 
 #include <cstring>
+#include <span>
 
 namespace smcsim::server {
 namespace {
@@ -226,7 +227,7 @@ void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
                   "INSERT OR REPLACE INTO trace_channels (job_seq, channel, data) "
                   "VALUES (?, ?, ?)");
     for (std::size_t c = 0; c < kChannelCount; ++c) {
-      const std::vector<double>& column = outcome.trace->columns[c];
+      const std::span<const double> column = outcome.trace->column(c);
       put.reset();
       put.bind(1, seq).bind(2, std::string_view(kChannelNames[c]));
       put.bind_blob(3, column.data(), column.size() * sizeof(double));

@@ -8,6 +8,7 @@ smcsim_add_suite(smcsim_core_tests
     metrics_test.cpp
     purity_test.cpp
     simulator_test.cpp
+    trace_test.cpp
     trajectory_test.cpp
     trig_test.cpp
   LIBS smcsim::core)

@@ -2,16 +2,18 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <vector>
 
 namespace smcsim {
 namespace {
 
 Trace three_samples() {
   // t = 0, 0.5, 1; joint errors (0.1, 0), (0, -0.2), (0, 0); tip errors 0.3, 0, 0.4 m.
-  Trace tr;
+  std::array<std::vector<double>, kChannelCount> columns;
   const auto set = [&](Channel c, std::vector<double> v) {
-    tr.columns[static_cast<std::size_t>(c)] = std::move(v);
+    columns[static_cast<std::size_t>(c)] = std::move(v);
   };
   set(Channel::kT, {0.0, 0.5, 1.0});
   set(Channel::kQ1, {0.9, 1.0, 1.0});
@@ -30,7 +32,7 @@ Trace three_samples() {
   set(Channel::kY, {0.0, 0.0, 0.0});
   set(Channel::kXd, {1.3, 1.0, 1.0});
   set(Channel::kYd, {0.0, 0.0, 0.4});
-  return tr;
+  return Trace::from_columns(columns);
 }
 
 TEST(Metrics, HandComputedValues) {

@@ -11,9 +11,9 @@
 namespace {
 
 const std::set<std::string> kAllowedSystemHeaders = {
-    "algorithm", "array",   "charconv", "cmath",      "cstddef",   "cstdint", "functional",
-    "limits",    "numbers", "optional", "span",       "stdexcept", "string",  "string_view",
-    "utility",   "variant", "vector",   "Eigen/Core", "Eigen/LU",
+    "algorithm", "array",   "charconv", "cmath",      "cstddef",   "cstdint",  "cstring",
+    "functional", "limits", "memory",   "numbers",    "optional",  "span",     "stdexcept",
+    "string",    "string_view", "utility", "variant",  "vector",    "Eigen/Core", "Eigen/LU",
 };
 
 TEST(CorePurity, IncludesOnlyEigenAndNonIoStandardHeaders) {

@@ -107,7 +107,7 @@ TEST(Simulator, StartsOnTheDesiredStateByDefaultAndFromTheGivenOneOtherwise) {
 TEST(Simulator, IsDeterministic) {
   const Result a = simulate(paper());
   const Result b = simulate(paper());
-  for (std::size_t c = 0; c < kChannelCount; ++c) EXPECT_EQ(a.trace.columns[c], b.trace.columns[c]);
+  EXPECT_TRUE(a.trace == b.trace);  // bit for bit
 }
 
 TEST(Simulator, RecordEveryThinsTheTraceAndKeepsTheLastInstant) {
@@ -205,8 +205,8 @@ TEST(Simulator, DivergenceEndsTheRunWithAMessageAndNoNonFiniteSample) {
   const Result r = simulate(s);
   EXPECT_EQ(r.outcome, Outcome::kDiverged);
   EXPECT_NE(r.message.find("diverged"), std::string::npos);
-  for (const auto& column : r.trace.columns) {
-    for (const double v : column) ASSERT_TRUE(std::isfinite(v));
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    for (const double v : r.trace.column(c)) ASSERT_TRUE(std::isfinite(v)) << kChannelNames[c];
   }
 }
 

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <set>
 
@@ -127,7 +128,8 @@ TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
   ASSERT_EQ(all->channels.size(), kChannelCount);
   for (std::size_t c = 0; c < kChannelCount; ++c) {
     EXPECT_EQ(all->channels[c].first, kChannelNames[c]);
-    EXPECT_EQ(all->channels[c].second, result.trace.columns[c]);  // bit-exact round trip
+    EXPECT_TRUE(std::ranges::equal(all->channels[c].second, result.trace.column(c)))
+        << kChannelNames[c];  // bit-exact round trip
   }
   const auto some = store.trace("paper", {"tau2", "t"});
   ASSERT_EQ(some->channels.size(), 2u);

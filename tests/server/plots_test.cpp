@@ -80,8 +80,9 @@ TEST(Plots, DivergedConstantAndEmptyTracesStillRender) {
   wild.controller = ComputedTorque{{1e9, 1e9}, {1e5, 1e5}};  // unstable at Ts = 1 ms
   const Result diverged = simulate(wild);
   ASSERT_EQ(diverged.outcome, Outcome::kDiverged);
-  Trace constant;
-  for (auto& column : constant.columns) column.assign(50, 0.25);
+  std::array<std::vector<double>, kChannelCount> columns;
+  for (auto& column : columns) column.assign(50, 0.25);
+  const Trace constant = Trace::from_columns(columns);
   const Trace empty;
   for (const Trace* trace : std::vector<const Trace*>{&diverged.trace, &constant, &empty}) {
     for (const std::string_view kind : kPlotKinds) {

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cstddef>
+#include <memory>
 #include <span>
 #include <string_view>
 #include <vector>
@@ -34,18 +35,63 @@ inline constexpr std::array<std::string_view, kChannelCount> kChannelNames = {
     "t",  "q1", "q2",   "dq1",  "dq2", "qd1", "qd2", "dqd1", "dqd2",
     "s1", "s2", "tau1", "tau2", "x",   "y",   "xd",  "yd"};
 
-/// Sampled signals, one column per channel, all of the same length. The sample at t_k holds
-/// the state at t_k and the torque applied from t_k on (zero-order hold).
-struct Trace {
-  std::array<std::vector<double>, kChannelCount> columns;
+/// One sample: a value per channel, in Channel order.
+using Sample = std::array<double, kChannelCount>;
 
-  [[nodiscard]] std::size_t size() const { return columns[0].size(); }
+/// Sampled signals: kChannelCount channels of the same length. The sample at t_k holds the
+/// state at t_k and the torque applied from t_k on (zero-order hold).
+///
+/// Stored channel by channel in one block, not one allocation per channel: glibc returns a
+/// freed block of this size to the kernel only past its (adaptive) trim threshold, so a process
+/// that simulates again reuses the pages; with 17 separate 40 kB columns it trimmed and
+/// page-faulted them in again on every run (0.28 ms of the paper scenario's 2.07 ms).
+class Trace {
+ public:
+  Trace() = default;
+  /// Empty, with room for `capacity` samples before push_back reallocates.
+  explicit Trace(std::size_t capacity);
+  /// From whole columns in Channel order; throws std::invalid_argument unless all have the
+  /// same length.
+  static Trace from_columns(const std::array<std::vector<double>, kChannelCount>& columns);
+
+  Trace(const Trace& other);
+  Trace& operator=(const Trace& other);
+  Trace(Trace&& other) noexcept;
+  Trace& operator=(Trace&& other) noexcept;
+  ~Trace() = default;
+
+  [[nodiscard]] std::size_t size() const { return size_; }
+  [[nodiscard]] bool empty() const { return size_ == 0; }
+  [[nodiscard]] std::size_t capacity() const { return capacity_; }
+
+  /// Channel c's samples, oldest first.
   [[nodiscard]] std::span<const double> operator[](Channel c) const {
-    return columns[static_cast<std::size_t>(c)];
+    return column(static_cast<std::size_t>(c));
   }
-  void reserve(std::size_t n) {
-    for (auto& column : columns) column.reserve(n);
+  /// The same by index into kChannelNames.
+  [[nodiscard]] std::span<const double> column(std::size_t c) const {
+    return {data_.get() + c * capacity_, size_};
   }
+
+  /// Appends one sample; doubles the capacity when full. No allocation while size() <
+  /// capacity(), so the simulator's step loop, which sizes the trace first, never allocates.
+  void push_back(const Sample& sample) {
+    if (size_ == capacity_) reserve(capacity_ == 0 ? 16 : 2 * capacity_);
+    double* at = data_.get() + size_;
+    for (std::size_t c = 0; c < kChannelCount; ++c) at[c * capacity_] = sample[c];
+    ++size_;
+  }
+  /// Room for at least n samples; keeps the samples.
+  void reserve(std::size_t n);
+
+  /// Same samples, bit for bit (so -0.0 differs from 0.0 and a NaN equals itself).
+  friend bool operator==(const Trace& a, const Trace& b);
+
+ private:
+  // Channel c's samples are data_[c * capacity_ + k] for k < size_.
+  std::unique_ptr<double[]> data_;
+  std::size_t capacity_ = 0;
+  std::size_t size_ = 0;
 };
 
 }  // namespace smcsim

@@ -1,0 +1,80 @@
+#include "smcsim/trace.hpp"
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+namespace smcsim {
+
+Trace::Trace(std::size_t capacity) {
+  reserve(capacity);
+}
+
+Trace Trace::from_columns(const std::array<std::vector<double>, kChannelCount>& columns) {
+  const std::size_t n = columns[0].size();
+  for (std::size_t c = 1; c < kChannelCount; ++c) {
+    if (columns[c].size() != n) {
+      throw std::invalid_argument("trace column " + std::string(kChannelNames[c]) + " has " +
+                                  std::to_string(columns[c].size()) + " samples, column t has " +
+                                  std::to_string(n));
+    }
+  }
+  Trace trace(n);
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    std::copy(columns[c].begin(), columns[c].end(), trace.data_.get() + c * trace.capacity_);
+  }
+  trace.size_ = n;
+  return trace;
+}
+
+Trace::Trace(const Trace& other) : Trace(other.size_) {
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    const std::span<const double> from = other.column(c);
+    std::copy(from.begin(), from.end(), data_.get() + c * capacity_);
+  }
+  size_ = other.size_;
+}
+
+Trace& Trace::operator=(const Trace& other) {
+  if (this != &other) *this = Trace(other);
+  return *this;
+}
+
+Trace::Trace(Trace&& other) noexcept
+    : data_(std::move(other.data_)),
+      capacity_(std::exchange(other.capacity_, 0)),
+      size_(std::exchange(other.size_, 0)) {}
+
+Trace& Trace::operator=(Trace&& other) noexcept {
+  data_ = std::move(other.data_);
+  capacity_ = std::exchange(other.capacity_, 0);
+  size_ = std::exchange(other.size_, 0);
+  return *this;
+}
+
+void Trace::reserve(std::size_t n) {
+  if (n <= capacity_) return;
+  // for_overwrite: every sample is written before it is read, so no need to zero 17 n doubles.
+  auto data = std::make_unique_for_overwrite<double[]>(kChannelCount * n);
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    const std::span<const double> from = column(c);
+    std::copy(from.begin(), from.end(), data.get() + c * n);
+  }
+  data_ = std::move(data);
+  capacity_ = n;
+}
+
+bool operator==(const Trace& a, const Trace& b) {
+  if (a.size_ != b.size_) return false;
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    if (a.size_ > 0 && std::memcmp(a.column(c).data(), b.column(c).data(),
+                                   a.size_ * sizeof(double)) != 0) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace smcsim
