@@ -86,8 +86,9 @@ ElbowSolution solve_elbow(const ArmModel& model, const Eigen::Vector2d& p, Elbow
   // (C, D) is (cos q2, sin q2) to round-off: no need to evaluate them again.
   const double k1 = l1 + l2 * c;
   const double k2 = l2 * d;
-  const double c1 = (p[0] * k1 + p[1] * k2) / r2;
-  const double s1 = (p[1] * k1 - p[0] * k2) / r2;
+  const double inv_r2 = 1.0 / r2;
+  const double c1 = (p[0] * k1 + p[1] * k2) * inv_r2;
+  const double s1 = (p[1] * k1 - p[0] * k2) * inv_r2;
   return {std::atan2(d, c), k1, k2, {s1, c1, s1 * c + c1 * d, c1 * c - s1 * d}};
 }
 

@@ -78,14 +78,21 @@ double time_at_progress(double sigma, double period) {
 
 }  // namespace
 
-PathProgress cycloidal_progress(double t, double period) {
-  if (t <= 0.0) return {0.0, 0.0, 0.0};
-  if (t >= period) return {1.0, 0.0, 0.0};
+PathProgress cycloidal_angle(double t, double period) {
   constexpr double kTwoPi = 2.0 * std::numbers::pi;
+  if (t <= 0.0) return {0.0, 0.0, 0.0};
+  if (t >= period) return {kTwoPi, 0.0, 0.0};
   const double w = kTwoPi / period;
   const double phase = w * t;
   const SinCos trig = sin_cos(phase);
-  return {(phase - trig.sin) / kTwoPi, (1.0 - trig.cos) / period, w * trig.sin / period};
+  return {phase - trig.sin, w * (1.0 - trig.cos), w * w * trig.sin};
+}
+
+PathProgress cycloidal_progress(double t, double period) {
+  if (t >= period) return {1.0, 0.0, 0.0};
+  constexpr double kInverseTwoPi = 0.5 * std::numbers::inv_pi;
+  const PathProgress psi = cycloidal_angle(t, period);
+  return {psi.value * kInverseTwoPi, psi.rate * kInverseTwoPi, psi.accel * kInverseTwoPi};
 }
 
 double motion_time(const Trajectory& trajectory) {
@@ -117,11 +124,10 @@ void cartesian_target(const Trajectory& trajectory, double t, Eigen::Vector2d& x
   std::visit(
       Overloaded{
           [&](const Circle& c) {
-            constexpr double kTwoPi = 2.0 * std::numbers::pi;
-            const PathProgress s = cycloidal_progress(t, c.period);
-            const double psi = kTwoPi * s.value;
-            const double dpsi = kTwoPi * s.rate;
-            const double ddpsi = kTwoPi * s.accel;
+            const PathProgress angle = cycloidal_angle(t, c.period);
+            const double psi = angle.value;
+            const double dpsi = angle.rate;
+            const double ddpsi = angle.accel;
             const SinCos trig = sin_cos(psi);
             const double cp = trig.cos;
             const double sp = trig.sin;

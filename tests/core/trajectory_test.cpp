@@ -37,6 +37,26 @@ TEST(Trajectory, CycloidalDerivativesMatchCentralDifferences) {
   }
 }
 
+TEST(Trajectory, CycloidalAngleIsTwoPiTimesTheProgressWithItsDerivatives) {
+  constexpr double kTwoPi = 2.0 * std::numbers::pi;
+  constexpr double kDelta = 1e-6;
+  for (double t = -0.5; t < 5.5; t += 0.37) {
+    const PathProgress psi = cycloidal_angle(t, 5.0);
+    const PathProgress sigma = cycloidal_progress(t, 5.0);
+    // Two roundings on values up to 2π.
+    EXPECT_NEAR(psi.value, kTwoPi * sigma.value, 4e-15) << t;
+    EXPECT_NEAR(psi.rate, kTwoPi * sigma.rate, 4e-15) << t;
+    EXPECT_NEAR(psi.accel, kTwoPi * sigma.accel, 4e-15) << t;
+    if (t > 0.0 && t < 5.0) {
+      const PathProgress a = cycloidal_angle(t + kDelta, 5.0);
+      const PathProgress b = cycloidal_angle(t - kDelta, 5.0);
+      EXPECT_NEAR(psi.rate, (a.value - b.value) / (2 * kDelta), 1e-8);
+      EXPECT_NEAR(psi.accel, (a.rate - b.rate) / (2 * kDelta), 1e-7);
+    }
+  }
+  EXPECT_EQ(cycloidal_angle(5.0, 5.0).value, kTwoPi);
+}
+
 TEST(Trajectory, PaperCircleStartsAtTheRightmostPointAndTurnsClockwise) {
   const Trajectory circle = Circle{};
   Eigen::Vector2d x, dx, ddx;

@@ -19,6 +19,11 @@ struct PathProgress {
 };
 PathProgress cycloidal_progress(double t, double period);
 
+/// The same law as the circle's angle (paper eq. 19): Ψ = 2π σ = 2πt/T - sin(2πt/T), rad,
+/// with Ψ' (rad/s) and Ψ'' (rad/s²); 0 before t = 0, 2π after T. Computed directly rather than
+/// as 2π σ, which saves the circle two divisions per sample.
+PathProgress cycloidal_angle(double t, double period);
+
 /// Full circle (paper eq. 19): x = x0 + r cos Ψ, y = y0 - r sin Ψ, Ψ = 2π σ(t), one turn in T.
 struct Circle {
   Eigen::Vector2d center{1.0, 1.0};  ///< m, (x0, y0)
