@@ -46,6 +46,7 @@ add_library(smcsim_service STATIC
   jobs/job_spec.cpp
   log.cpp
   metrics.cpp
+  store/checkpointer.cpp
   store/job_store.cpp
   store/sqlite.cpp
   store/sweep_store.cpp

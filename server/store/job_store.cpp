@@ -94,7 +94,7 @@ JobRecord read_record(const Statement& s) {
 }  // namespace
 
 JobStore::JobStore(const std::string& path, std::uint64_t max_bytes)
-    : db_(path), read_db_(path) {
+    : db_(path), read_db_(path), checkpointer_(path, db_) {
   migrate();
   read_db_.exec("PRAGMA query_only = 1");
   db_.limit_size(max_bytes);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "smcsim/trace.hpp"
+#include "store/checkpointer.hpp"
 #include "store/sqlite.hpp"
 
 namespace smcsim::server {
@@ -171,6 +172,8 @@ class JobStore {
   Database db_;
   std::mutex read_mutex_;
   Database read_db_;
+  // Last: stops its thread before the connections close.
+  WalCheckpointer checkpointer_;
 };
 
 }  // namespace smcsim::server
