@@ -19,7 +19,7 @@ constexpr Option kOptions[] = {
     {"--port", "SMCSIM_PORT", "N", "TCP port, 0 for any free one (default 8080)"},
     {"--db", "SMCSIM_DB", "PATH",
      "SQLite database file, created if missing (default ./data/smcsim.db)"},
-    {"--workers", "SMCSIM_WORKERS", "N", "simulation worker threads, 1..64 (default 2)"},
+    {"--workers", "SMCSIM_WORKERS", "N", "simulation worker threads (nice 10), 1..64 (default 2)"},
     {"--queue-limit", "SMCSIM_QUEUE_LIMIT", "N",
      "queued jobs before POST answers 503 (default 1000)"},
     {"--max-body", "SMCSIM_MAX_BODY", "BYTES", "largest request body accepted (default 1048576)"},

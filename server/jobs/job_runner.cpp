@@ -1,5 +1,8 @@
 #include "jobs/job_runner.hpp"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <exception>
 
 #include <nlohmann/json.hpp>
@@ -160,6 +163,11 @@ bool JobRunner::idle() const {
 }
 
 void JobRunner::work() {
+  // Simulations are batch work: at nice 10 they yield the cores to the HTTP threads when both
+  // want them, and lose nothing when the server is otherwise idle.
+  if (setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kWorkerNice) != 0) {
+    log_line("could not lower the priority of a worker thread; it runs at the process's");
+  }
   while (true) {
     std::string id;
     std::shared_ptr<Running> running;
