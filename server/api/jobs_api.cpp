@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <optional>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -97,7 +99,9 @@ Response post_job(Services& s, const Request& request) {
     if (const std::optional<JobRecord> existing = s.store.find_by_key(*key))
       return replay(*existing);
   }
-  if (s.runner.queue_depth() >= s.config.queue_limit) {
+  // Held from here to submit: concurrent POSTs cannot pass the limit together.
+  std::optional<JobRunner::QueueSlot> slot = s.runner.reserve(s.config.queue_limit);
+  if (!slot) {
     throw ApiError(503, "",
                    "the job queue is full (" + std::to_string(s.config.queue_limit) +
                        " queued jobs); retry later")
@@ -106,7 +110,7 @@ Response post_job(Services& s, const Request& request) {
   const std::string id = new_id();
   const JobRecord record = s.store.insert(id, spec.name, resolved, key, now_rfc3339());
   if (record.id != id) return replay(record);  // a concurrent request with the same key won
-  s.runner.submit(id);
+  s.runner.submit(id, std::move(*slot));
   return job_response(202, record, s.runner).set_header("Location", "/v1/jobs/" + id);
 }
 

@@ -64,10 +64,25 @@ JobRunner::~JobRunner() {
   stop(std::chrono::milliseconds(0));
 }
 
-void JobRunner::submit(const std::string& id) {
+JobRunner::QueueSlot::~QueueSlot() {
+  if (runner_ == nullptr) return;
+  std::lock_guard lock(runner_->mutex_);
+  --runner_->reserved_;
+}
+
+std::optional<JobRunner::QueueSlot> JobRunner::reserve(std::size_t limit) {
+  std::lock_guard lock(mutex_);
+  if (queue_.size() + reserved_ >= limit) return std::nullopt;
+  ++reserved_;
+  return QueueSlot(*this);
+}
+
+void JobRunner::submit(const std::string& id, QueueSlot slot) {
   {
     std::lock_guard lock(mutex_);
     queue_.push_back(id);
+    --reserved_;
+    slot.runner_ = nullptr;
   }
   wake_.notify_one();
 }

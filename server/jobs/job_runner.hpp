@@ -12,6 +12,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "store/job_store.hpp"
@@ -33,8 +34,25 @@ class JobRunner {
   JobRunner(const JobRunner&) = delete;
   JobRunner& operator=(const JobRunner&) = delete;
 
-  /// Adds a stored, queued job to the back of the queue.
-  void submit(const std::string& id);
+  /// A place in the queue, held from the --queue-limit check until submit(), so that
+  /// concurrent POSTs cannot pass the limit together. Given back when dropped unused.
+  class QueueSlot {
+   public:
+    QueueSlot(QueueSlot&& other) noexcept : runner_(std::exchange(other.runner_, nullptr)) {}
+    QueueSlot& operator=(QueueSlot&&) = delete;
+    QueueSlot(const QueueSlot&) = delete;
+    QueueSlot& operator=(const QueueSlot&) = delete;
+    ~QueueSlot();
+
+   private:
+    friend class JobRunner;
+    explicit QueueSlot(JobRunner& runner) : runner_(&runner) {}
+    JobRunner* runner_;
+  };
+  /// A slot while fewer than `limit` jobs are queued or held; nullopt when the queue is full.
+  [[nodiscard]] std::optional<QueueSlot> reserve(std::size_t limit);
+  /// Adds a stored, queued job to the back of the queue, in the place `slot` held.
+  void submit(const std::string& id, QueueSlot slot);
 
   enum class CancelResult { kCanceledQueued, kStopping, kNotActive };
   /// A queued job is canceled at once; a running one is asked to stop (within 100 ms).
@@ -93,6 +111,7 @@ class JobRunner {
   std::condition_variable wake_;
   std::condition_variable idle_;
   std::deque<std::string> queue_;
+  std::size_t reserved_ = 0;  // QueueSlots held, not yet submitted
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::map<std::string, std::shared_ptr<ActiveSweep>> sweeps_;
   std::deque<std::string> ready_sweeps_;  ///< sweeps that can start a point, round-robin

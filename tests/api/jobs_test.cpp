@@ -1,7 +1,10 @@
 // The job API end to end: the real binary on a free loopback port with a temporary database.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <sstream>
+#include <thread>
+#include <vector>
 
 #include "api_util.hpp"
 
@@ -216,6 +219,27 @@ TEST_F(JobsApiOneWorker, AQueuedJobIsCanceledAtOnceAndAFullQueueIs503) {
   EXPECT_EQ(body_json(cancel)["status"], "canceled");
   EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + long_id).status, 202);
   EXPECT_EQ(wait_for(port(), long_id)["status"], "canceled");
+}
+
+TEST_F(JobsApiOneWorker, ConcurrentPostsNeverPassTheQueueLimit) {
+  // The worker is busy with the long job, so nothing leaves the queue (limit 2) meanwhile.
+  const std::string long_id = submit(port(), kLongJob);
+  ASSERT_EQ(wait_for(port(), long_id, {"running"})["status"], "running");
+  std::atomic<int> accepted{0};
+  std::atomic<int> refused{0};
+  std::vector<std::thread> posters;
+  for (int t = 0; t < 8; ++t) {
+    posters.emplace_back([&] {
+      for (int i = 0; i < 5; ++i) {
+        const int status = post_job(port(), kQuickJob).status;
+        (status == 202 ? accepted : refused) += (status == 202 || status == 503) ? 1 : 0;
+      }
+    });
+  }
+  for (std::thread& t : posters) t.join();
+  EXPECT_EQ(accepted.load(), 2);
+  EXPECT_EQ(refused.load(), 38);
+  EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + long_id).status, 202);
 }
 
 class JobsApiWithToken : public JobsApi {
