@@ -2,7 +2,8 @@
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(SQLite3 REQUIRED)
 add_library(smcsim_api_harness STATIC harness.cpp)
-target_include_directories(smcsim_api_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(smcsim_api_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+  ${PROJECT_SOURCE_DIR}/tests/common)
 target_compile_definitions(smcsim_api_harness PUBLIC SMCSIM_BINARY="$<TARGET_FILE:smcsim>")
 target_compile_features(smcsim_api_harness PUBLIC cxx_std_20)
 target_link_libraries(smcsim_api_harness PUBLIC GTest::gtest nlohmann_json::nlohmann_json)

@@ -132,17 +132,6 @@ std::string http_raw(int port, const std::string& bytes, std::chrono::millisecon
   return exchange(port, bytes, timeout);
 }
 
-TempDir::TempDir() {
-  std::string pattern = (std::filesystem::temp_directory_path() / "smcsim-test-XXXXXX").string();
-  if (!::mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp failed");
-  path_ = pattern;
-}
-
-TempDir::~TempDir() {
-  std::error_code ec;
-  std::filesystem::remove_all(path_, ec);
-}
-
 ServerProcess::ServerProcess(std::vector<std::string> args,
                              std::map<std::string, std::string> env) {
   int out[2];

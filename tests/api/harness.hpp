@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "temp_dir.hpp"
+
 namespace smcsim::testing {
 
 struct HttpResponse {
@@ -27,19 +29,6 @@ HttpResponse http(int port, const std::string& method, const std::string& target
 /// Sends raw bytes and returns everything the server answers until it closes (or the timeout).
 std::string http_raw(int port, const std::string& bytes,
                      std::chrono::milliseconds timeout = std::chrono::seconds(10));
-
-/// A temporary directory removed with its contents on destruction.
-class TempDir {
- public:
-  TempDir();
-  ~TempDir();
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  [[nodiscard]] const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
 
 /// The smcsim executable started with `--host 127.0.0.1 --port 0` plus `args`; the constructor
 /// returns once the server has printed the port it listens on.

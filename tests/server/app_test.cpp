@@ -3,8 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include "temp_dir.hpp"
+
 #include <chrono>
-#include <filesystem>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -17,14 +18,9 @@ using nlohmann::json;
 class AppTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           (std::string("smcsim-app-") +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    config_.db = (dir_ / "sub" / "app.db").string();
+    config_.db = dir_.file("sub/app.db");  // the App creates the missing directory
     config_.workers = 1;
   }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
 
   static Request request(std::string method, std::string path, std::string body = "") {
     Request r;
@@ -35,7 +31,7 @@ class AppTest : public ::testing::Test {
     return r;
   }
 
-  std::filesystem::path dir_;
+  testing::TempDir dir_;
   Config config_;
 };
 

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "temp_dir.hpp"
+
 #include <chrono>
 #include <filesystem>
 #include <thread>
@@ -13,15 +15,7 @@ namespace {
 
 class WalCheckpointerTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("smcsim-wal-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-            "-" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string db() const { return (dir_ / "wal.db").string(); }
+  std::string db() const { return dir_.file("wal.db"); }
   std::uintmax_t size_of(const std::string& suffix) const {
     std::error_code ec;
     const auto n = std::filesystem::file_size(db() + suffix, ec);
@@ -47,7 +41,7 @@ class WalCheckpointerTest : public ::testing::Test {
     return true;
   }
 
-  std::filesystem::path dir_;
+  testing::TempDir dir_;
 };
 
 TEST_F(WalCheckpointerTest, CheckpointsOnItsOwnThreadOnceTheWalHoldsAThousandPages) {

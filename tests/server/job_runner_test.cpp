@@ -2,8 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include "temp_dir.hpp"
+
 #include <atomic>
-#include <filesystem>
 #include <optional>
 #include <thread>
 #include <vector>
@@ -18,21 +19,11 @@ namespace {
 class JobRunnerQueueTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("smcsim-runner-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-            "-" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-    store_.emplace((dir_ / "jobs.db").string());
+    store_.emplace(dir_.file("jobs.db"));
     runner_.emplace(*store_, metrics_, bounds_, 0);
   }
-  void TearDown() override {
-    runner_.reset();
-    store_.reset();
-    std::filesystem::remove_all(dir_);
-  }
 
-  std::filesystem::path dir_;
+  testing::TempDir dir_;
   Metrics metrics_;
   BoundsCache bounds_;
   std::optional<JobStore> store_;

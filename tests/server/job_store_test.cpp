@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "temp_dir.hpp"
+
 #include <algorithm>
 #include <filesystem>
 #include <set>
@@ -13,22 +15,14 @@ namespace {
 
 class JobStoreTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("smcsim-store-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-            "-" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string db() const { return (dir_ / "jobs.db").string(); }
+  std::string db() const { return dir_.file("jobs.db"); }
 
   static JobRecord add(JobStore& store, const std::string& id,
                        std::optional<std::string> key = std::nullopt) {
     return store.insert(id, "name-" + id, "{\"spec\":\"" + id + "\"}", key, "2026-12-13T00:00:00Z");
   }
 
-  std::filesystem::path dir_;
+  testing::TempDir dir_;
 };
 
 TEST_F(JobStoreTest, MigratesToTheCurrentSchemaVersionOnce) {

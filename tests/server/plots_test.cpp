@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "controller_params.hpp"
+#include "temp_dir.hpp"
 
 #include <cstdlib>
 #include <filesystem>
@@ -17,27 +18,20 @@ namespace {
 
 class RenderCheck {
  public:
-  RenderCheck() {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("smcsim-plots-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::create_directories(dir_);
-  }
-  ~RenderCheck() { std::filesystem::remove_all(dir_); }
 
   // xmllint parses it (well-formed XML) and rsvg-convert turns it into a PNG.
   void expect_valid(const std::string& svg, const std::string& label) {
-    const std::string file = (dir_ / "plot.svg").string();
+    const std::string file = dir_.file("plot.svg");
     std::ofstream(file) << svg;
     EXPECT_EQ(std::system(("xmllint --noout '" + file + "' 2>&1").c_str()), 0) << label;
-    const std::string png = (dir_ / "plot.png").string();
+    const std::string png = dir_.file("plot.png");
     EXPECT_EQ(std::system(("rsvg-convert -o '" + png + "' '" + file + "'").c_str()), 0) << label;
     EXPECT_GT(std::filesystem::exists(png) ? std::filesystem::file_size(png) : 0u, 1000u) << label;
     std::filesystem::remove(png);
   }
 
  private:
-  std::filesystem::path dir_;
+  smcsim::testing::TempDir dir_;
 };
 
 PlotContext context_for(const Scenario& s, const Result& r) {
