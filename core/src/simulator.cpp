@@ -174,7 +174,7 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
     }
     // The plant's state carries (cos q2, sin q2) beside q and dq and integrates it with them,
     // d/dt (cos q2, sin q2) = (-sin q2, cos q2) dq2, so no RK4 stage evaluates a sine: in the
-    // step loop's dependency chain each stage used to wait for one (2.72 -> 2.30 ms on the
+    // step loop's dependency chain each stage used to wait for one (2.81 -> 2.30 ms on the
     // paper scenario). It is set from q2 at every control instant, so its round-off cannot
     // drift; against a loop with std::sin/cos in every stage, q differs by 2.2e-16 rad over
     // the paper scenario (Simulator.MatchesAStraightforwardReferenceLoopForASmoothLaw).
