@@ -18,17 +18,20 @@ namespace smcsim::server {
 ///
 /// The writer's automatic checkpoint is replaced by a WAL hook that only wakes this thread
 /// once the WAL holds kWakePages pages. The thread runs a PASSIVE checkpoint, which copies
-/// what it can without blocking anyone. Under constant writes a PASSIVE checkpoint may never
-/// catch up, and the WAL would grow without bound, so past kRestartPages it runs a RESTART
-/// checkpoint, which waits for the writer to pause and makes the next write start the WAL
-/// from the beginning; PRAGMA journal_size_limit then truncates the file.
+/// what it can without blocking anyone. Under constant writes that never lets the WAL start
+/// over (it grew to 500 MB), so once it holds kRestartPages the hook itself runs a RESTART
+/// checkpoint on the writer's connection: it copies only what the thread has not, and the next
+/// write starts the WAL from the beginning; PRAGMA journal_size_limit cuts the file back. The
+/// WAL stays within kRestartPages pages plus one transaction; the commit that reaches it waits
+/// for a checkpoint the thread is running to end first.
 class WalCheckpointer {
  public:
   static constexpr int kWakePages = 1000;     ///< SQLite's own autocheckpoint threshold
   static constexpr int kRestartPages = 16384;  ///< 64 MiB with 4 KiB pages
+  static constexpr int kNice = 10;             ///< of the thread (Linux: per thread)
 
   /// Hooks `writer` (switching off its automatic checkpoint) and starts the thread. `path`
-  /// is the database both connections open.
+  /// is the database both connections open. `writer` must be the database's only writer.
   WalCheckpointer(const std::string& path, Database& writer);
   /// Stops the thread; the last connection to close checkpoints what is left.
   ~WalCheckpointer();
@@ -45,8 +48,10 @@ class WalCheckpointer {
   Database db_;
   Database& writer_;
   mutable std::mutex mutex_;
-  std::condition_variable wake_;
+  std::condition_variable wake_;  // due_ or stop_ set
+  std::condition_variable idle_;  // checkpointing_ cleared
   bool due_ = false;
+  bool checkpointing_ = false;  // by the thread or by the hook's RESTART
   bool stop_ = false;
   std::int64_t checkpoints_ = 0;
   std::thread thread_;

@@ -4,6 +4,7 @@
 
 #include "temp_dir.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <thread>
@@ -62,15 +63,16 @@ TEST_F(WalCheckpointerTest, TheWalStaysBoundedUnderConstantWritesAndNothingIsLos
     Database writer(db());
     writer.exec("CREATE TABLE blobs (id INTEGER PRIMARY KEY, data BLOB)");
     WalCheckpointer checkpointer(db(), writer);
-    for (int i = 0; i < kBlobs; ++i) write_blob(writer, 1 << 20);
-    // Once a RESTART checkpoint has run, the next write starts the WAL over and truncates it
-    // to journal_size_limit. Small writes keep the writer going meanwhile.
-    const std::uintmax_t limit = std::uintmax_t{WalCheckpointer::kRestartPages} * 4096 + (2u << 20);
-    ASSERT_TRUE(eventually([&] {
-      Statement tick(writer, "INSERT INTO blobs (data) VALUES (x'00')");
-      tick.step();
-      return size_of("-wal") <= limit;
-    })) << "WAL " << size_of("-wal") << " bytes";
+    // kRestartPages pages plus one transaction (a 1 MiB blob and its b-tree pages), after
+    // every write: the bound does not wait for the thread.
+    const std::uintmax_t limit =
+        std::uintmax_t{WalCheckpointer::kRestartPages} * 4096 + (2u << 20);
+    std::uintmax_t largest = 0;
+    for (int i = 0; i < kBlobs; ++i) {
+      write_blob(writer, 1 << 20);
+      largest = std::max(largest, size_of("-wal"));
+    }
+    EXPECT_LE(largest, limit);
   }
   Database reader(db());
   Statement count(reader, "SELECT count(*) FROM blobs WHERE length(data) = 1048576");
