@@ -62,7 +62,8 @@ struct ElbowSolution {
 ElbowSolution solve_elbow(const ArmModel& model, const Eigen::Vector2d& p, Elbow elbow) {
   const double l1 = model.l1;
   const double l2 = model.l2;
-  const double c = (p.squaredNorm() - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+  const double r2 = p.squaredNorm();
+  const double c = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
   const auto where = [&] { return "(" + format_number(p[0]) + ", " + format_number(p[1]) + ") m"; };
   // The round-off in C is a few ulps of 1: tolerate it, then treat what is left as exact.
   constexpr double kRoundOff = 1e-12;
@@ -74,7 +75,6 @@ ElbowSolution solve_elbow(const ArmModel& model, const Eigen::Vector2d& p, Elbow
                               "] m");
   }
   const double d_abs = std::sqrt(std::max(0.0, 1.0 - c * c));
-  const double r2 = p.squaredNorm();
   const double singular_r = kSingularSinQ2 * (l1 + l2);
   if (d_abs < kSingularSinQ2 || r2 < singular_r * singular_r) {
     throw KinematicsError(KinematicsError::Kind::kSingular,

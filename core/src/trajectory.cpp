@@ -76,6 +76,17 @@ double time_at_progress(double sigma, double period) {
   return 0.5 * (lo + hi);
 }
 
+// The joint side of a desired state, from its Cartesian target and inverse kinematics.
+DesiredState joint_targets(const ArmModel& model, DesiredState d, const JointSolution& ik) {
+  d.q = ik.q;
+  // Exact joint rates through the Jacobian, never finite differences of IK.
+  const LinkAngles& angles = ik.angles;
+  const Eigen::Matrix2d j_inv = jacobian(model, angles).inverse();
+  d.dq = j_inv * d.dx;
+  d.ddq = j_inv * (d.ddx - jacobian_dot(model, angles, d.dq) * d.dq);
+  return d;
+}
+
 }  // namespace
 
 PathProgress cycloidal_angle(double t, double period) {
@@ -145,21 +156,6 @@ void cartesian_target(const Trajectory& trajectory, double t, Eigen::Vector2d& x
           }},
       trajectory);
 }
-
-namespace {
-
-// The joint side of a desired state, from its Cartesian target and inverse kinematics.
-DesiredState joint_targets(const ArmModel& model, DesiredState d, const JointSolution& ik) {
-  d.q = ik.q;
-  // Exact joint rates through the Jacobian, never finite differences of IK.
-  const LinkAngles& angles = ik.angles;
-  const Eigen::Matrix2d j_inv = jacobian(model, angles).inverse();
-  d.dq = j_inv * d.dx;
-  d.ddq = j_inv * (d.ddx - jacobian_dot(model, angles, d.dq) * d.dq);
-  return d;
-}
-
-}  // namespace
 
 DesiredState desired_state(const ArmModel& model, const Trajectory& trajectory, double t) {
   DesiredState d;
