@@ -51,6 +51,7 @@ add_library(smcsim_service STATIC
   store/sqlite.cpp
   store/sweep_store.cpp
   sweeps/sweep_spec.cpp
+  thread_priority.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp
 )
 add_library(smcsim::service ALIAS smcsim_service)

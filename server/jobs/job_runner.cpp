@@ -1,8 +1,5 @@
 #include "jobs/job_runner.hpp"
 
-#include <sys/resource.h>
-#include <unistd.h>
-
 #include <exception>
 
 #include <nlohmann/json.hpp>
@@ -16,6 +13,7 @@
 #include "smcsim/errors.hpp"
 #include "smcsim/simulator.hpp"
 #include "sweeps/sweep_spec.hpp"
+#include "thread_priority.hpp"
 
 namespace smcsim::server {
 namespace {
@@ -178,11 +176,7 @@ bool JobRunner::idle() const {
 }
 
 void JobRunner::work() {
-  // Simulations are batch work: at nice 10 they yield the cores to the HTTP threads when both
-  // want them, and lose nothing when the server is otherwise idle.
-  if (setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kWorkerNice) != 0) {
-    log_line("could not lower the priority of a worker thread; it runs at the process's");
-  }
+  lower_to_background_priority("simulation worker");
   while (true) {
     std::string id;
     std::shared_ptr<Running> running;

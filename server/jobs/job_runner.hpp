@@ -25,9 +25,6 @@ struct SweepSpec;
 
 class JobRunner {
  public:
-  /// Nice value of the worker threads (Linux: per thread), above the HTTP threads' 0.
-  static constexpr int kWorkerNice = 10;
-
   /// Re-queues what a previous process left queued or running, then starts the threads.
   JobRunner(JobStore& store, Metrics& metrics, BoundsCache& bounds, int workers);
   ~JobRunner();  ///< stop(std::chrono::seconds(0))

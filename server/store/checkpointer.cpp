@@ -1,12 +1,11 @@
 #include "store/checkpointer.hpp"
 
 #include <sqlite3.h>
-#include <sys/resource.h>
-#include <unistd.h>
 
 #include <exception>
 
 #include "log.hpp"
+#include "thread_priority.hpp"
 
 namespace smcsim::server {
 
@@ -79,9 +78,7 @@ void WalCheckpointer::run() {
   // Background work, like the simulation workers: GET job p99 with the workers saturated was
   // 9.8-11.0 ms with this thread at nice 0 and 8.4-9.2 ms at nice 10 (3 runs each). It
   // still gets every idle cycle, and the WAL hook's RESTART bounds the WAL if it falls behind.
-  if (setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kNice) != 0) {
-    log_line("could not lower the priority of the WAL checkpointer thread");
-  }
+  lower_to_background_priority("WAL checkpointer");
   std::unique_lock lock(mutex_);
   while (true) {
     wake_.wait(lock, [this] { return due_ || stop_; });

@@ -28,7 +28,6 @@ class WalCheckpointer {
  public:
   static constexpr int kWakePages = 1000;     ///< SQLite's own autocheckpoint threshold
   static constexpr int kRestartPages = 16384;  ///< 64 MiB with 4 KiB pages
-  static constexpr int kNice = 10;             ///< of the thread (Linux: per thread)
 
   /// Hooks `writer` (switching off its automatic checkpoint) and starts the thread. `path`
   /// is the database both connections open. `writer` must be the database's only writer.
