@@ -30,10 +30,7 @@ Trace Trace::from_columns(const std::array<std::vector<double>, kChannelCount>& 
 }
 
 Trace::Trace(const Trace& other) : Trace(other.size_) {
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
-    const std::span<const double> from = other.column(c);
-    std::copy(from.begin(), from.end(), data_.get() + c * capacity_);
-  }
+  other.copy_samples(data_.get(), capacity_);
   size_ = other.size_;
 }
 
@@ -58,19 +55,23 @@ void Trace::reserve(std::size_t n) {
   if (n <= capacity_) return;
   // for_overwrite: every sample is written before it is read, so no need to zero 17 n doubles.
   auto data = std::make_unique_for_overwrite<double[]>(kChannelCount * n);
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
-    const std::span<const double> from = column(c);
-    std::copy(from.begin(), from.end(), data.get() + c * n);
-  }
+  copy_samples(data.get(), n);
   data_ = std::move(data);
   capacity_ = n;
 }
 
+void Trace::copy_samples(double* to, std::size_t stride) const {
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    const std::span<const double> from = column(c);
+    std::copy(from.begin(), from.end(), to + c * stride);
+  }
+}
+
 bool operator==(const Trace& a, const Trace& b) {
   if (a.size_ != b.size_) return false;
+  if (a.size_ == 0) return true;
   for (std::size_t c = 0; c < kChannelCount; ++c) {
-    if (a.size_ > 0 && std::memcmp(a.column(c).data(), b.column(c).data(),
-                                   a.size_ * sizeof(double)) != 0) {
+    if (std::memcmp(a.column(c).data(), b.column(c).data(), a.size_ * sizeof(double)) != 0) {
       return false;
     }
   }

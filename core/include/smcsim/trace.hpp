@@ -88,6 +88,9 @@ class Trace {
   friend bool operator==(const Trace& a, const Trace& b);
 
  private:
+  // Copies the samples into `to`, channel c from to[c * stride], stride >= size_.
+  void copy_samples(double* to, std::size_t stride) const;
+
   // Channel c's samples are data_[c * capacity_ + k] for k < size_.
   std::unique_ptr<double[]> data_;
   std::size_t capacity_ = 0;
