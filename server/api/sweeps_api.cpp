@@ -362,14 +362,10 @@ Response get_point_trace(Services& s, const Request& request) {
     StoredTrace out;
     out.samples = static_cast<std::int64_t>(trace.size());
     // All channels, or those asked for in the order asked for (trace_answer checked the names).
-    if (channels.empty()) {
-      for (std::size_t c = 0; c < kChannelCount; ++c) {
-        const std::span<const double> column = trace.column(c);
-        out.channels.emplace_back(std::string(kChannelNames[c]),
-                                  std::vector<double>(column.begin(), column.end()));
-      }
-    }
-    for (const std::string& name : channels) {
+    const std::vector<std::string> names =
+        channels.empty() ? std::vector<std::string>(kChannelNames.begin(), kChannelNames.end())
+                         : channels;
+    for (const std::string& name : names) {
       const auto c = static_cast<std::size_t>(
           std::find(kChannelNames.begin(), kChannelNames.end(), name) - kChannelNames.begin());
       const std::span<const double> column = trace.column(c);
