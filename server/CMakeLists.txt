@@ -4,6 +4,8 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
+# Design studies: ESA's pagmo 2 (Debian's libpagmo-dev) runs CMA-ES, PSO and NSGA-II.
+find_package(Pagmo REQUIRED)
 
 # The JSON documents under schemas/ are compiled in, so /openapi.json and /v1/schemas/{name}
 # serve exactly what the repository holds; editing one reconfigures.
@@ -50,6 +52,7 @@ add_library(smcsim_service STATIC
   store/job_store.cpp
   store/sqlite.cpp
   store/sweep_store.cpp
+  sweeps/study.cpp
   sweeps/sweep_spec.cpp
   thread_priority.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp
@@ -58,6 +61,13 @@ add_library(smcsim::service ALIAS smcsim_service)
 target_include_directories(smcsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smcsim_service PUBLIC smcsim::core smcsim::plots nlohmann_json::nlohmann_json
                                             SQLite::SQLite3 Threads::Threads)
+target_link_libraries(smcsim_service PRIVATE Pagmo::pagmo)
+# pagmo's algorithms hold dynamic Eigen matrices that libpagmo allocates and our inline code
+# frees. Under AddressSanitizer Eigen would switch to its own aligned allocator, which cannot
+# free what libpagmo's plain malloc gave (glibc's and ASan's malloc align to 16 bytes, all
+# that Eigen's default alignment asks for).
+set_source_files_properties(sweeps/study.cpp PROPERTIES COMPILE_DEFINITIONS
+  EIGEN_MALLOC_ALREADY_ALIGNED=1)
 target_compile_definitions(smcsim_service PUBLIC SMCSIM_VERSION="${PROJECT_VERSION}")
 smcsim_target_warnings(smcsim_service)
 

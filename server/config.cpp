@@ -22,6 +22,12 @@ constexpr Option kOptions[] = {
     {"--workers", "SMCSIM_WORKERS", "N", "simulation worker threads (nice 10), 1..64 (default 2)"},
     {"--queue-limit", "SMCSIM_QUEUE_LIMIT", "N",
      "queued jobs before POST answers 503 (default 1000)"},
+    {"--max-active-sweeps", "SMCSIM_MAX_ACTIVE_SWEEPS", "N",
+     "sweeps and studies queued or running at once before POST /v1/sweeps answers 503 "
+     "(default 8)"},
+    {"--max-queued-simulations", "SMCSIM_MAX_QUEUED_SIMULATIONS", "N",
+     "simulations still to run across active sweeps before POST /v1/sweeps answers 503 "
+     "(default 1000000)"},
     {"--max-body", "SMCSIM_MAX_BODY", "BYTES", "largest request body accepted (default 1048576)"},
     {"--token", "SMCSIM_TOKEN", "TOKEN",
      "require 'Authorization: Bearer TOKEN' on mutating requests"},
@@ -55,6 +61,10 @@ void apply(Config& config, const std::string& flag, const std::string& name,
     config.workers = static_cast<int>(parse_integer(name, value, 1, 64));
   } else if (flag == "--queue-limit") {
     config.queue_limit = static_cast<std::size_t>(parse_integer(name, value, 1, 1'000'000));
+  } else if (flag == "--max-active-sweeps") {
+    config.max_active_sweeps = static_cast<std::size_t>(parse_integer(name, value, 1, 10'000));
+  } else if (flag == "--max-queued-simulations") {
+    config.max_queued_simulations = parse_integer(name, value, 1, 1'000'000'000);
   } else if (flag == "--max-body") {
     config.max_body = static_cast<std::size_t>(parse_integer(name, value, 1024, 64LL << 20));
   } else if (flag == "--token") {

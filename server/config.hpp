@@ -17,6 +17,8 @@ struct Config {
   std::string db = "./data/smcsim.db";
   int workers = 2;                             ///< simulation threads
   std::size_t queue_limit = 1000;              ///< queued jobs before POST answers 503
+  std::size_t max_active_sweeps = 8;           ///< sweeps queued or running before 503
+  std::int64_t max_queued_simulations = 1'000'000;  ///< across active sweeps, before 503
   std::size_t max_body = 1024 * 1024;          ///< bytes
   std::string token;                           ///< empty: no authentication
   std::uint64_t max_db_mb = 0;                 ///< database size cap, MiB; 0: none

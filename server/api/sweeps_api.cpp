@@ -16,6 +16,7 @@
 #include "plots/sweep_plots.hpp"
 #include "smcsim/bounds.hpp"
 #include "store/job_store.hpp"
+#include "sweeps/study.hpp"
 #include "sweeps/sweep_spec.hpp"
 
 namespace smcsim::server {
@@ -86,15 +87,35 @@ json point_json(const SweepSpec& spec, const std::string& sweep_id, const PointR
   if (p.status == kSucceeded) {
     j["links"] = {{"trace", self + "/trace"}, {"dashboard", self + "/plots/dashboard.svg"}};
   }
+  if (spec.robust && (p.status == kSucceeded || p.status == kFailed)) {
+    j["links"]["samples"] = self + "/samples";
+  }
   return j;
+}
+
+// A study's finished designs in point order, as the planner and the summaries see them.
+std::vector<DesignEvaluation> evaluations_of(const std::vector<PointRecord>& points) {
+  std::vector<DesignEvaluation> out;
+  for (const PointRecord& p : points) {
+    if (p.status != kSucceeded && p.status != kFailed) break;
+    DesignEvaluation e;
+    e.values = json::parse(p.values).get<std::vector<double>>();
+    if (p.status == kSucceeded && p.metrics) e.metrics = json::parse(*p.metrics);
+    out.push_back(std::move(e));
+  }
+  return out;
 }
 
 json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::string>& best) {
   const SweepSpec spec = spec_of(r);
   const std::map<std::string, std::int64_t> counts = s.store.point_counts(r.id);
   const std::int64_t finished = counts.at(kSucceeded) + counts.at(kFailed) + counts.at(kCanceled);
-  std::int64_t total = r.total;
-  if (spec.mode == SweepMode::kSearch && !active(r)) total = finished;  // the bound, now exact
+  // A study counts simulations (designs x robust samples) against its budget.
+  const std::int64_t per = spec.simulations_per_point();
+  std::int64_t done = finished * per;
+  std::int64_t total = spec.mode == SweepMode::kOptimize ? spec.budget : r.total;
+  const bool bounded = spec.mode == SweepMode::kSearch || spec.mode == SweepMode::kOptimize;
+  if (bounded && !active(r)) total = done;  // the bound, now exact
   json parameters = json::array();
   for (const SweepParameter& p : spec.parameters) parameters.push_back(p.pointer);
   const std::string self = "/v1/sweeps/" + r.id;
@@ -105,10 +126,9 @@ json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::stri
       {"status", r.status},
       {"parameters", parameters},
       {"progress",
-       {{"done", finished},
+       {{"done", done},
         {"total", total},
-        {"fraction",
-         total > 0 ? static_cast<double>(finished) / static_cast<double>(total) : 0.0}}},
+        {"fraction", total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 0.0}}},
       {"counts", counts},
       {"spec", json::parse(r.spec)},
       {"created_at", r.created_at},
@@ -121,7 +141,19 @@ json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::stri
         {"points", self + "/points"},
         {"points_csv", self + "/points?format=csv"},
         {"plot", self + "/plots/" +
-                     (spec.mode == SweepMode::kSearch ? spec.metric : "rms_ee_error") + ".svg"}}}};
+                     (spec.mode == SweepMode::kSearch     ? spec.metric
+                      : spec.mode == SweepMode::kOptimize ? std::string("convergence")
+                                                          : std::string("rms_ee_error")) +
+                     ".svg"}}}};
+  if (spec.mode == SweepMode::kOptimize) {
+    j["links"]["pareto"] = self + "/plots/pareto.svg";
+    j["links"]["designs"] = self + "/plots/designs.svg";
+    // While it runs, the result so far (the best design or front of what is evaluated).
+    if (active(r)) {
+      j["result"] = summarize_study(spec, evaluations_of(s.store.points(r.id)));
+      j["result"]["stopped"] = nullptr;
+    }
+  }
   const std::optional<Bounds> bounds = base_bounds(s, spec);
   j["bounds"] = bounds ? to_json(*bounds) : json(nullptr);
   if (j["result"].is_object() && bounds && spec.parameters[0].pointer == "/controller/tau0") {
@@ -176,6 +208,14 @@ Response post_sweep(Services& s, const Request& request) {
       return replay(*existing);
     }
   }
+  std::string why;
+  std::optional<JobRunner::SweepSlot> slot =
+      s.runner.reserve_sweep(spec.total_points() * spec.simulations_per_point(),
+                             s.config.max_active_sweeps, s.config.max_queued_simulations, why);
+  if (!slot) {
+    throw ApiError(503, "Too many sweeps", "the server runs enough sweeps now: " + why)
+        .with_header("Retry-After", "10");
+  }
   std::vector<std::string> values;
   for (const json& v : expand_points(spec)) values.push_back(v.dump());
   SweepRecord record;
@@ -188,7 +228,7 @@ Response post_sweep(Services& s, const Request& request) {
   record.created_at = now_rfc3339();
   const SweepRecord stored = s.store.insert_sweep(record, values);
   if (stored.id != record.id) return replay(stored);  // a concurrent request with the key won
-  s.runner.submit_sweep(stored.id);
+  s.runner.submit_sweep(stored.id, std::move(*slot));
   return sweep_response(s, 202, stored).set_header("Location", "/v1/sweeps/" + stored.id);
 }
 
@@ -313,16 +353,22 @@ struct PointRun {
   JobSpec job;
 };
 
-PointRun point_run(Services& s, const Request& request) {
-  const SweepRecord r = find_sweep(s, request.param("id"));
-  const std::string& n_text = request.param("n");
+// The point {n} of the request's sweep; 404 when there is none.
+PointRecord find_point(Services& s, const SweepRecord& r, const std::string& n_text) {
   std::int64_t n = -1;
   const auto [end, ec] = std::from_chars(n_text.data(), n_text.data() + n_text.size(), n);
   if (ec != std::errc() || end != n_text.data() + n_text.size() || n < 0) {
     throw ApiError(404, "", "no point '" + n_text + "' (points are numbered from 0)");
   }
-  const std::optional<PointRecord> p = s.store.point(r.id, n);
+  std::optional<PointRecord> p = s.store.point(r.id, n);
   if (!p) throw ApiError(404, "", "sweep " + r.id + " has no point " + n_text);
+  return *p;
+}
+
+PointRun point_run(Services& s, const Request& request) {
+  const SweepRecord r = find_sweep(s, request.param("id"));
+  const std::string& n_text = request.param("n");
+  const std::optional<PointRecord> p = find_point(s, r, n_text);
   if (p->status != kSucceeded) {
     ApiError e(409, "",
                "point " + n_text + " of sweep " + r.id + " is " + p->status +
@@ -380,9 +426,186 @@ Response get_point_plot(Services& s, const Request& request) {
   return plot_answer(s, request, run.record, [&] { return simulate_point(run.job); });
 }
 
+Response get_point_samples(Services& s, const Request& request) {
+  const SweepRecord r = find_sweep(s, request.param("id"));
+  const SweepSpec spec = spec_of(r);
+  if (!spec.robust) {
+    throw ApiError(404, "", "sweep " + r.id + " has no robust samples (only a study with "
+                                            "\"robust\" evaluates a design on several plants)");
+  }
+  const PointRecord p = find_point(s, r, request.param("n"));
+  json body = {{"sweep", r.id},
+               {"n", p.n},
+               {"values", values_object(spec, p.values)},
+               {"status", p.status},
+               {"aggregate", aggregate_name(spec.robust->aggregate)},
+               {"metrics", optional_json(p.metrics)},
+               {"samples", p.samples ? json::parse(*p.samples) : json::array()}};
+  Response response = json_response(200, body);
+  if (p.status == kQueued || p.status == kRunning) response.set_header("Retry-After", "1");
+  return response;
+}
+
+// The plots of a study: convergence, pareto and designs, or {metric}.svg against the
+// evaluation number.
+Response study_plot(Services& s, const Request& request, const SweepRecord& r,
+                    const SweepSpec& spec, const std::string& name) {
+  const int width = size_param(request, "width", plots::kDefaultWidth);
+  const int height = size_param(request, "height", plots::kDefaultHeight);
+  const std::vector<PointRecord> points = s.store.points(r.id);
+  const std::vector<DesignEvaluation> evaluations = evaluations_of(points);
+  std::vector<DesignScore> scores;
+  for (const DesignEvaluation& e : evaluations) scores.push_back(score_design(spec, e));
+  std::vector<bool> front(scores.size(), false);
+  if (spec.objectives.size() == 1) {
+    std::optional<std::size_t> best;
+    for (std::size_t i = 0; i < scores.size(); ++i) {
+      if (scores[i].feasible && (!best || scores[i].objectives[0] < scores[*best].objectives[0]))
+        best = i;
+    }
+    if (best) front[*best] = true;
+  } else {
+    for (const std::size_t i : pareto_front(scores)) front[i] = true;
+  }
+  const std::string label = r.name ? *r.name : "study " + r.id.substr(0, 8);
+  const auto metric_value = [](const DesignEvaluation& e,
+                               const std::string& metric) -> std::optional<double> {
+    if (!e.metrics) return std::nullopt;
+    const auto it = e.metrics->find(metric);
+    if (it == e.metrics->end() || !it->is_number()) return std::nullopt;
+    return it->get<double>();
+  };
+  // ?color= a varied parameter (pareto) or a metric (designs).
+  const auto colour_of = [&](const std::string& key, std::size_t i) -> std::optional<double> {
+    for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
+      if (spec.parameters[p].pointer == key) return evaluations[i].values[p];
+    }
+    return metric_value(evaluations[i], key);
+  };
+  const auto colour_param = [&](const std::string& fallback) {
+    const std::string key = request.query_param("color").value_or(fallback);
+    const bool known =
+        is_metric(key) || std::any_of(spec.parameters.begin(), spec.parameters.end(),
+                                      [&](const SweepParameter& p) { return p.pointer == key; });
+    if (!known) {
+      std::string list;
+      for (const SweepParameter& p : spec.parameters) list += p.pointer + ", ";
+      throw ApiError(400, "",
+                     "color must be a varied parameter (" + list + ") or a metric, got '" + key + "'",
+                     {{"/color", "unknown parameter or metric '" + key + "'"}});
+    }
+    return key;
+  };
+  Response response;
+  response.content_type = "image/svg+xml";
+  if (name == "convergence") {
+    std::vector<plots::Point> line;
+    for (const ConvergencePoint& c : study_convergence(spec, evaluations)) {
+      if (c.value) line.push_back({static_cast<double>(c.simulations), *c.value});
+    }
+    const bool single = spec.objectives.size() == 1;
+    response.body = plots::render_convergence(
+        label + ": " + (single ? "best feasible " + spec.objectives[0] : "hypervolume of the front"),
+        single ? spec.objectives[0] : "hypervolume (objectives scaled to [0, 1], ref 1.1)", line,
+        width, height);
+  } else if (name == "pareto") {
+    const std::string x = request.query_param("x").value_or(spec.objectives[0]);
+    const std::string y = request.query_param("y").value_or(
+        spec.objectives.size() > 1 ? spec.objectives[1] : std::string("rms_ee_error"));
+    for (const auto& [param, value] : {std::pair{"x", x}, std::pair{"y", y}}) {
+      if (!is_metric(value)) {
+        throw ApiError(400, "",
+                       std::string(param) + " must be a metric name (" + metric_list() +
+                           "), got '" + value + "'",
+                       {{std::string("/") + param, "unknown metric '" + value + "'"}});
+      }
+    }
+    const std::string colour = colour_param(spec.parameters[0].pointer);
+    std::vector<plots::StudyPlotDesign> designs;
+    for (std::size_t i = 0; i < evaluations.size(); ++i) {
+      designs.push_back({static_cast<std::int64_t>(i),
+                         {metric_value(evaluations[i], x), metric_value(evaluations[i], y)},
+                         scores[i].feasible,
+                         front[i],
+                         colour_of(colour, i)});
+    }
+    response.body = plots::render_pareto(label + ": " + y + " against " + x + " (" +
+                                             std::to_string(evaluations.size()) + " designs)",
+                                         x, y, colour, designs, width, height);
+  } else if (name == "designs") {
+    std::vector<std::string> axes;
+    std::vector<bool> log_axes;
+    for (const SweepParameter& p : spec.parameters) {
+      axes.push_back(p.pointer);
+      log_axes.push_back(p.log_scale);
+    }
+    for (const std::string& o : spec.objectives) {
+      axes.push_back(o);
+      log_axes.push_back(false);
+    }
+    const std::string colour = colour_param(spec.objectives[0]);
+    std::vector<plots::StudyPlotDesign> designs;
+    for (std::size_t i = 0; i < evaluations.size(); ++i) {
+      plots::StudyPlotDesign d{static_cast<std::int64_t>(i), {}, scores[i].feasible, front[i],
+                               colour_of(colour, i)};
+      for (const double v : evaluations[i].values) d.axes.push_back(v);
+      for (const std::string& o : spec.objectives) d.axes.push_back(metric_value(evaluations[i], o));
+      designs.push_back(std::move(d));
+    }
+    response.body = plots::render_designs(label + ": " + std::to_string(evaluations.size()) +
+                                              " designs",
+                                          axes, log_axes, colour, designs, width, height);
+  } else {
+    std::vector<plots::Point> feasible, infeasible;
+    for (std::size_t i = 0; i < evaluations.size(); ++i) {
+      const std::optional<double> v = metric_value(evaluations[i], name);
+      if (!v) continue;
+      const plots::Point p{static_cast<double>(static_cast<std::int64_t>(i + 1) * spec.simulations_per_point()), *v};
+      (scores[i].feasible ? feasible : infeasible).push_back(p);
+    }
+    plots::Chart chart;
+    chart.title = label + ": " + name + " of each design";
+    chart.x_label = "simulations";
+    chart.y_label = name;
+    chart.tight_x = false;
+    chart.log_y = request.query_param("scale").value_or("linear") == "log";
+    plots::Series a;
+    a.name = "feasible";
+    a.dots = true;
+    a.line = false;
+    a.points = feasible;
+    plots::Series b;
+    b.name = "infeasible";
+    b.colour = "#bdbdbd";
+    b.dots = true;
+    b.line = false;
+    b.points = infeasible;
+    chart.series = {b, a};
+    response.body = plots::svg_document(width, height, chart.title,
+                                        plots::render_chart(chart, 0, 0, width, height));
+  }
+  if (!active(r)) {
+    JobRecord identity;
+    identity.id = r.id;
+    identity.finished_at = r.finished_at;
+    immutable(response, etag_for({&identity}, request));
+  }
+  return response;
+}
+
 Response get_sweep_plot(Services& s, const Request& request) {
   const SweepRecord r = find_sweep(s, request.param("id"));
   std::string metric = request.param("metric");
+  if (r.mode == "optimize") {
+    const std::string name = metric.ends_with(".svg") ? metric.substr(0, metric.size() - 4) : "";
+    if (name != "convergence" && name != "pareto" && name != "designs" && !is_metric(name)) {
+      throw ApiError(404, "",
+                     "no study plot '" + metric +
+                         "'; plots are convergence.svg, pareto.svg, designs.svg and {metric}.svg "
+                         "for " + metric_list());
+    }
+    return study_plot(s, request, r, spec_of(r), name);
+  }
   if (!metric.ends_with(".svg") || !is_metric(metric.substr(0, metric.size() - 4))) {
     throw ApiError(404, "",
                    "no sweep plot '" + metric + "'; plots are {metric}.svg for " + metric_list());
@@ -449,6 +672,8 @@ void add_sweep_routes(Router& router, Services& s) {
   router.add("GET", "/v1/sweeps/{id}/points", [&s](const Request& r) { return get_points(s, r); });
   router.add("GET", "/v1/sweeps/{id}/points/{n}/trace",
              [&s](const Request& r) { return get_point_trace(s, r); });
+  router.add("GET", "/v1/sweeps/{id}/points/{n}/samples",
+             [&s](const Request& r) { return get_point_samples(s, r); });
   router.add("GET", "/v1/sweeps/{id}/points/{n}/plots/{kind}",
              [&s](const Request& r) { return get_point_plot(s, r); });
   router.add("GET", "/v1/sweeps/{id}/plots/{metric}",

@@ -12,6 +12,7 @@
 #include "smcsim/bounds.hpp"
 #include "smcsim/errors.hpp"
 #include "smcsim/simulator.hpp"
+#include "sweeps/study.hpp"
 #include "sweeps/sweep_spec.hpp"
 #include "thread_priority.hpp"
 
@@ -39,6 +40,23 @@ std::optional<std::vector<SearchEvaluation>> search_evaluations(JobStore& store,
       if (m.at(metric).is_number()) e.metric = m[metric].get<double>();
     }
     done.push_back(e);
+  }
+  return done;
+}
+
+// A study's evaluations from point `from` on, in order, while they are all finished; nullopt
+// once a point was canceled (the study was canceled).
+std::optional<std::vector<DesignEvaluation>> study_evaluations(JobStore& store,
+                                                               const std::string& sweep_id,
+                                                               std::int64_t from) {
+  std::vector<DesignEvaluation> done;
+  for (const PointRecord& p : store.points(sweep_id, from)) {
+    if (p.status == kCanceled) return std::nullopt;
+    if (p.status != kSucceeded && p.status != kFailed) break;
+    DesignEvaluation e;
+    e.values = json::parse(p.values).get<std::vector<double>>();
+    if (p.status == kSucceeded && p.metrics) e.metrics = json::parse(*p.metrics);
+    done.push_back(std::move(e));
   }
   return done;
 }
@@ -99,6 +117,51 @@ JobRunner::CancelResult JobRunner::cancel(const std::string& id) {
   return CancelResult::kNotActive;
 }
 
+JobRunner::SweepSlot::~SweepSlot() {
+  if (runner_ == nullptr) return;
+  std::lock_guard lock(runner_->mutex_);
+  --runner_->reserved_sweeps_;
+  runner_->reserved_simulations_ -= simulations_;
+}
+
+std::optional<JobRunner::SweepSlot> JobRunner::reserve_sweep(std::int64_t simulations,
+                                                             std::size_t max_active,
+                                                             std::int64_t max_simulations,
+                                                             std::string& why) {
+  std::lock_guard lock(mutex_);
+  if (sweeps_.size() + reserved_sweeps_ >= max_active) {
+    why = std::to_string(sweeps_.size() + reserved_sweeps_) + " sweeps are active, the limit (" +
+          "--max-active-sweeps) is " + std::to_string(max_active);
+    return std::nullopt;
+  }
+  std::int64_t queued = reserved_simulations_;
+  for (const auto& [id, sweep] : sweeps_) queued += sweep->remaining;
+  if (queued + simulations > max_simulations) {
+    why = "this sweep's " + std::to_string(simulations) + " simulations and the " +
+          std::to_string(queued) + " still to run in active sweeps exceed the limit (" +
+          "--max-queued-simulations) of " + std::to_string(max_simulations);
+    return std::nullopt;
+  }
+  ++reserved_sweeps_;
+  reserved_simulations_ += simulations;
+  return SweepSlot(*this, simulations);
+}
+
+void JobRunner::submit_sweep(const std::string& id, SweepSlot slot) {
+  submit_sweep(id);
+  std::lock_guard lock(mutex_);
+  --reserved_sweeps_;
+  reserved_simulations_ -= slot.simulations_;
+  slot.runner_ = nullptr;
+}
+
+void JobRunner::make_ready(const std::string& id) {
+  if (std::find(ready_sweeps_.begin(), ready_sweeps_.end(), id) == ready_sweeps_.end()) {
+    ready_sweeps_.push_back(id);
+  }
+  wake_.notify_one();
+}
+
 void JobRunner::submit_sweep(const std::string& id) {
   const std::optional<SweepRecord> record = store_.find_sweep(id);
   if (!record) return;
@@ -106,6 +169,13 @@ void JobRunner::submit_sweep(const std::string& id) {
   sweep->id = id;
   try {
     sweep->spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(record->spec, false));
+    const std::map<std::string, std::int64_t> counts = store_.point_counts(id);
+    const std::int64_t finished = counts.at(kSucceeded) + counts.at(kFailed) + counts.at(kCanceled);
+    sweep->remaining = (sweep->spec->total_points() - finished) * sweep->spec->simulations_per_point();
+    if (sweep->spec->mode == SweepMode::kOptimize) {
+      sweep->planner = std::make_shared<StudyPlanner>(sweep->spec);
+      sweep->draws = robust_draws(*sweep->spec);
+    }
   } catch (const std::exception& e) {
     log_line("sweep " + id + ": stored spec unreadable: " + e.what());
     store_.finish_sweep(id, kFailed, now_rfc3339(), std::nullopt,
@@ -214,10 +284,12 @@ void JobRunner::work() {
       sweep.running.erase(point->point.n);
       --sweep.in_flight;
       --points_in_flight_;
-      // A search plans its next point from this one's result.
-      if (sweep.spec->mode == SweepMode::kSearch && !sweep.exhausted) {
-        ready_sweeps_.push_back(sweep.id);
-        wake_.notify_one();
+      sweep.remaining -= sweep.spec->simulations_per_point();
+      // A search plans its next point from this one's result, a study its next generation
+      // once every design of this one is in.
+      if (!sweep.exhausted && (sweep.spec->mode == SweepMode::kSearch ||
+                               (sweep.spec->mode == SweepMode::kOptimize && sweep.in_flight == 0))) {
+        make_ready(sweep.id);
       }
       try {
         finish_sweep_if_done(point->sweep);
@@ -241,7 +313,22 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
   if (it == sweeps_.end()) return std::nullopt;
   const std::shared_ptr<ActiveSweep> sweep = it->second;
   const bool search = sweep->spec->mode == SweepMode::kSearch;
+  const bool study = sweep->spec->mode == SweepMode::kOptimize;
   std::optional<PointRecord> point = store_.claim_point(id, now_rfc3339());
+  if (!point && study) {
+    // The generation's last designs are still running: the next one waits for them.
+    if (sweep->in_flight > 0) return std::nullopt;
+    try {
+      plan_next_batch(*sweep);
+    } catch (const std::exception& e) {
+      log_line("sweep " + id + ": the study planner failed: " + e.what());
+      sweeps_.erase(id);
+      store_.finish_sweep(id, kFailed, now_rfc3339(), std::nullopt,
+                          problem_text(500, "Study planner failed", e.what()));
+      return std::nullopt;
+    }
+    if (!sweep->exhausted) point = store_.claim_point(id, now_rfc3339());
+  }
   if (!point && search) {
     const std::optional<std::vector<SearchEvaluation>> done =
         search_evaluations(store_, id, sweep->spec->metric);
@@ -270,11 +357,31 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
   return task;
 }
 
+void JobRunner::plan_next_batch(ActiveSweep& sweep) {
+  const auto from = static_cast<std::int64_t>(sweep.planner->consumed());
+  const std::optional<std::vector<DesignEvaluation>> fresh = study_evaluations(store_, sweep.id, from);
+  if (!fresh) {
+    sweep.exhausted = true;  // canceled
+    return;
+  }
+  const StudyStep step = sweep.planner->next(*fresh);
+  if (step.kind == StudyStep::Kind::kDone) {
+    sweep.exhausted = true;
+    return;
+  }
+  std::vector<std::string> values;
+  values.reserve(step.designs.size());
+  for (const std::vector<double>& design : step.designs) values.push_back(json(design).dump());
+  store_.add_points(sweep.id, static_cast<std::int64_t>(sweep.planner->consumed()), values);
+}
+
 void JobRunner::finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep) {
   if (!sweep->exhausted || sweep->in_flight > 0) return;
   sweeps_.erase(sweep->id);
   if (sweep->spec->mode == SweepMode::kSearch) {
     finish_search(*sweep);
+  } else if (sweep->spec->mode == SweepMode::kOptimize) {
+    finish_study(*sweep);
   } else {
     store_.finish_sweep(sweep->id, kSucceeded, now_rfc3339(), std::nullopt, std::nullopt);
   }
@@ -301,34 +408,72 @@ void JobRunner::finish_search(ActiveSweep& sweep) {
   }
 }
 
+void JobRunner::finish_study(ActiveSweep& sweep) {
+  const std::optional<std::vector<DesignEvaluation>> done = study_evaluations(store_, sweep.id, 0);
+  if (!done) return;  // the study was canceled and is final already
+  json result = summarize_study(*sweep.spec, *done);
+  result["stopped"] = done->size() >= static_cast<std::size_t>(sweep.spec->total_points())
+                          ? "budget"
+                          : "converged";
+  store_.finish_sweep(sweep.id, kSucceeded, now_rfc3339(), result.dump(), std::nullopt);
+}
+
 void JobRunner::run_point(const PointTask& task) {
   Running& running = *task.running;
+  const SweepSpec& sweep_spec = *task.sweep->spec;
   std::string status;
   std::optional<std::string> metrics;
   std::optional<std::string> error;
+  std::optional<std::string> samples;
   try {
-    const JobSpec spec = point_job(*task.sweep->spec, json::parse(task.point.values));
-    const Result result = simulate(spec.scenario, [&running](double done) {
-      running.progress = done;
-      return !running.cancel && !running.requeue;
-    });
-    switch (result.outcome) {
-      case Outcome::kSucceeded:
-        status = kSucceeded;
-        metrics = to_json(result.metrics).dump();
-        break;
-      case Outcome::kDiverged:
-        status = kFailed;
-        error = problem_text(422, "Simulation diverged", result.message);
-        break;
-      case Outcome::kCanceled:
-        if (running.requeue && !running.cancel) {
-          store_.requeue_point(task.sweep->id, task.point.n);
-          return;
+    const json values = json::parse(task.point.values);
+    // A grid, random or search point is one job; a study's design is one per robust sample,
+    // its metrics aggregated over them.
+    const std::vector<JobSpec> jobs = sweep_spec.mode == SweepMode::kOptimize
+                                          ? design_jobs(sweep_spec, values, task.sweep->draws)
+                                          : std::vector<JobSpec>{point_job(sweep_spec, values)};
+    std::vector<json> sample_metrics;
+    json sample_list = json::array();
+    status = kSucceeded;
+    for (std::size_t k = 0; k < jobs.size() && status == kSucceeded; ++k) {
+      const double share = 1.0 / static_cast<double>(jobs.size());
+      const Result result = simulate(jobs[k].scenario, [&running, k, share](double done) {
+        running.progress = (static_cast<double>(k) + done) * share;
+        return !running.cancel && !running.requeue;
+      });
+      json sample = {{"k", k}};
+      if (sweep_spec.robust) {
+        for (std::size_t p = 0; p < sweep_spec.robust->parameters.size(); ++p) {
+          sample["draws"][sweep_spec.robust->parameters[p].pointer] = task.sweep->draws[k][p];
         }
-        status = kCanceled;
-        break;
+      }
+      switch (result.outcome) {
+        case Outcome::kSucceeded:
+          sample_metrics.push_back(to_json(result.metrics));
+          sample["status"] = kSucceeded;
+          sample["metrics"] = sample_metrics.back();
+          break;
+        case Outcome::kDiverged:
+          status = kFailed;
+          error = problem_text(422, "Simulation diverged",
+                               jobs.size() > 1 ? "robust sample " + std::to_string(k) + ": " +
+                                                     result.message
+                                               : result.message);
+          sample["status"] = kFailed;
+          sample["error"] = result.message;
+          break;
+        case Outcome::kCanceled:
+          if (running.requeue && !running.cancel) {
+            store_.requeue_point(task.sweep->id, task.point.n);
+            return;
+          }
+          status = kCanceled;
+          break;
+      }
+      sample_list.push_back(std::move(sample));
     }
+    if (status == kSucceeded) metrics = aggregate_metrics(sweep_spec, sample_metrics).dump();
+    if (sweep_spec.robust) samples = sample_list.dump();
   } catch (const InputError& e) {
     status = kFailed;
     error = problem_json(422, "", e.what(), {{e.path(), e.what()}}).dump();
@@ -342,7 +487,7 @@ void JobRunner::run_point(const PointTask& task) {
     error = problem_text(500, "", "the simulation failed with an internal error");
   }
   try {
-    store_.finish_point(task.sweep->id, task.point.n, status, metrics, error);
+    store_.finish_point(task.sweep->id, task.point.n, status, metrics, error, samples);
   } catch (const std::exception& e) {
     log_line("sweep " + task.sweep->id + " point " + std::to_string(task.point.n) +
              ": could not store the result: " + e.what());

@@ -15,6 +15,8 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "store/job_store.hpp"
 
 namespace smcsim::server {
@@ -22,6 +24,7 @@ namespace smcsim::server {
 class Metrics;
 class BoundsCache;
 struct SweepSpec;
+class StudyPlanner;
 
 class JobRunner {
  public:
@@ -55,6 +58,33 @@ class JobRunner {
   /// A queued job is canceled at once; a running one is asked to stop (within 100 ms).
   CancelResult cancel(const std::string& id);
 
+  /// Room for a new sweep of `simulations` simulations, held from the admission check until
+  /// submit_sweep(), so that concurrent POSTs cannot pass the bounds together.
+  class SweepSlot {
+   public:
+    SweepSlot(SweepSlot&& other) noexcept
+        : runner_(std::exchange(other.runner_, nullptr)), simulations_(other.simulations_) {}
+    SweepSlot& operator=(SweepSlot&&) = delete;
+    SweepSlot(const SweepSlot&) = delete;
+    SweepSlot& operator=(const SweepSlot&) = delete;
+    ~SweepSlot();
+
+   private:
+    friend class JobRunner;
+    SweepSlot(JobRunner& runner, std::int64_t simulations)
+        : runner_(&runner), simulations_(simulations) {}
+    JobRunner* runner_;
+    std::int64_t simulations_;
+  };
+  /// Admission of a sweep: nullopt (with `why` set) when `max_active` sweeps are active or the
+  /// simulations still to run across sweeps would exceed `max_simulations`.
+  [[nodiscard]] std::optional<SweepSlot> reserve_sweep(std::int64_t simulations,
+                                                       std::size_t max_active,
+                                                       std::int64_t max_simulations,
+                                                       std::string& why);
+  /// submit_sweep() in the place `slot` held.
+  void submit_sweep(const std::string& id, SweepSlot slot);
+
   /// Adds a stored, active sweep. Its points run on the same threads, interleaved with single
   /// jobs: while both wait, the workers alternate between the job queue and the sweeps (and
   /// round-robin between sweeps), so a big sweep delays a single job by at most one point.
@@ -84,6 +114,11 @@ class JobRunner {
     int in_flight = 0;       ///< points running now
     bool exhausted = false;  ///< no point left to start
     std::map<std::int64_t, std::shared_ptr<Running>> running;
+    std::int64_t remaining = 0;  ///< simulations not yet finished (admission)
+    // Optimize mode: the planner (kept between generations, rebuilt from the store after a
+    // restart) and the robust draws every design is evaluated on.
+    std::shared_ptr<StudyPlanner> planner;
+    std::vector<nlohmann::json> draws;
   };
   struct PointTask {
     std::shared_ptr<ActiveSweep> sweep;
@@ -99,6 +134,11 @@ class JobRunner {
   // Under mutex_: a sweep with nothing left to start or running is finished in the store.
   void finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep);
   void finish_search(ActiveSweep& sweep);
+  void finish_study(ActiveSweep& sweep);
+  // Under mutex_: the next batch of a study whose generation is complete, into the store.
+  void plan_next_batch(ActiveSweep& sweep);
+  // Under mutex_: re-adds a sweep to ready_sweeps_ unless it is there already.
+  void make_ready(const std::string& id);
   [[nodiscard]] bool idle() const;  // under mutex_
 
   JobStore& store_;
@@ -112,6 +152,8 @@ class JobRunner {
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::map<std::string, std::shared_ptr<ActiveSweep>> sweeps_;
   std::deque<std::string> ready_sweeps_;  ///< sweeps that can start a point, round-robin
+  std::size_t reserved_sweeps_ = 0;       // SweepSlots held, not yet submitted
+  std::int64_t reserved_simulations_ = 0;
   bool sweep_turn_ = false;               ///< the next pick prefers a sweep point
   int points_in_flight_ = 0;
   bool stopping_ = false;

@@ -244,7 +244,197 @@ std::string search_plot(const SweepPlotInput& in, int width, int height) {
   return svg_document(width, height, in.title, render_chart(chart, 0, 0, width, height));
 }
 
+// Five colour bins over the designs' colour values, as ramp colours with their ranges.
+struct ColourBins {
+  double lo = 0.0, hi = 1.0;
+  static constexpr std::size_t kBins = 5;
+  [[nodiscard]] std::size_t bin(double v) const {
+    if (!(hi > lo)) return 0;
+    const double f = std::floor((v - lo) / (hi - lo) * static_cast<double>(kBins));
+    return static_cast<std::size_t>(std::clamp(f, 0.0, static_cast<double>(kBins - 1)));
+  }
+  [[nodiscard]] static std::string colour(std::size_t b) {
+    return ramp((static_cast<double>(b) + 0.5) / static_cast<double>(kBins));
+  }
+  [[nodiscard]] std::string label(const std::string& name, std::size_t b) const {
+    const double w = (hi - lo) / static_cast<double>(kBins);
+    return name + " " + short_number(lo + w * static_cast<double>(b)) + "-" +
+           short_number(lo + w * static_cast<double>(b + 1));
+  }
+};
+
+ColourBins colour_bins(const std::vector<StudyPlotDesign>& designs) {
+  ColourBins bins{INFINITY, -INFINITY};
+  for (const StudyPlotDesign& d : designs) {
+    if (!d.feasible || !d.colour || !std::isfinite(*d.colour)) continue;
+    bins.lo = std::min(bins.lo, *d.colour);
+    bins.hi = std::max(bins.hi, *d.colour);
+  }
+  if (!(bins.lo <= bins.hi)) bins = ColourBins{};
+  return bins;
+}
+
+// The bins' colours, made once: a Series keeps a pointer to its colour.
+const std::vector<std::string>& bin_colours() {
+  static const std::vector<std::string> colours = [] {
+    std::vector<std::string> c;
+    for (std::size_t b = 0; b < ColourBins::kBins; ++b) c.push_back(ColourBins::colour(b));
+    return c;
+  }();
+  return colours;
+}
+
 }  // namespace
+
+std::string render_convergence(const std::string& title, const std::string& y_label,
+                               const std::vector<Point>& points, int width, int height) {
+  Chart chart;
+  chart.title = title;
+  chart.x_label = "simulations";
+  chart.y_label = y_label;
+  chart.tight_x = false;
+  Series s;
+  s.name = y_label;
+  s.dots = true;
+  s.points = points;
+  chart.series.push_back(s);
+  return svg_document(width, height, title, render_chart(chart, 0, 0, width, height));
+}
+
+std::string render_pareto(const std::string& title, const std::string& x_label,
+                          const std::string& y_label, const std::string& colour_label,
+                          const std::vector<StudyPlotDesign>& designs, int width, int height) {
+  Chart chart;
+  chart.title = title;
+  chart.x_label = x_label;
+  chart.y_label = y_label;
+  chart.tight_x = false;
+  const ColourBins bins = colour_bins(designs);
+  const std::vector<std::string>& colours = bin_colours();
+  Series infeasible;
+  infeasible.name = "infeasible";
+  infeasible.colour = "#bdbdbd";
+  infeasible.dots = true;
+  infeasible.line = false;
+  std::vector<Series> binned(ColourBins::kBins);
+  for (std::size_t b = 0; b < ColourBins::kBins; ++b) {
+    binned[b].name = bins.label(colour_label, b);
+    binned[b].colour = colours[b].c_str();
+    binned[b].dots = true;
+    binned[b].line = false;
+  }
+  Series front;
+  front.name = "Pareto front";
+  front.colour = kPalette[6];
+  front.width = 1.5;
+  front.dots = true;
+  for (const StudyPlotDesign& d : designs) {
+    if (d.axes.size() < 2 || !d.axes[0] || !d.axes[1] || !std::isfinite(*d.axes[0]) ||
+        !std::isfinite(*d.axes[1])) {
+      continue;
+    }
+    const Point p{*d.axes[0], *d.axes[1]};
+    if (!d.feasible) {
+      infeasible.points.push_back(p);
+      continue;
+    }
+    binned[bins.bin(d.colour.value_or(bins.lo))].points.push_back(p);
+    if (d.front) front.points.push_back(p);
+  }
+  std::sort(front.points.begin(), front.points.end(), [](Point a, Point b) { return a.x < b.x; });
+  if (!infeasible.points.empty()) chart.series.push_back(infeasible);
+  for (Series& b : binned) {
+    if (!b.points.empty()) chart.series.push_back(std::move(b));
+  }
+  chart.series.push_back(front);
+  return svg_document(width, height, title, render_chart(chart, 0, 0, width, height));
+}
+
+std::string render_designs(const std::string& title, const std::vector<std::string>& axes,
+                           const std::vector<bool>& log_axes, const std::string& colour_label,
+                           const std::vector<StudyPlotDesign>& designs, int width, int height) {
+  const std::size_t m = axes.size();
+  // Range of each axis over the designs, in the axis' scale.
+  std::vector<double> lo(m, INFINITY), hi(m, -INFINITY);
+  const auto scaled = [&](std::size_t a, double v) {
+    return log_axes[a] ? (v > 0.0 ? std::log10(v) : NAN) : v;
+  };
+  for (const StudyPlotDesign& d : designs) {
+    for (std::size_t a = 0; a < m && a < d.axes.size(); ++a) {
+      if (!d.axes[a] || !std::isfinite(scaled(a, *d.axes[a]))) continue;
+      lo[a] = std::min(lo[a], scaled(a, *d.axes[a]));
+      hi[a] = std::max(hi[a], scaled(a, *d.axes[a]));
+    }
+  }
+  const double left = 60, right = 60, top = 40, bottom = 70;
+  const double pw = std::max(40.0, width - left - right), ph = std::max(40.0, height - top - bottom);
+  const auto ax = [&](std::size_t a) {
+    return m == 1 ? left + pw / 2 : left + pw * static_cast<double>(a) / static_cast<double>(m - 1);
+  };
+  const auto ay = [&](std::size_t a, double v) {
+    const double s = scaled(a, v);
+    const double f = hi[a] > lo[a] ? (s - lo[a]) / (hi[a] - lo[a]) : 0.5;
+    return top + ph * (1.0 - f);
+  };
+  const ColourBins bins = colour_bins(designs);
+  std::string out;
+  out += "<text x=\"" + num(width / 2.0) +
+         "\" y=\"22\" text-anchor=\"middle\" font-size=\"14\" font-weight=\"bold\" "
+         "fill=\"#222\">" +
+         xml_escape(title) + "</text>\n";
+  const auto line = [&](const StudyPlotDesign& d, const std::string& colour, double w,
+                        double opacity) {
+    std::string points;
+    for (std::size_t a = 0; a < m && a < d.axes.size(); ++a) {
+      if (!d.axes[a] || !std::isfinite(scaled(a, *d.axes[a]))) continue;
+      points += num(ax(a)) + "," + num(ay(a, *d.axes[a])) + " ";
+    }
+    if (points.empty()) return;
+    out += "<polyline fill=\"none\" stroke=\"" + colour + "\" stroke-width=\"" + num(w) +
+           "\" stroke-opacity=\"" + num(opacity) + "\" points=\"" + points + "\"><title>point " +
+           std::to_string(d.n) + "</title></polyline>\n";
+  };
+  // Infeasible behind, then feasible, then the front on top.
+  for (const StudyPlotDesign& d : designs) {
+    if (!d.feasible) line(d, "#bdbdbd", 1.0, 0.5);
+  }
+  for (const StudyPlotDesign& d : designs) {
+    if (d.feasible && !d.front) line(d, bins.colour(bins.bin(d.colour.value_or(bins.lo))), 1.2, 0.8);
+  }
+  for (const StudyPlotDesign& d : designs) {
+    if (d.feasible && d.front) line(d, kPalette[6], 2.5, 1.0);
+  }
+  // Axes with their ranges at the ends.
+  out += "<g font-size=\"10\" fill=\"#333\">\n";
+  for (std::size_t a = 0; a < m; ++a) {
+    out += "<line x1=\"" + num(ax(a)) + "\" y1=\"" + num(top) + "\" x2=\"" + num(ax(a)) +
+           "\" y2=\"" + num(top + ph) + "\" stroke=\"#444\" stroke-width=\"1\"/>\n";
+    if (std::isfinite(lo[a])) {
+      const auto shown = [&](double s) { return short_number(log_axes[a] ? std::pow(10.0, s) : s); };
+      out += "<text x=\"" + num(ax(a) + 4) + "\" y=\"" + num(top + 4) + "\">" + shown(hi[a]) +
+             "</text>\n";
+      out += "<text x=\"" + num(ax(a) + 4) + "\" y=\"" + num(top + ph) + "\">" + shown(lo[a]) +
+             "</text>\n";
+    }
+    out += "<text x=\"" + num(ax(a)) + "\" y=\"" + num(top + ph + 16 + (a % 2 == 0 ? 0.0 : 12.0)) +
+           "\" text-anchor=\"middle\" font-size=\"11\">" + xml_escape(axes[a]) +
+           (log_axes[a] ? " (log)" : "") + "</text>\n";
+  }
+  out += "</g>\n";
+  // Legend of the colour bins.
+  double lx = left;
+  const double ly = height - 14.0;
+  for (std::size_t b = 0; b < ColourBins::kBins; ++b) {
+    out += "<rect x=\"" + num(lx) + "\" y=\"" + num(ly - 9) + "\" width=\"10\" height=\"10\" fill=\"" +
+           bins.colour(b) + "\"/><text x=\"" + num(lx + 13) + "\" y=\"" + num(ly) +
+           "\" font-size=\"10\" fill=\"#333\">" + xml_escape(bins.label(colour_label, b)) +
+           "</text>\n";
+    lx += std::max(90.0, pw / 7.0);
+  }
+  out += "<text x=\"" + num(lx) + "\" y=\"" + num(ly) +
+         "\" font-size=\"10\" fill=\"#222\">black: front, grey: infeasible</text>\n";
+  return svg_document(width, height, title, out);
+}
 
 std::string render_sweep_plot(const SweepPlotInput& input, int width, int height, bool log_y) {
   if (input.mode == "random") return histogram(input, width, height, log_y);

@@ -2,9 +2,12 @@
 // The plots of a sweep (GET /v1/sweeps/{id}/plots/{metric}.svg): a metric against one varied
 // parameter, a heatmap over two, a histogram of a Monte Carlo sweep, the steps of a search.
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "plots/chart.hpp"
 
 namespace smcsim::plots {
 
@@ -35,5 +38,34 @@ struct SweepPlotInput {
 /// target. `log_y` puts the metric on a log axis. The caller checks that a grid has one or two
 /// parameters.
 std::string render_sweep_plot(const SweepPlotInput& input, int width, int height, bool log_y);
+
+// ---- design studies (optimize mode) ----------------------------------------------------------
+
+/// One evaluated design as the study plots see it.
+struct StudyPlotDesign {
+  std::int64_t n = 0;                       ///< point number
+  std::vector<std::optional<double>> axes;  ///< the plotted values (see each plot)
+  bool feasible = false;
+  bool front = false;              ///< on the Pareto front (or the best design)
+  std::optional<double> colour;    ///< the value the colour encodes
+};
+
+/// Best feasible objective (or hypervolume) against simulations: `points` are (simulations,
+/// value), in order.
+std::string render_convergence(const std::string& title, const std::string& y_label,
+                               const std::vector<Point>& points, int width, int height);
+
+/// Objective against objective: axes[0] on x, axes[1] on y; infeasible designs grey, feasible
+/// ones coloured by `colour` in five bins, the front joined and ringed.
+std::string render_pareto(const std::string& title, const std::string& x_label,
+                          const std::string& y_label, const std::string& colour_label,
+                          const std::vector<StudyPlotDesign>& designs, int width, int height);
+
+/// Parallel coordinates: one vertical axis per name in `axes` (log-scaled where `log_axes`),
+/// one polyline per design through its axes values; infeasible grey and behind, feasible
+/// coloured by `colour`, the front drawn thicker on top.
+std::string render_designs(const std::string& title, const std::vector<std::string>& axes,
+                           const std::vector<bool>& log_axes, const std::string& colour_label,
+                           const std::vector<StudyPlotDesign>& designs, int width, int height);
 
 }  // namespace smcsim::plots

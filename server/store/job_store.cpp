@@ -65,6 +65,36 @@ CREATE TABLE sweep_points (
 ) WITHOUT ROWID;
 CREATE INDEX sweep_points_by_status ON sweep_points (sweep_seq, status, n);
 )sql",
+    // Version 3: optimize mode. SQLite cannot alter a CHECK constraint, so the sweeps table is
+    // rebuilt (SQLite's documented procedure; migrate() turns foreign keys off around it so
+    // that dropping the old table does not cascade to the points). A study's point keeps the
+    // metrics of each robust sample.
+    R"sql(
+CREATE TABLE sweeps_v3 (
+  seq         INTEGER PRIMARY KEY AUTOINCREMENT,
+  id          TEXT NOT NULL UNIQUE,
+  name        TEXT,
+  mode        TEXT NOT NULL CHECK (mode IN ('grid', 'random', 'search', 'optimize')),
+  status      TEXT NOT NULL
+              CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
+  spec        TEXT NOT NULL,
+  idempotency_key TEXT UNIQUE,
+  total       INTEGER NOT NULL,
+  created_at  TEXT NOT NULL,
+  started_at  TEXT,
+  finished_at TEXT,
+  result      TEXT,
+  error       TEXT
+);
+INSERT INTO sweeps_v3 (seq, id, name, mode, status, spec, idempotency_key, total, created_at,
+                       started_at, finished_at, result, error)
+  SELECT seq, id, name, mode, status, spec, idempotency_key, total, created_at, started_at,
+         finished_at, result, error FROM sweeps;
+DROP TABLE sweeps;
+ALTER TABLE sweeps_v3 RENAME TO sweeps;
+CREATE INDEX sweeps_by_status ON sweeps (status, seq);
+ALTER TABLE sweep_points ADD COLUMN samples TEXT;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 static_assert(kMigrationCount == JobStore::kSchemaVersion);
@@ -102,20 +132,33 @@ JobStore::JobStore(const std::string& path, std::uint64_t max_bytes)
 
 void JobStore::migrate() {
   std::lock_guard lock(mutex_);
-  Statement version(db_, "PRAGMA user_version");
-  version.step();
-  const auto current = static_cast<int>(version.column_int(0));
+  // Its own scope: a statement left open keeps the tables locked for the migrations.
+  const int current = [this] {
+    Statement version(db_, "PRAGMA user_version");
+    version.step();
+    return static_cast<int>(version.column_int(0));
+  }();
   if (current > kSchemaVersion) {
     throw StoreError("database schema version " + std::to_string(current) +
                      " is newer than this smcsim understands (" + std::to_string(kSchemaVersion) +
                      ")");
   }
+  // Foreign keys cannot be switched inside a transaction; off, a table rebuild does not
+  // cascade. foreign_key_check proves the rebuild kept every reference.
+  db_.exec("PRAGMA foreign_keys=OFF");
   for (int v = current; v < kMigrationCount; ++v) {
     Transaction tx(db_);
     db_.exec(kMigrations[v]);
     db_.exec("PRAGMA user_version = " + std::to_string(v + 1));
+    {
+      Statement check(db_, "PRAGMA foreign_key_check");
+      if (check.step()) {
+        throw StoreError("schema migration " + std::to_string(v + 1) + " broke a reference");
+      }
+    }
     tx.commit();
   }
+  db_.exec("PRAGMA foreign_keys=ON");
 }
 
 JobRecord JobStore::insert(const std::string& id, const std::optional<std::string>& name,

@@ -60,15 +60,15 @@ struct SweepRecord {
   std::int64_t seq = 0;
   std::string id;
   std::optional<std::string> name;
-  std::string mode;    ///< grid, random or search
+  std::string mode;    ///< grid, random, search or optimize
   std::string status;  ///< as for jobs
   std::string spec;    ///< normalized sweep request (JSON text, keys in the given order)
   std::optional<std::string> idempotency_key;
-  std::int64_t total = 0;  ///< points planned (search: the most evaluations it can take)
+  std::int64_t total = 0;  ///< points planned (search, optimize: the most it can take)
   std::string created_at;
   std::optional<std::string> started_at;
   std::optional<std::string> finished_at;
-  std::optional<std::string> result;  ///< JSON, search mode
+  std::optional<std::string> result;  ///< JSON, search and optimize modes
   std::optional<std::string> error;   ///< problem JSON
 };
 
@@ -77,8 +77,9 @@ struct PointRecord {
   std::int64_t n = 0;
   std::string values;  ///< JSON array, one value per varied parameter
   std::string status;
-  std::optional<std::string> metrics;  ///< JSON
+  std::optional<std::string> metrics;  ///< JSON (a study's: aggregated over its samples)
   std::optional<std::string> error;    ///< problem JSON
+  std::optional<std::string> samples;  ///< JSON array, a study's robust samples
 };
 
 class JobStore {
@@ -88,7 +89,7 @@ class JobStore {
   explicit JobStore(const std::string& path, std::uint64_t max_bytes = 0);
 
   /// Current PRAGMA user_version of the schema.
-  static constexpr int kSchemaVersion = 2;
+  static constexpr int kSchemaVersion = 3;
 
   /// Inserts a queued job. When `idempotency_key` is taken, inserts nothing and returns the
   /// job that holds it.
@@ -139,9 +140,13 @@ class JobStore {
   /// Appends point `n` as running (search mode plans its points one at a time).
   void add_running_point(const std::string& sweep_id, std::int64_t n, const std::string& values,
                          const std::string& started_at);
+  /// Appends queued points n = first, first + 1, ... (a study's next batch), one transaction.
+  void add_points(const std::string& sweep_id, std::int64_t first,
+                  const std::vector<std::string>& values);
   void finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
                     const std::optional<std::string>& metrics,
-                    const std::optional<std::string>& error);
+                    const std::optional<std::string>& error,
+                    const std::optional<std::string>& samples = std::nullopt);
   /// running -> queued (a drain).
   void requeue_point(const std::string& sweep_id, std::int64_t n);
   /// Final state of an active sweep; false when it had already finished (e.g. canceled).

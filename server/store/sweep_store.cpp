@@ -26,7 +26,7 @@ SweepRecord read_sweep(const Statement& s) {
   return r;
 }
 
-constexpr const char* kPointColumns = "p.n, p.vals, p.status, p.metrics, p.error";
+constexpr const char* kPointColumns = "p.n, p.vals, p.status, p.metrics, p.error, p.samples";
 
 PointRecord read_point(const Statement& s) {
   PointRecord p;
@@ -35,6 +35,7 @@ PointRecord read_point(const Statement& s) {
   p.status = s.column_text(2);
   p.metrics = s.column_optional_text(3);
   p.error = s.column_optional_text(4);
+  p.samples = s.column_optional_text(5);
   return p;
 }
 
@@ -52,6 +53,18 @@ void mark_started(Database& db, std::int64_t seq, const std::string& started_at)
               "WHERE seq = ? AND status = 'queued'");
   s.bind(1, started_at).bind(2, seq);
   s.step();
+}
+
+// Queued points n = first, first + 1, ... of the sweep `seq` (inside the caller's transaction).
+void insert_points(Database& db, std::int64_t seq, std::int64_t first,
+                   const std::vector<std::string>& values) {
+  Statement put(db,
+                "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'queued')");
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    put.reset();
+    put.bind(1, seq).bind(2, first + static_cast<std::int64_t>(i)).bind(3, values[i]);
+    put.step();
+  }
 }
 
 }  // namespace
@@ -75,13 +88,7 @@ SweepRecord JobStore::insert_sweep(const SweepRecord& sweep,
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {
   }
-  Statement put(db_,
-                "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'queued')");
-  for (std::size_t n = 0; n < values.size(); ++n) {
-    put.reset();
-    put.bind(1, seq).bind(2, static_cast<std::int64_t>(n)).bind(3, values[n]);
-    put.step();
-  }
+  insert_points(db_, seq, 0, values);
   Statement back(db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE seq = ?");
   back.bind(1, seq);
   back.step();
@@ -153,14 +160,26 @@ void JobStore::add_running_point(const std::string& sweep_id, std::int64_t n,
   tx.commit();
 }
 
+void JobStore::add_points(const std::string& sweep_id, std::int64_t first,
+                          const std::vector<std::string>& values) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  const std::optional<std::int64_t> seq = sweep_seq(db_, sweep_id);
+  if (!seq) throw StoreError("sweep " + sweep_id + " vanished");
+  insert_points(db_, *seq, first, values);
+  tx.commit();
+}
+
 void JobStore::finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
                             const std::optional<std::string>& metrics,
-                            const std::optional<std::string>& error) {
+                            const std::optional<std::string>& error,
+                            const std::optional<std::string>& samples) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
-              "UPDATE sweep_points SET status = ?, metrics = ?, error = ? "
+              "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ? "
               "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ?");
-  s.bind(1, status).bind_optional(2, metrics).bind_optional(3, error).bind(4, sweep_id).bind(5, n);
+  s.bind(1, status).bind_optional(2, metrics).bind_optional(3, error).bind_optional(4, samples);
+  s.bind(5, sweep_id).bind(6, n);
   s.step();
 }
 

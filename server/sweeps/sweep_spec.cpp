@@ -133,6 +133,249 @@ std::string format_value(const json& v) {
   return v.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
+// The `draw` object of random mode and of a study's robust samples: JSON Pointer ->
+// {"uniform": [a, b]} or {"normal": [mean, sd]}.
+void parse_draws(const ordered_json& body, const std::string& path, const json& full,
+                 std::vector<SweepParameter>& parameters, std::vector<Draw>& draws) {
+  const auto draw = body.find("draw");
+  if (draw == body.end() || !draw->is_object() || draw->empty()) {
+    shape_error(path, "must be an object of at least one JSON Pointer -> distribution");
+  }
+  for (const auto& [key, dist] : draw->items()) {
+    const std::string at = path + "/" + pointer_token(key);
+    pointer_of(ordered_json(key), at, full);
+    if (!dist.is_object() || dist.size() != 1) {
+      shape_error(at, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
+    }
+    Draw d;
+    if (dist.contains("uniform")) {
+      d.kind = Draw::Kind::kUniform;
+      d.vector = read_pair(dist["uniform"], at + "/uniform", d.a, d.b);
+      for (std::size_t i = 0; i < d.a.size(); ++i) {
+        if (!(d.a[i] <= d.b[i])) value_error(at + "/uniform", "needs a <= b");
+      }
+    } else if (dist.contains("normal")) {
+      d.kind = Draw::Kind::kNormal;
+      d.vector = read_pair(dist["normal"], at + "/normal", d.a, d.b);
+      for (const double sd : d.b) {
+        if (!(sd >= 0.0)) value_error(at + "/normal", "needs a standard deviation >= 0");
+      }
+    } else {
+      shape_error(at, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
+    }
+    parameters.push_back({key});
+    draws.push_back(d);
+  }
+}
+
+// `samples` seeded draws, each an array with one value per draw.
+std::vector<json> draw_values(const std::vector<Draw>& draws, std::int64_t samples,
+                              std::uint64_t seed) {
+  Rng rng(seed);
+  std::vector<json> points;
+  points.reserve(static_cast<std::size_t>(samples));
+  for (std::int64_t n = 0; n < samples; ++n) {
+    json values = json::array();
+    for (const Draw& d : draws) {
+      json drawn = json::array();
+      for (std::size_t i = 0; i < d.a.size(); ++i) {
+        drawn.push_back(d.kind == Draw::Kind::kUniform ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
+                                                       : d.a[i] + d.b[i] * rng.normal());
+      }
+      values.push_back(d.vector ? drawn : drawn[0]);
+    }
+    points.push_back(std::move(values));
+  }
+  return points;
+}
+
+// A metric name at `path` (objectives, constraints).
+std::string metric_at(const ordered_json& object, const std::string& path) {
+  const auto it = object.find("metric");
+  if (it == object.end()) shape_error(path + "/metric", "is required");
+  if (!it->is_string() || !is_metric(it->get<std::string>())) {
+    shape_error(path + "/metric", "must be one of " + metric_list() + ", got " + it->dump());
+  }
+  return it->get<std::string>();
+}
+
+// Optimize mode's fields (everything but name, base and mode), into `spec` and `request`.
+void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
+                 ordered_json& request) {
+  const auto vary = body.find("vary");
+  if (vary == body.end() || !vary->is_object() || vary->empty()) {
+    shape_error("/vary", "must be an object of at least one JSON Pointer -> {from, to, scale}");
+  }
+  ordered_json vary_out = ordered_json::object();
+  for (const auto& [key, box] : vary->items()) {
+    const std::string path = "/vary/" + pointer_token(key);
+    const json::json_pointer pointer = pointer_of(ordered_json(key), path, full);
+    if (!full.at(pointer).is_number()) {
+      value_error(path, "'" + key + "' is not a number in the job spec; optimize varies numbers "
+                                    "(name one component, e.g. /controller/c/0)");
+    }
+    if (!box.is_object()) shape_error(path, "must be {\"from\": lo, \"to\": hi, \"scale\": ...}");
+    allow_only(box, path, {"from", "to", "scale"});
+    const double from = number_at(box, "from", path + "/from");
+    const double to = number_at(box, "to", path + "/to");
+    const auto scale_it = box.find("scale");
+    if (scale_it != box.end() && !scale_it->is_string()) {
+      shape_error(path + "/scale", "must be linear or log, got " + type_name(*scale_it));
+    }
+    const std::string scale = scale_it == box.end() ? "linear" : scale_it->get<std::string>();
+    if (scale != "linear" && scale != "log") {
+      shape_error(path + "/scale", "must be linear or log, got '" + scale + "'");
+    }
+    if (!(from < to)) value_error(path, "needs from < to");
+    if (scale == "log" && !(from > 0.0)) value_error(path, "a log scale needs from > 0");
+    spec.parameters.push_back({key, scale == "log"});
+    spec.from.push_back(from);
+    spec.to.push_back(to);
+    vary_out[key] = {{"from", from}, {"to", to}, {"scale", scale}};
+  }
+  request["vary"] = vary_out;
+
+  const auto objectives = body.find("objectives");
+  if (objectives == body.end() || !objectives->is_array() || objectives->empty() ||
+      objectives->size() > 3) {
+    shape_error("/objectives", "must be an array of 1 to 3 {\"metric\": name} (minimised)");
+  }
+  ordered_json objectives_out = ordered_json::array();
+  for (std::size_t i = 0; i < objectives->size(); ++i) {
+    const std::string path = "/objectives/" + std::to_string(i);
+    const ordered_json& o = (*objectives)[i];
+    if (!o.is_object()) shape_error(path, "must be {\"metric\": name}");
+    allow_only(o, path, {"metric"});
+    const std::string metric = metric_at(o, path);
+    if (std::find(spec.objectives.begin(), spec.objectives.end(), metric) != spec.objectives.end()) {
+      value_error(path + "/metric", "'" + metric + "' is already an objective");
+    }
+    spec.objectives.push_back(metric);
+    objectives_out.push_back({{"metric", metric}});
+  }
+  request["objectives"] = objectives_out;
+
+  ordered_json constraints_out = ordered_json::array();
+  if (const auto constraints = body.find("constraints"); constraints != body.end()) {
+    if (!constraints->is_array()) {
+      shape_error("/constraints", "must be an array of {\"metric\", \"min\" and/or \"max\"}");
+    }
+    for (std::size_t i = 0; i < constraints->size(); ++i) {
+      const std::string path = "/constraints/" + std::to_string(i);
+      const ordered_json& c = (*constraints)[i];
+      if (!c.is_object()) shape_error(path, "must be {\"metric\", \"min\" and/or \"max\"}");
+      allow_only(c, path, {"metric", "min", "max"});
+      StudyConstraint constraint{metric_at(c, path), std::nullopt, std::nullopt};
+      ordered_json out = {{"metric", constraint.metric}};
+      if (c.contains("min")) out["min"] = *(constraint.min = number_at(c, "min", path + "/min"));
+      if (c.contains("max")) out["max"] = *(constraint.max = number_at(c, "max", path + "/max"));
+      if (!constraint.min && !constraint.max) shape_error(path, "needs min, max or both");
+      if (constraint.min && constraint.max && !(*constraint.min <= *constraint.max)) {
+        value_error(path, "needs min <= max");
+      }
+      spec.constraints.push_back(constraint);
+      constraints_out.push_back(out);
+    }
+  }
+  request["constraints"] = constraints_out;
+
+  request["robust"] = nullptr;
+  if (const auto robust = body.find("robust"); robust != body.end() && !robust->is_null()) {
+    if (!robust->is_object()) shape_error("/robust", "must be {samples, seed, draw, aggregate}");
+    allow_only(*robust, "/robust", {"samples", "seed", "draw", "aggregate"});
+    RobustSpec r;
+    r.samples = integer_at(*robust, "samples", "/robust/samples", 1, 1000);
+    if (robust->contains("seed")) {
+      r.seed = static_cast<std::uint64_t>(
+          integer_at(*robust, "seed", "/robust/seed", 0, (std::int64_t{1} << 53)));
+    }
+    parse_draws(*robust, "/robust/draw", full, r.parameters, r.draws);
+    for (const SweepParameter& d : r.parameters) {
+      for (const SweepParameter& v : spec.parameters) {
+        const auto inside = [](const std::string& a, const std::string& b) {
+          return a == b || a.rfind(b + "/", 0) == 0;
+        };
+        if (inside(d.pointer, v.pointer) || inside(v.pointer, d.pointer)) {
+          value_error("/robust/draw/" + pointer_token(d.pointer),
+                      "'" + d.pointer + "' overlaps the varied '" + v.pointer +
+                          "': a field is either designed or drawn");
+        }
+      }
+    }
+    const auto aggregate = robust->find("aggregate");
+    const std::string name =
+        aggregate == robust->end() ? "max" : (aggregate->is_string() ? aggregate->get<std::string>() : "");
+    if (name == "max") {
+      r.aggregate = Aggregate::kMax;
+    } else if (name == "mean") {
+      r.aggregate = Aggregate::kMean;
+    } else if (name == "p90") {
+      r.aggregate = Aggregate::kP90;
+    } else {
+      shape_error("/robust/aggregate", "must be max, mean or p90, got " + aggregate->dump());
+    }
+    request["robust"] = {{"samples", r.samples},
+                         {"seed", r.seed},
+                         {"draw", (*robust)["draw"]},
+                         {"aggregate", name}};
+    spec.robust = std::move(r);
+  }
+
+  AlgorithmSpec& a = spec.algorithm;
+  std::string name = "auto";
+  if (const auto algorithm = body.find("algorithm"); algorithm != body.end()) {
+    if (!algorithm->is_object()) shape_error("/algorithm", "must be {name, population, seed}");
+    allow_only(*algorithm, "/algorithm", {"name", "population", "seed"});
+    if (const auto n = algorithm->find("name"); n != algorithm->end()) {
+      name = n->is_string() ? n->get<std::string>() : "";
+      if (name != "auto" && name != "cmaes" && name != "pso" && name != "nsga2") {
+        shape_error("/algorithm/name", "must be auto, cmaes, pso or nsga2, got " + n->dump());
+      }
+    }
+    if (algorithm->contains("population")) {
+      a.population = integer_at(*algorithm, "population", "/algorithm/population", 2, 1000);
+    }
+    if (algorithm->contains("seed")) {
+      a.seed = static_cast<std::uint64_t>(
+          integer_at(*algorithm, "seed", "/algorithm/seed", 0, 4294967295LL));
+    }
+  }
+  const bool single = spec.objectives.size() == 1;
+  if (name == "auto") name = single ? "cmaes" : "nsga2";
+  a.name = name == "cmaes" ? AlgorithmSpec::Name::kCmaes
+           : name == "pso" ? AlgorithmSpec::Name::kPso
+                           : AlgorithmSpec::Name::kNsga2;
+  if (a.name == AlgorithmSpec::Name::kNsga2 && single) {
+    value_error("/algorithm/name", "nsga2 is multi-objective: give 2 or 3 objectives, or use cmaes or pso");
+  }
+  if (a.name != AlgorithmSpec::Name::kNsga2 && !single) {
+    value_error("/algorithm/name", name + " minimises one objective; " +
+                                       std::to_string(spec.objectives.size()) +
+                                       " objectives need nsga2 (or auto)");
+  }
+  if (a.name == AlgorithmSpec::Name::kCmaes && a.population < 5) {
+    value_error("/algorithm/population", "cmaes needs a population of at least 5, got " +
+                                             std::to_string(a.population));
+  }
+  if (a.name == AlgorithmSpec::Name::kNsga2 && (a.population < 8 || a.population % 4 != 0)) {
+    value_error("/algorithm/population",
+                "nsga2 needs a population that is a multiple of 4 and at least 8, got " +
+                    std::to_string(a.population));
+  }
+  request["algorithm"] = {{"name", name}, {"population", a.population}, {"seed", a.seed}};
+
+  spec.budget = integer_at(body, "budget", "/budget", 1, kMaxStudyBudget);
+  const std::int64_t generation = a.population * spec.simulations_per_point();
+  if (spec.budget < generation) {
+    value_error("/budget", "a budget of " + std::to_string(spec.budget) +
+                               " simulations does not cover one generation: population " +
+                               std::to_string(a.population) + " x " +
+                               std::to_string(spec.simulations_per_point()) + " samples = " +
+                               std::to_string(generation));
+  }
+  request["budget"] = spec.budget;
+}
+
 }  // namespace
 
 const char* mode_name(SweepMode mode) {
@@ -143,8 +386,38 @@ const char* mode_name(SweepMode mode) {
       return "random";
     case SweepMode::kSearch:
       return "search";
+    case SweepMode::kOptimize:
+      return "optimize";
   }
   return "grid";
+}
+
+const char* aggregate_name(Aggregate aggregate) {
+  switch (aggregate) {
+    case Aggregate::kMax:
+      return "max";
+    case Aggregate::kMean:
+      return "mean";
+    case Aggregate::kP90:
+      return "p90";
+  }
+  return "max";
+}
+
+const char* algorithm_name(AlgorithmSpec::Name name) {
+  switch (name) {
+    case AlgorithmSpec::Name::kCmaes:
+      return "cmaes";
+    case AlgorithmSpec::Name::kPso:
+      return "pso";
+    case AlgorithmSpec::Name::kNsga2:
+      return "nsga2";
+  }
+  return "cmaes";
+}
+
+std::int64_t SweepSpec::simulations_per_point() const {
+  return robust ? robust->samples : 1;
 }
 
 const std::vector<std::string>& metric_names() {
@@ -180,6 +453,8 @@ std::int64_t SweepSpec::total_points() const {
       return 2 + std::clamp<std::int64_t>(static_cast<std::int64_t>(std::ceil(steps)), 0,
                                           kMaxSearchSteps);
     }
+    case SweepMode::kOptimize:
+      return budget / simulations_per_point();
   }
   return 0;
 }
@@ -196,7 +471,7 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
   ordered_json request = ordered_json::object();
 
   const auto mode_it = body.find("mode");
-  if (mode_it == body.end()) shape_error("/mode", "is required: grid, random or search");
+  if (mode_it == body.end()) shape_error("/mode", "is required: grid, random, search or optimize");
   const std::string mode = mode_it->is_string() ? mode_it->get<std::string>() : "";
   if (mode == "grid") {
     spec.mode = SweepMode::kGrid;
@@ -208,8 +483,13 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
     spec.mode = SweepMode::kSearch;
     allow_only(body, "",
                {"name", "base", "mode", "param", "range", "metric", "target", "tolerance"});
+  } else if (mode == "optimize") {
+    spec.mode = SweepMode::kOptimize;
+    allow_only(body, "",
+               {"name", "base", "mode", "vary", "objectives", "constraints", "robust", "algorithm",
+                "budget"});
   } else {
-    shape_error("/mode", "must be one of grid, random, search, got " + mode_it->dump());
+    shape_error("/mode", "must be one of grid, random, search, optimize, got " + mode_it->dump());
   }
 
   if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
@@ -319,38 +599,12 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
       spec.seed =
           static_cast<std::uint64_t>(integer_at(body, "seed", "/seed", 0, (std::int64_t{1} << 53)));
     }
-    const auto draw = body.find("draw");
-    if (draw == body.end() || !draw->is_object() || draw->empty()) {
-      shape_error("/draw", "must be an object of at least one JSON Pointer -> distribution");
-    }
-    for (const auto& [key, dist] : draw->items()) {
-      const std::string path = "/draw/" + pointer_token(key);
-      pointer_of(ordered_json(key), path, full);
-      if (!dist.is_object() || dist.size() != 1) {
-        shape_error(path, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
-      }
-      Draw d;
-      if (dist.contains("uniform")) {
-        d.kind = Draw::Kind::kUniform;
-        d.vector = read_pair(dist["uniform"], path + "/uniform", d.a, d.b);
-        for (std::size_t i = 0; i < d.a.size(); ++i) {
-          if (!(d.a[i] <= d.b[i])) value_error(path + "/uniform", "needs a <= b");
-        }
-      } else if (dist.contains("normal")) {
-        d.kind = Draw::Kind::kNormal;
-        d.vector = read_pair(dist["normal"], path + "/normal", d.a, d.b);
-        for (const double sd : d.b) {
-          if (!(sd >= 0.0)) value_error(path + "/normal", "needs a standard deviation >= 0");
-        }
-      } else {
-        shape_error(path, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
-      }
-      spec.parameters.push_back({key});
-      spec.draws.push_back(d);
-    }
+    parse_draws(body, "/draw", full, spec.parameters, spec.draws);
     request["samples"] = spec.samples;
     request["seed"] = spec.seed;
-    request["draw"] = *draw;
+    request["draw"] = body["draw"];
+  } else if (spec.mode == SweepMode::kOptimize) {
+    parse_study(body, full, spec, request);
   } else {
     const auto param = body.find("param");
     if (param == body.end()) shape_error("/param", "is required (a JSON Pointer)");
@@ -388,6 +642,39 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
 
   // Every point is a job that must be valid before anything runs.
   if (!validate_points) return spec;
+  if (spec.mode == SweepMode::kOptimize) {
+    // The centre of the box, and each parameter at both ends with the others at the centre,
+    // must be valid jobs (with every robust draw): a box no design can use is a 422 here, not
+    // a study of failures.
+    const std::size_t d = spec.parameters.size();
+    std::vector<double> centre(d);
+    for (std::size_t i = 0; i < d; ++i) {
+      centre[i] = spec.parameters[i].log_scale ? std::sqrt(spec.from[i] * spec.to[i])
+                                               : 0.5 * (spec.from[i] + spec.to[i]);
+    }
+    const std::vector<json> draws = robust_draws(spec);
+    const auto check = [&](const std::vector<double>& design, std::size_t which) {
+      try {
+        design_jobs(spec, json(design), draws);
+      } catch (const std::exception& e) {
+        std::string where;
+        for (std::size_t i = 0; i < d; ++i) {
+          where += (i ? ", " : "") + spec.parameters[i].pointer + " = " + format_number(design[i]);
+        }
+        value_error("/vary/" + pointer_token(spec.parameters[which].pointer),
+                    "the design " + where + " is not a valid job: " + e.what());
+      }
+    };
+    check(centre, 0);
+    for (std::size_t i = 0; i < d; ++i) {
+      for (const double end : {spec.from[i], spec.to[i]}) {
+        std::vector<double> design = centre;
+        design[i] = end;
+        check(design, i);
+      }
+    }
+    return spec;
+  }
   if (spec.mode == SweepMode::kSearch) {
     for (const double v : {spec.lo, spec.hi, 0.5 * (spec.lo + spec.hi)}) {
       try {
@@ -441,21 +728,7 @@ std::vector<json> expand_points(const SweepSpec& spec) {
       }
     }
   } else if (spec.mode == SweepMode::kRandom) {
-    Rng rng(spec.seed);
-    points.reserve(static_cast<std::size_t>(spec.samples));
-    for (std::int64_t n = 0; n < spec.samples; ++n) {
-      json values = json::array();
-      for (const Draw& d : spec.draws) {
-        json drawn = json::array();
-        for (std::size_t i = 0; i < d.a.size(); ++i) {
-          drawn.push_back(d.kind == Draw::Kind::kUniform
-                              ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
-                              : d.a[i] + d.b[i] * rng.normal());
-        }
-        values.push_back(d.vector ? drawn : drawn[0]);
-      }
-      points.push_back(std::move(values));
-    }
+    points = draw_values(spec.draws, spec.samples, spec.seed);
   }
   return points;
 }
@@ -468,6 +741,32 @@ JobSpec point_job(const SweepSpec& spec, const json& values) {
   JobSpec parsed = parse_job_spec(job);
   resolve(parsed);
   return parsed;
+}
+
+std::vector<json> robust_draws(const SweepSpec& spec) {
+  if (!spec.robust) return {};
+  return draw_values(spec.robust->draws, spec.robust->samples, spec.robust->seed);
+}
+
+std::vector<JobSpec> design_jobs(const SweepSpec& spec, const json& values,
+                                 const std::vector<json>& draws) {
+  if (!spec.robust) return {point_job(spec, values)};
+  json design = spec.base;
+  for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
+    design[json::json_pointer(spec.parameters[p].pointer)] = values.at(p);
+  }
+  std::vector<JobSpec> jobs;
+  jobs.reserve(draws.size());
+  for (const json& drawn : draws) {
+    json job = design;
+    for (std::size_t p = 0; p < spec.robust->parameters.size(); ++p) {
+      job[json::json_pointer(spec.robust->parameters[p].pointer)] = drawn.at(p);
+    }
+    JobSpec parsed = parse_job_spec(job);
+    resolve(parsed);
+    jobs.push_back(std::move(parsed));
+  }
+  return jobs;
 }
 
 SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> evaluations) {

@@ -20,7 +20,7 @@ inline constexpr std::int64_t kMaxSweepPoints = 10000;
 /// Most bisection steps of a search, whatever its tolerance.
 inline constexpr int kMaxSearchSteps = 60;
 
-enum class SweepMode { kGrid, kRandom, kSearch };
+enum class SweepMode { kGrid, kRandom, kSearch, kOptimize };
 const char* mode_name(SweepMode mode);
 
 /// One varied parameter: a JSON Pointer into the job spec.
@@ -36,6 +36,37 @@ struct Draw {
   std::vector<double> b;  ///< upper ends or standard deviations
   bool vector = false;    ///< given as arrays: the drawn value is an array of a.size()
 };
+
+/// Optimize mode: a metric to keep within limits (a failed evaluation is never feasible).
+struct StudyConstraint {
+  std::string metric;
+  std::optional<double> min;  ///< feasible when metric >= min
+  std::optional<double> max;  ///< feasible when metric <= max
+};
+
+/// How a design's metric is aggregated over its robust samples.
+enum class Aggregate { kMax, kMean, kP90 };
+const char* aggregate_name(Aggregate aggregate);
+
+/// Optimize mode: every design is evaluated on the same `samples` seeded draws.
+struct RobustSpec {
+  std::int64_t samples = 1;
+  std::uint64_t seed = 0;
+  std::vector<SweepParameter> parameters;  ///< the drawn fields
+  std::vector<Draw> draws;                 ///< one per parameter
+  Aggregate aggregate = Aggregate::kMax;
+};
+
+/// Optimize mode: the optimisation algorithm (pagmo 2) and its settings.
+struct AlgorithmSpec {
+  enum class Name { kCmaes, kPso, kNsga2 } name = Name::kCmaes;  ///< "auto" resolved
+  std::int64_t population = 16;
+  std::uint64_t seed = 1;
+};
+const char* algorithm_name(AlgorithmSpec::Name name);
+
+/// Most simulations (designs x robust samples) one study may run.
+inline constexpr std::int64_t kMaxStudyBudget = 100000;
 
 /// A parsed sweep. `request` is the normalized body (every field present, defaults filled, the
 /// base complete): parse_sweep_spec_text() of its text gives the same sweep back, which is what
@@ -56,10 +87,21 @@ struct SweepSpec {
   std::string metric;                                    ///< search: a metric name
   double target = 0.0;                                   ///< search: metric <= target meets it
   double tolerance = 0.01;                               ///< search: relative on the parameter
+  // Optimize mode: `parameters` are the varied numbers (log_scale as given), within
+  // [from[i], to[i]]; each design sets all of them.
+  std::vector<double> from, to;
+  std::vector<std::string> objectives;         ///< metric names, minimised
+  std::vector<StudyConstraint> constraints;
+  std::optional<RobustSpec> robust;            ///< none: a design is one simulation
+  AlgorithmSpec algorithm;
+  std::int64_t budget = 0;                     ///< simulations (designs x samples)
   std::string request;  ///< JSON text, keys in the order given (the grid order depends on it)
 
-  /// Points of a grid or random sweep, or the most evaluations a search can take.
+  /// Points of a grid or random sweep, the most evaluations a search can take, or the most
+  /// designs a study can evaluate (budget / samples).
   [[nodiscard]] std::int64_t total_points() const;
+  /// Simulations one point runs: the robust samples of a study, else 1.
+  [[nodiscard]] std::int64_t simulations_per_point() const;
 };
 
 /// Strict parse of a sweep body: 400 for shape errors, 422 for values (with JSON Pointers into
@@ -75,8 +117,18 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points = 
 std::vector<nlohmann::json> expand_points(const SweepSpec& spec);
 
 /// The job a point runs: the base with the point's values set, parsed and resolved.
-/// Throws ApiError / InputError like a job body would.
+/// Throws ApiError / InputError like a job body would. For a study this is the design on the
+/// nominal plant (no robust draws): what its trace and plots show.
 JobSpec point_job(const SweepSpec& spec, const nlohmann::json& values);
+
+/// The values of the robust draws of a study, one array (a value per drawn field) per sample,
+/// from its seed: the same for every design. Empty without `robust`.
+std::vector<nlohmann::json> robust_draws(const SweepSpec& spec);
+
+/// The jobs a study's design runs: one per robust sample (the design's values, then the
+/// sample's draws, set on the base), or the nominal job alone without `robust`.
+std::vector<JobSpec> design_jobs(const SweepSpec& spec, const nlohmann::json& values,
+                                 const std::vector<nlohmann::json>& draws);
 
 /// One finished evaluation of a search: the parameter value and the metric (nullopt when the
 /// point failed, which counts as not meeting the target).
