@@ -430,8 +430,10 @@ Response get_point_samples(Services& s, const Request& request) {
   const SweepRecord r = find_sweep(s, request.param("id"));
   const SweepSpec spec = spec_of(r);
   if (!spec.robust) {
-    throw ApiError(404, "", "sweep " + r.id + " has no robust samples (only a study with "
-                                            "\"robust\" evaluates a design on several plants)");
+    throw ApiError(404, "",
+                   "sweep " + r.id +
+                       " has no robust samples (only a study with "
+                       "\"robust\" evaluates a design on several plants)");
   }
   const PointRecord p = find_point(s, r, request.param("n"));
   json body = {{"sweep", r.id},
@@ -490,9 +492,9 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     if (!known) {
       std::string list;
       for (const SweepParameter& p : spec.parameters) list += p.pointer + ", ";
-      throw ApiError(400, "",
-                     "color must be a varied parameter (" + list + ") or a metric, got '" + key + "'",
-                     {{"/color", "unknown parameter or metric '" + key + "'"}});
+      throw ApiError(
+          400, "", "color must be a varied parameter (" + list + ") or a metric, got '" + key + "'",
+          {{"/color", "unknown parameter or metric '" + key + "'"}});
     }
     return key;
   };
@@ -505,7 +507,8 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     }
     const bool single = spec.objectives.size() == 1;
     response.body = plots::render_convergence(
-        label + ": " + (single ? "best feasible " + spec.objectives[0] : "hypervolume of the front"),
+        label + ": " +
+            (single ? "best feasible " + spec.objectives[0] : "hypervolume of the front"),
         single ? spec.objectives[0] : "hypervolume (objectives scaled to [0, 1], ref 1.1)", line,
         width, height);
   } else if (name == "pareto") {
@@ -546,21 +549,23 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     const std::string colour = colour_param(spec.objectives[0]);
     std::vector<plots::StudyPlotDesign> designs;
     for (std::size_t i = 0; i < evaluations.size(); ++i) {
-      plots::StudyPlotDesign d{static_cast<std::int64_t>(i), {}, scores[i].feasible, front[i],
-                               colour_of(colour, i)};
+      plots::StudyPlotDesign d{
+          static_cast<std::int64_t>(i), {}, scores[i].feasible, front[i], colour_of(colour, i)};
       for (const double v : evaluations[i].values) d.axes.push_back(v);
-      for (const std::string& o : spec.objectives) d.axes.push_back(metric_value(evaluations[i], o));
+      for (const std::string& o : spec.objectives)
+        d.axes.push_back(metric_value(evaluations[i], o));
       designs.push_back(std::move(d));
     }
-    response.body = plots::render_designs(label + ": " + std::to_string(evaluations.size()) +
-                                              " designs",
-                                          axes, log_axes, colour, designs, width, height);
+    response.body =
+        plots::render_designs(label + ": " + std::to_string(evaluations.size()) + " designs", axes,
+                              log_axes, colour, designs, width, height);
   } else {
     std::vector<plots::Point> feasible, infeasible;
     for (std::size_t i = 0; i < evaluations.size(); ++i) {
       const std::optional<double> v = metric_value(evaluations[i], name);
       if (!v) continue;
-      const plots::Point p{static_cast<double>(static_cast<std::int64_t>(i + 1) * spec.simulations_per_point()), *v};
+      const plots::Point p{
+          static_cast<double>(static_cast<std::int64_t>(i + 1) * spec.simulations_per_point()), *v};
       (scores[i].feasible ? feasible : infeasible).push_back(p);
     }
     plots::Chart chart;
@@ -584,13 +589,23 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     response.body = plots::svg_document(width, height, chart.title,
                                         plots::render_chart(chart, 0, 0, width, height));
   }
-  if (!active(r)) {
-    JobRecord identity;
-    identity.id = r.id;
-    identity.finished_at = r.finished_at;
-    immutable(response, etag_for({&identity}, request));
-  }
   return response;
+}
+
+// A plot of a sweep: rendered each time while the sweep runs; once it has finished it never
+// changes, so it is served as immutable (ETag, 304, the response cache).
+template <class Render>
+Response sweep_plot_answer(Services& s, const Request& request, const SweepRecord& r,
+                           const Render& render) {
+  if (active(r)) return render();
+  JobRecord identity;
+  identity.id = r.id;
+  identity.finished_at = r.finished_at;
+  const std::string etag = etag_for({&identity}, request);
+  return serve_immutable(s, request, etag, [&] {
+    Response response = render();
+    return immutable(response, etag);
+  });
 }
 
 Response get_sweep_plot(Services& s, const Request& request) {
@@ -602,9 +617,11 @@ Response get_sweep_plot(Services& s, const Request& request) {
       throw ApiError(404, "",
                      "no study plot '" + metric +
                          "'; plots are convergence.svg, pareto.svg, designs.svg and {metric}.svg "
-                         "for " + metric_list());
+                         "for " +
+                         metric_list());
     }
-    return study_plot(s, request, r, spec_of(r), name);
+    const SweepSpec spec = spec_of(r);
+    return sweep_plot_answer(s, request, r, [&] { return study_plot(s, request, r, spec, name); });
   }
   if (!metric.ends_with(".svg") || !is_metric(metric.substr(0, metric.size() - 4))) {
     throw ApiError(404, "",
@@ -624,42 +641,37 @@ Response get_sweep_plot(Services& s, const Request& request) {
     throw ApiError(400, "", "scale must be linear or log, got '" + scale + "'",
                    {{"/scale", "must be linear or log"}});
   }
-  plots::SweepPlotInput in;
-  in.title = (r.name ? *r.name : "sweep " + r.id.substr(0, 8)) + ": " + metric;
-  in.mode = r.mode;
-  in.metric = metric;
-  for (const SweepParameter& p : spec.parameters) {
-    in.parameters.push_back(p.pointer);
-    in.log_scale.push_back(p.log_scale);
-  }
-  for (const PointRecord& p : s.store.points(r.id)) {
-    plots::SweepPlotPoint pp;
-    const json values = json::parse(p.values);
-    for (const json& v : values) {
-      pp.x.push_back(v.is_number() ? std::optional<double>(v.get<double>()) : std::nullopt);
-      pp.x_text.push_back(v.is_number() ? short_number(v.get<double>()) : v.dump());
+  return sweep_plot_answer(s, request, r, [&] {
+    plots::SweepPlotInput in;
+    in.title = (r.name ? *r.name : "sweep " + r.id.substr(0, 8)) + ": " + metric;
+    in.mode = r.mode;
+    in.metric = metric;
+    for (const SweepParameter& p : spec.parameters) {
+      in.parameters.push_back(p.pointer);
+      in.log_scale.push_back(p.log_scale);
     }
-    pp.metric = metric_of(p, metric);
-    pp.failed = p.status == kFailed;
-    in.points.push_back(std::move(pp));
-  }
-  if (const std::optional<Bounds> b = base_bounds(s, spec)) in.tau0_min = b->tau0_min;
-  if (spec.mode == SweepMode::kSearch) {
-    in.target = spec.target;
-    const json result = optional_json(r.result);
-    if (result.is_object()) in.found = result["value"].get<double>();
-  }
-  Response response;
-  response.content_type = "image/svg+xml";
-  response.body = plots::render_sweep_plot(in, width, height, scale == "log");
-  // A sweep still running changes its plot: immutable only once finished.
-  if (!active(r)) {
-    JobRecord identity;
-    identity.id = r.id;
-    identity.finished_at = r.finished_at;
-    immutable(response, etag_for({&identity}, request));
-  }
-  return response;
+    for (const PointRecord& p : s.store.points(r.id)) {
+      plots::SweepPlotPoint pp;
+      const json values = json::parse(p.values);
+      for (const json& v : values) {
+        pp.x.push_back(v.is_number() ? std::optional<double>(v.get<double>()) : std::nullopt);
+        pp.x_text.push_back(v.is_number() ? short_number(v.get<double>()) : v.dump());
+      }
+      pp.metric = metric_of(p, metric);
+      pp.failed = p.status == kFailed;
+      in.points.push_back(std::move(pp));
+    }
+    if (const std::optional<Bounds> b = base_bounds(s, spec)) in.tau0_min = b->tau0_min;
+    if (spec.mode == SweepMode::kSearch) {
+      in.target = spec.target;
+      const json result = optional_json(r.result);
+      if (result.is_object()) in.found = result["value"].get<double>();
+    }
+    Response response;
+    response.content_type = "image/svg+xml";
+    response.body = plots::render_sweep_plot(in, width, height, scale == "log");
+    return response;
+  });
 }
 
 }  // namespace

@@ -171,7 +171,8 @@ void JobRunner::submit_sweep(const std::string& id) {
     sweep->spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(record->spec, false));
     const std::map<std::string, std::int64_t> counts = store_.point_counts(id);
     const std::int64_t finished = counts.at(kSucceeded) + counts.at(kFailed) + counts.at(kCanceled);
-    sweep->remaining = (sweep->spec->total_points() - finished) * sweep->spec->simulations_per_point();
+    sweep->remaining =
+        (sweep->spec->total_points() - finished) * sweep->spec->simulations_per_point();
     if (sweep->spec->mode == SweepMode::kOptimize) {
       sweep->planner = std::make_shared<StudyPlanner>(sweep->spec);
       sweep->draws = robust_draws(*sweep->spec);
@@ -287,8 +288,9 @@ void JobRunner::work() {
       sweep.remaining -= sweep.spec->simulations_per_point();
       // A search plans its next point from this one's result, a study its next generation
       // once every design of this one is in.
-      if (!sweep.exhausted && (sweep.spec->mode == SweepMode::kSearch ||
-                               (sweep.spec->mode == SweepMode::kOptimize && sweep.in_flight == 0))) {
+      if (!sweep.exhausted &&
+          (sweep.spec->mode == SweepMode::kSearch ||
+           (sweep.spec->mode == SweepMode::kOptimize && sweep.in_flight == 0))) {
         make_ready(sweep.id);
       }
       try {
@@ -359,7 +361,8 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
 
 void JobRunner::plan_next_batch(ActiveSweep& sweep) {
   const auto from = static_cast<std::int64_t>(sweep.planner->consumed());
-  const std::optional<std::vector<DesignEvaluation>> fresh = study_evaluations(store_, sweep.id, from);
+  const std::optional<std::vector<DesignEvaluation>> fresh =
+      study_evaluations(store_, sweep.id, from);
   if (!fresh) {
     sweep.exhausted = true;  // canceled
     return;
@@ -412,9 +415,8 @@ void JobRunner::finish_study(ActiveSweep& sweep) {
   const std::optional<std::vector<DesignEvaluation>> done = study_evaluations(store_, sweep.id, 0);
   if (!done) return;  // the study was canceled and is final already
   json result = summarize_study(*sweep.spec, *done);
-  result["stopped"] = done->size() >= static_cast<std::size_t>(sweep.spec->total_points())
-                          ? "budget"
-                          : "converged";
+  result["stopped"] =
+      done->size() >= static_cast<std::size_t>(sweep.spec->total_points()) ? "budget" : "converged";
   store_.finish_sweep(sweep.id, kSucceeded, now_rfc3339(), result.dump(), std::nullopt);
 }
 
@@ -456,9 +458,9 @@ void JobRunner::run_point(const PointTask& task) {
         case Outcome::kDiverged:
           status = kFailed;
           error = problem_text(422, "Simulation diverged",
-                               jobs.size() > 1 ? "robust sample " + std::to_string(k) + ": " +
-                                                     result.message
-                                               : result.message);
+                               jobs.size() > 1
+                                   ? "robust sample " + std::to_string(k) + ": " + result.message
+                                   : result.message);
           sample["status"] = kFailed;
           sample["error"] = result.message;
           break;

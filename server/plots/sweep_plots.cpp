@@ -366,8 +366,9 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
       hi[a] = std::max(hi[a], scaled(a, *d.axes[a]));
     }
   }
-  const double left = 60, right = 60, top = 40, bottom = 70;
-  const double pw = std::max(40.0, width - left - right), ph = std::max(40.0, height - top - bottom);
+  const double left = 100, right = 100, top = 40, bottom = 76;
+  const double pw = std::max(40.0, width - left - right),
+               ph = std::max(40.0, height - top - bottom);
   const auto ax = [&](std::size_t a) {
     return m == 1 ? left + pw / 2 : left + pw * static_cast<double>(a) / static_cast<double>(m - 1);
   };
@@ -399,40 +400,53 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
     if (!d.feasible) line(d, "#bdbdbd", 1.0, 0.5);
   }
   for (const StudyPlotDesign& d : designs) {
-    if (d.feasible && !d.front) line(d, bins.colour(bins.bin(d.colour.value_or(bins.lo))), 1.2, 0.8);
+    if (d.feasible && !d.front)
+      line(d, bins.colour(bins.bin(d.colour.value_or(bins.lo))), 1.2, 0.8);
   }
   for (const StudyPlotDesign& d : designs) {
     if (d.feasible && d.front) line(d, kPalette[6], 2.5, 1.0);
   }
-  // Axes with their ranges at the ends.
+  // Axes with five labels each, from the bottom of its range to the top.
   out += "<g font-size=\"10\" fill=\"#333\">\n";
   for (std::size_t a = 0; a < m; ++a) {
     out += "<line x1=\"" + num(ax(a)) + "\" y1=\"" + num(top) + "\" x2=\"" + num(ax(a)) +
            "\" y2=\"" + num(top + ph) + "\" stroke=\"#444\" stroke-width=\"1\"/>\n";
     if (std::isfinite(lo[a])) {
-      const auto shown = [&](double s) { return short_number(log_axes[a] ? std::pow(10.0, s) : s); };
-      out += "<text x=\"" + num(ax(a) + 4) + "\" y=\"" + num(top + 4) + "\">" + shown(hi[a]) +
-             "</text>\n";
-      out += "<text x=\"" + num(ax(a) + 4) + "\" y=\"" + num(top + ph) + "\">" + shown(lo[a]) +
-             "</text>\n";
+      for (int k = 0; k <= 4; ++k) {
+        const double v = lo[a] + (hi[a] - lo[a]) * k / 4.0;
+        const double y = top + ph * (1.0 - k / 4.0);
+        out += "<line x1=\"" + num(ax(a) - 3) + "\" y1=\"" + num(y) + "\" x2=\"" + num(ax(a) + 3) +
+               "\" y2=\"" + num(y) + "\" stroke=\"#444\"/><text x=\"" + num(ax(a) + 5) + "\" y=\"" +
+               num(y + 3) + "\">" + short_number(log_axes[a] ? std::pow(10.0, v) : v) + "</text>\n";
+        if (hi[a] == lo[a]) break;  // one value: one label
+      }
     }
-    out += "<text x=\"" + num(ax(a)) + "\" y=\"" + num(top + ph + 16 + (a % 2 == 0 ? 0.0 : 12.0)) +
+    out += "<text x=\"" + num(ax(a)) + "\" y=\"" + num(top + ph + 18 + (a % 2 == 0 ? 0.0 : 13.0)) +
            "\" text-anchor=\"middle\" font-size=\"11\">" + xml_escape(axes[a]) +
            (log_axes[a] ? " (log)" : "") + "</text>\n";
   }
   out += "</g>\n";
-  // Legend of the colour bins.
-  double lx = left;
-  const double ly = height - 14.0;
-  for (std::size_t b = 0; b < ColourBins::kBins; ++b) {
-    out += "<rect x=\"" + num(lx) + "\" y=\"" + num(ly - 9) + "\" width=\"10\" height=\"10\" fill=\"" +
-           bins.colour(b) + "\"/><text x=\"" + num(lx + 13) + "\" y=\"" + num(ly) +
-           "\" font-size=\"10\" fill=\"#333\">" + xml_escape(bins.label(colour_label, b)) +
-           "</text>\n";
-    lx += std::max(90.0, pw / 7.0);
+  // The colour scale of the feasible designs, as a bar with its ends.
+  const double ly = height - 12.0;
+  std::string legend = "black: ";
+  legend += designs.empty() ? "" : "best or front; grey: infeasible";
+  if (std::any_of(designs.begin(), designs.end(),
+                  [](const StudyPlotDesign& d) { return d.feasible; })) {
+    out += "<text x=\"" + num(left) + "\" y=\"" + num(ly) + "\" font-size=\"10\" fill=\"#333\">" +
+           xml_escape(colour_label) + " " + short_number(bins.lo) + "</text>\n";
+    for (std::size_t b = 0; b < ColourBins::kBins; ++b) {
+      out += "<rect x=\"" + num(left + 150 + 16.0 * static_cast<double>(b)) + "\" y=\"" +
+             num(ly - 9) + "\" width=\"16\" height=\"10\" fill=\"" + ColourBins::colour(b) +
+             "\"/>\n";
+    }
+    out += "<text x=\"" + num(left + 234) + "\" y=\"" + num(ly) +
+           "\" font-size=\"10\" fill=\"#333\">" + short_number(bins.hi) + "</text>\n";
+  } else {
+    legend = "no feasible design yet; grey: infeasible";
   }
-  out += "<text x=\"" + num(lx) + "\" y=\"" + num(ly) +
-         "\" font-size=\"10\" fill=\"#222\">black: front, grey: infeasible</text>\n";
+  out += "<text x=\"" + num(width - right) + "\" y=\"" + num(ly) +
+         "\" text-anchor=\"end\" font-size=\"10\" fill=\"#222\">" + xml_escape(legend) +
+         "</text>\n";
   return svg_document(width, height, title, out);
 }
 

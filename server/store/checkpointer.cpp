@@ -12,8 +12,7 @@ namespace smcsim::server {
 WalCheckpointer::WalCheckpointer(const std::string& path, Database& writer)
     : db_(path), writer_(writer) {
   // The WAL file is cut back to this size when it restarts, instead of keeping its largest.
-  writer_.exec("PRAGMA journal_size_limit = " +
-               std::to_string(std::int64_t{kRestartPages} * 4096));
+  writer_.exec("PRAGMA journal_size_limit = " + std::to_string(std::int64_t{kRestartPages} * 4096));
   // sqlite3_wal_hook replaces the automatic checkpoint (which is itself a WAL hook).
   sqlite3_wal_hook(writer_.handle(), &WalCheckpointer::on_commit, this);
   thread_ = std::thread([this] { run(); });
@@ -92,8 +91,8 @@ void WalCheckpointer::run() {
     try {
       int wal_pages = 0;
       int copied = 0;
-      const int rc = sqlite3_wal_checkpoint_v2(db_.handle(), nullptr,
-                                               SQLITE_CHECKPOINT_PASSIVE, &wal_pages, &copied);
+      const int rc = sqlite3_wal_checkpoint_v2(db_.handle(), nullptr, SQLITE_CHECKPOINT_PASSIVE,
+                                               &wal_pages, &copied);
       if (rc != SQLITE_OK && rc != SQLITE_BUSY) {
         log_line(std::string("wal checkpoint failed: ") + sqlite3_errmsg(db_.handle()));
       }

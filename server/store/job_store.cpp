@@ -210,8 +210,8 @@ std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, 
                                       std::optional<std::int64_t> before_seq) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, std::string("SELECT ") + kColumns +
-                       " FROM jobs WHERE (?1 IS NULL OR status = ?1) AND seq < ?2"
-                       " ORDER BY seq DESC LIMIT ?3");
+                            " FROM jobs WHERE (?1 IS NULL OR status = ?1) AND seq < ?2"
+                            " ORDER BY seq DESC LIMIT ?3");
   s.bind_optional(1, status);
   s.bind(2, before_seq.value_or(INT64_MAX));
   s.bind(3, static_cast<std::int64_t>(limit));

@@ -117,7 +117,7 @@ std::optional<SweepRecord> JobStore::find_sweep_by_key(const std::string& idempo
 std::vector<SweepRecord> JobStore::list_sweeps(int limit, std::optional<std::int64_t> before_seq) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, std::string("SELECT ") + kSweepColumns +
-                       " FROM sweeps WHERE seq < ? ORDER BY seq DESC LIMIT ?");
+                            " FROM sweeps WHERE seq < ? ORDER BY seq DESC LIMIT ?");
   s.bind(1, before_seq.value_or(INT64_MAX)).bind(2, static_cast<std::int64_t>(limit));
   std::vector<SweepRecord> out;
   while (s.step()) out.push_back(read_sweep(s));
@@ -239,8 +239,8 @@ std::vector<PointRecord> JobStore::points(const std::string& sweep_id, std::int6
                                           std::int64_t limit) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, std::string("SELECT ") + kPointColumns +
-                       " FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq"
-                       " WHERE w.id = ? AND p.n >= ? ORDER BY p.n LIMIT ?");
+                            " FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq"
+                            " WHERE w.id = ? AND p.n >= ? ORDER BY p.n LIMIT ?");
   s.bind(1, sweep_id).bind(2, from).bind(3, limit);
   std::vector<PointRecord> out;
   while (s.step()) out.push_back(read_point(s));

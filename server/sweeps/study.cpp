@@ -29,10 +29,10 @@ struct Oracle {
   const SweepSpec* spec = nullptr;
   std::span<const DesignEvaluation> known;  // evaluations of designs base .. base + size - 1
   std::size_t base = 0;
-  std::size_t next = 0;  // point number of the next design asked for
-  std::size_t limit = 0;  // designs the budget allows
+  std::size_t next = 0;                       // point number of the next design asked for
+  std::size_t limit = 0;                      // designs the budget allows
   std::vector<std::vector<double>> recorded;  // asked for, not evaluated yet (within limit)
-  bool over_budget = false;                    // a design beyond the budget was asked for
+  bool over_budget = false;                   // a design beyond the budget was asked for
 };
 
 std::vector<double> values_of(const SweepSpec& spec, const pagmo::vector_double& u) {
@@ -91,8 +91,7 @@ pagmo::algorithm make_algorithm(const AlgorithmSpec& a) {
       return pagmo::algorithm{pagmo::cmaes(1, -1, -1, -1, -1, 0.3, 1e-6, 1e-6, true, true, seed)};
     case AlgorithmSpec::Name::kPso:
       // Generational PSO: a generation's particles move together, then are evaluated.
-      return pagmo::algorithm{
-          pagmo::pso_gen(1, 0.7298, 2.05, 2.05, 0.5, 5u, 2u, 4u, true, seed)};
+      return pagmo::algorithm{pagmo::pso_gen(1, 0.7298, 2.05, 2.05, 0.5, 5u, 2u, 4u, true, seed)};
     case AlgorithmSpec::Name::kNsga2:
       return pagmo::algorithm{pagmo::nsga2(1, 0.95, 10.0, 0.01, 50.0, seed)};
   }
@@ -109,7 +108,8 @@ double percentile90(std::vector<double> v) {
 
 json values_json(const SweepSpec& spec, const std::vector<double>& values) {
   json out = json::object();
-  for (std::size_t i = 0; i < spec.parameters.size(); ++i) out[spec.parameters[i].pointer] = values[i];
+  for (std::size_t i = 0; i < spec.parameters.size(); ++i)
+    out[spec.parameters[i].pointer] = values[i];
   return out;
 }
 
@@ -251,7 +251,8 @@ StudyStep StudyPlanner::next(std::span<const DesignEvaluation> fresh) {
     }
     if (!o.recorded.empty()) {
       // A generation is handed out whole; part of one known means the caller asked early.
-      if (!o.known.empty()) throw std::logic_error("the stored evaluations end inside a generation");
+      if (!o.known.empty())
+        throw std::logic_error("the stored evaluations end inside a generation");
       return {StudyStep::Kind::kEvaluate, std::move(o.recorded), ""};
     }
     if (o.over_budget) {
@@ -296,7 +297,8 @@ std::vector<std::size_t> pareto_front(std::span<const DesignScore> scores) {
     if (!scores[i].feasible) continue;
     bool dominated = false;
     for (std::size_t j = 0; j < scores.size() && !dominated; ++j) {
-      dominated = j != i && scores[j].feasible && dominates(scores[j].objectives, scores[i].objectives);
+      dominated =
+          j != i && scores[j].feasible && dominates(scores[j].objectives, scores[i].objectives);
     }
     if (!dominated) front.push_back(i);
   }
@@ -311,12 +313,12 @@ json summarize_study(const SweepSpec& spec, std::span<const DesignEvaluation> ev
     scores.push_back(score_design(spec, e));
     feasible += scores.back().feasible ? 1 : 0;
   }
-  json result = {{"algorithm", algorithm_name(spec.algorithm.name)},
-                 {"objectives", spec.objectives},
-                 {"evaluations", evaluations.size()},
-                 {"simulations",
-                  static_cast<std::int64_t>(evaluations.size()) * spec.simulations_per_point()},
-                 {"feasible", feasible}};
+  json result = {
+      {"algorithm", algorithm_name(spec.algorithm.name)},
+      {"objectives", spec.objectives},
+      {"evaluations", evaluations.size()},
+      {"simulations", static_cast<std::int64_t>(evaluations.size()) * spec.simulations_per_point()},
+      {"feasible", feasible}};
   if (spec.objectives.size() == 1) {
     std::optional<std::size_t> best;
     for (std::size_t i = 0; i < scores.size(); ++i) {

@@ -84,7 +84,8 @@ StudyStep plan_study(const SweepSpec& spec, std::span<const DesignEvaluation> ev
 /// (one objective: the feasible design of least objective, the lowest point on ties) or
 /// `pareto` (several: the non-dominated feasible designs, in point order), each as {n, values,
 /// metrics, objectives}.
-nlohmann::json summarize_study(const SweepSpec& spec, std::span<const DesignEvaluation> evaluations);
+nlohmann::json summarize_study(const SweepSpec& spec,
+                               std::span<const DesignEvaluation> evaluations);
 
 /// The convergence of a study: after each batch of `population` designs (and after the last
 /// design), the simulations so far and the best feasible objective (one objective) or the

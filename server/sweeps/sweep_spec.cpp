@@ -179,8 +179,9 @@ std::vector<json> draw_values(const std::vector<Draw>& draws, std::int64_t sampl
     for (const Draw& d : draws) {
       json drawn = json::array();
       for (std::size_t i = 0; i < d.a.size(); ++i) {
-        drawn.push_back(d.kind == Draw::Kind::kUniform ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
-                                                       : d.a[i] + d.b[i] * rng.normal());
+        drawn.push_back(d.kind == Draw::Kind::kUniform
+                            ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
+                            : d.a[i] + d.b[i] * rng.normal());
       }
       values.push_back(d.vector ? drawn : drawn[0]);
     }
@@ -211,8 +212,9 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
     const std::string path = "/vary/" + pointer_token(key);
     const json::json_pointer pointer = pointer_of(ordered_json(key), path, full);
     if (!full.at(pointer).is_number()) {
-      value_error(path, "'" + key + "' is not a number in the job spec; optimize varies numbers "
-                                    "(name one component, e.g. /controller/c/0)");
+      value_error(path, "'" + key +
+                            "' is not a number in the job spec; optimize varies numbers "
+                            "(name one component, e.g. /controller/c/0)");
     }
     if (!box.is_object()) shape_error(path, "must be {\"from\": lo, \"to\": hi, \"scale\": ...}");
     allow_only(box, path, {"from", "to", "scale"});
@@ -247,7 +249,8 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
     if (!o.is_object()) shape_error(path, "must be {\"metric\": name}");
     allow_only(o, path, {"metric"});
     const std::string metric = metric_at(o, path);
-    if (std::find(spec.objectives.begin(), spec.objectives.end(), metric) != spec.objectives.end()) {
+    if (std::find(spec.objectives.begin(), spec.objectives.end(), metric) !=
+        spec.objectives.end()) {
       value_error(path + "/metric", "'" + metric + "' is already an objective");
     }
     spec.objectives.push_back(metric);
@@ -303,8 +306,9 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
       }
     }
     const auto aggregate = robust->find("aggregate");
-    const std::string name =
-        aggregate == robust->end() ? "max" : (aggregate->is_string() ? aggregate->get<std::string>() : "");
+    const std::string name = aggregate == robust->end()
+                                 ? "max"
+                                 : (aggregate->is_string() ? aggregate->get<std::string>() : "");
     if (name == "max") {
       r.aggregate = Aggregate::kMax;
     } else if (name == "mean") {
@@ -314,10 +318,8 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
     } else {
       shape_error("/robust/aggregate", "must be max, mean or p90, got " + aggregate->dump());
     }
-    request["robust"] = {{"samples", r.samples},
-                         {"seed", r.seed},
-                         {"draw", (*robust)["draw"]},
-                         {"aggregate", name}};
+    request["robust"] = {
+        {"samples", r.samples}, {"seed", r.seed}, {"draw", (*robust)["draw"]}, {"aggregate", name}};
     spec.robust = std::move(r);
   }
 
@@ -346,7 +348,8 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
            : name == "pso" ? AlgorithmSpec::Name::kPso
                            : AlgorithmSpec::Name::kNsga2;
   if (a.name == AlgorithmSpec::Name::kNsga2 && single) {
-    value_error("/algorithm/name", "nsga2 is multi-objective: give 2 or 3 objectives, or use cmaes or pso");
+    value_error("/algorithm/name",
+                "nsga2 is multi-objective: give 2 or 3 objectives, or use cmaes or pso");
   }
   if (a.name != AlgorithmSpec::Name::kNsga2 && !single) {
     value_error("/algorithm/name", name + " minimises one objective; " +
@@ -354,8 +357,8 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
                                        " objectives need nsga2 (or auto)");
   }
   if (a.name == AlgorithmSpec::Name::kCmaes && a.population < 5) {
-    value_error("/algorithm/population", "cmaes needs a population of at least 5, got " +
-                                             std::to_string(a.population));
+    value_error("/algorithm/population",
+                "cmaes needs a population of at least 5, got " + std::to_string(a.population));
   }
   if (a.name == AlgorithmSpec::Name::kNsga2 && (a.population < 8 || a.population % 4 != 0)) {
     value_error("/algorithm/population",
@@ -370,8 +373,8 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
     value_error("/budget", "a budget of " + std::to_string(spec.budget) +
                                " simulations does not cover one generation: population " +
                                std::to_string(a.population) + " x " +
-                               std::to_string(spec.simulations_per_point()) + " samples = " +
-                               std::to_string(generation));
+                               std::to_string(spec.simulations_per_point()) +
+                               " samples = " + std::to_string(generation));
   }
   request["budget"] = spec.budget;
 }

@@ -28,8 +28,8 @@ std::string study_body(const std::string& algorithm, const std::string& objectiv
 // objective that grows with tau0 (torque_variation): a known trade-off.
 json synthetic_metrics(const std::vector<double>& v) {
   const double a = std::log(v[0] / 60.0), b = (v[1] - 12.0) / 10.0;
-  return {{"rms_ee_error", 0.001 + a * a + b * b}, {"torque_variation", v[0]},
-          {"max_abs_tau", v[0]}};
+  return {
+      {"rms_ee_error", 0.001 + a * a + b * b}, {"torque_variation", v[0]}, {"max_abs_tau", v[0]}};
 }
 
 // Runs a study to the end the way the runner does: each batch evaluated, then handed back.
@@ -50,8 +50,7 @@ std::vector<DesignEvaluation> run_study(const SweepSpec& spec, StudyPlanner& pla
 }
 
 TEST(StudySpec, DefaultsResolveAutoAndNormalizeTheRequest) {
-  const SweepSpec one = parse_sweep_spec_text(
-      study_body("{}", R"([{"metric": "rms_ee_error"}])"));
+  const SweepSpec one = parse_sweep_spec_text(study_body("{}", R"([{"metric": "rms_ee_error"}])"));
   EXPECT_EQ(one.mode, SweepMode::kOptimize);
   EXPECT_EQ(one.algorithm.name, AlgorithmSpec::Name::kCmaes);
   EXPECT_EQ(one.algorithm.population, 16);
@@ -113,16 +112,20 @@ TEST(StudySpec, ErrorsNameTheirField) {
             (std::pair<int, std::string>{400, "/constraints/0"}));
   EXPECT_EQ(error_of(study_body("{}", one, 200, R"(, "budjet": 3)")),
             (std::pair<int, std::string>{400, "/budjet"}));
-  EXPECT_EQ(error_of(study_body("{}", one, 200,
-                                R"(, "robust": {"samples": 2, "draw": {"/controller/tau0": {"uniform": [1, 2]}}})")),
-            (std::pair<int, std::string>{422, "/robust/draw/~1controller~1tau0"}));
+  EXPECT_EQ(
+      error_of(study_body(
+          "{}", one, 200,
+          R"(, "robust": {"samples": 2, "draw": {"/controller/tau0": {"uniform": [1, 2]}}})")),
+      (std::pair<int, std::string>{422, "/robust/draw/~1controller~1tau0"}));
   // A box whose end is no valid job, a log scale from 0, a field that is not a number.
   EXPECT_EQ(error_of(R"({"mode": "optimize", "vary": {"/controller/tau0": {"from": -5, "to": 5}},
       "objectives": [{"metric": "rms_ee_error"}], "budget": 100})"),
             (std::pair<int, std::string>{422, "/vary/~1controller~1tau0"}));
-  EXPECT_EQ(error_of(R"({"mode": "optimize", "vary": {"/controller/boundary_layer": {"from": 0, "to": 1, "scale": "log"}},
+  EXPECT_EQ(
+      error_of(
+          R"({"mode": "optimize", "vary": {"/controller/boundary_layer": {"from": 0, "to": 1, "scale": "log"}},
       "objectives": [{"metric": "rms_ee_error"}], "budget": 100})"),
-            (std::pair<int, std::string>{422, "/vary/~1controller~1boundary_layer"}));
+      (std::pair<int, std::string>{422, "/vary/~1controller~1boundary_layer"}));
   EXPECT_EQ(error_of(R"({"mode": "optimize", "vary": {"/controller/c": {"from": 1, "to": 5}},
       "objectives": [{"metric": "rms_ee_error"}], "budget": 100})"),
             (std::pair<int, std::string>{422, "/vary/~1controller~1c"}));
@@ -132,7 +135,8 @@ TEST(StudySpec, ErrorsNameTheirField) {
 }
 
 TEST(StudyPlanner, EachAlgorithmStaysWithinTheBudgetAndImproves) {
-  for (const std::string algorithm : {R"({"name": "cmaes", "seed": 5})", R"({"name": "pso", "seed": 5})"}) {
+  for (const std::string algorithm :
+       {R"({"name": "cmaes", "seed": 5})", R"({"name": "pso", "seed": 5})"}) {
     const auto spec = std::make_shared<const SweepSpec>(
         parse_sweep_spec_text(study_body(algorithm, R"([{"metric": "rms_ee_error"}])", 320)));
     StudyPlanner planner(spec);
@@ -153,9 +157,8 @@ TEST(StudyPlanner, EachAlgorithmStaysWithinTheBudgetAndImproves) {
 }
 
 TEST(StudyPlanner, ReplayingStoredEvaluationsIsTheSameComputation) {
-  const auto spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(
-      study_body(R"({"seed": 7})", R"([{"metric": "rms_ee_error"}, {"metric": "torque_variation"}])",
-                 400)));
+  const auto spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(study_body(
+      R"({"seed": 7})", R"([{"metric": "rms_ee_error"}, {"metric": "torque_variation"}])", 400)));
   StudyPlanner uninterrupted(spec);
   const std::vector<DesignEvaluation> all = run_study(*spec, uninterrupted);
   ASSERT_EQ(all.size(), 400u);  // NSGA-II has no stopping criterion: the whole budget
@@ -199,7 +202,8 @@ TEST(StudyScore, ConstraintsFailuresAndMissingMetricsMakeADesignInfeasible) {
   const auto score = [&](const std::optional<json>& metrics) {
     return score_design(spec, DesignEvaluation{{50.0, 10.0}, metrics});
   };
-  DesignScore s = score(json{{"rms_ee_error", 0.001}, {"max_abs_tau", 50.0}, {"torque_variation", 7.0}});
+  DesignScore s =
+      score(json{{"rms_ee_error", 0.001}, {"max_abs_tau", 50.0}, {"torque_variation", 7.0}});
   EXPECT_TRUE(s.feasible);
   EXPECT_EQ(s.objectives, std::vector<double>{7.0});
   s = score(json{{"rms_ee_error", 0.003}, {"max_abs_tau", 130.0}, {"torque_variation", 7.0}});
@@ -208,7 +212,9 @@ TEST(StudyScore, ConstraintsFailuresAndMissingMetricsMakeADesignInfeasible) {
   s = score(json{{"rms_ee_error", 0.001}, {"max_abs_tau", 10.0}, {"torque_variation", 7.0}});
   EXPECT_NEAR(s.violation, 0.5, 1e-12);
   EXPECT_FALSE(score(std::nullopt).feasible);  // a failed or diverged design
-  EXPECT_FALSE(score(json{{"rms_ee_error", 0.001}, {"max_abs_tau", 50.0}, {"torque_variation", nullptr}}).feasible);
+  EXPECT_FALSE(
+      score(json{{"rms_ee_error", 0.001}, {"max_abs_tau", 50.0}, {"torque_variation", nullptr}})
+          .feasible);
 }
 
 TEST(StudyScore, AggregatesAreMaxMeanAndInterpolatedP90) {
@@ -219,10 +225,12 @@ TEST(StudyScore, AggregatesAreMaxMeanAndInterpolatedP90) {
             aggregate + R"("})"));
   };
   std::vector<json> samples;
-  for (const double v : {3.0, 1.0, 4.0, 1.5, 9.0}) samples.push_back({{"rms_ee_error", v}, {"reaching_time", v}});
+  for (const double v : {3.0, 1.0, 4.0, 1.5, 9.0})
+    samples.push_back({{"rms_ee_error", v}, {"reaching_time", v}});
   samples[2]["reaching_time"] = nullptr;
   EXPECT_EQ(aggregate_metrics(spec_with("max"), samples)["rms_ee_error"], 9.0);
-  EXPECT_DOUBLE_EQ(aggregate_metrics(spec_with("mean"), samples)["rms_ee_error"].get<double>(), 18.5 / 5);
+  EXPECT_DOUBLE_EQ(aggregate_metrics(spec_with("mean"), samples)["rms_ee_error"].get<double>(),
+                   18.5 / 5);
   // Sorted 1, 1.5, 3, 4, 9: position 0.9 * 4 = 3.6 lies 0.6 of the way from 4 to 9.
   EXPECT_DOUBLE_EQ(aggregate_metrics(spec_with("p90"), samples)["rms_ee_error"].get<double>(), 7.0);
   EXPECT_TRUE(aggregate_metrics(spec_with("max"), samples)["reaching_time"].is_null());
@@ -230,7 +238,7 @@ TEST(StudyScore, AggregatesAreMaxMeanAndInterpolatedP90) {
 
 TEST(StudyScore, TheParetoFrontIsTheNonDominatedFeasibleSet) {
   std::vector<DesignScore> scores = {{true, {1, 5}, 0}, {true, {2, 2}, 0}, {true, {3, 3}, 0},
-                                     {false, {}, 1.0}, {true, {5, 1}, 0}, {true, {2, 2}, 0}};
+                                     {false, {}, 1.0},  {true, {5, 1}, 0}, {true, {2, 2}, 0}};
   EXPECT_EQ(pareto_front(scores), (std::vector<std::size_t>{0, 1, 4, 5}));
 }
 
