@@ -29,4 +29,13 @@ curl -sf "$base$layer/plots/dashboard.svg" -o boundary-layer-dashboard.svg
 ids="${ideal##*/},${layer##*/},${twist##*/}"
 curl -sf "$base/v1/plots/compare.svg?kind=torques&jobs=$ids" -o compare-torques.svg
 curl -sf "$base/v1/plots/compare.svg?kind=sliding&jobs=$ids" -o compare-sliding.svg
+# The README's design study (a few seconds of simulation).
+study=$(curl -sf -o /dev/null -w '%header{location}' -X POST "$base/v1/sweeps" \
+  -H 'Content-Type: application/json' -d @study-example.json)
+wait_done "$study"
+curl -sf "$base$study/plots/pareto.svg?color=/controller/boundary_layer" -o study-pareto.svg
+curl -sf "$base$study/plots/convergence.svg" -o study-convergence.svg
+curl -sf "$base$study/plots/designs.svg" -o study-designs.svg
+curl -sf "$base$study" > "$work/study.json"
+echo "study: $(grep -o '"evaluations":[0-9]*,"feasible":[0-9]*' "$work/study.json" | head -1)"
 echo "docs images written to $(pwd)"

@@ -106,6 +106,10 @@ std::vector<DesignEvaluation> evaluations_of(const std::vector<PointRecord>& poi
   return out;
 }
 
+// Most designs a running study's GET summarises (the result so far); beyond, result is null
+// until the study ends.
+constexpr std::int64_t kLiveResultDesigns = 10000;
+
 json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::string>& best) {
   const SweepSpec spec = spec_of(r);
   const std::map<std::string, std::int64_t> counts = s.store.point_counts(r.id);
@@ -148,8 +152,9 @@ json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::stri
   if (spec.mode == SweepMode::kOptimize) {
     j["links"]["pareto"] = self + "/plots/pareto.svg";
     j["links"]["designs"] = self + "/plots/designs.svg";
-    // While it runs, the result so far (the best design or front of what is evaluated).
-    if (active(r)) {
+    // While it runs, the result so far (the best design or front of what is evaluated); past
+    // kLiveResultDesigns designs it would cost every poll too much, so it waits for the end.
+    if (active(r) && finished <= kLiveResultDesigns) {
       j["result"] = summarize_study(spec, evaluations_of(s.store.points(r.id)));
       j["result"]["stopped"] = nullptr;
     }

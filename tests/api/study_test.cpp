@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "api_util.hpp"
+#include "svg_check.hpp"
 
 namespace smcsim::testing {
 namespace {
@@ -65,12 +66,6 @@ json evaluations(int port, const std::string& id) {
   return out;
 }
 
-void expect_valid_svg(const std::string& svg, const std::string& label) {
-  const std::string file = ::testing::TempDir() + "/study_plot.svg";
-  std::ofstream(file) << svg;
-  EXPECT_EQ(std::system(("xmllint --noout '" + file + "' 2>&1").c_str()), 0) << label;
-  EXPECT_EQ(std::system(("rsvg-convert -o '" + file + ".png' '" + file + "'").c_str()), 0) << label;
-}
 
 class StudiesApi : public ::testing::Test {
  protected:

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "api_util.hpp"
+#include "svg_check.hpp"
 
 namespace smcsim::testing {
 namespace {
@@ -42,13 +43,6 @@ json wait_for_sweep(int port, const std::string& id,
   return sweep;
 }
 
-// xmllint accepts it and rsvg-convert renders it.
-void expect_valid_svg(const std::string& svg, const std::string& label) {
-  const std::string file = ::testing::TempDir() + "/sweep_plot.svg";
-  std::ofstream(file) << svg;
-  EXPECT_EQ(std::system(("xmllint --noout '" + file + "' 2>&1").c_str()), 0) << label;
-  EXPECT_EQ(std::system(("rsvg-convert -o '" + file + ".png' '" + file + "'").c_str()), 0) << label;
-}
 
 class SweepsApi : public ::testing::Test {
  protected:

@@ -12,5 +12,6 @@ smcsim_add_suite(smcsim_server_tests
     response_cache_test.cpp
     router_test.cpp
     study_test.cpp
+    sweep_plots_test.cpp
     sweep_spec_test.cpp
   LIBS smcsim::service)
