@@ -15,6 +15,8 @@ WORKDIR /src
 COPY CMakeLists.txt ./
 COPY core core
 COPY server server
+# The server compiles the JSON Schemas in (server/CMakeLists.txt reads them at configure time).
+COPY schemas schemas
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMCSIM_BUILD_TESTS=OFF \
  && cmake --build /build --target smcsim \
  && strip /build/server/smcsim

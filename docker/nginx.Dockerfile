@@ -1,5 +1,5 @@
 # Debian 12's nginx with docker/nginx.conf: the front of docker/compose.yml.
-FROM debian:12-slim
+FROM debian:bookworm-slim
 RUN apt-get update \
  && apt-get install -y --no-install-recommends nginx-light \
  && rm -rf /var/lib/apt/lists/* \

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -86,6 +87,59 @@ const std::vector<Stage>& stages() {
   return parsed;
 }
 
+namespace fs = std::filesystem;
+
+// The repository root (the build context) and docker/nginx.Dockerfile next to the Dockerfile.
+const fs::path kRoot = fs::path(SMCSIM_DOCKERFILE).parent_path().parent_path();
+const fs::path kNginxDockerfile = fs::path(SMCSIM_DOCKERFILE).parent_path() / "nginx.Dockerfile";
+
+const std::vector<Stage>& nginx_stages() {
+  static const std::vector<Stage> parsed = parse_stages(kNginxDockerfile.string());
+  return parsed;
+}
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+// "./core/" -> "core": paths as the build context and .dockerignore name them.
+std::string normalized(std::string path) {
+  if (path.rfind("./", 0) == 0) path = path.substr(2);
+  if (!path.empty() && path[0] == '/') path = path.substr(1);
+  while (path.size() > 1 && path.back() == '/') path.pop_back();
+  return path;
+}
+
+// What the stages COPY or ADD from the build context (COPY --from=<stage> copies none of it).
+std::set<std::string> context_sources(const std::vector<Stage>& parsed) {
+  std::set<std::string> sources;
+  for (const Stage& stage : parsed) {
+    for (const std::string& line : stage.lines) {
+      std::istringstream words(line);
+      std::string keyword, word;
+      words >> keyword;
+      if (keyword != "COPY" && keyword != "ADD") continue;
+      std::vector<std::string> args;
+      bool from_stage = false;
+      while (words >> word) {
+        if (word.rfind("--from", 0) == 0) from_stage = true;
+        if (word.rfind("--", 0) != 0) args.push_back(word);
+      }
+      if (from_stage) continue;
+      for (std::size_t i = 0; i + 1 < args.size(); ++i) sources.insert(normalized(args[i]));
+    }
+  }
+  return sources;
+}
+
+// The first path component: "docker/nginx.conf" -> "docker".
+std::string top_level(const std::string& path) {
+  return path.substr(0, path.find('/'));
+}
+
 const Stage& runtime_stage() {
   return stages().back();
 }
@@ -140,11 +194,105 @@ TEST(Dockerfile, RuntimeStageRunsAsNonRootWithVolumePortSignalAndHealthcheck) {
   }
 }
 
+TEST(Dockerfile, NginxImageIsOnTheSameBase) {
+  // One base image for both: `make docker-test` makes it itself when no registry is reachable.
+  ASSERT_FALSE(nginx_stages().empty()) << kNginxDockerfile;
+  for (const Stage& stage : nginx_stages()) {
+    EXPECT_NE(stage.from.find("debian:bookworm-slim"), std::string::npos) << stage.from;
+  }
+}
+
+// CMake reads files at configure time (the server compiles schemas/ in): every top-level folder
+// the Release build of the smcsim target names must be copied into the build stage.
+TEST(Dockerfile, BuildStageCopiesEveryFolderCMakeReads) {
+  const std::set<std::string> copied = context_sources(stages());
+  ASSERT_TRUE(copied.count("CMakeLists.txt")) << "the build stage does not copy CMakeLists.txt";
+  bool tests_off = false;
+  for (const std::string& line : stages().front().lines) {
+    if (line.find("-DSMCSIM_BUILD_TESTS=OFF") != std::string::npos) tests_off = true;
+  }
+  ASSERT_TRUE(tests_off) << "the build stage must configure with -DSMCSIM_BUILD_TESTS=OFF";
+
+  std::set<std::string> needed;  // top-level names, with the file that needs each
+  std::map<std::string, std::string> needed_by;
+  // The root's add_subdirectory() calls, but tests/ (tests, benchmarks and fuzzers are off).
+  const std::regex subdirectory(R"(add_subdirectory\(\s*([A-Za-z0-9_.-]+))");
+  const std::string root = read_text(kRoot / "CMakeLists.txt");
+  for (std::sregex_iterator it(root.begin(), root.end(), subdirectory), end; it != end; ++it) {
+    const std::string name = (*it)[1];
+    if (name == "tests") continue;
+    needed.insert(name);
+    needed_by.emplace(name, "CMakeLists.txt");
+  }
+  // Paths from the source root in every CMake file of the copied folders (and the root's).
+  const std::regex from_root(
+      R"(\$\{(?:PROJECT_SOURCE_DIR|CMAKE_SOURCE_DIR|smcsim_SOURCE_DIR)\}/([A-Za-z0-9_.-]+))");
+  std::vector<fs::path> cmake_files{kRoot / "CMakeLists.txt"};
+  for (const std::string& source : copied) {
+    const fs::path dir = kRoot / source;
+    if (!fs::is_directory(dir)) continue;
+    for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+      const std::string name = entry.path().filename().string();
+      if (name == "CMakeLists.txt" || entry.path().extension() == ".cmake") {
+        cmake_files.push_back(entry.path());
+      }
+    }
+  }
+  for (const fs::path& file : cmake_files) {
+    const std::string text = read_text(file);
+    for (std::sregex_iterator it(text.begin(), text.end(), from_root), end; it != end; ++it) {
+      const std::string name = (*it)[1];
+      needed.insert(name);
+      needed_by.emplace(name, fs::relative(file, kRoot).string());
+    }
+  }
+  EXPECT_TRUE(needed.count("schemas")) << "server/CMakeLists.txt no longer reads schemas/?";
+  for (const std::string& name : needed) {
+    EXPECT_TRUE(fs::exists(kRoot / name)) << name << " (named in " << needed_by[name] << ")";
+    EXPECT_TRUE(copied.count(name))
+        << needed_by[name] << " reads " << name << "/, which docker/Dockerfile does not COPY";
+  }
+}
+
+// The contexts are allowlists: `*`, then exactly what the Dockerfile copies, so build/, data/
+// and the rest of the tree never reach the engine.
+TEST(Dockerfile, DockerignoresSendOnlyWhatTheBuildsCopy) {
+  const std::vector<std::pair<fs::path, std::set<std::string>>> files{
+      {fs::path(SMCSIM_DOCKERFILE), context_sources(stages())},
+      {kNginxDockerfile, context_sources(nginx_stages())}};
+  for (const auto& [dockerfile, sources] : files) {
+    const fs::path ignore = dockerfile.string() + ".dockerignore";
+    std::ifstream in(ignore);
+    ASSERT_TRUE(in) << ignore;
+    std::vector<std::string> patterns;
+    for (std::string line; std::getline(in, line);) {
+      line.erase(0, line.find_first_not_of(" \t"));
+      line.erase(line.find_last_not_of(" \t\r") + 1);
+      if (!line.empty() && line[0] != '#') patterns.push_back(line);
+    }
+    ASSERT_FALSE(patterns.empty()) << ignore;
+    EXPECT_EQ(patterns.front(), "*") << ignore << " must start by leaving everything out";
+    std::set<std::string> included;
+    for (std::size_t i = 1; i < patterns.size(); ++i) {
+      if (patterns[i][0] != '!') continue;
+      const std::string path = normalized(patterns[i].substr(1));
+      included.insert(path);
+      EXPECT_NE(top_level(path), "build") << ignore << ": " << patterns[i];
+      EXPECT_NE(top_level(path), "data") << ignore << ": " << patterns[i];
+    }
+    EXPECT_EQ(included, sources) << ignore << " must let in exactly what " << dockerfile
+                                 << " copies from the context";
+  }
+}
+
 TEST(Dockerfile, EveryInstalledPackageExistsInDebian) {
   // apt-cache reads the package lists that `make test` makes sure are present.
   ASSERT_EQ(run("apt-cache policy").exit_code, 0);
   std::set<std::string> all;
   for (const Stage& stage : stages()) all.insert(stage.packages.begin(), stage.packages.end());
+  for (const Stage& stage : nginx_stages()) {
+    all.insert(stage.packages.begin(), stage.packages.end());
+  }
   std::string command = "apt-cache show --no-all-versions";
   for (const std::string& package : all) command += " '" + package + "'";
   const CommandResult r = run(command);  // one call: apt-cache loads its cache once
