@@ -316,6 +316,7 @@ std::string render_pareto(const std::string& title, const std::string& x_label,
   infeasible.colour = "#bdbdbd";
   infeasible.dots = true;
   infeasible.line = false;
+  infeasible.fit = false;  // the axes show the feasible designs; wild infeasible ones are clipped
   std::vector<Series> binned(ColourBins::kBins);
   for (std::size_t b = 0; b < ColourBins::kBins; ++b) {
     binned[b].name = bins.label(colour_label, b);
@@ -342,6 +343,22 @@ std::string render_pareto(const std::string& title, const std::string& x_label,
     if (d.front) front.points.push_back(p);
   }
   std::sort(front.points.begin(), front.points.end(), [](Point a, Point b) { return a.x < b.x; });
+  // Objectives such as torque_variation span decades across a study: a log axis when the
+  // feasible values are positive and spread over more than two.
+  const auto spans_decades = [&](bool x) {
+    double lo = INFINITY, hi = 0.0;
+    for (const Series& b : binned) {
+      for (const Point& p : b.points) {
+        const double v = x ? p.x : p.y;
+        if (!(v > 0.0)) return false;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+    }
+    return hi > 100.0 * lo;
+  };
+  chart.log_x = spans_decades(true);
+  chart.log_y = spans_decades(false);
   if (!infeasible.points.empty()) chart.series.push_back(infeasible);
   for (Series& b : binned) {
     if (!b.points.empty()) chart.series.push_back(std::move(b));

@@ -297,8 +297,10 @@ std::vector<std::size_t> pareto_front(std::span<const DesignScore> scores) {
     if (!scores[i].feasible) continue;
     bool dominated = false;
     for (std::size_t j = 0; j < scores.size() && !dominated; ++j) {
-      dominated =
-          j != i && scores[j].feasible && dominates(scores[j].objectives, scores[i].objectives);
+      if (j == i || !scores[j].feasible) continue;
+      // A design evaluated again (NSGA-II keeps copies) is on the front once, as its first point.
+      dominated = dominates(scores[j].objectives, scores[i].objectives) ||
+                  (j < i && scores[j].objectives == scores[i].objectives);
     }
     if (!dominated) front.push_back(i);
   }

@@ -98,7 +98,8 @@ struct ConvergencePoint {
 std::vector<ConvergencePoint> study_convergence(const SweepSpec& spec,
                                                 std::span<const DesignEvaluation> evaluations);
 
-/// Indices (into `scores`) of the feasible designs no other feasible design dominates.
+/// Indices (into `scores`) of the feasible designs no other feasible design dominates; of
+/// designs with equal objectives (a design evaluated again) only the first.
 std::vector<std::size_t> pareto_front(std::span<const DesignScore> scores);
 
 }  // namespace smcsim::server

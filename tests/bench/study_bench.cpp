@@ -12,6 +12,7 @@
 
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
+#include "log.hpp"
 #include "metrics.hpp"
 #include "smcsim/simulator.hpp"
 #include "store/job_store.hpp"

@@ -239,7 +239,7 @@ TEST(StudyScore, AggregatesAreMaxMeanAndInterpolatedP90) {
 TEST(StudyScore, TheParetoFrontIsTheNonDominatedFeasibleSet) {
   std::vector<DesignScore> scores = {{true, {1, 5}, 0}, {true, {2, 2}, 0}, {true, {3, 3}, 0},
                                      {false, {}, 1.0},  {true, {5, 1}, 0}, {true, {2, 2}, 0}};
-  EXPECT_EQ(pareto_front(scores), (std::vector<std::size_t>{0, 1, 4, 5}));
+  EXPECT_EQ(pareto_front(scores), (std::vector<std::size_t>{0, 1, 4}));  // 5 repeats 1
 }
 
 }  // namespace
