@@ -7,7 +7,7 @@
 #   make bench   Release build with Google Benchmark, run smcsim_bench
 #   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
 #   make fuzz    libFuzzer targets (clang, ASan+UBSan), each for FUZZ_SECONDS from tests/fuzz/corpus
-#
+#   make docker-test  build both Docker images with a real engine and run them (root; ~10 min)
 # Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS;
 # FUZZ_SECONDS (default 60).
 
@@ -26,6 +26,7 @@ TEST_PACKAGES  := libgtest-dev libgmock-dev python3 python3-jsonschema curl libx
                   chromium nginx-light
 BENCH_PACKAGES := libbenchmark-dev
 FUZZ_PACKAGES  := clang libclang-rt-14-dev
+DOCKER_PACKAGES := docker.io debootstrap debian-archive-keyring gpgv python3 curl
 
 CMAKE_GENERATOR := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
@@ -129,6 +130,14 @@ fuzz: deps-fuzz
 	    exit 1; \
 	  fi; \
 	done
+
+# Builds docker/Dockerfile and docker/nginx.Dockerfile with Debian's Docker engine and runs them
+# on loopback (tests/docker/docker_test.sh). Needs root: it starts its own dockerd when none
+# runs, and makes the base image with debootstrap (cached in /var/cache/smcsim).
+.PHONY: docker-test
+docker-test:
+	$(call install_missing,$(DOCKER_PACKAGES))
+	tests/docker/docker_test.sh
 
 format:
 	find core server tests -name '*.cpp' -o -name '*.hpp' | xargs clang-format -i
