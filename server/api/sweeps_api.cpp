@@ -98,10 +98,7 @@ std::vector<DesignEvaluation> evaluations_of(const std::vector<PointRecord>& poi
   std::vector<DesignEvaluation> out;
   for (const PointRecord& p : points) {
     if (p.status != kSucceeded && p.status != kFailed) break;
-    DesignEvaluation e;
-    e.values = json::parse(p.values).get<std::vector<double>>();
-    if (p.status == kSucceeded && p.metrics) e.metrics = json::parse(*p.metrics);
-    out.push_back(std::move(e));
+    out.push_back(design_evaluation(p.values, p.status == kSucceeded ? p.metrics : std::nullopt));
   }
   return out;
 }

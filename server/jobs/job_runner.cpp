@@ -53,10 +53,7 @@ std::optional<std::vector<DesignEvaluation>> study_evaluations(JobStore& store,
   for (const PointRecord& p : store.points(sweep_id, from)) {
     if (p.status == kCanceled) return std::nullopt;
     if (p.status != kSucceeded && p.status != kFailed) break;
-    DesignEvaluation e;
-    e.values = json::parse(p.values).get<std::vector<double>>();
-    if (p.status == kSucceeded && p.metrics) e.metrics = json::parse(*p.metrics);
-    done.push_back(std::move(e));
+    done.push_back(design_evaluation(p.values, p.status == kSucceeded ? p.metrics : std::nullopt));
   }
   return done;
 }

@@ -123,6 +123,14 @@ json design_json(const SweepSpec& spec, std::size_t n, const DesignEvaluation& e
 
 }  // namespace
 
+DesignEvaluation design_evaluation(const std::string& values,
+                                   const std::optional<std::string>& metrics) {
+  DesignEvaluation e;
+  e.values = json::parse(values).get<std::vector<double>>();
+  if (metrics) e.metrics = json::parse(*metrics);
+  return e;
+}
+
 double design_value(const SweepSpec& spec, std::size_t i, double u) {
   u = std::clamp(u, 0.0, 1.0);
   if (u == 0.0) return spec.from[i];

@@ -32,6 +32,11 @@ struct DesignEvaluation {
   std::optional<nlohmann::json> metrics;  ///< metric name -> number or null
 };
 
+/// A stored point as the planner sees it: `values` is its JSON array text, `metrics` the JSON
+/// text of a succeeded point's metrics (nullopt for a failed one).
+DesignEvaluation design_evaluation(const std::string& values,
+                                   const std::optional<std::string>& metrics);
+
 /// A design judged against the study: feasible when it ran and meets every constraint; the
 /// objective values (minimised) when feasible; `violation` is the summed relative excess over
 /// the constraints (infinite when it failed or a metric is missing).

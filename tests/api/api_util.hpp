@@ -62,4 +62,33 @@ inline nlohmann::json wait_for(int port, const std::string& id,
   return job;
 }
 
+/// GET /v1/sweeps/{id} (with `query`, e.g. "?best=rms_ee_error").
+inline nlohmann::json get_sweep(int port, const std::string& id, const std::string& query = "") {
+  return body_json(http(port, "GET", "/v1/sweeps/" + id + query));
+}
+
+/// Posts a sweep and returns its id (fails the test on anything but 202 with its Location).
+inline std::string submit_sweep(int port, const std::string& body,
+                                std::map<std::string, std::string> headers = {}) {
+  const HttpResponse r = http(port, "POST", "/v1/sweeps", body, headers);
+  EXPECT_EQ(r.status, 202) << r.body;
+  EXPECT_EQ(r.header("location"), "/v1/sweeps/" + body_json(r).value("id", ""));
+  return body_json(r).value("id", "");
+}
+
+/// Polls the sweep until it has finished (succeeded, failed or canceled).
+inline nlohmann::json wait_for_sweep(
+    int port, const std::string& id,
+    std::chrono::milliseconds deadline = std::chrono::seconds(180)) {
+  nlohmann::json sweep;
+  wait_until(
+      [&] {
+        sweep = get_sweep(port, id);
+        const std::string status = sweep.value("status", "");
+        return status == "succeeded" || status == "failed" || status == "canceled";
+      },
+      deadline);
+  return sweep;
+}
+
 }  // namespace smcsim::testing

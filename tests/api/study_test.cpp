@@ -33,29 +33,6 @@ std::string study(const std::string& algorithm, int budget, const std::string& e
 const std::string kRobust =
     R"(, "robust": {"samples": 3, "seed": 3, "draw": {"/plant/payload": {"uniform": [0, 2]}}})";
 
-json get_sweep(int port, const std::string& id) {
-  return body_json(http(port, "GET", "/v1/sweeps/" + id));
-}
-
-std::string post_study(int port, const std::string& body) {
-  const HttpResponse r = http(port, "POST", "/v1/sweeps", body);
-  EXPECT_EQ(r.status, 202) << r.body;
-  EXPECT_EQ(r.header("location"), "/v1/sweeps/" + body_json(r).value("id", ""));
-  return body_json(r).value("id", "");
-}
-
-json wait_done(int port, const std::string& id) {
-  json sweep;
-  wait_until(
-      [&] {
-        sweep = get_sweep(port, id);
-        const std::string status = sweep.value("status", "");
-        return status == "succeeded" || status == "failed" || status == "canceled";
-      },
-      std::chrono::seconds(240));
-  return sweep;
-}
-
 // Every point's values and metrics: what must not depend on workers or interruptions.
 json evaluations(int port, const std::string& id) {
   json out = json::array();
@@ -66,7 +43,6 @@ json evaluations(int port, const std::string& id) {
   return out;
 }
 
-
 class StudiesApi : public ::testing::Test {
  protected:
   TempDir dir_;
@@ -76,8 +52,8 @@ class StudiesApi : public ::testing::Test {
 
 TEST_F(StudiesApi, AStudyFindsTheBestFeasibleDesignWithinItsBoxAndBudget) {
   const std::string id =
-      post_study(port(), study(R"({"name": "cmaes", "population": 8, "seed": 2})", 64));
-  const json sweep = wait_done(port(), id);
+      submit_sweep(port(), study(R"({"name": "cmaes", "population": 8, "seed": 2})", 64));
+  const json sweep = wait_for_sweep(port(), id, std::chrono::seconds(240));
   ASSERT_EQ(sweep["status"], "succeeded") << sweep.dump();
   EXPECT_EQ(sweep["progress"]["done"], sweep["result"]["simulations"]);
   const json& result = sweep["result"];
@@ -141,8 +117,8 @@ TEST(StudiesDeterminism, OneAndTwoWorkersAndAKill9ResumeGiveTheSameStudy) {
   for (const int workers : {1, 2}) {
     TempDir dir;
     ServerProcess server({"--db", dir.path() + "/smcsim.db", "--workers", std::to_string(workers)});
-    const std::string id = post_study(server.port(), two_objectives);
-    const json sweep = wait_done(server.port(), id);
+    const std::string id = submit_sweep(server.port(), two_objectives);
+    const json sweep = wait_for_sweep(server.port(), id);
     ASSERT_EQ(sweep["status"], "succeeded") << sweep.dump();
     const json points = evaluations(server.port(), id);
     EXPECT_EQ(points.size(), 48u);  // NSGA-II runs until the budget is spent
@@ -159,21 +135,21 @@ TEST(StudiesDeterminism, OneAndTwoWorkersAndAKill9ResumeGiveTheSameStudy) {
   std::string id;
   {
     ServerProcess server(args);
-    id = post_study(server.port(), two_objectives);
+    id = submit_sweep(server.port(), two_objectives);
     // Killed in the middle: after the first generation, before the last.
     wait_until(
         [&] { return get_sweep(server.port(), id)["counts"]["succeeded"].get<int>() >= 12; });
     EXPECT_EQ(server.stop(SIGKILL), 128 + SIGKILL);
   }
   ServerProcess server(args);
-  const json sweep = wait_done(server.port(), id);
+  const json sweep = wait_for_sweep(server.port(), id);
   ASSERT_EQ(sweep["status"], "succeeded") << sweep.dump();
   EXPECT_EQ(evaluations(server.port(), id), reference);
   EXPECT_EQ(sweep["result"], reference_result);
 }
 
 TEST_F(StudiesApi, ASingleJobWaitsForAtMostAFewEvaluationsOfARunningStudy) {
-  const std::string id = post_study(port(), study(R"({"name": "pso", "population": 8})", 2000));
+  const std::string id = submit_sweep(port(), study(R"({"name": "pso", "population": 8})", 2000));
   wait_until([&] { return get_sweep(port(), id)["progress"]["done"].get<int>() >= 4; });
   const std::string job = submit(port(), kQuickJob);
   ASSERT_EQ(wait_for(port(), job)["status"], "succeeded");
@@ -182,17 +158,17 @@ TEST_F(StudiesApi, ASingleJobWaitsForAtMostAFewEvaluationsOfARunningStudy) {
   EXPECT_LT(during["progress"]["done"].get<int>(), 1000);
   const HttpResponse cancel = http(port(), "DELETE", "/v1/sweeps/" + id);
   EXPECT_TRUE(cancel.status == 200 || cancel.status == 202) << cancel.status;
-  EXPECT_EQ(wait_done(port(), id)["status"], "canceled");
+  EXPECT_EQ(wait_for_sweep(port(), id)["status"], "canceled");
 }
 
 TEST_F(StudiesApi, DivergingDesignsAreInfeasibleNotACrash) {
   // Computed torque with kp up to 1e9 at Ts = 1 ms is unstable: those designs diverge.
   const std::string id =
-      post_study(port(), R"({"mode": "optimize", "base": {"trajectory": {"period": 0.5},
+      submit_sweep(port(), R"({"mode": "optimize", "base": {"trajectory": {"period": 0.5},
       "simulation": {"duration": 0.5}, "controller": {"type": "computed_torque"}},
     "vary": {"/controller/kp/0": {"from": 10, "to": 1e9, "scale": "log"}},
     "objectives": [{"metric": "rms_ee_error"}], "algorithm": {"population": 8, "seed": 1}, "budget": 32})");
-  const json sweep = wait_done(port(), id);
+  const json sweep = wait_for_sweep(port(), id, std::chrono::seconds(240));
   ASSERT_EQ(sweep["status"], "succeeded") << sweep.dump();
   EXPECT_GT(sweep["counts"]["failed"].get<int>(), 0) << sweep["counts"].dump();
   EXPECT_LT(sweep["result"]["feasible"].get<int>(), sweep["result"]["evaluations"].get<int>());
@@ -200,8 +176,8 @@ TEST_F(StudiesApi, DivergingDesignsAreInfeasibleNotACrash) {
 }
 
 TEST_F(StudiesApi, RobustDesignsAggregateTheirSamplesAndListThem) {
-  const std::string id = post_study(port(), study(R"({"population": 5})", 30, kRobust));
-  const json sweep = wait_done(port(), id);
+  const std::string id = submit_sweep(port(), study(R"({"population": 5})", 30, kRobust));
+  const json sweep = wait_for_sweep(port(), id, std::chrono::seconds(240));
   ASSERT_EQ(sweep["status"], "succeeded") << sweep.dump();
   EXPECT_EQ(sweep["result"]["evaluations"], 10);
   EXPECT_EQ(sweep["result"]["simulations"], 30);
@@ -243,13 +219,13 @@ TEST(StudiesAdmission, ActiveSweepsAndQueuedSimulationsAreBounded) {
   EXPECT_FALSE(big.header("retry-after").empty());
   EXPECT_NE(body_json(big)["detail"].get<std::string>().find("--max-queued-simulations"),
             std::string::npos);
-  const std::string first = post_study(server.port(), study("{}", 2000));
+  const std::string first = submit_sweep(server.port(), study("{}", 2000));
   const HttpResponse second = http(server.port(), "POST", "/v1/sweeps", study("{}", 64));
   EXPECT_EQ(second.status, 503) << second.body;
   EXPECT_NE(body_json(second)["detail"].get<std::string>().find("--max-active-sweeps"),
             std::string::npos);
   http(server.port(), "DELETE", "/v1/sweeps/" + first);
-  EXPECT_EQ(wait_done(server.port(), first)["status"], "canceled");
+  EXPECT_EQ(wait_for_sweep(server.port(), first)["status"], "canceled");
   // Once its last running design has stopped there is room again.
   EXPECT_TRUE(wait_until(
       [&] { return http(server.port(), "POST", "/v1/sweeps", study("{}", 64)).status == 202; }));

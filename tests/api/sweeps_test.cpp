@@ -18,32 +18,6 @@ using nlohmann::json;
 const std::string kQuickBase =
     R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}})";
 
-json get_sweep(int port, const std::string& id, const std::string& query = "") {
-  return body_json(http(port, "GET", "/v1/sweeps/" + id + query));
-}
-
-std::string submit_sweep(int port, const std::string& body,
-                         std::map<std::string, std::string> headers = {}) {
-  const HttpResponse r = http(port, "POST", "/v1/sweeps", body, headers);
-  EXPECT_EQ(r.status, 202) << r.body;
-  EXPECT_EQ(r.header("location"), "/v1/sweeps/" + body_json(r).value("id", ""));
-  return body_json(r).value("id", "");
-}
-
-json wait_for_sweep(int port, const std::string& id,
-                    std::chrono::milliseconds deadline = std::chrono::seconds(180)) {
-  json sweep;
-  wait_until(
-      [&] {
-        sweep = get_sweep(port, id);
-        const std::string status = sweep.value("status", "");
-        return status == "succeeded" || status == "failed" || status == "canceled";
-      },
-      deadline);
-  return sweep;
-}
-
-
 class SweepsApi : public ::testing::Test {
  protected:
   TempDir dir_;
