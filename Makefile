@@ -7,7 +7,7 @@
 #   make bench   Release build with Google Benchmark, run smcsim_bench
 #   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
 #   make fuzz    libFuzzer targets (clang, ASan+UBSan), each for FUZZ_SECONDS from tests/fuzz/corpus
-#   make docker-test  build both Docker images with a real engine and run them (root; ~10 min)
+#   make docker-test  build both Docker images with a real engine and run them (root; 10-15 min)
 # Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS;
 # FUZZ_SECONDS (default 60).
 
