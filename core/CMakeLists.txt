@@ -2,6 +2,7 @@ add_library(smcsim_core
   src/arm.cpp
   src/bounds.cpp
   src/controllers.cpp
+  src/desired_path.cpp
   src/errors.cpp
   src/kinematics.cpp
   src/metrics.cpp

@@ -5,6 +5,7 @@
 #include <numbers>
 #include <string>
 
+#include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
 #include "smcsim/integrator.hpp"
 #include "smcsim/kinematics.hpp"
@@ -123,8 +124,13 @@ void Scenario::validate() const {
   check_reachable(robot, trajectory);
 }
 
-Result simulate(const Scenario& scenario, const ProgressHook& hook) {
+Result simulate(const Scenario& scenario, const ProgressHook& hook, const DesiredPath* desired) {
   scenario.validate();
+  if (desired != nullptr && !matches(*desired, scenario)) {
+    throw std::invalid_argument(
+        "simulate: the desired path was computed for another nominal robot, trajectory, "
+        "control_period or duration than the scenario's");
+  }
   const SimulationOptions& o = scenario.simulation;
   const ArmModel& nominal = scenario.robot;
   const ArmModel plant = with_payload(nominal, scenario.payload);
@@ -138,7 +144,8 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
   Result result;
   result.trace.reserve(static_cast<std::size_t>(scenario.sample_count()));
 
-  DesiredState d = desired_state(nominal, scenario.trajectory, 0.0);
+  DesiredState d =
+      desired != nullptr ? desired->at(0) : desired_state(nominal, scenario.trajectory, 0.0);
   State x;
   x << o.q0.value_or(d.q), o.dq0.value_or(d.dq);
   ControllerState controller_state;
@@ -157,8 +164,10 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
       break;
     }
     if (k > 0) {
-      // q_d1 on the previous sample's branch: continuous where atan2 wraps at ±π.
-      d = desired_state(nominal, scenario.trajectory, t, d.q[0]);
+      // q_d1 on the previous sample's branch: continuous where atan2 wraps at ±π. A shared
+      // path holds exactly these states.
+      d = desired != nullptr ? desired->at(k)
+                             : desired_state(nominal, scenario.trajectory, t, d.q[0]);
     }
     const ControlOutput u = control(scenario.controller, nominal, controller_state, q, dq, d, ts);
     const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario.torque_limit);

@@ -3,10 +3,17 @@
 #include <benchmark/benchmark.h>
 #include <malloc.h>
 
+#include <vector>
+
 #include "smcsim/arm.hpp"
 #include "smcsim/controllers.hpp"
+#include "smcsim/desired_path.hpp"
+#include "smcsim/integrator.hpp"
+#include "smcsim/kinematics.hpp"
 #include "smcsim/simulator.hpp"
+#include "smcsim/trace.hpp"
 #include "smcsim/trajectory.hpp"
+#include "smcsim/trig.hpp"
 
 namespace {
 
@@ -30,6 +37,30 @@ void BM_PaperScenario(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperScenario)->Unit(benchmark::kMillisecond);
 
+// Issue 12: the paper scenario as one point of a sweep runs it, with the desired states
+// precomputed once (outside the timed loop) and shared.
+void BM_PaperScenarioSharedDesired(benchmark::State& state) {
+  const Scenario scenario;
+  const DesiredPath path = precompute_desired_path(scenario);
+  for (auto _ : state) {
+    Result r = simulate(scenario, {}, &path);
+    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
+  }
+  state.SetItemsProcessed(state.iterations() * scenario.control_steps() *
+                          scenario.simulation.substeps);
+}
+BENCHMARK(BM_PaperScenarioSharedDesired)->Unit(benchmark::kMillisecond);
+
+// What sharing saves: the paper scenario's 5,001 desired states computed once.
+void BM_PrecomputeDesiredPath(benchmark::State& state) {
+  const Scenario scenario;
+  for (auto _ : state) {
+    const DesiredPath path = precompute_desired_path(scenario);
+    benchmark::DoNotOptimize(path.samples().data());
+  }
+}
+BENCHMARK(BM_PrecomputeDesiredPath)->Unit(benchmark::kMillisecond);
+
 // The same with the heap setting the server uses (mallopt M_TRIM_THRESHOLD, server/main.cpp):
 // freed trace memory is kept for the next run instead of being page-faulted in again.
 void BM_PaperScenarioServerHeap(benchmark::State& state) {
@@ -44,6 +75,73 @@ void BM_PaperScenarioServerHeap(benchmark::State& state) {
                           scenario.simulation.substeps);
 }
 BENCHMARK(BM_PaperScenarioServerHeap)->Unit(benchmark::kMillisecond);
+
+// Issue 12's yardstick: the paper scenario's integration and nothing else, with the desired
+// states computed before the timed loop. A plain ZOH loop: the unit vector law written out,
+// RK4 on (q, dq, cos q2, sin q2) as the simulator does, the tip by forward kinematics, the 17
+// channels pushed into a reserved Trace; no validation, no hook, no metrics.
+using PlantState = Eigen::Matrix<double, 6, 1>;
+
+// One RK4 step out of line, as GCC compiles the simulator's: inlined into the period loop (as
+// it does for a function of internal linkage called once) the loop ran in 2.8 against 1.2 ms.
+template <class Rhs>
+__attribute__((noinline)) PlantState rk4_out_of_line(const Rhs& f, double t, const PlantState& p,
+                                                     double h) {
+  return rk4_step(f, t, p, h);
+}
+
+Trace reference_loop(const ArmModel& arm,
+                     const std::vector<DesiredState>& desired, double ts, int substeps) {
+  const auto steps = static_cast<std::int64_t>(desired.size()) - 1;
+  const double h = ts / substeps;
+  const UnitVector law;
+  Trace trace(desired.size());
+  Eigen::Vector2d q = desired[0].q, dq = desired[0].dq;
+  for (std::int64_t k = 0;; ++k) {
+    const DesiredState& d = desired[static_cast<std::size_t>(k)];
+    const double t = static_cast<double>(k) * ts;
+    const Eigen::Vector2d s = law.c.cwiseProduct(d.q - q) + (d.dq - dq);
+    const double norm = s.norm();
+    const Eigen::Vector2d tau =
+        norm == 0.0 ? Eigen::Vector2d::Zero() : Eigen::Vector2d((law.tau0 / norm) * s);
+    const Eigen::Vector2d tip = forward_kinematics(arm, q);
+    trace.push_back({t, q[0], q[1], dq[0], dq[1], d.q[0], d.q[1], d.dq[0], d.dq[1], s[0], s[1],
+                     tau[0], tau[1], tip[0], tip[1], d.x[0], d.x[1]});
+    if (k == steps) break;
+    const auto rhs = [&](double, const PlantState& p) __attribute__((always_inline))
+                         -> PlantState {
+      const Eigen::Vector2d v = p.segment<2>(2);
+      PlantState dp;
+      dp << v, forward_dynamics(arm, ElbowTrig{p[4], p[5]}, v, tau), -p[5] * v[1], p[4] * v[1];
+      return dp;
+    };
+    const SinCos elbow = sin_cos(q[1]);
+    PlantState p;
+    p << q, dq, elbow.cos, elbow.sin;
+    for (int i = 0; i < substeps; ++i) p = rk4_out_of_line(rhs, t + i * h, p, h);
+    q = p.head<2>();
+    dq = p.segment<2>(2);
+  }
+  return trace;
+}
+
+void BM_ReferenceLoop(benchmark::State& state) {
+  const Scenario scenario;
+  const std::int64_t steps = scenario.control_steps();
+  const double ts = scenario.simulation.control_period;
+  std::vector<DesiredState> desired;
+  desired.push_back(desired_state(scenario.robot, scenario.trajectory, 0.0));
+  for (std::int64_t k = 1; k <= steps; ++k) {
+    desired.push_back(desired_state(scenario.robot, scenario.trajectory,
+                                    static_cast<double>(k) * ts, desired.back().q[0]));
+  }
+  for (auto _ : state) {
+    const Trace trace = reference_loop(scenario.robot, desired, ts, scenario.simulation.substeps);
+    benchmark::DoNotOptimize(trace.column(0).data());
+  }
+  state.SetItemsProcessed(state.iterations() * steps * scenario.simulation.substeps);
+}
+BENCHMARK(BM_ReferenceLoop)->Unit(benchmark::kMillisecond);
 
 void BM_ForwardDynamics(benchmark::State& state) {
   const ArmModel model;

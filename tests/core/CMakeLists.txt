@@ -3,6 +3,7 @@ smcsim_add_suite(smcsim_core_tests
     arm_test.cpp
     bounds_test.cpp
     controllers_test.cpp
+    desired_path_test.cpp
     integrator_test.cpp
     kinematics_test.cpp
     metrics_test.cpp

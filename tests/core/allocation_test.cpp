@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <new>
 
+#include "smcsim/desired_path.hpp"
 #include "smcsim/simulator.hpp"
 
 namespace {
@@ -31,9 +32,9 @@ namespace smcsim {
 
 namespace {
 
-long allocations_of(const Scenario& scenario) {
+long allocations_of(const Scenario& scenario, const DesiredPath* path = nullptr) {
   const long before = g_allocations.load();
-  const Result r = simulate(scenario);
+  const Result r = simulate(scenario, {}, path);
   const long after = g_allocations.load();
   EXPECT_EQ(r.outcome, Outcome::kSucceeded) << r.message;
   return after - before;
@@ -55,6 +56,14 @@ TEST_P(NoHeapInStepLoop, AllocationsDoNotGrowWithTheNumberOfSteps) {
   const long long_run = allocations_of(with_duration(GetParam(), 5.0));
   EXPECT_EQ(long_run, short_run);
   EXPECT_GT(short_run, 0);  // the counter really sees simulate()'s reservations
+}
+
+TEST_P(NoHeapInStepLoop, NorWithASharedDesiredPath) {
+  const Scenario short_scenario = with_duration(GetParam(), 0.5);
+  const Scenario long_scenario = with_duration(GetParam(), 5.0);
+  const DesiredPath short_path = precompute_desired_path(short_scenario);
+  const DesiredPath long_path = precompute_desired_path(long_scenario);
+  EXPECT_EQ(allocations_of(long_scenario, &long_path), allocations_of(short_scenario, &short_path));
 }
 
 INSTANTIATE_TEST_SUITE_P(Controllers, NoHeapInStepLoop, testing::kAllControllers,

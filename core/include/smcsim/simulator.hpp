@@ -76,9 +76,19 @@ struct Result {
 using ProgressHook = std::function<bool(double fraction_done)>;
 inline constexpr std::int64_t kHookEveryRk4Steps = 4096;
 
+class DesiredPath;
+
 /// Runs the scenario: the controller is sampled at t_k = k Ts and held (zero-order hold); the
 /// plant is integrated with `substeps` RK4 steps inside each hold interval, where the
 /// right-hand side is smooth. Deterministic. Validates first (throws InputError).
-Result simulate(const Scenario& scenario, const ProgressHook& hook = {});
+///
+/// `desired`, when given, supplies the desired states instead of computing them in the run
+/// (precompute_desired_path(), desired_path.hpp): the result is bit for bit the same, and the
+/// many runs of a sweep on one path share one computation. It must match the scenario
+/// (matches(): the same nominal robot, trajectory, control_period and control_steps()); a path
+/// that does not is a programming error and throws std::invalid_argument (not an InputError:
+/// nothing in the scenario is wrong), rather than silently running slower or on another path.
+Result simulate(const Scenario& scenario, const ProgressHook& hook = {},
+                const DesiredPath* desired = nullptr);
 
 }  // namespace smcsim
