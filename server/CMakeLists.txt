@@ -42,8 +42,10 @@ add_library(smcsim_service STATIC
   app.cpp
   config.cpp
   jobs/bounds_cache.cpp
+  jobs/desired_cache.cpp
   jobs/job_runner.cpp
   jobs/job_spec.cpp
+  jobs/path_key.cpp
   log.cpp
   metrics.cpp
   store/checkpointer.cpp

@@ -1,41 +1,13 @@
 #include "jobs/bounds_cache.hpp"
 
-#include <cstring>
-#include <variant>
+#include "jobs/path_key.hpp"
 
 namespace smcsim::server {
 namespace {
 
-// The exact bit patterns of every input: equal keys mean bit-identical bounds.
-template <class T>
-void append_bits(std::string& key, const T& value) {
-  char bytes[sizeof(T)];
-  std::memcpy(bytes, &value, sizeof(T));
-  key.append(bytes, sizeof(T));
-}
-
-std::string key_of(const ArmModel& r, const Trajectory& trajectory, double xi) {
-  std::string key;
-  for (const double v : {r.m1, r.m2, r.l1, r.l2, r.friction[0], r.friction[1], xi}) {
-    append_bits(key, v);
-  }
-  key += static_cast<char>(trajectory.index());
-  std::visit(
-      [&key](const auto& path) {
-        using Path = std::decay_t<decltype(path)>;
-        if constexpr (std::is_same_v<Path, Circle>) {
-          for (const double v : {path.center[0], path.center[1], path.radius, path.period}) {
-            append_bits(key, v);
-          }
-        } else {
-          for (const double v :
-               {path.start[0], path.start[1], path.end[0], path.end[1], path.duration}) {
-            append_bits(key, v);
-          }
-        }
-        key += static_cast<char>(path.elbow);
-      },
-      trajectory);
+std::string key_of(const ArmModel& robot, const Trajectory& trajectory, double xi) {
+  std::string key = path_key(robot, trajectory);
+  append_bits(key, xi);
   return key;
 }
 

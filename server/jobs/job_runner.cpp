@@ -308,10 +308,14 @@ void JobRunner::run_point(const PointTask& task) {
   std::optional<std::string> error;
   try {
     const JobSpec spec = point_job(*task.sweep->spec, json::parse(task.point.values));
-    const Result result = simulate(spec.scenario, [&running](double done) {
-      running.progress = done;
-      return !running.cancel && !running.requeue;
-    });
+    const std::shared_ptr<const DesiredPath> desired = desired_.get(spec.scenario);
+    const Result result = simulate(
+        spec.scenario,
+        [&running](double done) {
+          running.progress = done;
+          return !running.cancel && !running.requeue;
+        },
+        desired.get());
     switch (result.outcome) {
       case Outcome::kSucceeded:
         status = kSucceeded;

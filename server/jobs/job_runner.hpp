@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "jobs/desired_cache.hpp"
 #include "store/job_store.hpp"
 
 namespace smcsim::server {
@@ -104,6 +105,7 @@ class JobRunner {
   JobStore& store_;
   Metrics& metrics_;
   BoundsCache& bounds_;
+  DesiredCache desired_;  ///< the desired path a sweep's points share
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;

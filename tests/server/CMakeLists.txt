@@ -5,6 +5,7 @@ smcsim_add_suite(smcsim_server_tests
     chart_test.cpp
     checkpointer_test.cpp
     config_test.cpp
+    desired_cache_test.cpp
     job_runner_test.cpp
     job_spec_test.cpp
     job_store_test.cpp
