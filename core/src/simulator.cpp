@@ -188,7 +188,8 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook, const Desire
     // drift; against a loop with std::sin/cos in every stage, q differs by 2.2e-16 rad over
     // the paper scenario (Simulator.MatchesAStraightforwardReferenceLoopForASmoothLaw).
     // always_inline: GCC otherwise keeps the lambda out of line in rk4_step and every stage
-    // returns its derivative through memory (3.07 -> 2.75 ms).
+    // returns its derivative through memory (3.07 -> 2.75 ms); rk4_step itself is always
+    // inlined for the same reason (integrator.hpp).
     const auto rhs = [&](double time, const PlantState& s) __attribute__((always_inline))
                          -> PlantState {
       Eigen::Vector2d applied = tau;

@@ -61,37 +61,16 @@ void BM_PrecomputeDesiredPath(benchmark::State& state) {
 }
 BENCHMARK(BM_PrecomputeDesiredPath)->Unit(benchmark::kMillisecond);
 
-// The same with the heap setting the server uses (mallopt M_TRIM_THRESHOLD, server/main.cpp):
-// freed trace memory is kept for the next run instead of being page-faulted in again.
-void BM_PaperScenarioServerHeap(benchmark::State& state) {
-  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
-  const Scenario scenario;
-  for (auto _ : state) {
-    Result r = simulate(scenario);
-    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
-  }
-  mallopt(M_TRIM_THRESHOLD, 128 * 1024);  // glibc's default, for the benchmarks after this one
-  state.SetItemsProcessed(state.iterations() * scenario.control_steps() *
-                          scenario.simulation.substeps);
-}
-BENCHMARK(BM_PaperScenarioServerHeap)->Unit(benchmark::kMillisecond);
-
 // Issue 12's yardstick: the paper scenario's integration and nothing else, with the desired
 // states computed before the timed loop. A plain ZOH loop: the unit vector law written out,
 // RK4 on (q, dq, cos q2, sin q2) as the simulator does, the tip by forward kinematics, the 17
-// channels pushed into a reserved Trace; no validation, no hook, no metrics.
+// channels pushed into a reserved Trace; no validation, no hook, no metrics. Out of line, as
+// the simulator's loop is: inlined into the benchmark's own loop GCC spilled the RK4 state.
 using PlantState = Eigen::Matrix<double, 6, 1>;
 
-// One RK4 step out of line, as GCC compiles the simulator's: inlined into the period loop (as
-// it does for a function of internal linkage called once) the loop ran in 2.8 against 1.2 ms.
-template <class Rhs>
-__attribute__((noinline)) PlantState rk4_out_of_line(const Rhs& f, double t, const PlantState& p,
-                                                     double h) {
-  return rk4_step(f, t, p, h);
-}
-
-Trace reference_loop(const ArmModel& arm,
-                     const std::vector<DesiredState>& desired, double ts, int substeps) {
+__attribute__((noinline)) Trace reference_loop(const ArmModel& arm,
+                                               const std::vector<DesiredState>& desired,
+                                               double ts, int substeps) {
   const auto steps = static_cast<std::int64_t>(desired.size()) - 1;
   const double h = ts / substeps;
   const UnitVector law;
@@ -118,7 +97,7 @@ Trace reference_loop(const ArmModel& arm,
     const SinCos elbow = sin_cos(q[1]);
     PlantState p;
     p << q, dq, elbow.cos, elbow.sin;
-    for (int i = 0; i < substeps; ++i) p = rk4_out_of_line(rhs, t + i * h, p, h);
+    for (int i = 0; i < substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
     q = p.head<2>();
     dq = p.segment<2>(2);
   }
@@ -142,6 +121,26 @@ void BM_ReferenceLoop(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * steps * scenario.simulation.substeps);
 }
 BENCHMARK(BM_ReferenceLoop)->Unit(benchmark::kMillisecond);
+
+// The same with the heap settings the server uses (mallopt M_TRIM_THRESHOLD and
+// M_MMAP_THRESHOLD, server/main.cpp): freed trace memory is kept for the next run instead of
+// being page-faulted in again. Any mallopt also ends glibc's dynamic mmap threshold for the
+// rest of the process, so the benchmarks above, which allocate a trace per run, come first:
+// after a trim-threshold-only mallopt each 680 kB trace was a fresh mmap (BM_ReferenceLoop
+// 2.73 against 1.00 ms).
+void BM_PaperScenarioServerHeap(benchmark::State& state) {
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+  const Scenario scenario;
+  for (auto _ : state) {
+    Result r = simulate(scenario);
+    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
+  }
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024);  // glibc's default, for the benchmarks after this one
+  state.SetItemsProcessed(state.iterations() * scenario.control_steps() *
+                          scenario.simulation.substeps);
+}
+BENCHMARK(BM_PaperScenarioServerHeap)->Unit(benchmark::kMillisecond);
 
 void BM_ForwardDynamics(benchmark::State& state) {
   const ArmModel model;

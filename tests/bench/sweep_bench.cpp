@@ -21,7 +21,10 @@ namespace {
 using namespace smcsim::server;
 
 void BM_SweepPoints(benchmark::State& state) {
-  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);  // as server/main.cpp
+  // As server/main.cpp, both: a trim threshold alone also fixes the mmap threshold at its
+  // default 128 kB, and every point's 680 kB trace became a fresh mmap, page-faulted in.
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
   const auto points = static_cast<int>(state.range(0));
   const SweepSpec spec = parse_sweep_spec_text(
       R"({"mode": "grid", "vary": {"/controller/tau0": {"from": 10, "to": 500, "steps": )" +

@@ -6,8 +6,12 @@ namespace smcsim {
 /// Knows nothing about arms: `State` is any fixed-size vector type with + and scalar *.
 /// Global error O(h⁴) for a smooth f; keep discontinuities (e.g. a switching control law)
 /// at step boundaries.
+///
+/// Always inlined: out of line, GCC returns every step's state through memory and the
+/// caller reloads it, a store-to-load round trip on the simulator's dependency chain at every
+/// substep (paper scenario with a shared desired path, min of 1000 runs: 1.20 -> 1.06 ms).
 template <class State, class Rhs>
-State rk4_step(const Rhs& f, double t, const State& x, double h) {
+[[gnu::always_inline]] inline State rk4_step(const Rhs& f, double t, const State& x, double h) {
   const double half = 0.5 * h;
   const State k1 = f(t, x);
   const State k2 = f(t + half, State(x + half * k1));
