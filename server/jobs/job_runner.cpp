@@ -436,10 +436,16 @@ void JobRunner::run_point(const PointTask& task) {
     status = kSucceeded;
     for (std::size_t k = 0; k < jobs.size() && status == kSucceeded; ++k) {
       const double share = 1.0 / static_cast<double>(jobs.size());
-      const Result result = simulate(jobs[k].scenario, [&running, k, share](double done) {
-        running.progress = (static_cast<double>(k) + done) * share;
-        return !running.cancel && !running.requeue;
-      });
+      // The desired path depends on the nominal robot, the trajectory and the time grid only:
+      // every point and robust sample of a sweep that varies gains shares one.
+      const std::shared_ptr<const DesiredPath> desired = desired_.get(jobs[k].scenario);
+      const Result result = simulate(
+          jobs[k].scenario,
+          [&running, k, share](double done) {
+            running.progress = (static_cast<double>(k) + done) * share;
+            return !running.cancel && !running.requeue;
+          },
+          desired.get());
       json sample = {{"k", k}};
       if (sweep_spec.robust) {
         for (std::size_t p = 0; p < sweep_spec.robust->parameters.size(); ++p) {

@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "jobs/desired_cache.hpp"
 #include "store/job_store.hpp"
 
 namespace smcsim::server {
@@ -144,6 +145,7 @@ class JobRunner {
   JobStore& store_;
   Metrics& metrics_;
   BoundsCache& bounds_;
+  DesiredCache desired_;  ///< the desired path a sweep's points share
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;
