@@ -24,3 +24,9 @@ foreach(lib IN LISTS smcsim_core_links)
     message(FATAL_ERROR "smcsim::core must link Eigen only, found '${lib}'")
   endif()
 endforeach()
+
+# The spectrum's FFT multiplies std::complex numbers: without this GCC checks every product for
+# NaN and calls __muldc3 (C99 Annex G), 20 % of the transform. The results are the same for
+# finite values, and torques are finite.
+set_source_files_properties(src/metrics.cpp PROPERTIES
+  COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU>:-fcx-limited-range>")

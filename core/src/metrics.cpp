@@ -2,10 +2,138 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
+#include <span>
+
+#include <unsupported/Eigen/FFT>
 
 namespace smcsim {
+namespace {
 
-Metrics compute_metrics(const Trace& trace, double reach_threshold) {
+// Power above the cutoff at most this fraction of the total is round-off, not signal: an FFT's
+// relative error is about 1e-15 in amplitude, so about 1e-30 in power.
+constexpr double kNoPower = 1e-12;
+
+int sign_of(double v) {
+  return (v > 0.0) - (v < 0.0);  // 0 for 0 and NaN
+}
+
+// Sign changes along x: a sample whose sign differs from the last non-zero sign before it.
+// Branch-free: a chattering s changes sign every other sample, which a branch mispredicts.
+std::size_t sign_changes(std::span<const double> x) {
+  std::size_t changes = 0;
+  int last = 0;
+  for (const double v : x) {
+    const int s = sign_of(v);
+    changes += static_cast<std::size_t>(s * last < 0);
+    last = s != 0 ? s : last;
+  }
+  return changes;
+}
+
+struct Chattering {
+  double power = 0.0;
+  std::optional<double> frequency;
+};
+
+Chattering chattering(const TorqueSpectrum& spectrum, double cutoff) {
+  Chattering out;
+  const std::size_t bins = spectrum.size();
+  const auto power = [&](std::size_t j) { return spectrum.psd1[j] + spectrum.psd2[j]; };
+  double total = 0.0, above = 0.0, peak_power = -1.0;
+  std::size_t peak = 0;
+  for (std::size_t j = 0; j < bins; ++j) {
+    const double p = power(j);
+    total += p;
+    if (spectrum.frequency(j) > cutoff) {
+      above += p;
+      if (p > peak_power) {
+        peak_power = p;
+        peak = j;
+      }
+    }
+  }
+  if (!(total > 0.0)) return out;
+  out.power = above / total;
+  if (!(above > kNoPower * total)) return out;
+  // A parabola through the logarithms of the peak and its neighbours; past the Nyquist bin the
+  // spectrum of a real signal is its mirror image.
+  double f = spectrum.frequency(peak);
+  const double b = peak_power;
+  const double c = peak + 1 < bins ? power(peak + 1) : power(peak - 1);
+  const double a = peak > 0 ? power(peak - 1) : c;
+  if (a > 0.0 && c > 0.0 && b >= a && b >= c) {
+    const double la = std::log(a), lb = std::log(b), lc = std::log(c);
+    const double curvature = la - 2.0 * lb + lc;
+    if (curvature < 0.0) {
+      const double delta = std::clamp(0.5 * (la - lc) / curvature, -0.5, 0.5);
+      const double refined = (static_cast<double>(peak) + delta) * spectrum.bin_width;
+      if (refined > cutoff) f = refined;
+    }
+  }
+  out.frequency = f;
+  return out;
+}
+
+}  // namespace
+
+std::size_t spectrum_length(std::size_t n) {
+  for (std::size_t m = std::max<std::size_t>(4, (n + 3) / 4 * 4);; m += 4) {
+    std::size_t r = m;
+    for (const std::size_t p : {2u, 3u, 5u}) {
+      while (r % p == 0) r /= p;
+    }
+    if (r == 1) return m;
+  }
+}
+
+TorqueSpectrum torque_spectrum(const Trace& trace) {
+  TorqueSpectrum out;
+  const std::size_t n = trace.size();
+  if (n < 2) return out;
+  const auto t = trace[Channel::kT];
+  const double dt = t[1] - t[0];
+  if (!(dt > 0.0) || !std::isfinite(dt)) return out;
+  const std::size_t size = spectrum_length(n);
+  const std::size_t bins = size / 2 + 1;
+  out.bin_width = 1.0 / (static_cast<double>(size) * dt);
+
+  // Eigen's FFT keeps a plan (twiddle factors) per length, which costs as much to make as a
+  // transform: each thread keeps the plan of the last length it used, up to kKeptLength
+  // (0.8 MB), so that the runs of a worker, all of one length in a sweep, make it once.
+  constexpr std::size_t kKeptLength = 65536;
+  thread_local struct {
+    Eigen::FFT<double> fft;
+    std::size_t size = 0;
+  } kept;
+  if (kept.size != size) {
+    kept.fft.impl().clear();
+    kept.size = size;
+  }
+  kept.fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
+
+  std::vector<double> padded(size, 0.0);
+  std::vector<std::complex<double>> transform(bins);
+  const double scale = dt / static_cast<double>(n);
+  for (const auto& [channel, psd] :
+       {std::pair{Channel::kTau1, &out.psd1}, std::pair{Channel::kTau2, &out.psd2}}) {
+    const auto tau = trace[channel];
+    std::copy(tau.begin(), tau.end(), padded.begin());
+    kept.fft.fwd(transform.data(), padded.data(), static_cast<Eigen::Index>(size));
+    psd->resize(bins);
+    for (std::size_t j = 0; j < bins; ++j) {
+      const double weight = j == 0 || j == bins - 1 ? 1.0 : 2.0;
+      (*psd)[j] = weight * std::norm(transform[j]) * scale;
+    }
+  }
+  if (size > kKeptLength) {
+    kept.fft.impl().clear();
+    kept.size = 0;
+  }
+  return out;
+}
+
+Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
   Metrics m;
   const std::size_t n = trace.size();
   if (n == 0) return m;
@@ -19,6 +147,7 @@ Metrics compute_metrics(const Trace& trace, double reach_threshold) {
 
   double joint_sq = 0.0;
   double ee_sq = 0.0;
+  double rate_sq = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
     const double e1 = qd1[k] - q1[k];
     const double e2 = qd2[k] - q2[k];
@@ -31,13 +160,17 @@ Metrics compute_metrics(const Trace& trace, double reach_threshold) {
     const double ee2 = dx * dx + dy * dy;
     ee_sq += ee2;
     m.max_ee_error = std::max(m.max_ee_error, std::sqrt(ee2));
-    if (!m.reaching_time && std::sqrt(s1[k] * s1[k] + s2[k] * s2[k]) <= reach_threshold) {
+    if (!m.reaching_time && std::sqrt(s1[k] * s1[k] + s2[k] * s2[k]) <= options.reach_threshold) {
       m.reaching_time = t[k];
     }
     m.max_abs_tau = std::max({m.max_abs_tau, std::abs(tau1[k]), std::abs(tau2[k])});
     if (k + 1 < n) {
-      m.control_energy += (tau1[k] * tau1[k] + tau2[k] * tau2[k]) * (t[k + 1] - t[k]);
-      m.torque_variation += std::abs(tau1[k + 1] - tau1[k]) + std::abs(tau2[k + 1] - tau2[k]);
+      const double step = t[k + 1] - t[k];
+      const double d1 = tau1[k + 1] - tau1[k];
+      const double d2 = tau2[k + 1] - tau2[k];
+      m.control_energy += (tau1[k] * tau1[k] + tau2[k] * tau2[k]) * step;
+      m.torque_variation += std::abs(d1) + std::abs(d2);
+      rate_sq += (d1 * d1 + d2 * d2) / (step * step);
     }
   }
   const double count = static_cast<double>(n);
@@ -45,7 +178,16 @@ Metrics compute_metrics(const Trace& trace, double reach_threshold) {
   m.rms_ee_error = std::sqrt(ee_sq / count);
   m.final_ee_error = std::hypot(xd[n - 1] - x[n - 1], yd[n - 1] - y[n - 1]);
   const double span = t[n - 1] - t[0];
-  m.torque_variation = span > 0.0 ? m.torque_variation / span : 0.0;
+  if (span > 0.0) {
+    m.torque_variation /= span;
+    m.rms_torque_rate = std::sqrt(rate_sq / (count - 1.0));
+    m.switching_rate = static_cast<double>(sign_changes(s1) + sign_changes(s2)) / span;
+  } else {
+    m.torque_variation = 0.0;
+  }
+  const Chattering c = chattering(torque_spectrum(trace), options.chattering_cutoff);
+  m.chattering_power = c.power;
+  m.chattering_frequency = c.frequency;
   return m;
 }
 

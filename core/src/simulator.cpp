@@ -101,6 +101,18 @@ void Scenario::validate() const {
     throw InputError("/simulation/reach_threshold",
                      "must be a finite number > 0, got " + format_number(o.reach_threshold));
   }
+  if (!std::isfinite(o.chattering_cutoff) || o.chattering_cutoff <= 0.0) {
+    throw InputError("/simulation/chattering_cutoff",
+                     "must be a finite number > 0, got " + format_number(o.chattering_cutoff));
+  }
+  // The metrics see the recorded samples: nothing above their Nyquist frequency is measurable.
+  const double nyquist = 0.5 / (o.control_period * o.record_every);
+  if (o.chattering_cutoff >= nyquist) {
+    throw InputError("/simulation/chattering_cutoff",
+                     "must be below the Nyquist frequency of the recorded samples, 1 / (2 "
+                     "control_period record_every) = " +
+                         format_number(nyquist) + " Hz, got " + format_number(o.chattering_cutoff));
+  }
   const double ratio = o.duration / o.control_period;
   if (ratio > static_cast<double>(kMaxControlSteps)) {
     throw InputError("/simulation/duration", "duration / control_period = " + format_number(ratio) +
@@ -197,7 +209,7 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook) {
     x = p.head<4>();
   }
   if (hook && result.outcome == Outcome::kSucceeded) hook(1.0);
-  result.metrics = compute_metrics(result.trace, o.reach_threshold);
+  result.metrics = compute_metrics(result.trace, {o.reach_threshold, o.chattering_cutoff});
   return result;
 }
 

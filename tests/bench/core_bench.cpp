@@ -5,6 +5,7 @@
 
 #include "smcsim/arm.hpp"
 #include "smcsim/controllers.hpp"
+#include "smcsim/metrics.hpp"
 #include "smcsim/simulator.hpp"
 #include "smcsim/trajectory.hpp"
 
@@ -44,6 +45,20 @@ void BM_PaperScenarioServerHeap(benchmark::State& state) {
                           scenario.simulation.substeps);
 }
 BENCHMARK(BM_PaperScenarioServerHeap)->Unit(benchmark::kMillisecond);
+
+// compute_metrics as simulate() calls it at the end of every run: the paper scenario's 5001
+// samples, two real FFTs of 8192 points for the chattering metrics included.
+void BM_ComputeMetrics(benchmark::State& state) {
+  const Result run = simulate(Scenario{});
+  const MetricOptions options;
+  for (auto _ : state) {
+    const Metrics m = compute_metrics(run.trace, options);
+    benchmark::DoNotOptimize(m.chattering_power);
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(run.trace.size()));
+  state.counters["samples"] = static_cast<double>(run.trace.size());
+}
+BENCHMARK(BM_ComputeMetrics)->Unit(benchmark::kMicrosecond);
 
 void BM_ForwardDynamics(benchmark::State& state) {
   const ArmModel model;

@@ -32,6 +32,9 @@ namespace smcsim {
 namespace {
 
 long allocations_of(const Scenario& scenario) {
+  // A first run makes the FFT plan that the thread keeps for this trace length
+  // (torque_spectrum, after the loop): its O(log n) allocations are not the loop's.
+  simulate(scenario);
   const long before = g_allocations.load();
   const Result r = simulate(scenario);
   const long after = g_allocations.load();

@@ -14,6 +14,7 @@ const std::set<std::string> kAllowedSystemHeaders = {
     "algorithm", "array",   "charconv", "cmath",      "cstddef",   "cstdint",  "cstring",
     "functional", "limits", "memory",   "numbers",    "optional",  "span",     "stdexcept",
     "string",    "string_view", "utility", "variant",  "vector",    "Eigen/Core", "Eigen/LU",
+    "complex",   "unsupported/Eigen/FFT",
 };
 
 TEST(CorePurity, IncludesOnlyEigenAndNonIoStandardHeaders) {

@@ -70,6 +70,20 @@ TEST(Simulator, BoundaryLayerCutsChatteringByOverHundredfold) {
   EXPECT_LT(smooth.metrics.rms_ee_error, 5e-3);
 }
 
+TEST(Simulator, IdealLawChattersAboveTheCutoffWhereABoundaryLayerDoesNot) {
+  // An invariant, not a bit pattern: the ideal law switches every period (power near the
+  // Nyquist frequency, 500 Hz); with φ = 0.1 the torque is smooth and what lies above 10 Hz is
+  // the rectangular record's leakage.
+  const Result ideal = simulate(paper(50.0, 0.0));
+  const Result smooth = simulate(paper(50.0, 0.1));
+  EXPECT_GT(ideal.metrics.chattering_power, 0.5);
+  EXPECT_GT(ideal.metrics.chattering_power, 50.0 * smooth.metrics.chattering_power);
+  ASSERT_TRUE(ideal.metrics.chattering_frequency.has_value());
+  EXPECT_GT(*ideal.metrics.chattering_frequency, 100.0);
+  EXPECT_GT(ideal.metrics.rms_torque_rate, 100.0 * smooth.metrics.rms_torque_rate);
+  EXPECT_GT(ideal.metrics.switching_rate, 10.0 * smooth.metrics.switching_rate);
+}
+
 TEST(Simulator, SampleHoldsTheStateAtTkAndTheTorqueAppliedFromTk) {
   // Recompute the controller from the recorded state at t_k: it must give the recorded torque.
   Scenario s = paper(50.0, 0.1);
@@ -236,8 +250,31 @@ TEST(Simulator, ValidationNamesTheOffendingField) {
   s = paper();
   s.simulation.substeps = 0;
   EXPECT_EQ(input_error_path(s), "/simulation/substeps");
+  for (const double cutoff : {0.0, -1.0, double{NAN}, double{INFINITY}}) {
+    Scenario c = paper();
+    c.simulation.chattering_cutoff = cutoff;
+    EXPECT_EQ(input_error_path(c), "/simulation/chattering_cutoff") << cutoff;
+  }
   EXPECT_EQ(input_error_path(paper()), "");
   EXPECT_THROW(simulate(s), InputError);
+}
+
+TEST(Simulator, ChatteringCutoffMustBeBelowTheNyquistFrequencyOfTheRecord) {
+  // Ts = 1 ms recorded every 10 periods: samples 10 ms apart, Nyquist 50 Hz.
+  Scenario s = paper();
+  s.simulation.record_every = 10;
+  s.simulation.chattering_cutoff = 49.9;
+  EXPECT_EQ(input_error_path(s), "");
+  s.simulation.chattering_cutoff = 50.0;
+  try {
+    s.validate();
+    ADD_FAILURE() << "a cutoff at the Nyquist frequency was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), "/simulation/chattering_cutoff");
+    EXPECT_NE(std::string(e.what()).find("50 Hz"), std::string::npos) << e.what();
+  }
+  s.simulation.record_every = 1;  // Nyquist 500 Hz
+  EXPECT_EQ(input_error_path(s), "");
 }
 
 }  // namespace

@@ -32,6 +32,9 @@ struct SimulationOptions {
   std::optional<Eigen::Vector2d> q0;   ///< rad; default q_d(0)
   std::optional<Eigen::Vector2d> dq0;  ///< rad/s; default q_d'(0)
   double reach_threshold = 0.1;        ///< rad/s, ||s|| at which the manifold counts as reached
+  /// Hz, fc of the chattering metrics (Metrics::chattering_power): > 0, finite and below the
+  /// Nyquist frequency of the record, 1 / (2 Ts record_every).
+  double chattering_cutoff = 10.0;
 };
 
 /// Upper limits on the size of one run, so that a job cannot exhaust memory.
