@@ -73,8 +73,13 @@ std::vector<double> log_ticks(double lo, double hi, int max_ticks) {
     }
     return ticks;
   }
+  // Only decades inside [lo, hi]: a tight log axis (a spectrum, a log-spaced sweep) does not
+  // start on a decade, and Axis::map would draw the decade below lo at lo.
   const int every = std::max(1, (k1 - k0 + max_ticks - 1) / max_ticks);
-  for (int k = k0; k <= k1; k += every) ticks.push_back(std::pow(10.0, k));
+  for (int k = k0; k <= k1; k += every) {
+    const double v = std::pow(10.0, k);
+    if (v >= lo * (1 - 1e-9) && v <= hi * (1 + 1e-9)) ticks.push_back(v);
+  }
   return ticks;
 }
 

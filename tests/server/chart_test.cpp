@@ -109,6 +109,23 @@ TEST(Chart, ColumnDecimationKeepsEachColumnsExtremaInOrder) {
   }
 }
 
+TEST(Chart, ATightLogAxisLabelsOnlyTheDecadesInsideIt) {
+  // 0.2 Hz .. 500 Hz: 1, 10 and 100 are inside; 0.1 and 1000 are not and must not be drawn
+  // (the decade below the range used to be labelled at the axis' left end).
+  Chart c;
+  c.log_x = true;
+  Series s;
+  for (double f = 0.2; f <= 500.0; f *= 1.5) s.points.push_back({f, 3.0 + std::sin(f)});
+  c.series.push_back(s);
+  const std::string svg = render_chart(c, 0, 0, 800, 500);
+  for (const char* label : {">1</text>", ">10</text>", ">100</text>"}) {
+    EXPECT_NE(svg.find(label), std::string::npos) << label;
+  }
+  for (const char* label : {">0.1</text>", ">1000</text>"}) {
+    EXPECT_EQ(svg.find(label), std::string::npos) << label;
+  }
+}
+
 TEST(Chart, ShortSeriesAreNotDecimated) {
   std::vector<double> t{0, 1, 2}, y{3, 1, 2};
   EXPECT_EQ(decimate_columns(t, y, 0, 2, 800).size(), 3u);
