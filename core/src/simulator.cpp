@@ -105,14 +105,6 @@ void Scenario::validate() const {
     throw InputError("/simulation/chattering_cutoff",
                      "must be a finite number > 0, got " + format_number(o.chattering_cutoff));
   }
-  // The metrics see the recorded samples: nothing above their Nyquist frequency is measurable.
-  const double nyquist = 0.5 / (o.control_period * o.record_every);
-  if (o.chattering_cutoff >= nyquist) {
-    throw InputError("/simulation/chattering_cutoff",
-                     "must be below the Nyquist frequency of the recorded samples, 1 / (2 "
-                     "control_period record_every) = " +
-                         format_number(nyquist) + " Hz, got " + format_number(o.chattering_cutoff));
-  }
   const double ratio = o.duration / o.control_period;
   if (ratio > static_cast<double>(kMaxControlSteps)) {
     throw InputError("/simulation/duration", "duration / control_period = " + format_number(ratio) +

@@ -259,22 +259,20 @@ TEST(Simulator, ValidationNamesTheOffendingField) {
   EXPECT_THROW(simulate(s), InputError);
 }
 
-TEST(Simulator, ChatteringCutoffMustBeBelowTheNyquistFrequencyOfTheRecord) {
-  // Ts = 1 ms recorded every 10 periods: samples 10 ms apart, Nyquist 50 Hz.
+TEST(Simulator, ChatteringCutoffAtOrAboveTheRecordsNyquistFrequencyMeasuresNothing) {
+  // Ts = 1 ms recorded every 10 periods: samples 10 ms apart, Nyquist 50 Hz. Valid (the
+  // default 10 Hz must not turn coarse recordings into errors), but nothing lies above it.
   Scenario s = paper();
+  s.simulation.duration = 1.0;
   s.simulation.record_every = 10;
-  s.simulation.chattering_cutoff = 49.9;
-  EXPECT_EQ(input_error_path(s), "");
+  s.simulation.chattering_cutoff = 49.0;
+  const Result below = simulate(s);
+  EXPECT_GT(below.metrics.chattering_power, 0.0);
+  EXPECT_TRUE(below.metrics.chattering_frequency.has_value());
   s.simulation.chattering_cutoff = 50.0;
-  try {
-    s.validate();
-    ADD_FAILURE() << "a cutoff at the Nyquist frequency was accepted";
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.path(), "/simulation/chattering_cutoff");
-    EXPECT_NE(std::string(e.what()).find("50 Hz"), std::string::npos) << e.what();
-  }
-  s.simulation.record_every = 1;  // Nyquist 500 Hz
-  EXPECT_EQ(input_error_path(s), "");
+  const Result at = simulate(s);
+  EXPECT_EQ(at.metrics.chattering_power, 0.0);
+  EXPECT_FALSE(at.metrics.chattering_frequency.has_value());
 }
 
 }  // namespace

@@ -30,8 +30,8 @@ struct Metrics {
   /// 1, in [0, 1]: Σ_i Σ_{f_j > fc} P_i(f_j) / Σ_i Σ_j P_i(f_j), the fraction of the power of
   /// tau_1 and tau_2 above the cutoff fc (MetricOptions::chattering_cutoff), over the one-sided
   /// spectrum of torque_spectrum(), DC included in the denominator. 0 when the torque is
-  /// identically zero, when fc is at or above the Nyquist frequency of the record, and with
-  /// fewer than 2 samples.
+  /// identically zero, when fc is at or above the Nyquist frequency of the record (no bin lies
+  /// above it), and with fewer than 2 samples.
   double chattering_power = 0.0;
   /// Hz, the frequency of the largest Σ_i P_i(f_j) with f_j > fc, refined by a parabola through
   /// the logarithms of that bin and its two neighbours when it is a local maximum (the bin

@@ -32,8 +32,10 @@ struct SimulationOptions {
   std::optional<Eigen::Vector2d> q0;   ///< rad; default q_d(0)
   std::optional<Eigen::Vector2d> dq0;  ///< rad/s; default q_d'(0)
   double reach_threshold = 0.1;        ///< rad/s, ||s|| at which the manifold counts as reached
-  /// Hz, fc of the chattering metrics (Metrics::chattering_power): > 0, finite and below the
-  /// Nyquist frequency of the record, 1 / (2 Ts record_every).
+  /// Hz, fc of the chattering metrics (Metrics::chattering_power), > 0 and finite. At or above
+  /// the Nyquist frequency of the record, 1 / (2 Ts record_every), nothing lies above it: the
+  /// power is 0 and there is no frequency. Not rejected there, since the default would turn
+  /// coarse recordings (Ts record_every >= 50 ms) that were always valid into errors.
   double chattering_cutoff = 10.0;
 };
 
