@@ -206,9 +206,15 @@ plots::PlotContext plot_context(const JobRecord& job) {
     ctx.torque_ref = std::array<double, 2>{cw->tau0[0], cw->tau0[1]};
   }
   ctx.reach_threshold = sc.simulation.reach_threshold;
+  ctx.chattering_cutoff = sc.simulation.chattering_cutoff;
   if (metrics.is_object()) {
     if (metrics["reaching_time"].is_number())
       ctx.reaching_time = metrics["reaching_time"].get<double>();
+    // Metrics stored before the chattering measures existed have no such key.
+    if (const auto it = metrics.find("chattering_frequency");
+        it != metrics.end() && it->is_number()) {
+      ctx.chattering_frequency = it->get<double>();
+    }
     ctx.key_metrics.push_back(type);
     ctx.key_metrics.push_back("rms tip error " +
                               short_number(1e3 * metrics["rms_ee_error"].get<double>()) + " mm");

@@ -28,6 +28,10 @@ constexpr Quantity kMetrics[] = {
     {"max_abs_tau", "max |tau_i|", "N·m"},
     {"control_energy", "control energy Σ||tau||² Ts", "N²·m²·s"},
     {"torque_variation", "torque variation (chattering index)", "N·m/s"},
+    {"rms_torque_rate", "RMS torque rate ||Δtau|| / Ts", "N·m/s"},
+    {"chattering_power", "torque power above the cutoff (fraction)", "1"},
+    {"chattering_frequency", "strongest torque frequency above the cutoff", "Hz"},
+    {"switching_rate", "sign changes of s1 and s2 per second", "1/s"},
 };
 
 constexpr Quantity kBounds[] = {

@@ -225,12 +225,13 @@ void read_simulation(Reader& r, const json& body, Scenario& s) {
   s.simulation.duration = motion_time(s.trajectory);  // default: the whole motion
   const json* o = r.object(body, "simulation", "/simulation",
                            {"duration", "control_period", "substeps", "record_every",
-                            "initial_state", "reach_threshold"});
+                            "initial_state", "reach_threshold", "chattering_cutoff"});
   r.number(o, "duration", "/simulation/duration", s.simulation.duration);
   r.number(o, "control_period", "/simulation/control_period", s.simulation.control_period);
   r.integer(o, "substeps", "/simulation/substeps", s.simulation.substeps);
   r.integer(o, "record_every", "/simulation/record_every", s.simulation.record_every);
   r.number(o, "reach_threshold", "/simulation/reach_threshold", s.simulation.reach_threshold);
+  r.number(o, "chattering_cutoff", "/simulation/chattering_cutoff", s.simulation.chattering_cutoff);
   if (!o) return;
   const json* init = r.object(*o, "initial_state", "/simulation/initial_state", {"q", "dq"});
   if (!init) return;
@@ -405,9 +406,13 @@ json to_json(const JobSpec& spec) {
   json init = json::object();
   if (o.q0) init["q"] = vec(*o.q0);
   if (o.dq0) init["dq"] = vec(*o.dq0);
-  j["simulation"] = {{"duration", o.duration}, {"control_period", o.control_period},
-                     {"substeps", o.substeps}, {"record_every", o.record_every},
-                     {"initial_state", init},  {"reach_threshold", o.reach_threshold}};
+  j["simulation"] = {{"duration", o.duration},
+                     {"control_period", o.control_period},
+                     {"substeps", o.substeps},
+                     {"record_every", o.record_every},
+                     {"initial_state", init},
+                     {"reach_threshold", o.reach_threshold},
+                     {"chattering_cutoff", o.chattering_cutoff}};
   return j;
 }
 
@@ -440,7 +445,12 @@ json to_json(const smcsim::Metrics& m) {
           {"reaching_time", m.reaching_time ? json(*m.reaching_time) : json(nullptr)},
           {"max_abs_tau", m.max_abs_tau},
           {"control_energy", m.control_energy},
-          {"torque_variation", m.torque_variation}};
+          {"torque_variation", m.torque_variation},
+          {"rms_torque_rate", m.rms_torque_rate},
+          {"chattering_power", m.chattering_power},
+          {"chattering_frequency",
+           m.chattering_frequency ? json(*m.chattering_frequency) : json(nullptr)},
+          {"switching_rate", m.switching_rate}};
 }
 
 }  // namespace smcsim::server

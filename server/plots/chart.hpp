@@ -41,6 +41,13 @@ std::vector<Point> decimate_columns_by(std::span<const double> x, const Y& y, do
 std::vector<Point> decimate_columns(std::span<const double> x, std::span<const double> y, double x0,
                                     double x1, std::size_t columns);
 
+/// For a log-x axis (a spectrum), x(i) increasing: per pixel column of log10 x over [x0, x1]
+/// (0 < x0 < x1), the sample with the largest y, so that every peak survives on a log-y axis
+/// too; samples with x <= 0 are left out. Few samples (at most 2 per column) are all kept.
+template <class X, class Y>
+std::vector<Point> decimate_log_columns_by(std::size_t n, const X& x, const Y& y, double x0,
+                                           double x1, std::size_t columns);
+
 /// For paths (x not monotone): keeps every sample when there are few, else per index bucket the
 /// first, last and extreme points in x and y, in their original order.
 template <class X, class Y>
@@ -140,6 +147,37 @@ std::vector<Point> decimate_columns_by(std::span<const double> x, const Y& y, do
     last = i;
   }
   flush();
+  return out;
+}
+
+template <class X, class Y>
+std::vector<Point> decimate_log_columns_by(std::size_t n, const X& x, const Y& y, double x0,
+                                           double x1, std::size_t columns) {
+  std::vector<Point> out;
+  const bool all = n <= 2 * columns || !(x0 > 0.0) || !(x1 > x0) || columns == 0;
+  const double l0 = all ? 0.0 : std::log10(x0);
+  const double scale = all ? 0.0 : static_cast<double>(columns) / (std::log10(x1) - l0);
+  long current = -1;
+  Point best{0.0, 0.0};
+  for (std::size_t i = 0; i < n; ++i) {
+    const double xi = x(i);
+    if (!(xi > 0.0)) continue;
+    const double yi = y(i);
+    if (all) {
+      out.push_back({xi, yi});
+      continue;
+    }
+    const long c = static_cast<long>(std::clamp(std::floor((std::log10(xi) - l0) * scale), 0.0,
+                                                static_cast<double>(columns - 1)));
+    if (c != current) {
+      if (current >= 0) out.push_back(best);
+      current = c;
+      best = {xi, yi};
+    } else if (yi > best.y) {
+      best = {xi, yi};
+    }
+  }
+  if (!all && current >= 0) out.push_back(best);
   return out;
 }
 

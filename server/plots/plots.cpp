@@ -1,9 +1,11 @@
 #include "plots/plots.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "plots/chart.hpp"
+#include "smcsim/metrics.hpp"
 
 namespace smcsim::plots {
 namespace {
@@ -213,6 +215,59 @@ Chart phase_chart(const Trace& tr, const PlotContext& ctx, int joint) {
   return c;
 }
 
+std::string hertz(double f) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.4g Hz", f);
+  return buffer;
+}
+
+// The one-sided PSD of tau1 and tau2 (smcsim::torque_spectrum) on log-log axes, DC left out,
+// decimated per pixel column of log f by maximum; values below 1e-10 of the peak (100 dB) are
+// drawn at that floor so that round-off does not stretch the axis over 30 decades.
+Chart spectrum_chart(const Trace& tr, const PlotContext& ctx, double width) {
+  Chart c;
+  c.title = "Torque spectrum";
+  c.x_label = "f (Hz)";
+  c.y_label = "PSD ((N·m)²/Hz)";
+  c.log_x = true;
+  c.log_y = true;
+  const TorqueSpectrum sp = torque_spectrum(tr);
+  const std::size_t bins = sp.size();
+  double peak = 0.0;
+  for (std::size_t j = 1; j < bins; ++j) peak = std::max({peak, sp.psd1[j], sp.psd2[j]});
+  const double floor = peak * 1e-10;
+  const auto columns = static_cast<std::size_t>(std::max(50.0, width - 80));
+  const double f_lo = sp.bin_width, f_hi = bins > 0 ? sp.frequency(bins - 1) : 0.0;
+  for (int joint = 0; joint < 2; ++joint) {
+    const std::vector<double>& psd = joint == 0 ? sp.psd1 : sp.psd2;
+    Series s;
+    s.name = joint == 0 ? "tau1" : "tau2";
+    s.colour = kPalette[joint];
+    s.width = 0.8;
+    if (bins > 1) {
+      s.points = decimate_log_columns_by(
+          bins - 1, [&](std::size_t i) { return sp.frequency(i + 1); },
+          [&](std::size_t i) { return std::max(psd[i + 1], floor); }, f_lo, f_hi, columns);
+    }
+    c.series.push_back(std::move(s));
+  }
+  c.ref_lines.push_back({ctx.chattering_cutoff, "cutoff " + hertz(ctx.chattering_cutoff), true});
+  if (ctx.chattering_frequency && bins > 1) {
+    const double f = *ctx.chattering_frequency;
+    const auto j = static_cast<std::size_t>(
+        std::clamp(std::round(f / sp.bin_width), 1.0, static_cast<double>(bins - 1)));
+    Series mark;
+    mark.name = "chattering_frequency " + hertz(f);
+    mark.colour = kPalette[6];
+    mark.line = false;
+    mark.dots = true;
+    mark.fit = false;
+    mark.points.push_back({f, std::max({sp.psd1[j], sp.psd2[j], floor})});
+    c.series.push_back(std::move(mark));
+  }
+  return c;
+}
+
 std::string header(const PlotContext& ctx, double width) {
   std::string out = "<text x=\"" + std::to_string(static_cast<int>(width / 2)) +
                     "\" y=\"24\" text-anchor=\"middle\" font-size=\"17\" font-weight=\"bold\" "
@@ -257,6 +312,8 @@ std::string render_plot(std::string_view kind, const Trace& tr, const PlotContex
     body = stack({torque_chart(tr, ctx, 0, w), torque_chart(tr, ctx, 1, w)}, w, h);
   } else if (kind == "sliding") {
     body = render_chart(sliding_chart(tr, ctx, w, log_scale), 0, 0, w, h);
+  } else if (kind == "spectrum") {
+    body = render_chart(spectrum_chart(tr, ctx, w), 0, 0, w, h);
   } else if (kind == "phase") {
     body = render_chart(phase_chart(tr, ctx, 0), 0, 0, w / 2, h) +
            render_chart(phase_chart(tr, ctx, 1), w / 2, 0, w / 2, h);

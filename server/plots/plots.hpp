@@ -11,8 +11,8 @@
 
 namespace smcsim::plots {
 
-inline constexpr std::array<std::string_view, 7> kPlotKinds = {
-    "workspace", "joints", "errors", "torques", "sliding", "phase", "dashboard"};
+inline constexpr std::array<std::string_view, 8> kPlotKinds = {
+    "workspace", "joints", "errors", "torques", "sliding", "phase", "spectrum", "dashboard"};
 inline constexpr std::array<std::string_view, 4> kCompareKinds = {"workspace", "torques", "errors",
                                                                   "sliding"};
 
@@ -26,6 +26,8 @@ struct PlotContext {
   std::string torque_ref_name = "tau0";             ///< reference lines are labelled ±name
   double reach_threshold = 0.1;                     ///< rad/s
   std::optional<double> reaching_time;              ///< s
+  double chattering_cutoff = 10.0;                  ///< Hz, marked on the spectrum
+  std::optional<double> chattering_frequency;       ///< Hz, the metric, marked on the spectrum
   std::vector<std::string> key_metrics;             ///< "rms_ee_error = 1.19 mm", for the dashboard
 };
 

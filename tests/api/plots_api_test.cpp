@@ -19,7 +19,7 @@ TEST_F(PlotsApi, EveryKindIsServedAsSvgWithAStrongETagAnd304) {
   const std::string id = submit(port(), kQuickJob);
   ASSERT_EQ(wait_for(port(), id)["status"], "succeeded");
   for (const char* kind :
-       {"workspace", "joints", "errors", "torques", "sliding", "phase", "dashboard"}) {
+       {"workspace", "joints", "errors", "torques", "sliding", "phase", "spectrum", "dashboard"}) {
     const std::string target = "/v1/jobs/" + id + "/plots/" + kind + ".svg";
     const HttpResponse r = http(port(), "GET", target);
     ASSERT_EQ(r.status, 200) << kind << ": " << r.body.substr(0, 200);
@@ -72,6 +72,7 @@ TEST_F(PlotsApi, UnknownKindBadSizeAndUnfinishedJobAreProblems) {
   const HttpResponse unknown = http(port(), "GET", "/v1/jobs/" + id + "/plots/bode.svg");
   EXPECT_EQ(unknown.status, 404);
   EXPECT_NE(unknown.body.find("workspace"), std::string::npos) << "lists the kinds";
+  EXPECT_NE(unknown.body.find("spectrum"), std::string::npos) << "lists the kinds";
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.png").status, 404);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.svg?width=5").status, 400);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.svg?width=1e9").status, 400);

@@ -112,9 +112,10 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   EXPECT_EQ(csv.header("content-type"), "text/csv; charset=utf-8");
   const std::string header = csv.body.substr(0, csv.body.find('\n'));
   EXPECT_EQ(header,
-            "n,/controller/tau0,/controller/c/0,/controller/c/1,status,control_energy,"
-            "final_ee_error,max_abs_tau,max_ee_error,max_joint_error,reaching_time,rms_ee_error,"
-            "rms_joint_error,torque_variation,error");
+            "n,/controller/tau0,/controller/c/0,/controller/c/1,status,chattering_frequency,"
+            "chattering_power,control_energy,final_ee_error,max_abs_tau,max_ee_error,"
+            "max_joint_error,reaching_time,rms_ee_error,rms_joint_error,rms_torque_rate,"
+            "switching_rate,torque_variation,error");
   EXPECT_EQ(std::count(csv.body.begin(), csv.body.end(), '\n'), 9);  // header + 8 rows
   EXPECT_NE(csv.body.find("\n1,10,10,10,succeeded,"), std::string::npos) << csv.body;
 

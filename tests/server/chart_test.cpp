@@ -109,6 +109,30 @@ TEST(Chart, ColumnDecimationKeepsEachColumnsExtremaInOrder) {
   }
 }
 
+TEST(Chart, LogColumnDecimationKeepsEveryColumnsPeak) {
+  // A spectrum-like series: 500000 bins of 0.01 Hz, falling as 1/f, with two narrow peaks.
+  const std::size_t n = 500'000;
+  const auto f = [](std::size_t i) { return 0.01 * static_cast<double>(i + 1); };
+  const auto p = [&](std::size_t i) { return i == 123'456 ? 1e3 : i == 7 ? 50.0 : 1.0 / f(i); };
+  const std::vector<Point> kept = decimate_log_columns_by(n, f, p, f(0), f(n - 1), 700);
+  EXPECT_LE(kept.size(), 700u);
+  for (std::size_t i = 1; i < kept.size(); ++i) EXPECT_LT(kept[i - 1].x, kept[i].x);
+  const auto has = [&](double x, double y) {
+    return std::any_of(kept.begin(), kept.end(),
+                       [&](const Point& q) { return q.x == x && q.y == y; });
+  };
+  EXPECT_TRUE(has(f(123'456), 1e3));
+  EXPECT_TRUE(has(f(7), 50.0));
+  EXPECT_TRUE(has(f(0), p(0)));  // the first bins are wider than a column: all kept
+  EXPECT_TRUE(has(f(1), p(1)));
+  // Few samples, or x <= 0: kept as they are, non-positive x left out.
+  const std::vector<double> x{0.0, 1.0, 10.0};
+  const std::vector<Point> few = decimate_log_columns_by(
+      3, [&](std::size_t i) { return x[i]; }, [](std::size_t) { return 1.0; }, 1.0, 10.0, 700);
+  ASSERT_EQ(few.size(), 2u);
+  EXPECT_EQ(few[0].x, 1.0);
+}
+
 TEST(Chart, ATightLogAxisLabelsOnlyTheDecadesInsideIt) {
   // 0.2 Hz .. 500 Hz: 1, 10 and 100 are inside; 0.1 and 1000 are not and must not be drawn
   // (the decade below the range used to be labelled at the axis' left end).

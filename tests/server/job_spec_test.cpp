@@ -140,6 +140,60 @@ TEST(JobSpec, ResolvedSpecRoundTripsAndFillsTheInitialState) {
   EXPECT_EQ(q0, d0.q);
 }
 
+TEST(JobSpec, ChatteringCutoffDefaultsTo10HzAndIsWrittenOut) {
+  JobSpec spec = parse_job_spec_text("{}");
+  EXPECT_EQ(spec.scenario.simulation.chattering_cutoff, 10.0);
+  resolve(spec);
+  EXPECT_EQ(to_json(spec)["simulation"]["chattering_cutoff"], 10.0);
+  JobSpec set = parse_job_spec_text(R"({"simulation": {"chattering_cutoff": 25.5}})");
+  resolve(set);
+  EXPECT_EQ(to_json(set)["simulation"]["chattering_cutoff"], 25.5);
+}
+
+TEST(JobSpec, ChatteringCutoffOfTheWrongTypeIs400) {
+  for (const char* body : {R"({"simulation": {"chattering_cutoff": "10"}})",
+                           R"({"simulation": {"chattering_cutoff": null}})",
+                           R"({"simulation": {"chattering_cutoff": [10]}})"}) {
+    EXPECT_EQ(paths(shape_errors(body)), std::set<std::string>{"/simulation/chattering_cutoff"})
+        << body;
+  }
+}
+
+TEST(JobSpec, ChatteringCutoffOutOfRangeIs422WithItsPointer) {
+  for (const char* body : {R"({"simulation": {"chattering_cutoff": 0}})",
+                           R"({"simulation": {"chattering_cutoff": -3}})"}) {
+    JobSpec spec = parse_job_spec_text(body);
+    try {
+      resolve(spec);
+      ADD_FAILURE() << "accepted: " << body;
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.path(), "/simulation/chattering_cutoff") << body;
+    }
+  }
+  // At or above the Nyquist frequency of the record (50 Hz here) it is valid and measures
+  // nothing: the default 10 Hz must not reject a coarse recording that was always accepted.
+  for (const char* body : {R"({"simulation": {"record_every": 10, "chattering_cutoff": 50}})",
+                           R"({"simulation": {"record_every": 1000}})"}) {
+    JobSpec spec = parse_job_spec_text(body);
+    EXPECT_NO_THROW(resolve(spec)) << body;
+  }
+}
+
+TEST(JobSpec, MetricsJsonHasTheChatteringMeasuresWithANullFrequencyWhenNone) {
+  smcsim::Metrics m;
+  m.rms_torque_rate = 1.5;
+  m.chattering_power = 0.25;
+  m.switching_rate = 12.0;
+  json j = to_json(m);
+  EXPECT_EQ(j["rms_torque_rate"], 1.5);
+  EXPECT_EQ(j["chattering_power"], 0.25);
+  EXPECT_EQ(j["switching_rate"], 12.0);
+  EXPECT_TRUE(j.contains("chattering_frequency"));
+  EXPECT_TRUE(j["chattering_frequency"].is_null());
+  m.chattering_frequency = 480.0;
+  EXPECT_EQ(to_json(m)["chattering_frequency"], 480.0);
+}
+
 TEST(JobSpec, BoundsRequestIsStrictToo) {
   EXPECT_EQ(parse_bounds_request(json::parse(R"({"xi": 2})")).xi, 2.0);
   try {

@@ -86,6 +86,41 @@ TEST(Plots, DivergedConstantAndEmptyTracesStillRender) {
   }
 }
 
+TEST(Plots, SpectrumMarksTheCutoffAndTheChatteringFrequency) {
+  RenderCheck check;
+  Scenario s;  // the paper's ideal law: its torque switches every period, near 500 Hz
+  const Result r = simulate(s);
+  ASSERT_TRUE(r.metrics.chattering_frequency.has_value());
+  PlotContext ctx = context_for(s, r);
+  ctx.chattering_cutoff = 12.5;
+  ctx.chattering_frequency = r.metrics.chattering_frequency;
+  const std::string svg =
+      render_plot("spectrum", r.trace, ctx, kDefaultWidth, kDefaultHeight, false);
+  check.expect_valid(svg, "paper spectrum");
+  EXPECT_NE(svg.find("cutoff 12.5 Hz"), std::string::npos);
+  EXPECT_NE(svg.find("chattering_frequency"), std::string::npos);
+  EXPECT_NE(svg.find("PSD"), std::string::npos);
+
+  // Zero torque (nothing to take a logarithm of) and a single sample (no spectrum at all).
+  std::array<std::vector<double>, kChannelCount> columns;
+  for (auto& column : columns) column.assign(5001, 0.0);
+  for (std::size_t k = 0; k < 5001; ++k) {
+    columns[static_cast<std::size_t>(Channel::kT)][k] = 1e-3 * static_cast<double>(k);
+  }
+  const Trace still = Trace::from_columns(columns);
+  for (auto& column : columns) column.assign(1, 0.5);
+  const Trace one = Trace::from_columns(columns);
+  for (const Trace* trace : {&still, &one}) {
+    const Metrics m = compute_metrics(*trace, {});
+    EXPECT_FALSE(m.chattering_frequency.has_value());
+    PlotContext plain;
+    plain.chattering_frequency = m.chattering_frequency;
+    const std::string out = render_plot("spectrum", *trace, plain, 640, 400, false);
+    check.expect_valid(out, trace->size() == 1 ? "1-sample spectrum" : "zero-torque spectrum");
+    EXPECT_NE(out.find("cutoff 10 Hz"), std::string::npos);
+  }
+}
+
 TEST(Plots, AMillionSampleJobStaysUnder400KilobytesPerPlot) {
   Scenario s;
   s.simulation.duration = 999.999;  // 999999 periods: the 1e6-sample limit, t = 0 included

@@ -169,6 +169,23 @@ TEST(SweepSpec, SearchBisectsToTheThresholdWithinTheTolerance) {
   EXPECT_EQ(done[1].value, 10.0);
 }
 
+TEST(SweepSpec, ChatteringMeasuresAreMetricsAndTheCutoffAParameter) {
+  for (const char* metric :
+       {"rms_torque_rate", "chattering_power", "chattering_frequency", "switching_rate"}) {
+    EXPECT_TRUE(is_metric(metric)) << metric;
+    const SweepSpec spec = parse_sweep_spec_text(
+        std::string(R"({"mode": "search", "param": "/controller/boundary_layer", "range": [0.01, 1],
+                        "metric": ")") +
+        metric + R"(", "target": 0.1})");
+    EXPECT_EQ(spec.metric, metric);
+  }
+  EXPECT_NO_THROW(parse_sweep_spec_text(
+      R"({"mode": "grid", "vary": {"/simulation/chattering_cutoff": [5, 20, 100]}})"));
+  // A point with an impossible cutoff fails the request like any other.
+  EXPECT_EQ(rejection(R"({"mode": "grid", "vary": {"/simulation/chattering_cutoff": [10, 0]}})"),
+            std::make_pair(422, std::string("/vary/~1simulation~1chattering_cutoff")));
+}
+
 TEST(SweepSpec, SearchRefusesARangeThatDoesNotBracketTheTarget) {
   const SweepSpec spec = parse_sweep_spec_text(
       R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
