@@ -4,6 +4,7 @@
 #include <cmath>
 #include <complex>
 #include <span>
+#include <utility>
 
 #include <unsupported/Eigen/FFT>
 
