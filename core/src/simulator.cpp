@@ -102,6 +102,10 @@ void Scenario::validate() const {
     throw InputError("/simulation/reach_threshold",
                      "must be a finite number > 0, got " + format_number(o.reach_threshold));
   }
+  if (!std::isfinite(o.chattering_cutoff) || o.chattering_cutoff <= 0.0) {
+    throw InputError("/simulation/chattering_cutoff",
+                     "must be a finite number > 0, got " + format_number(o.chattering_cutoff));
+  }
   const double ratio = o.duration / o.control_period;
   if (ratio > static_cast<double>(kMaxControlSteps)) {
     throw InputError("/simulation/duration", "duration / control_period = " + format_number(ratio) +
@@ -207,7 +211,7 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook, const Desire
     x = p.head<4>();
   }
   if (hook && result.outcome == Outcome::kSucceeded) hook(1.0);
-  result.metrics = compute_metrics(result.trace, o.reach_threshold);
+  result.metrics = compute_metrics(result.trace, {o.reach_threshold, o.chattering_cutoff});
   return result;
 }
 

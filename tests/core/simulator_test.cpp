@@ -70,6 +70,20 @@ TEST(Simulator, BoundaryLayerCutsChatteringByOverHundredfold) {
   EXPECT_LT(smooth.metrics.rms_ee_error, 5e-3);
 }
 
+TEST(Simulator, IdealLawChattersAboveTheCutoffWhereABoundaryLayerDoesNot) {
+  // An invariant, not a bit pattern: the ideal law switches every period (power near the
+  // Nyquist frequency, 500 Hz); with φ = 0.1 the torque is smooth and what lies above 10 Hz is
+  // the rectangular record's leakage.
+  const Result ideal = simulate(paper(50.0, 0.0));
+  const Result smooth = simulate(paper(50.0, 0.1));
+  EXPECT_GT(ideal.metrics.chattering_power, 0.5);
+  EXPECT_GT(ideal.metrics.chattering_power, 50.0 * smooth.metrics.chattering_power);
+  ASSERT_TRUE(ideal.metrics.chattering_frequency.has_value());
+  EXPECT_GT(*ideal.metrics.chattering_frequency, 100.0);
+  EXPECT_GT(ideal.metrics.rms_torque_rate, 100.0 * smooth.metrics.rms_torque_rate);
+  EXPECT_GT(ideal.metrics.switching_rate, 10.0 * smooth.metrics.switching_rate);
+}
+
 TEST(Simulator, SampleHoldsTheStateAtTkAndTheTorqueAppliedFromTk) {
   // Recompute the controller from the recorded state at t_k: it must give the recorded torque.
   Scenario s = paper(50.0, 0.1);
@@ -236,8 +250,29 @@ TEST(Simulator, ValidationNamesTheOffendingField) {
   s = paper();
   s.simulation.substeps = 0;
   EXPECT_EQ(input_error_path(s), "/simulation/substeps");
+  for (const double cutoff : {0.0, -1.0, double{NAN}, double{INFINITY}}) {
+    Scenario c = paper();
+    c.simulation.chattering_cutoff = cutoff;
+    EXPECT_EQ(input_error_path(c), "/simulation/chattering_cutoff") << cutoff;
+  }
   EXPECT_EQ(input_error_path(paper()), "");
   EXPECT_THROW(simulate(s), InputError);
+}
+
+TEST(Simulator, ChatteringCutoffAtOrAboveTheRecordsNyquistFrequencyMeasuresNothing) {
+  // Ts = 1 ms recorded every 10 periods: samples 10 ms apart, Nyquist 50 Hz. Valid (the
+  // default 10 Hz must not turn coarse recordings into errors), but nothing lies above it.
+  Scenario s = paper();
+  s.simulation.duration = 1.0;
+  s.simulation.record_every = 10;
+  s.simulation.chattering_cutoff = 49.0;
+  const Result below = simulate(s);
+  EXPECT_GT(below.metrics.chattering_power, 0.0);
+  EXPECT_TRUE(below.metrics.chattering_frequency.has_value());
+  s.simulation.chattering_cutoff = 50.0;
+  const Result at = simulate(s);
+  EXPECT_EQ(at.metrics.chattering_power, 0.0);
+  EXPECT_FALSE(at.metrics.chattering_frequency.has_value());
 }
 
 }  // namespace
