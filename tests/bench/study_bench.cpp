@@ -14,6 +14,7 @@
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
+#include "smcsim/desired_path.hpp"
 #include "smcsim/simulator.hpp"
 #include "store/job_store.hpp"
 #include "sweeps/sweep_spec.hpp"
@@ -66,15 +67,19 @@ void BM_Study(benchmark::State& state) {
 }
 BENCHMARK(BM_Study)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
-// The floor the study is measured against: the paper scenario 1,000 times on two threads.
+// The floor the study is measured against: the paper scenario 1,000 times on two threads,
+// with the shared desired path the study's designs use too, so that the difference is the
+// planner, the store and the pool.
 void BM_BareSimulations(benchmark::State& state) {
   mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  const smcsim::Scenario scenario;
+  const smcsim::DesiredPath path = smcsim::precompute_desired_path(scenario);
   for (auto _ : state) {
     std::vector<std::thread> threads;
     for (int w = 0; w < 2; ++w) {
-      threads.emplace_back([] {
+      threads.emplace_back([&] {
         for (int i = 0; i < kSimulations / 2; ++i) {
-          benchmark::DoNotOptimize(smcsim::simulate(smcsim::Scenario{}).metrics);
+          benchmark::DoNotOptimize(smcsim::simulate(scenario, {}, &path).metrics);
         }
       });
     }
