@@ -16,10 +16,7 @@ std::shared_ptr<const DesiredPath> DesiredCache::get(const Scenario& scenario) {
   append_bits(key, scenario.simulation.control_period);
   append_bits(key, steps);
   const std::size_t bytes = static_cast<std::size_t>(steps + 1) * sizeof(DesiredPath::Sample);
-  const auto compute = [&scenario] {
-    return std::make_shared<const DesiredPath>(precompute_desired_path(scenario));
-  };
-  if (bytes > max_bytes_ || max_entries_ == 0) return compute();
+  if (bytes > max_bytes_ || max_entries_ == 0) return nullptr;
 
   std::promise<std::shared_ptr<const DesiredPath>> promise;
   Shared kept;
@@ -38,7 +35,7 @@ std::shared_ptr<const DesiredPath> DesiredCache::get(const Scenario& scenario) {
   }
   if (kept.valid()) return kept.get();  // waits while another thread computes it
   try {
-    std::shared_ptr<const DesiredPath> path = compute();
+    auto path = std::make_shared<const DesiredPath>(precompute_desired_path(scenario));
     promise.set_value(path);
     return path;
   } catch (...) {

@@ -31,8 +31,9 @@ class DesiredCache {
   /// the same nominal robot, trajectory, control_period and control_steps() (bit for bit),
   /// else a new one. Thread-safe: one thread computes a new path, outside the lock, while
   /// others asking for it wait; other keys are served meanwhile. Least recently used paths
-  /// are dropped past max_entries or max_bytes (a holder keeps its own alive); a path larger
-  /// than max_bytes is computed and returned but not kept.
+  /// are dropped past max_entries or max_bytes (a holder keeps its own alive). For a path
+  /// larger than max_bytes it returns nullptr without computing anything: simulate() then
+  /// computes the states in the run, as without a cache, rather than holding them all at once.
   std::shared_ptr<const DesiredPath> get(const Scenario& scenario);
 
   [[nodiscard]] std::size_t size() const;   ///< paths kept

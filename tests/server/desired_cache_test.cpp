@@ -72,7 +72,7 @@ TEST(DesiredCacheTest, KeepsAtMostItsEntriesDroppingTheLeastRecentlyUsed) {
   EXPECT_EQ(cache.size(), 2u);
 }
 
-TEST(DesiredCacheTest, KeepsAtMostItsBytesAndDoesNotKeepAPathLargerThanThat) {
+TEST(DesiredCacheTest, KeepsAtMostItsBytesAndGivesNoPathLargerThanThat) {
   const std::size_t paper_bytes = 5001 * sizeof(DesiredPath::Sample);
   DesiredCache cache(8, paper_bytes + paper_bytes / 2);
   const Scenario a = with_trajectory(Circle{.period = 5.0});
@@ -83,9 +83,7 @@ TEST(DesiredCacheTest, KeepsAtMostItsBytesAndDoesNotKeepAPathLargerThanThat) {
   EXPECT_LE(cache.bytes(), paper_bytes + paper_bytes / 2);
   Scenario long_run = a;
   long_run.simulation.duration = 10.0;  // 10,001 samples: above the limit
-  const auto path = cache.get(long_run);
-  EXPECT_TRUE(matches(*path, long_run));
-  EXPECT_NE(cache.get(long_run), path);  // not kept
+  EXPECT_EQ(cache.get(long_run), nullptr);  // simulate() computes the states in the run
   EXPECT_EQ(cache.size(), 1u);
 }
 
