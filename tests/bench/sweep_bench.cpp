@@ -3,6 +3,7 @@
 #include <benchmark/benchmark.h>
 #include <malloc.h>
 #include <stdlib.h>
+#include <sys/resource.h>
 
 #include <chrono>
 #include <filesystem>
@@ -20,6 +21,16 @@ namespace {
 
 using namespace smcsim::server;
 
+// CPU seconds of the whole process (every thread) so far.
+double process_cpu_seconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  const auto seconds = [](const timeval& t) {
+    return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec);
+  };
+  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
+
 void BM_SweepPoints(benchmark::State& state) {
   // As server/main.cpp, both: a trim threshold alone also fixes the mmap threshold at its
   // default 128 kB, and every point's 680 kB trace became a fresh mmap, page-faulted in.
@@ -33,6 +44,7 @@ void BM_SweepPoints(benchmark::State& state) {
   for (const nlohmann::json& v : expand_points(spec)) values.push_back(v.dump());
   char pattern[] = "/tmp/smcsim_bench_XXXXXX";
   const std::string dir = mkdtemp(pattern);
+  double cpu = 0.0;
   for (auto _ : state) {
     state.PauseTiming();
     std::filesystem::remove(dir + "/bench.db");
@@ -48,17 +60,24 @@ void BM_SweepPoints(benchmark::State& state) {
     JobRunner runner(store, metrics, bounds, 2);
     store.insert_sweep(record, values);
     state.ResumeTiming();
+    const double cpu_before = process_cpu_seconds();
     runner.submit_sweep(record.id);
     // A benchmark, not a test: polling with a short sleep costs at most 1 ms of the figure.
     while (store.find_sweep(record.id)->status != kSucceeded) {
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
+    cpu += process_cpu_seconds() - cpu_before;
     state.PauseTiming();
     runner.stop(std::chrono::milliseconds(0));
     state.ResumeTiming();
   }
   std::filesystem::remove_all(dir);
   state.SetItemsProcessed(state.iterations() * points);  // points per second
+  // CPU a point costs, all threads together: on a machine shared with other work, where the
+  // workers (at nice 10) get only part of the cores, points/s says little and this still
+  // holds; 2 workers on 2 free cores make about 2 / cpu_per_point points/s.
+  state.counters["cpu_per_point"] = benchmark::Counter(
+      cpu / static_cast<double>(state.iterations() * points), benchmark::Counter::kDefaults);
 }
 BENCHMARK(BM_SweepPoints)->Arg(1000)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
