@@ -462,12 +462,7 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
   for (const DesignEvaluation& e : evaluations) scores.push_back(score_design(spec, e));
   std::vector<bool> front(scores.size(), false);
   if (spec.objectives.size() == 1) {
-    std::optional<std::size_t> best;
-    for (std::size_t i = 0; i < scores.size(); ++i) {
-      if (scores[i].feasible && (!best || scores[i].objectives[0] < scores[*best].objectives[0]))
-        best = i;
-    }
-    if (best) front[*best] = true;
+    if (const std::optional<std::size_t> best = best_design(scores)) front[*best] = true;
   } else {
     for (const std::size_t i : pareto_front(scores)) front[i] = true;
   }

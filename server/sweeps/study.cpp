@@ -291,6 +291,16 @@ StudyStep plan_study(const SweepSpec& spec, std::span<const DesignEvaluation> ev
   return planner.next(evaluations);
 }
 
+std::optional<std::size_t> best_design(std::span<const DesignScore> scores) {
+  std::optional<std::size_t> best;
+  for (std::size_t i = 0; i < scores.size(); ++i) {
+    if (scores[i].feasible && (!best || scores[i].objectives[0] < scores[*best].objectives[0])) {
+      best = i;
+    }
+  }
+  return best;
+}
+
 std::vector<std::size_t> pareto_front(std::span<const DesignScore> scores) {
   std::vector<std::size_t> front;
   const auto dominates = [](const std::vector<double>& a, const std::vector<double>& b) {
@@ -330,12 +340,7 @@ json summarize_study(const SweepSpec& spec, std::span<const DesignEvaluation> ev
       {"simulations", static_cast<std::int64_t>(evaluations.size()) * spec.simulations_per_point()},
       {"feasible", feasible}};
   if (spec.objectives.size() == 1) {
-    std::optional<std::size_t> best;
-    for (std::size_t i = 0; i < scores.size(); ++i) {
-      if (scores[i].feasible && (!best || scores[i].objectives[0] < scores[*best].objectives[0])) {
-        best = i;
-      }
-    }
+    const std::optional<std::size_t> best = best_design(scores);
     result["best"] =
         best ? design_json(spec, *best, evaluations[*best], scores[*best]) : json(nullptr);
   } else {

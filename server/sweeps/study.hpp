@@ -103,6 +103,10 @@ struct ConvergencePoint {
 std::vector<ConvergencePoint> study_convergence(const SweepSpec& spec,
                                                 std::span<const DesignEvaluation> evaluations);
 
+/// Index of the feasible design of least (first) objective, the lowest on ties; none when no
+/// design is feasible.
+std::optional<std::size_t> best_design(std::span<const DesignScore> scores);
+
 /// Indices (into `scores`) of the feasible designs no other feasible design dominates; of
 /// designs with equal objectives (a design evaluated again) only the first.
 std::vector<std::size_t> pareto_front(std::span<const DesignScore> scores);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "controller_params.hpp"
+#include "svg_check.hpp"
 #include "temp_dir.hpp"
 
 #include <cstdlib>
@@ -16,23 +17,7 @@
 namespace smcsim::plots {
 namespace {
 
-class RenderCheck {
- public:
-
-  // xmllint parses it (well-formed XML) and rsvg-convert turns it into a PNG.
-  void expect_valid(const std::string& svg, const std::string& label) {
-    const std::string file = dir_.file("plot.svg");
-    std::ofstream(file) << svg;
-    EXPECT_EQ(std::system(("xmllint --noout '" + file + "' 2>&1").c_str()), 0) << label;
-    const std::string png = dir_.file("plot.png");
-    EXPECT_EQ(std::system(("rsvg-convert -o '" + png + "' '" + file + "'").c_str()), 0) << label;
-    EXPECT_GT(std::filesystem::exists(png) ? std::filesystem::file_size(png) : 0u, 1000u) << label;
-    std::filesystem::remove(png);
-  }
-
- private:
-  smcsim::testing::TempDir dir_;
-};
+using smcsim::testing::expect_valid_svg;
 
 PlotContext context_for(const Scenario& s, const Result& r) {
   PlotContext ctx;
@@ -54,13 +39,12 @@ TEST_P(PlotsForController, EveryKindIsValidSvg) {
   s.controller = GetParam();
   const Result r = simulate(s);
   ASSERT_EQ(r.outcome, Outcome::kSucceeded);
-  RenderCheck check;
   for (const std::string_view kind : kPlotKinds) {
     for (const bool log : {false, true}) {
       const std::string svg =
           render_plot(kind, r.trace, context_for(s, r), kDefaultWidth, kDefaultHeight, log);
       EXPECT_NE(svg.find("<title>"), std::string::npos);
-      check.expect_valid(svg, std::string(kind) + (log ? " log" : ""));
+      expect_valid_svg(svg, std::string(kind) + (log ? " log" : ""));
     }
   }
 }
@@ -69,7 +53,6 @@ INSTANTIATE_TEST_SUITE_P(Controllers, PlotsForController, testing::kAllControlle
                          testing::controller_name);
 
 TEST(Plots, DivergedConstantAndEmptyTracesStillRender) {
-  RenderCheck check;
   Scenario wild;
   wild.controller = ComputedTorque{{1e9, 1e9}, {1e5, 1e5}};  // unstable at Ts = 1 ms
   const Result diverged = simulate(wild);
@@ -80,14 +63,13 @@ TEST(Plots, DivergedConstantAndEmptyTracesStillRender) {
   const Trace empty;
   for (const Trace* trace : std::vector<const Trace*>{&diverged.trace, &constant, &empty}) {
     for (const std::string_view kind : kPlotKinds) {
-      check.expect_valid(render_plot(kind, *trace, PlotContext{}, 640, 400, kind == "errors"),
-                         std::string(kind));
+      expect_valid_svg(render_plot(kind, *trace, PlotContext{}, 640, 400, kind == "errors"),
+                       std::string(kind));
     }
   }
 }
 
 TEST(Plots, SpectrumMarksTheCutoffAndTheChatteringFrequency) {
-  RenderCheck check;
   Scenario s;  // the paper's ideal law: its torque switches every period, near 500 Hz
   const Result r = simulate(s);
   ASSERT_TRUE(r.metrics.chattering_frequency.has_value());
@@ -96,7 +78,7 @@ TEST(Plots, SpectrumMarksTheCutoffAndTheChatteringFrequency) {
   ctx.chattering_frequency = r.metrics.chattering_frequency;
   const std::string svg =
       render_plot("spectrum", r.trace, ctx, kDefaultWidth, kDefaultHeight, false);
-  check.expect_valid(svg, "paper spectrum");
+  expect_valid_svg(svg, "paper spectrum");
   EXPECT_NE(svg.find("cutoff 12.5 Hz"), std::string::npos);
   EXPECT_NE(svg.find("chattering_frequency"), std::string::npos);
   EXPECT_NE(svg.find("PSD"), std::string::npos);
@@ -116,7 +98,7 @@ TEST(Plots, SpectrumMarksTheCutoffAndTheChatteringFrequency) {
     PlotContext plain;
     plain.chattering_frequency = m.chattering_frequency;
     const std::string out = render_plot("spectrum", *trace, plain, 640, 400, false);
-    check.expect_valid(out, trace->size() == 1 ? "1-sample spectrum" : "zero-torque spectrum");
+    expect_valid_svg(out, trace->size() == 1 ? "1-sample spectrum" : "zero-torque spectrum");
     EXPECT_NE(out.find("cutoff 10 Hz"), std::string::npos);
   }
 }
@@ -128,14 +110,13 @@ TEST(Plots, AMillionSampleJobStaysUnder400KilobytesPerPlot) {
   s.trajectory = Circle{.period = 999.999};
   const Result r = simulate(s);
   ASSERT_EQ(r.trace.size(), 1'000'000u);
-  RenderCheck check;
   for (const std::string_view kind : kPlotKinds) {
     const bool dashboard = kind == "dashboard";
     const std::string svg =
         render_plot(kind, r.trace, context_for(s, r), dashboard ? kDashboardWidth : kDefaultWidth,
                     dashboard ? kDashboardHeight : kDefaultHeight, false);
     EXPECT_LT(svg.size(), 400'000u) << kind;
-    if (dashboard) check.expect_valid(svg, "1e6 dashboard");
+    if (dashboard) expect_valid_svg(svg, "1e6 dashboard");
   }
 }
 
@@ -148,7 +129,6 @@ TEST(Plots, CompareOverlaysOneToEightJobs) {
     scenarios.push_back(s);
     results.push_back(simulate(s));
   }
-  RenderCheck check;
   for (const std::size_t n : {std::size_t{1}, std::size_t{8}}) {
     std::vector<CompareItem> items;
     for (std::size_t i = 0; i < n; ++i) {
@@ -158,7 +138,7 @@ TEST(Plots, CompareOverlaysOneToEightJobs) {
     }
     for (const std::string_view kind : kCompareKinds) {
       const std::string svg = render_compare(kind, items, kDefaultWidth, kDefaultHeight);
-      check.expect_valid(svg, std::string(kind) + " x" + std::to_string(n));
+      expect_valid_svg(svg, std::string(kind) + " x" + std::to_string(n));
       EXPECT_NE(svg.find(items.back().context.title), std::string::npos) << "legend entry";
     }
   }
