@@ -8,6 +8,7 @@ add_library(smcsim_core
   src/metrics.cpp
   src/simulator.cpp
   src/trace.cpp
+  src/trace_replay.cpp
   src/trajectory.cpp
 )
 add_library(smcsim::core ALIAS smcsim_core)

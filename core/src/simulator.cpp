@@ -8,6 +8,7 @@
 #include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
 #include "smcsim/integrator.hpp"
+#include "instant.hpp"
 #include "smcsim/kinematics.hpp"
 #include "smcsim/trig.hpp"
 
@@ -31,12 +32,6 @@ void require_nonnegative(const Eigen::Vector2d& v, const std::string& path) {
                        "must be a finite number >= 0, got " + format_number(v[i]));
     }
   }
-}
-
-void append(Trace& trace, double t, const State& x, const DesiredState& d, const ControlOutput& u,
-            const Eigen::Vector2d& tau, const Eigen::Vector2d& tip) {
-  trace.push_back({t, x[0], x[1], x[2], x[3], d.q[0], d.q[1], d.dq[0], d.dq[1], u.s[0], u.s[1],
-                   tau[0], tau[1], tip[0], tip[1], d.x[0], d.x[1]});
 }
 
 }  // namespace
@@ -148,16 +143,14 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook, const Desire
   Result result;
   result.trace.reserve(static_cast<std::size_t>(scenario.sample_count()));
 
-  DesiredState d =
-      desired != nullptr ? desired->at(0) : desired_state(nominal, scenario.trajectory, 0.0);
+  DesiredState d = detail::first_desired(scenario, desired);
   State x;
   x << o.q0.value_or(d.q), o.dq0.value_or(d.dq);
   ControllerState controller_state;
   const std::int64_t poll_every = std::max<std::int64_t>(1, kHookEveryRk4Steps / o.substeps);
 
   for (std::int64_t k = 0;; ++k) {
-    // t_k from the index, not by accumulation, so the grid does not drift.
-    const double t = static_cast<double>(k) * ts;
+    const double t = detail::instant_time(k, ts);
     const Eigen::Vector2d q = x.head<2>();
     const Eigen::Vector2d dq = x.tail<2>();
     if (!x.allFinite() || dq.cwiseAbs().maxCoeff() > kMaxJointSpeed) {
@@ -167,16 +160,12 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook, const Desire
                        " rad/s or a non-finite state (gains too high for control_period?)";
       break;
     }
-    if (k > 0) {
-      // q_d1 on the previous sample's branch: continuous where atan2 wraps at ±π. A shared
-      // path holds exactly these states.
-      d = desired != nullptr ? desired->at(k)
-                             : desired_state(nominal, scenario.trajectory, t, d.q[0]);
-    }
+    if (k > 0) d = detail::next_desired(scenario, desired, k, d);
     const ControlOutput u = control(scenario.controller, nominal, controller_state, q, dq, d, ts);
     const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario.torque_limit);
     if (k % o.record_every == 0 || k == steps) {
-      append(result.trace, t, x, d, u, tau, forward_kinematics(plant, q));
+      result.trace.push_back(
+          detail::make_sample(t, q, dq, d, u, tau, forward_kinematics(plant, q)));
     }
     if (k == steps) break;
     if (hook && k > 0 && k % poll_every == 0 &&

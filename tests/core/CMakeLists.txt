@@ -10,6 +10,7 @@ smcsim_add_suite(smcsim_core_tests
     purity_test.cpp
     simulator_test.cpp
     trace_test.cpp
+    trace_replay_test.cpp
     trajectory_test.cpp
     trig_test.cpp
   LIBS smcsim::core)

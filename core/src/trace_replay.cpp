@@ -1,0 +1,60 @@
+#include "smcsim/trace_replay.hpp"
+
+#include <algorithm>
+
+#include "instant.hpp"
+#include "smcsim/arm.hpp"
+#include "smcsim/kinematics.hpp"
+
+namespace smcsim {
+
+TraceReplay::TraceReplay(const Scenario& scenario, const DesiredPath* desired)
+    : scenario_(scenario),
+      desired_(desired),
+      plant_(with_payload(scenario.robot, scenario.payload)),
+      steps_(scenario.control_steps()) {}
+
+std::int64_t TraceReplay::step_of(std::int64_t j) const {
+  return std::min<std::int64_t>(j * scenario_.simulation.record_every, steps_);
+}
+
+Sample TraceReplay::next(const Eigen::Vector2d& q, const Eigen::Vector2d& dq) {
+  const std::int64_t k = step_of(next_sample_++);
+  // The desired state depends on time alone, so it is followed through the unrecorded
+  // instants exactly as the run followed it.
+  if (step_ < 0) {
+    desired_state_ = detail::first_desired(scenario_, desired_);
+    step_ = 0;
+  }
+  while (step_ < k) {
+    ++step_;
+    desired_state_ = detail::next_desired(scenario_, desired_, step_, desired_state_);
+  }
+  const double ts = scenario_.simulation.control_period;
+  const ControlOutput u =
+      control(scenario_.controller, scenario_.robot, controller_state_, q, dq, desired_state_, ts);
+  const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario_.torque_limit);
+  return detail::make_sample(detail::instant_time(k, ts), q, dq, desired_state_, u, tau,
+                             forward_kinematics(plant_, q));
+}
+
+Eigen::Vector2d TraceReplay::predict_dq(const Sample& previous, double dt) const {
+  const auto at = [&](Channel c) { return previous[static_cast<std::size_t>(c)]; };
+  const Eigen::Vector2d q(at(Channel::kQ1), at(Channel::kQ2));
+  const Eigen::Vector2d dq(at(Channel::kDq1), at(Channel::kDq2));
+  const Eigen::Vector2d tau = Eigen::Vector2d(at(Channel::kTau1), at(Channel::kTau2)) +
+                              disturbance_torque(scenario_.disturbance, at(Channel::kT));
+  const Eigen::Vector2d a1 = forward_dynamics(plant_, q, dq, tau);
+  const Eigen::Vector2d a2 = forward_dynamics(plant_, q + dt * dq, dq + dt * a1, tau);
+  return dq + 0.5 * dt * (a1 + a2);
+}
+
+Eigen::Vector2d TraceReplay::predict_q(const Sample& previous, const Eigen::Vector2d& dq,
+                                       double dt) {
+  const auto at = [&](Channel c) { return previous[static_cast<std::size_t>(c)]; };
+  const Eigen::Vector2d q(at(Channel::kQ1), at(Channel::kQ2));
+  const Eigen::Vector2d dq_previous(at(Channel::kDq1), at(Channel::kDq2));
+  return q + 0.5 * dt * (dq_previous + dq);
+}
+
+}  // namespace smcsim
