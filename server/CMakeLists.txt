@@ -6,6 +6,8 @@ find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 # Design studies: ESA's pagmo 2 (Debian's libpagmo-dev) runs CMA-ES, PSO and NSGA-II.
 find_package(Pagmo REQUIRED)
+# Stored traces: zstd frames (Debian's libzstd-dev ships a pkg-config file).
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 
 # The JSON documents under schemas/ are compiled in, so /openapi.json and /v1/schemas/{name}
 # serve exactly what the repository holds; editing one reconfigures.
@@ -54,6 +56,7 @@ add_library(smcsim_service STATIC
   store/job_store.cpp
   store/sqlite.cpp
   store/sweep_store.cpp
+  store/trace_codec.cpp
   sweeps/study.cpp
   sweeps/sweep_spec.cpp
   thread_priority.cpp
@@ -63,7 +66,7 @@ add_library(smcsim::service ALIAS smcsim_service)
 target_include_directories(smcsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smcsim_service PUBLIC smcsim::core smcsim::plots nlohmann_json::nlohmann_json
                                             SQLite::SQLite3 Threads::Threads)
-target_link_libraries(smcsim_service PRIVATE Pagmo::pagmo)
+target_link_libraries(smcsim_service PRIVATE Pagmo::pagmo PkgConfig::ZSTD)
 # pagmo's algorithms hold dynamic Eigen matrices that libpagmo allocates and our inline code
 # frees. Under AddressSanitizer Eigen would switch to its own aligned allocator, which cannot
 # free what libpagmo's plain malloc gave (glibc's and ASan's malloc align to 16 bytes, all

@@ -1,0 +1,151 @@
+#include "store/trace_codec.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+#include <string>
+
+#include "controller_params.hpp"
+#include "jobs/job_spec.hpp"
+#include "smcsim/desired_path.hpp"
+#include "smcsim/errors.hpp"
+#include "smcsim/simulator.hpp"
+
+namespace smcsim::server {
+namespace {
+
+std::uint32_t mask(std::initializer_list<Channel> channels) {
+  std::uint32_t m = 0;
+  for (const Channel c : channels) m |= 1U << static_cast<std::size_t>(c);
+  return m;
+}
+const std::uint32_t kState = mask({Channel::kQ1, Channel::kQ2, Channel::kDq1, Channel::kDq2});
+
+// Encodes both ways, decodes, and compares bit for bit (Trace's operator== compares bits).
+void expect_round_trip(const Scenario& s, const Trace& trace) {
+  const EncodedTrace compact = encode_trace(trace, &s);
+  EXPECT_TRUE(decode_trace(compact.header, compact.blocks, &s) == trace);
+  const TraceHeader again = TraceHeader::parse(compact.header.serialize());
+  EXPECT_EQ(again.checksum, compact.header.checksum);
+  EXPECT_EQ(again.stored, compact.header.stored);
+  EXPECT_TRUE(decode_trace(again, compact.blocks, &s) == trace);
+  const EncodedTrace alone = encode_trace(trace, nullptr);
+  EXPECT_FALSE(alone.header.replayed);
+  EXPECT_TRUE(decode_trace(alone.header, alone.blocks, nullptr) == trace);
+}
+
+TEST(TraceCodec, StoresThePaperJobInAtMost100kBAndDecodesItBitForBit) {
+  const Scenario s;
+  const Result r = simulate(s);
+  const EncodedTrace e = encode_trace(r.trace, &s);
+  EXPECT_EQ(e.header.stored, kState);  // everything else is recomputed
+  EXPECT_TRUE(e.header.replayed);
+  EXPECT_EQ(e.header.samples, 5001);
+  EXPECT_EQ(e.blocks.size(), 1u);
+  // Issue 15's budget for the paper job's trace in the database (17 x 5001 doubles = 680 kB).
+  EXPECT_LE(e.bytes(), 100'000u);
+  expect_round_trip(s, r.trace);
+  // A shared desired path gives the same encoding.
+  const DesiredPath path = precompute_desired_path(s);
+  const EncodedTrace shared = encode_trace(r.trace, &s, &path);
+  EXPECT_EQ(shared.blocks, e.blocks);
+}
+
+class TraceCodecLaws : public ::testing::TestWithParam<Controller> {};
+
+TEST_P(TraceCodecLaws, RoundTripsEveryRecordingAcrossBlocks) {
+  Scenario s;
+  s.controller = GetParam();
+  s.trajectory = Line{};
+  s.payload = 0.7;
+  s.disturbance.amplitude = Eigen::Vector2d(1.0, 2.0);
+  s.disturbance.frequency = 3.0;
+  s.torque_limit = Eigen::Vector2d(45.0, 15.0);
+  s.simulation.duration = 20.0;  // 20,001 samples: three blocks
+  const Trace trace = simulate(s).trace;
+  const EncodedTrace e = encode_trace(trace, &s);
+  EXPECT_EQ(e.blocks.size(), 3u);
+  EXPECT_EQ(e.header.stored, kState);
+  expect_round_trip(s, trace);
+
+  s.simulation.duration = 5.0;
+  s.simulation.record_every = 7;
+  const Trace sparse = simulate(s).trace;
+  const EncodedTrace es = encode_trace(sparse, &s);
+  if (std::holds_alternative<SuperTwisting>(s.controller)) {
+    // Its integral ran at unrecorded instants: tau is stored; s, a function of the state and
+    // the desired state, is still replayed.
+    EXPECT_EQ(es.header.stored, kState | mask({Channel::kTau1, Channel::kTau2}));
+  } else {
+    EXPECT_EQ(es.header.stored, kState);
+  }
+  expect_round_trip(s, sparse);
+}
+
+INSTANTIATE_TEST_SUITE_P(Controllers, TraceCodecLaws, testing::kAllControllers,
+                         testing::controller_name);
+
+TEST(TraceCodec, RoundTripsADivergedRunAndAnEmptyTrace) {
+  Scenario diverging;
+  diverging.controller = ComputedTorque{{1e6, 1e6}, {1e4, 1e4}};
+  diverging.simulation.control_period = 0.01;
+  const Result r = simulate(diverging);
+  ASSERT_EQ(r.outcome, Outcome::kDiverged);
+  expect_round_trip(diverging, r.trace);
+  const EncodedTrace empty = encode_trace(Trace{}, &diverging);
+  EXPECT_TRUE(empty.blocks.empty());
+  EXPECT_TRUE(decode_trace(empty.header, empty.blocks, &diverging).empty());
+}
+
+TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpus) {
+  std::ifstream in(SMCSIM_SCHEMA_CORPUS);
+  ASSERT_TRUE(in);
+  const nlohmann::json corpus = nlohmann::json::parse(in);
+  int jobs = 0;
+  for (const nlohmann::json& c : corpus) {
+    if (c.at("target") != "job" || !c.at("valid").get<bool>()) continue;
+    SCOPED_TRACE(c.at("name").get<std::string>());
+    // Schema-valid is not always simulable (the server answers those with 422).
+    Result r;
+    JobSpec spec;
+    try {
+      spec = parse_job_spec(c.at("body"));
+    } catch (const std::exception&) {  // ApiError or InputError: a 4xx of the API
+      continue;
+    }
+    try {
+      r = simulate(spec.scenario);
+    } catch (const InputError&) {
+      continue;
+    }
+    expect_round_trip(spec.scenario, r.trace);
+    ++jobs;
+  }
+  EXPECT_GT(jobs, 10);
+}
+
+TEST(TraceCodec, RefusesCorruptBlocksAndTheWrongScenario) {
+  const Scenario s;
+  const Trace trace = simulate(s).trace;
+  const EncodedTrace e = encode_trace(trace, &s);
+  std::vector<std::string> flipped = e.blocks;
+  flipped[0][flipped[0].size() / 2] ^= 0x10;
+  EXPECT_THROW(decode_trace(e.header, flipped, &s), TraceCorrupt);
+  std::vector<std::string> cut = e.blocks;
+  cut[0].resize(cut[0].size() / 2);
+  EXPECT_THROW(decode_trace(e.header, cut, &s), TraceCorrupt);
+  EXPECT_THROW(decode_trace(e.header, {}, &s), TraceCorrupt);
+  // Another law recomputes other torques: the checksum tells.
+  Scenario other = s;
+  other.controller = UnitVector{{10.0, 10.0}, 51.0, 0.0};
+  EXPECT_THROW(decode_trace(e.header, e.blocks, &other), TraceCorrupt);
+  EXPECT_THROW(decode_trace(e.header, e.blocks, nullptr), std::invalid_argument);
+  EXPECT_THROW(TraceHeader::parse("SMTR"), TraceCorrupt);
+  std::string header = e.header.serialize();
+  header[4] = 9;  // format 9
+  EXPECT_THROW(TraceHeader::parse(header), TraceCorrupt);
+}
+
+}  // namespace
+}  // namespace smcsim::server
