@@ -22,7 +22,7 @@ FUZZ_TARGETS := job_spec sweep_spec query
 
 BUILD_PACKAGES := cmake g++ make ninja-build pkg-config \
                   libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev libpagmo-dev \
-                  libzstd-dev
+                  libzstd-dev zlib1g-dev
 TEST_PACKAGES  := libgtest-dev libgmock-dev python3 python3-jsonschema curl libxml2-utils librsvg2-bin \
                   chromium nginx-light
 BENCH_PACKAGES := libbenchmark-dev

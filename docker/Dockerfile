@@ -9,7 +9,7 @@ FROM debian:bookworm-slim AS build
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       cmake g++ make ninja-build pkg-config \
-      libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev libpagmo-dev libzstd-dev \
+      libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev libpagmo-dev libzstd-dev zlib1g-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY CMakeLists.txt ./

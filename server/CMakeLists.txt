@@ -8,6 +8,8 @@ find_package(Threads REQUIRED)
 find_package(Pagmo REQUIRED)
 # Stored traces: zstd frames (Debian's libzstd-dev ships a pkg-config file).
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+# gzip'd responses (api/compression.cpp).
+find_package(ZLIB REQUIRED)
 
 # The JSON documents under schemas/ are compiled in, so /openapi.json and /v1/schemas/{name}
 # serve exactly what the repository holds; editing one reconfigures.
@@ -37,11 +39,14 @@ smcsim_target_warnings(smcsim_plots)
 add_library(smcsim_service STATIC
   api/http_types.cpp
   api/api_common.cpp
+  api/compression.cpp
   api/jobs_api.cpp
   api/problem.cpp
   api/report.cpp
   api/response_cache.cpp
   api/sweeps_api.cpp
+  api/trace_answer.cpp
+  api/trace_source.cpp
   api/router.cpp
   app.cpp
   config.cpp
@@ -66,7 +71,7 @@ add_library(smcsim::service ALIAS smcsim_service)
 target_include_directories(smcsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smcsim_service PUBLIC smcsim::core smcsim::plots nlohmann_json::nlohmann_json
                                             SQLite::SQLite3 Threads::Threads)
-target_link_libraries(smcsim_service PRIVATE Pagmo::pagmo PkgConfig::ZSTD)
+target_link_libraries(smcsim_service PRIVATE Pagmo::pagmo PkgConfig::ZSTD ZLIB::ZLIB)
 # pagmo's algorithms hold dynamic Eigen matrices that libpagmo allocates and our inline code
 # frees. Under AddressSanitizer Eigen would switch to its own aligned allocator, which cannot
 # free what libpagmo's plain malloc gave (glibc's and ASan's malloc align to 16 bytes, all

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 
+#include "api/compression.hpp"
 #include "api/jobs_api.hpp"
 #include "api/sweeps_api.hpp"
 #include "api/response_cache.hpp"
@@ -41,6 +42,9 @@ App::App(const Config& config) : state_(std::make_unique<State>(config)) {
   router_.set_logger(log_line);
   router_.set_observer([this](const std::string& method, const std::string& route, int status) {
     state_->metrics.observe_http(method, route, status);
+  });
+  router_.set_encoder([this](const std::optional<std::string>& accept_encoding, Response r) {
+    return ResponseEncoder(state_->responses).encode(accept_encoding, std::move(r));
   });
   add_routes(router_, state_->services);
   add_sweep_routes(router_, state_->services);

@@ -1,5 +1,7 @@
 #include "api/api_common.hpp"
 
+#include "api/compression.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -133,7 +135,8 @@ bool if_none_match(const Request& request, const std::string& etag) {
     tag.erase(0, tag.find_first_not_of(' '));
     tag.erase(tag.find_last_not_of(' ') + 1);
     if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);  // If-None-Match compares weakly
-    if (tag == "*" || tag == etag) return true;
+    // The gzip form's tag validates too (api/compression.hpp): same content, other encoding.
+    if (tag == "*" || tag == etag || tag == gzip_etag(etag)) return true;
   }
   return false;
 }
@@ -294,66 +297,6 @@ std::optional<std::int64_t> parse_cursor(const Request& request) {
     before = seq;
   }
   return before;
-}
-
-Response trace_answer(
-    Services& s, const Request& request, const JobRecord& run,
-    const std::function<std::optional<StoredTrace>(const std::vector<std::string>&)>& load) {
-  const std::string& id = run.id;
-  const std::string format = csv_or_json(request);
-  std::vector<std::string> channels;
-  if (const std::optional<std::string> list = request.query_param("channels")) {
-    for (const std::string& name : split_list(*list)) {
-      if (std::find(kChannelNames.begin(), kChannelNames.end(), name) == kChannelNames.end()) {
-        std::string known;
-        for (const std::string_view n : kChannelNames)
-          known += (known.empty() ? "" : ",") + std::string(n);
-        throw ApiError(400, "", "unknown channel '" + name + "'; channels are " + known,
-                       {{"/channels", "unknown channel '" + name + "'"}});
-      }
-      if (std::find(channels.begin(), channels.end(), name) == channels.end()) {
-        channels.push_back(name);
-      }
-    }
-  }
-  const std::string etag = etag_for({&run}, request);
-  return serve_immutable(s, request, etag, [&] {
-    const std::optional<StoredTrace> trace = load(channels);
-    if (!trace) throw ApiError(404, "", id + " has no stored trace");
-    Response r;
-    immutable(r, etag);
-    std::string& out = r.body;
-    const std::size_t n = static_cast<std::size_t>(trace->samples);
-    out.reserve(n * trace->channels.size() * 20 + 256);
-    if (format == "csv") {
-      r.content_type = "text/csv; charset=utf-8";
-      r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
-      for (std::size_t c = 0; c < trace->channels.size(); ++c) {
-        out += (c ? "," : "") + trace->channels[c].first;
-      }
-      out += "\n";
-      for (std::size_t k = 0; k < n; ++k) {
-        for (std::size_t c = 0; c < trace->channels.size(); ++c) {
-          if (c) out += ',';
-          out += format_double(trace->channels[c].second[k]);
-        }
-        out += '\n';
-      }
-      return r;
-    }
-    out += "{\"job\":\"" + id + "\",\"samples\":" + std::to_string(n) + ",\"channels\":{";
-    for (std::size_t c = 0; c < trace->channels.size(); ++c) {
-      out += (c ? ",\"" : "\"") + trace->channels[c].first + "\":[";
-      const std::vector<double>& values = trace->channels[c].second;
-      for (std::size_t k = 0; k < values.size(); ++k) {
-        if (k) out += ',';
-        out += format_double(values[k]);
-      }
-      out += ']';
-    }
-    out += "}}";
-    return r;
-  });
 }
 
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,

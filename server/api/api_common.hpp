@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -72,11 +73,16 @@ int size_param(const Request& request, const char* name, int fallback);
 std::string list_of(std::span<const std::string_view> names);
 Response svg_response(std::string body, const std::string& etag);
 
-/// GET .../trace of a finished run: ?format=json|csv (or Accept), ?channels=; `load(channels)`
-/// is called only when the answer is not cached.
-Response trace_answer(
-    Services& s, const Request& request, const JobRecord& run,
-    const std::function<std::optional<StoredTrace>(const std::vector<std::string>&)>& load);
+class SampleSource;
+/// Opens a run's samples from the start: nullptr when it has none. Called once per pass over
+/// the trace, possibly after the handler has returned (a streamed body).
+using TraceSourceFactory = std::function<std::unique_ptr<SampleSource>()>;
+
+/// GET .../trace of a run (api/trace_answer.cpp): ?format=json|csv (or Accept), ?channels=,
+/// ?t0= and ?t1= (s, a window), ?every=N (decimation); X-Trace-Complete says whether the run
+/// ran to its end. A small answer is built whole and cached; a large one is streamed.
+Response trace_answer(Services& s, const Request& request, const JobRecord& run,
+                      const TraceSourceFactory& open);
 /// GET .../plots/{kind}.svg of a finished run: kind, width, height, scale checked; `load()`
 /// is called only when the answer is not cached.
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -33,6 +34,10 @@ struct Response {
   std::string content_type = "application/json";
   std::string body;
   std::vector<std::pair<std::string, std::string>> headers;
+  /// When set, the body is produced piece by piece after the handler returns (chunked
+  /// transfer) instead of `body`: each call appends the next piece to `out` and returns false
+  /// once the body is complete. An exception aborts the transfer.
+  std::function<bool(std::string& out)> stream;
 
   Response& set_header(std::string name, std::string value) {
     headers.emplace_back(std::move(name), std::move(value));

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/api_common.hpp"
+#include "api/trace_source.hpp"
 #include "api/problem.hpp"
 #include "api/report.hpp"
 #include "api/response_cache.hpp"
@@ -158,27 +159,27 @@ Response delete_job(Services& s, const Request& request) {
 Response get_trace(Services& s, const Request& request) {
   const std::string& id = request.param("id");
   const JobRecord job = find_job(s, id);
-  if (job.status != kSucceeded) {
+  if (!finished(job)) {
     Response r = problem_response(
-        409, "", "job " + id + " is " + job.status + ": a trace exists only for succeeded jobs");
-    if (!finished(job)) r.set_header("Retry-After", "1");
+        409, "", "job " + id + " is " + job.status + ": its trace is stored once it finishes");
+    r.set_header("Retry-After", "1");
     return r;
   }
-  return trace_answer(s, request, job, [&](const std::vector<std::string>& channels) {
-    return s.store.trace(id, channels);
-  });
+  if (job.samples == 0) {
+    throw ApiError(409, "",
+                   "job " + id + " is " + job.status +
+                       " and has no trace: it stopped before its first sample (see its error)");
+  }
+  // A failed (diverged) or canceled job serves the samples it has, marked incomplete.
+  return trace_answer(s, request, job, [&s, job] { return stored_samples(s.store, job); });
 }
 
 // --- plots -------------------------------------------------------------------------------------
 
 Trace load_trace(Services& s, const JobRecord& job) {
-  std::optional<StoredTrace> stored = s.store.trace(job.id, {});
-  if (!stored) throw ApiError(404, "", "job " + job.id + " has no stored trace");
-  std::array<std::vector<double>, kChannelCount> columns;
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
-    columns[c] = std::move(stored->channels[c].second);
-  }
-  return Trace::from_columns(columns);
+  const std::unique_ptr<SampleSource> source = stored_samples(s.store, job);
+  if (!source) throw ApiError(404, "", "job " + job.id + " has no stored trace");
+  return read_all(*source);
 }
 
 Response get_plot(Services& s, const Request& request) {

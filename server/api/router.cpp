@@ -57,11 +57,12 @@ std::string Router::route_of(const std::string& path) const {
 }
 
 Response Router::dispatch(Request request) const {
-  if (!observer_) return dispatch_unobserved(std::move(request));
+  const std::optional<std::string> accept_encoding = request.header("Accept-Encoding");
   const std::string method = request.method;
-  const std::string route = route_of(request.path);
+  const std::string route = observer_ ? route_of(request.path) : std::string();
   Response response = dispatch_unobserved(std::move(request));
-  observer_(method, route, response.status);
+  if (observer_) observer_(method, route, response.status);
+  if (encoder_) response = encoder_(accept_encoding, std::move(response));
   return response;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,9 @@ class Router {
   [[nodiscard]] Response dispatch(Request request) const;
   void set_logger(Logger log) { log_ = std::move(log); }
   void set_observer(Observer observer) { observer_ = std::move(observer); }
+  /// Applied to every response with the request's Accept-Encoding (api/compression.hpp).
+  using Encoder = std::function<Response(const std::optional<std::string>&, Response)>;
+  void set_encoder(Encoder encoder) { encoder_ = std::move(encoder); }
 
   /// The route pattern a path matches ("/v1/jobs/{id}"), or "unmatched": a metrics label of
   /// bounded cardinality.
@@ -40,6 +44,7 @@ class Router {
   std::vector<Route> routes_;
   Logger log_;
   Observer observer_;
+  Encoder encoder_;
 };
 
 }  // namespace smcsim::server

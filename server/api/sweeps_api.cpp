@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/api_common.hpp"
+#include "api/trace_source.hpp"
 #include "api/problem.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
@@ -405,21 +406,11 @@ Trace simulate_point(const JobSpec& job) {
 
 Response get_point_trace(Services& s, const Request& request) {
   const PointRun run = point_run(s, request);
-  return trace_answer(s, request, run.record, [&](const std::vector<std::string>& channels) {
-    const Trace trace = simulate_point(run.job);
-    StoredTrace out;
-    out.samples = static_cast<std::int64_t>(trace.size());
-    // All channels, or those asked for in the order asked for (trace_answer checked the names).
-    const std::vector<std::string> names =
-        channels.empty() ? std::vector<std::string>(kChannelNames.begin(), kChannelNames.end())
-                         : channels;
-    for (const std::string& name : names) {
-      const auto c = static_cast<std::size_t>(
-          std::find(kChannelNames.begin(), kChannelNames.end(), name) - kChannelNames.begin());
-      const std::span<const double> column = trace.column(c);
-      out.channels.emplace_back(name, std::vector<double>(column.begin(), column.end()));
-    }
-    return std::optional<StoredTrace>(std::move(out));
+  // Simulated once, on the first pass, and shared by the passes of a streamed answer.
+  auto trace = std::make_shared<std::shared_ptr<const Trace>>();
+  return trace_answer(s, request, run.record, [job = run.job, trace] {
+    if (!*trace) *trace = std::make_shared<const Trace>(simulate_point(job));
+    return memory_samples(*trace);
   });
 }
 

@@ -15,6 +15,26 @@ namespace {
 void write_response(const Response& from, httplib::Response& to) {
   to.status = from.status;
   for (const auto& [name, value] : from.headers) to.set_header(name.c_str(), value);
+  if (from.stream) {
+    // httplib calls the provider until it reports done; each piece goes out as one chunk, so
+    // the memory held is one piece. A piece that fails aborts the connection: the client sees
+    // a truncated transfer, never a body that looks complete.
+    to.set_chunked_content_provider(
+        from.content_type, [stream = from.stream](std::size_t, httplib::DataSink& sink) mutable {
+          std::string piece;
+          bool more = false;
+          try {
+            more = stream(piece);
+          } catch (const std::exception& e) {
+            log_line(std::string("streamed response aborted: ") + e.what());
+            return false;
+          }
+          if (!piece.empty() && !sink.write(piece.data(), piece.size())) return false;
+          if (!more) sink.done();
+          return true;
+        });
+    return;
+  }
   if (!from.content_type.empty()) to.set_content(from.body, from.content_type.c_str());
 }
 
@@ -70,6 +90,11 @@ struct HttpServer::Impl {
     request.body = req.body;
     for (const auto& [name, value] : req.params) request.query.emplace(name, value);
     for (const auto& [name, value] : req.headers) request.headers[name] = value;
+    // The service layer chooses the Content-Encoding (api/compression.hpp) and caches the
+    // compressed bodies; httplib would compress every answer again, per request, whatever
+    // Content-Encoding says. It decides from the request's Accept-Encoding alone, so hide that
+    // from it. httplib's Request is its own non-const object, handed to us by const reference.
+    const_cast<httplib::Request&>(req).headers.erase("Accept-Encoding");
     write_response(router.dispatch(std::move(request)), res);
   }
 };

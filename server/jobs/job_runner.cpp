@@ -504,25 +504,38 @@ void JobRunner::run(const std::string& id, Running& running) {
   const auto started = std::chrono::steady_clock::now();
   JobOutcome outcome;
   Result result;
+  EncodedTrace encoded;
   std::string status;
   try {
     const std::optional<JobRecord> record = store_.find(id);
     if (!record) return;  // deleted while queued
     const JobSpec spec = parse_job_spec(nlohmann::json::parse(record->spec));
-    result = simulate(spec.scenario, [&running](double done) {
-      running.progress = done;
-      return !running.cancel && !running.requeue;
-    });
+    // Shared with every job and sweep point on the same path; the trace codec's replay reads
+    // it too, so storing the trace recomputes no desired state.
+    const std::shared_ptr<const DesiredPath> desired = desired_.get(spec.scenario);
+    result = simulate(
+        spec.scenario,
+        [&running](double done) {
+          running.progress = done;
+          return !running.cancel && !running.requeue;
+        },
+        desired.get());
+    const auto keep_trace = [&](bool complete) {
+      encoded = encode_trace(result.trace, &spec.scenario, desired.get());
+      outcome.trace = &encoded;
+      outcome.trace_complete = complete;
+    };
     switch (result.outcome) {
       case Outcome::kSucceeded:
         outcome.status = kSucceeded;
         outcome.metrics = to_json(result.metrics).dump();
         outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
-        outcome.trace = &result.trace;
+        keep_trace(true);
         break;
       case Outcome::kDiverged:
         outcome.status = kFailed;
         outcome.error = problem_text(422, "Simulation diverged", result.message);
+        keep_trace(false);  // the samples up to the divergence: what a user debugs it with
         break;
       case Outcome::kCanceled:
         if (running.requeue && !running.cancel) {
@@ -531,6 +544,7 @@ void JobRunner::run(const std::string& id, Running& running) {
           return;
         }
         outcome.status = kCanceled;
+        keep_trace(false);
         break;
     }
   } catch (const InputError& e) {

@@ -1,5 +1,7 @@
 #include "store/job_store.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cstring>
 #include <span>
 
@@ -95,13 +97,32 @@ ALTER TABLE sweeps_v3 RENAME TO sweeps;
 CREATE INDEX sweeps_by_status ON sweeps (status, seq);
 ALTER TABLE sweep_points ADD COLUMN samples TEXT;
 )sql",
+    // Version 4: traces in the codec's blocks (store/trace_codec.hpp), a seventh of the bytes.
+    // migrate() re-encodes every trace of trace_channels (self-contained: a migration does not
+    // interpret job specs) and then drops that table. `software` is the version that simulated
+    // a job, NULL for jobs from before this column.
+    R"sql(
+CREATE TABLE traces (
+  job_seq  INTEGER PRIMARY KEY REFERENCES jobs (seq) ON DELETE CASCADE,
+  header   BLOB NOT NULL,
+  complete INTEGER NOT NULL,
+  bytes    INTEGER NOT NULL
+);
+CREATE TABLE trace_blocks (
+  job_seq INTEGER NOT NULL REFERENCES traces (job_seq) ON DELETE CASCADE,
+  block   INTEGER NOT NULL,
+  data    BLOB NOT NULL,
+  PRIMARY KEY (job_seq, block)
+);
+ALTER TABLE jobs ADD COLUMN software TEXT;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 static_assert(kMigrationCount == JobStore::kSchemaVersion);
 
 constexpr const char* kColumns =
     "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
-    "metrics, bounds, error, samples";
+    "metrics, bounds, error, samples, software";
 
 JobRecord read_record(const Statement& s) {
   JobRecord r;
@@ -118,7 +139,58 @@ JobRecord read_record(const Statement& s) {
   r.bounds = s.column_optional_text(10);
   r.error = s.column_optional_text(11);
   r.samples = s.column_int(12);
+  r.software = s.column_optional_text(13);
   return r;
+}
+
+void insert_trace(Database& db, std::int64_t job_seq, const EncodedTrace& trace, bool complete) {
+  Statement head(db,
+                 "INSERT OR REPLACE INTO traces (job_seq, header, complete, bytes) "
+                 "VALUES (?, ?, ?, ?)");
+  const std::string header = trace.header.serialize();
+  head.bind(1, job_seq).bind_blob(2, header.data(), header.size());
+  head.bind(3, static_cast<std::int64_t>(complete ? 1 : 0));
+  head.bind(4, static_cast<std::int64_t>(trace.bytes()));
+  head.step();
+  Statement put(db, "INSERT INTO trace_blocks (job_seq, block, data) VALUES (?, ?, ?)");
+  for (std::size_t b = 0; b < trace.blocks.size(); ++b) {
+    put.reset();
+    put.bind(1, job_seq).bind(2, static_cast<std::int64_t>(b));
+    put.bind_blob(3, trace.blocks[b].data(), trace.blocks[b].size());
+    put.step();
+  }
+}
+
+// Schema 3 -> 4: each trace_channels trace (17 float64 BLOBs) re-encoded, then the table gone.
+void convert_schema3_traces(Database& db) {
+  std::vector<std::int64_t> seqs;
+  {
+    Statement list(db, "SELECT DISTINCT job_seq FROM trace_channels ORDER BY job_seq");
+    while (list.step()) seqs.push_back(list.column_int(0));
+  }
+  Statement read(db, "SELECT channel, data FROM trace_channels WHERE job_seq = ?");
+  for (const std::int64_t seq : seqs) {
+    std::array<std::vector<double>, kChannelCount> columns;
+    std::array<bool, kChannelCount> found{};
+    read.reset();
+    read.bind(1, seq);
+    while (read.step()) {
+      const std::string name = read.column_text(0);
+      const auto at = std::find(kChannelNames.begin(), kChannelNames.end(), name);
+      if (at == kChannelNames.end()) continue;
+      const auto c = static_cast<std::size_t>(at - kChannelNames.begin());
+      const std::string_view blob = read.column_blob(1);
+      columns[c].resize(blob.size() / sizeof(double));
+      if (!columns[c].empty()) std::memcpy(columns[c].data(), blob.data(), blob.size());
+      found[c] = true;
+    }
+    if (std::find(found.begin(), found.end(), false) != found.end()) {
+      throw StoreError("schema migration 4: the trace of job " + std::to_string(seq) +
+                       " lacks a channel");
+    }
+    insert_trace(db, seq, encode_trace(Trace::from_columns(columns), nullptr), true);
+  }
+  db.exec("DROP TABLE trace_channels");
 }
 
 }  // namespace
@@ -149,6 +221,7 @@ void JobStore::migrate() {
   for (int v = current; v < kMigrationCount; ++v) {
     Transaction tx(db_);
     db_.exec(kMigrations[v]);
+    if (v + 1 == 4) convert_schema3_traces(db_);
     db_.exec("PRAGMA user_version = " + std::to_string(v + 1));
     {
       Statement check(db_, "PRAGMA foreign_key_check");
@@ -254,29 +327,19 @@ void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
   Transaction tx(db_);
   Statement s(db_,
               "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
-              "samples = ? WHERE id = ? RETURNING seq");
+              "samples = ?, software = ? WHERE id = ? RETURNING seq");
   s.bind(1, outcome.status).bind(2, outcome.finished_at);
   s.bind_optional(3, outcome.metrics);
   s.bind_optional(4, outcome.bounds);
   s.bind_optional(5, outcome.error);
-  s.bind(6, static_cast<std::int64_t>(outcome.trace ? outcome.trace->size() : 0));
-  s.bind(7, id);
+  s.bind(6, outcome.trace ? outcome.trace->header.samples : std::int64_t{0});
+  s.bind(7, std::string_view(SMCSIM_VERSION));
+  s.bind(8, id);
   if (!s.step()) throw StoreError("job " + id + " vanished before it could be finished");
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {
   }
-  if (outcome.trace) {
-    Statement put(db_,
-                  "INSERT OR REPLACE INTO trace_channels (job_seq, channel, data) "
-                  "VALUES (?, ?, ?)");
-    for (std::size_t c = 0; c < kChannelCount; ++c) {
-      const std::span<const double> column = outcome.trace->column(c);
-      put.reset();
-      put.bind(1, seq).bind(2, std::string_view(kChannelNames[c]));
-      put.bind_blob(3, column.data(), column.size() * sizeof(double));
-      put.step();
-    }
-  }
+  if (outcome.trace) insert_trace(db_, seq, *outcome.trace, outcome.trace_complete);
   tx.commit();
 }
 
@@ -309,31 +372,27 @@ std::map<std::string, std::int64_t> JobStore::count_by_status() {
   return counts;
 }
 
-std::optional<StoredTrace> JobStore::trace(const std::string& id,
-                                           const std::vector<std::string>& channels) {
+std::optional<TraceInfo> JobStore::trace_info(const std::string& id) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_,
-              "SELECT t.channel, t.data, j.samples FROM trace_channels t "
+              "SELECT t.job_seq, t.header, t.complete, t.bytes FROM traces t "
               "JOIN jobs j ON j.seq = t.job_seq WHERE j.id = ?");
   s.bind(1, id);
-  std::map<std::string, std::vector<double>> found;
-  StoredTrace out;
-  while (s.step()) {
-    const std::string_view blob = s.column_blob(1);
-    std::vector<double> values(blob.size() / sizeof(double));
-    if (!values.empty()) std::memcpy(values.data(), blob.data(), values.size() * sizeof(double));
-    found[s.column_text(0)] = std::move(values);
-    out.samples = s.column_int(2);
-  }
-  if (found.empty()) return std::nullopt;
-  if (channels.empty()) {
-    for (const std::string_view name : kChannelNames) {
-      out.channels.emplace_back(std::string(name), std::move(found[std::string(name)]));
-    }
-  } else {
-    for (const std::string& name : channels) out.channels.emplace_back(name, found[name]);
-  }
-  return out;
+  if (!s.step()) return std::nullopt;
+  TraceInfo info;
+  info.job_seq = s.column_int(0);
+  info.header = TraceHeader::parse(s.column_blob(1));
+  info.complete = s.column_int(2) != 0;
+  info.bytes = s.column_int(3);
+  return info;
+}
+
+std::optional<std::string> JobStore::trace_block(std::int64_t job_seq, std::int64_t block) {
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, "SELECT data FROM trace_blocks WHERE job_seq = ? AND block = ?");
+  s.bind(1, job_seq).bind(2, block);
+  if (!s.step()) return std::nullopt;
+  return std::string(s.column_blob(0));
 }
 
 bool JobStore::healthy() {

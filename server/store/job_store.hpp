@@ -12,6 +12,7 @@
 #include "smcsim/trace.hpp"
 #include "store/checkpointer.hpp"
 #include "store/sqlite.hpp"
+#include "store/trace_codec.hpp"
 
 namespace smcsim::server {
 
@@ -37,6 +38,7 @@ struct JobRecord {
   std::optional<std::string> bounds;   ///< JSON
   std::optional<std::string> error;    ///< problem JSON
   std::int64_t samples = 0;
+  std::optional<std::string> software;  ///< smcsim version that ran it (NULL before schema 4)
 };
 
 /// What a finished run leaves behind; written in one transaction with the final status.
@@ -46,13 +48,16 @@ struct JobOutcome {
   std::optional<std::string> metrics;
   std::optional<std::string> bounds;
   std::optional<std::string> error;
-  const Trace* trace = nullptr;  ///< stored when set
+  const EncodedTrace* trace = nullptr;  ///< stored when set
+  bool trace_complete = true;           ///< false: the run stopped early (diverged, canceled)
 };
 
-/// Selected channels of a stored trace, in the requested order.
-struct StoredTrace {
-  std::int64_t samples = 0;
-  std::vector<std::pair<std::string, std::vector<double>>> channels;
+/// A stored trace: its header; the blocks are read one at a time (trace_block).
+struct TraceInfo {
+  std::int64_t job_seq = 0;
+  TraceHeader header;
+  bool complete = true;
+  std::int64_t bytes = 0;  ///< header and blocks as stored
 };
 
 /// One row of the sweeps table.
@@ -89,7 +94,7 @@ class JobStore {
   explicit JobStore(const std::string& path, std::uint64_t max_bytes = 0);
 
   /// Current PRAGMA user_version of the schema.
-  static constexpr int kSchemaVersion = 3;
+  static constexpr int kSchemaVersion = 4;
 
   /// Inserts a queued job. When `idempotency_key` is taken, inserts nothing and returns the
   /// job that holds it.
@@ -121,8 +126,11 @@ class JobStore {
 
   std::map<std::string, std::int64_t> count_by_status();
 
-  /// The trace of a job, restricted to `channels` (all when empty), or nullopt if none stored.
-  std::optional<StoredTrace> trace(const std::string& id, const std::vector<std::string>& channels);
+  /// The stored trace of a job, or nullopt if none is stored.
+  std::optional<TraceInfo> trace_info(const std::string& id);
+  /// Block `block` of the trace of the job with seq `job_seq` as stored; nullopt when gone (the
+  /// job was deleted meanwhile). A short read each: a slow download holds no lock.
+  std::optional<std::string> trace_block(std::int64_t job_seq, std::int64_t block);
 
   // --- sweeps (store/sweep_store.cpp) ---
 

@@ -87,8 +87,13 @@ namespace {
 
 // Issue 7's end-to-end target needs storage well under the 2.75 ms a paper job simulates:
 // one job's insert, claim and finish with its 5001-sample trace (17 BLOBs, 680 kB).
+// Issue 15: encoding (the codec's replay with the shared desired path, as the runner does) and
+// the write transaction, what a worker spends storing a finished paper job.
 void BM_StoreJobWithTrace(benchmark::State& state) {
-  const smcsim::Result result = smcsim::simulate(smcsim::Scenario{});
+  const smcsim::Scenario scenario;
+  const smcsim::Result result = smcsim::simulate(scenario);
+  const smcsim::DesiredPath path = smcsim::precompute_desired_path(scenario);
+  std::size_t stored_bytes = 0;
   char pattern[] = "/tmp/smcsim_bench_XXXXXX";
   const std::string dir = mkdtemp(pattern);
   {
@@ -103,9 +108,12 @@ void BM_StoreJobWithTrace(benchmark::State& state) {
       outcome.status = kSucceeded;
       outcome.finished_at = now_rfc3339();
       outcome.metrics = "{}";
-      outcome.trace = &result.trace;
+      const EncodedTrace encoded = encode_trace(result.trace, &scenario, &path);
+      stored_bytes = encoded.bytes();
+      outcome.trace = &encoded;
       store.finish(id, outcome);
     }
+    state.counters["stored_bytes"] = static_cast<double>(stored_bytes);
     state.SetItemsProcessed(state.iterations());
     state.SetBytesProcessed(state.iterations() *
                             static_cast<std::int64_t>(result.trace.size() * 17 * sizeof(double)));

@@ -108,38 +108,139 @@ TEST_F(JobStoreTest, RecoverRequeuesRunningJobsInSubmissionOrder) {
   EXPECT_FALSE(after_crash.find("b")->started_at);
 }
 
+// Reads every block of a stored trace and decodes it.
+Trace read_trace(JobStore& store, const std::string& id, const Scenario* scenario) {
+  const std::optional<TraceInfo> info = store.trace_info(id);
+  if (!info) return {};
+  std::vector<std::string> blocks;
+  for (std::int64_t b = 0; b < info->header.blocks(); ++b) {
+    blocks.push_back(store.trace_block(info->job_seq, b).value());
+  }
+  return decode_trace(info->header, blocks, scenario);
+}
+
 TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
   JobStore store(db());
   add(store, "paper");
   store.claim("paper", "t");
-  const Result result = simulate(Scenario{});
+  const Scenario scenario;
+  const Result result = simulate(scenario);
   ASSERT_EQ(result.trace.size(), 5001u);
-  store.finish("paper", JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &result.trace});
+  const EncodedTrace encoded = encode_trace(result.trace, &scenario);
+  store.finish("paper", JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &encoded});
 
-  const auto all = store.trace("paper", {});
-  ASSERT_TRUE(all);
-  EXPECT_EQ(all->samples, 5001);
-  ASSERT_EQ(all->channels.size(), kChannelCount);
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
-    EXPECT_EQ(all->channels[c].first, kChannelNames[c]);
-    EXPECT_TRUE(std::ranges::equal(all->channels[c].second, result.trace.column(c)))
-        << kChannelNames[c];  // bit-exact round trip
-  }
-  const auto some = store.trace("paper", {"tau2", "t"});
-  ASSERT_EQ(some->channels.size(), 2u);
-  EXPECT_EQ(some->channels[0].first, "tau2");
+  const std::optional<TraceInfo> info = store.trace_info("paper");
+  ASSERT_TRUE(info);
+  EXPECT_EQ(info->header.samples, 5001);
+  EXPECT_TRUE(info->complete);
+  EXPECT_EQ(info->bytes, static_cast<std::int64_t>(encoded.bytes()));
+  EXPECT_EQ(store.find("paper")->samples, 5001);
+  EXPECT_EQ(store.find("paper")->software, SMCSIM_VERSION);
+  EXPECT_TRUE(read_trace(store, "paper", &scenario) == result.trace);  // bit for bit
 
-  // 5001 samples x 17 channels x 8 bytes = 680 kB of data: the file stays under 1 MB.
+  // 680 kB of samples, under 100 kB stored: the file stays under 200 kB (pages, schema).
   Database raw(db());
   raw.exec("PRAGMA wal_checkpoint(TRUNCATE)");
-  EXPECT_LT(std::filesystem::file_size(db()), 1'000'000u);
+  EXPECT_LT(std::filesystem::file_size(db()), 200'000u);
 
   EXPECT_FALSE(store.remove("missing"));
   EXPECT_TRUE(store.remove("paper"));
-  EXPECT_FALSE(store.trace("paper", {}));
-  Statement left(raw, "SELECT COUNT(*) FROM trace_channels");
+  EXPECT_FALSE(store.trace_info("paper"));
+  EXPECT_FALSE(store.trace_block(info->job_seq, 0));
+  Statement left(raw, "SELECT (SELECT COUNT(*) FROM traces) + (SELECT COUNT(*) FROM trace_blocks)");
   ASSERT_TRUE(left.step());
   EXPECT_EQ(left.column_int(0), 0);  // ON DELETE CASCADE
+}
+
+TEST_F(JobStoreTest, AnIncompleteTraceIsMarked) {
+  JobStore store(db());
+  add(store, "stopped");
+  store.claim("stopped", "t");
+  Scenario s;
+  const Result result = simulate(s, [](double done) { return done < 0.3; });
+  ASSERT_EQ(result.outcome, Outcome::kCanceled);
+  const EncodedTrace encoded = encode_trace(result.trace, &s);
+  JobOutcome outcome{kCanceled, "t", std::nullopt, std::nullopt, std::nullopt, &encoded};
+  outcome.trace_complete = false;
+  store.finish("stopped", outcome);
+  EXPECT_FALSE(store.trace_info("stopped")->complete);
+  EXPECT_TRUE(read_trace(store, "stopped", &s) == result.trace);
+}
+
+// Schema 3 as that release created it: the tables a trace and its job touch, and user_version.
+constexpr const char* kSchema3 = R"sql(
+CREATE TABLE jobs (
+  seq INTEGER PRIMARY KEY AUTOINCREMENT, id TEXT NOT NULL UNIQUE, name TEXT,
+  status TEXT NOT NULL CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
+  spec TEXT NOT NULL, idempotency_key TEXT UNIQUE, created_at TEXT NOT NULL, started_at TEXT,
+  finished_at TEXT, metrics TEXT, bounds TEXT, error TEXT, samples INTEGER NOT NULL DEFAULT 0);
+CREATE INDEX jobs_by_status ON jobs (status, seq);
+CREATE TABLE trace_channels (
+  job_seq INTEGER NOT NULL REFERENCES jobs (seq) ON DELETE CASCADE, channel TEXT NOT NULL,
+  data BLOB NOT NULL, PRIMARY KEY (job_seq, channel));
+CREATE TABLE sweeps (
+  seq INTEGER PRIMARY KEY AUTOINCREMENT, id TEXT NOT NULL UNIQUE, name TEXT,
+  mode TEXT NOT NULL CHECK (mode IN ('grid', 'random', 'search', 'optimize')),
+  status TEXT NOT NULL CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
+  spec TEXT NOT NULL, idempotency_key TEXT UNIQUE, total INTEGER NOT NULL,
+  created_at TEXT NOT NULL, started_at TEXT, finished_at TEXT, result TEXT, error TEXT);
+CREATE INDEX sweeps_by_status ON sweeps (status, seq);
+CREATE TABLE sweep_points (
+  sweep_seq INTEGER NOT NULL REFERENCES sweeps (seq) ON DELETE CASCADE, n INTEGER NOT NULL,
+  vals TEXT NOT NULL,
+  status TEXT NOT NULL CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'canceled')),
+  metrics TEXT, error TEXT, samples TEXT, PRIMARY KEY (sweep_seq, n)) WITHOUT ROWID;
+CREATE INDEX sweep_points_by_status ON sweep_points (sweep_seq, status, n);
+PRAGMA user_version = 3;
+)sql";
+
+TEST_F(JobStoreTest, ADatabaseOfSchema3UpgradesInPlaceAndKeepsEveryTraceBitForBit) {
+  Scenario line;
+  line.trajectory = Line{};
+  line.controller = SuperTwisting{};
+  const std::vector<Trace> traces = {simulate(Scenario{}).trace, simulate(line).trace};
+  {
+    Database old(db());
+    old.exec(kSchema3);
+    for (std::size_t j = 0; j < traces.size(); ++j) {
+      const std::string id = "old" + std::to_string(j);
+      Statement job(old,
+                    "INSERT INTO jobs (id, status, spec, created_at, finished_at, metrics, samples) "
+                    "VALUES (?, 'succeeded', '{}', 'c', 'f', '{\"rms_ee_error\":1}', ?)");
+      job.bind(1, id).bind(2, static_cast<std::int64_t>(traces[j].size()));
+      job.step();
+      Statement put(old,
+                    "INSERT INTO trace_channels (job_seq, channel, data) "
+                    "VALUES ((SELECT seq FROM jobs WHERE id = ?), ?, ?)");
+      for (std::size_t c = 0; c < kChannelCount; ++c) {
+        put.reset();
+        put.bind(1, id).bind(2, kChannelNames[c]);
+        put.bind_blob(3, traces[j].column(c).data(), traces[j].size() * sizeof(double));
+        put.step();
+      }
+    }
+    old.exec("INSERT INTO jobs (id, status, spec, created_at) VALUES ('waiting', 'queued', '{}', 'c')");
+    old.exec("INSERT INTO sweeps (id, mode, status, spec, total, created_at) "
+             "VALUES ('sw', 'grid', 'succeeded', '{}', 1, 'c')");
+  }
+  JobStore store(db());
+  for (std::size_t j = 0; j < traces.size(); ++j) {
+    const std::string id = "old" + std::to_string(j);
+    const std::optional<JobRecord> job = store.find(id);
+    ASSERT_TRUE(job);
+    EXPECT_EQ(job->metrics, "{\"rms_ee_error\":1}");
+    EXPECT_FALSE(job->software);  // unknown: simulated before the column existed
+    const std::optional<TraceInfo> info = store.trace_info(id);
+    ASSERT_TRUE(info);
+    EXPECT_FALSE(info->header.replayed);  // self-contained: the migration reads no spec
+    EXPECT_TRUE(read_trace(store, id, nullptr) == traces[j]);
+  }
+  EXPECT_EQ(store.recover(), std::vector<std::string>{"waiting"});
+  EXPECT_TRUE(store.find_sweep("sw"));
+  Database raw(db());
+  Statement gone(raw, "SELECT COUNT(*) FROM sqlite_schema WHERE name = 'trace_channels'");
+  ASSERT_TRUE(gone.step());
+  EXPECT_EQ(gone.column_int(0), 0);
 }
 
 TEST_F(JobStoreTest, UnfinishedJobsCannotBeRemoved) {

@@ -24,7 +24,7 @@ Router make_router(std::vector<std::string>* log = nullptr) {
     out.body = r.param("id");
     return out;
   });
-  router.add("DELETE", "/v1/jobs/{id}", [](const Request&) { return Response{204, "", "", {}}; });
+  router.add("DELETE", "/v1/jobs/{id}", [](const Request&) { return Response{204, "", "", {}, {}}; });
   router.add("GET", "/boom",
              [](const Request&) -> Response { throw std::runtime_error("secret"); });
   router.add("GET", "/input", [](const Request&) -> Response {

@@ -1,0 +1,266 @@
+// GET .../trace of a run: JSON (channel by channel) or CSV (sample by sample), a window and a
+// decimation of it, whole and cached when small, streamed when large.
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <memory>
+
+#include "api/api_common.hpp"
+#include "api/problem.hpp"
+#include "api/trace_source.hpp"
+
+namespace smcsim::server {
+namespace {
+
+// Above this many values (samples x channels) a trace is streamed rather than built whole and
+// kept in the response cache: the paper job's 85,017 values (1.6 MB of JSON) are well under it,
+// a 1e6-sample trace is far over it.
+constexpr std::int64_t kWholeValues = 262'144;
+// Rows a CSV chunk holds: about 350 kB with 17 channels.
+constexpr std::size_t kCsvChunkRows = 1024;
+constexpr std::int64_t kMaxEvery = 1'000'000;
+
+struct TraceQuery {
+  std::vector<std::size_t> channels;  // indices into kChannelNames, in the order asked
+  double t0 = -INFINITY;
+  double t1 = INFINITY;
+  std::int64_t every = 1;
+};
+
+double time_param(const Request& request, const char* name, double fallback) {
+  const std::optional<std::string> text = request.query_param(name);
+  if (!text) return fallback;
+  double v = 0.0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+  if (text->empty() || ec != std::errc() || end != text->data() + text->size() ||
+      !std::isfinite(v)) {
+    throw ApiError(400, "", std::string(name) + " must be a finite number of seconds, got '" +
+                                *text + "'",
+                   {{std::string("/") + name, "not a finite number"}});
+  }
+  return v;
+}
+
+TraceQuery parse_query(const Request& request) {
+  TraceQuery q;
+  if (const std::optional<std::string> list = request.query_param("channels")) {
+    for (const std::string& name : split_list(*list)) {
+      const auto at = std::find(kChannelNames.begin(), kChannelNames.end(), name);
+      if (at == kChannelNames.end()) {
+        std::string known;
+        for (const std::string_view n : kChannelNames)
+          known += (known.empty() ? "" : ",") + std::string(n);
+        throw ApiError(400, "", "unknown channel '" + name + "'; channels are " + known,
+                       {{"/channels", "unknown channel '" + name + "'"}});
+      }
+      const auto c = static_cast<std::size_t>(at - kChannelNames.begin());
+      if (std::find(q.channels.begin(), q.channels.end(), c) == q.channels.end()) {
+        q.channels.push_back(c);
+      }
+    }
+  } else {
+    for (std::size_t c = 0; c < kChannelCount; ++c) q.channels.push_back(c);
+  }
+  q.t0 = time_param(request, "t0", q.t0);
+  q.t1 = time_param(request, "t1", q.t1);
+  if (q.t0 > q.t1) {
+    throw ApiError(400, "", "t0 must not be after t1",
+                   {{"/t0", "after t1"}, {"/t1", "before t0"}});
+  }
+  if (const std::optional<std::string> text = request.query_param("every")) {
+    std::int64_t v = 0;
+    const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+    if (ec != std::errc() || end != text->data() + text->size() || v < 1 || v > kMaxEvery) {
+      throw ApiError(400, "",
+                     "every must be an integer in [1, " + std::to_string(kMaxEvery) + "], got '" +
+                         *text + "'",
+                     {{"/every", "out of range"}});
+    }
+    q.every = v;
+  }
+  return q;
+}
+
+// Which samples the query keeps: those with t0 <= t <= t1, the first of them and every
+// `every`-th after it.
+class Selection {
+ public:
+  explicit Selection(const TraceQuery& q) : q_(q) {}
+  bool keep(const Sample& s) {
+    const double t = s[static_cast<std::size_t>(Channel::kT)];
+    if (t < q_.t0 || t > q_.t1) return false;
+    return in_window_++ % q_.every == 0;
+  }
+
+ private:
+  const TraceQuery& q_;
+  std::int64_t in_window_ = 0;
+};
+
+std::string csv_header(const TraceQuery& q) {
+  std::string out;
+  for (std::size_t i = 0; i < q.channels.size(); ++i) {
+    out += (i ? "," : "") + std::string(kChannelNames[q.channels[i]]);
+  }
+  return out + "\n";
+}
+
+void csv_row(std::string& out, const TraceQuery& q, const Sample& s) {
+  for (std::size_t i = 0; i < q.channels.size(); ++i) {
+    if (i) out += ',';
+    out += format_double(s[q.channels[i]]);
+  }
+  out += '\n';
+}
+
+std::string json_prefix(const std::string& id, bool complete) {
+  return "{\"job\":\"" + id + "\",\"complete\":" + (complete ? "true" : "false") +
+         ",\"channels\":{";
+}
+
+// The whole body at once, from one pass over the source.
+std::string whole_body(SampleSource& source, const TraceQuery& q, const std::string& format,
+                       const std::string& id) {
+  std::vector<std::vector<double>> columns(q.channels.size());
+  std::string csv = format == "csv" ? csv_header(q) : "";
+  Selection select(q);
+  std::vector<Sample> block;
+  std::size_t kept = 0;
+  while (source.next(block)) {
+    for (const Sample& s : block) {
+      if (!select.keep(s)) continue;
+      ++kept;
+      if (format == "csv") {
+        csv_row(csv, q, s);
+      } else {
+        for (std::size_t i = 0; i < q.channels.size(); ++i) columns[i].push_back(s[q.channels[i]]);
+      }
+    }
+  }
+  if (format == "csv") return csv;
+  std::string out = json_prefix(id, source.complete());
+  out.reserve(kept * q.channels.size() * 20 + 256);
+  for (std::size_t i = 0; i < q.channels.size(); ++i) {
+    out += (i ? ",\"" : "\"") + std::string(kChannelNames[q.channels[i]]) + "\":[";
+    for (std::size_t k = 0; k < columns[i].size(); ++k) {
+      if (k) out += ',';
+      out += format_double(columns[i][k]);
+    }
+    out += ']';
+  }
+  return out + "},\"samples\":" + std::to_string(kept) + "}";
+}
+
+// The body piece by piece: CSV in one pass, JSON in one pass per channel (each decodes the
+// trace again, so that no channel is ever held whole).
+class StreamedBody {
+ public:
+  StreamedBody(TraceSourceFactory open, TraceQuery q, std::string format, std::string id)
+      : open_(std::move(open)), q_(std::move(q)), format_(std::move(format)), id_(std::move(id)) {}
+
+  bool operator()(std::string& out) {
+    if (!source_) {
+      source_ = open_();
+      if (!source_) throw StoreError("the trace was deleted while it was read");
+      select_.emplace(q_);
+      if (format_ == "csv") {
+        out += csv_header(q_);
+      } else if (channel_ == 0) {
+        out += json_prefix(id_, source_->complete());
+        out += "\"" + std::string(kChannelNames[q_.channels[0]]) + "\":[";
+      } else {
+        out += ",\"" + std::string(kChannelNames[q_.channels[channel_]]) + "\":[";
+      }
+      first_value_ = true;
+      return true;
+    }
+    if (at_ == block_.size()) {
+      at_ = 0;
+      if (!source_->next(block_)) return finish_pass(out);
+    }
+    if (format_ == "csv") {
+      const std::size_t end = std::min(block_.size(), at_ + kCsvChunkRows);
+      for (; at_ < end; ++at_) {
+        if (select_->keep(block_[at_])) csv_row(out, q_, block_[at_]);
+      }
+      return true;
+    }
+    const std::size_t c = q_.channels[channel_];
+    for (; at_ < block_.size(); ++at_) {
+      if (!select_->keep(block_[at_])) continue;
+      if (!first_value_) out += ',';
+      first_value_ = false;
+      out += format_double(block_[at_][c]);
+      if (channel_ == 0) ++kept_;
+    }
+    return true;
+  }
+
+ private:
+  bool finish_pass(std::string& out) {
+    source_.reset();
+    if (format_ == "csv") return false;
+    out += ']';
+    if (++channel_ < q_.channels.size()) return true;
+    out += "},\"samples\":" + std::to_string(kept_) + "}";
+    return false;
+  }
+
+  TraceSourceFactory open_;
+  TraceQuery q_;
+  std::string format_;
+  std::string id_;
+  std::unique_ptr<SampleSource> source_;
+  std::optional<Selection> select_;
+  std::vector<Sample> block_;
+  std::size_t at_ = 0;
+  std::size_t channel_ = 0;
+  bool first_value_ = true;
+  std::int64_t kept_ = 0;
+};
+
+}  // namespace
+
+Response trace_answer(Services& s, const Request& request, const JobRecord& run,
+                      const TraceSourceFactory& open) {
+  const std::string& id = run.id;
+  const std::string format = csv_or_json(request);
+  const TraceQuery query = parse_query(request);
+  const std::string etag = etag_for({&run}, request);
+  const auto headers = [&](Response& r, bool complete) {
+    immutable(r, etag);
+    r.set_header("X-Trace-Complete", complete ? "true" : "false");
+    if (format == "csv") {
+      r.content_type = "text/csv; charset=utf-8";
+      r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
+    }
+  };
+  if (if_none_match(request, etag)) return not_modified(etag);
+  const auto channels = static_cast<std::int64_t>(query.channels.size());
+  std::unique_ptr<SampleSource> source;
+  const auto whole = [&] {
+    return serve_immutable(s, request, etag, [&] {
+      if (!source) source = open();
+      if (!source) throw ApiError(404, "", id + " has no stored trace");
+      Response r;
+      headers(r, source->complete());
+      r.body = whole_body(*source, query, format, id);
+      return r;
+    });
+  };
+  // A stored job's record knows its length: a small trace is answered from the cache without
+  // reading the store.
+  if (run.samples > 0 && run.samples * channels <= kWholeValues) return whole();
+  source = open();
+  if (!source) throw ApiError(404, "", id + " has no stored trace");
+  if (source->samples() * channels <= kWholeValues) return whole();
+  Response r;
+  headers(r, source->complete());
+  source.reset();  // each pass opens its own
+  r.stream = [body = std::make_shared<StreamedBody>(open, query, format, id)](std::string& out) {
+    return (*body)(out);
+  };
+  return r;
+}
+
+}  // namespace smcsim::server
