@@ -52,6 +52,7 @@ add_library(smcsim_service STATIC
   jobs/path_key.cpp
   log.cpp
   metrics.cpp
+  store/backup.cpp
   store/checkpointer.cpp
   store/job_store.cpp
   store/sqlite.cpp

@@ -1,6 +1,7 @@
 smcsim_add_suite(smcsim_server_tests
   SOURCES
     app_test.cpp
+    backup_test.cpp
     bounds_cache_test.cpp
     chart_test.cpp
     checkpointer_test.cpp
