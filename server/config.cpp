@@ -1,5 +1,6 @@
 #include "config.hpp"
 
+#include <cctype>
 #include <charconv>
 #include <limits>
 
@@ -18,7 +19,7 @@ constexpr Option kOptions[] = {
     {"--host", "SMCSIM_HOST", "ADDR", "address to listen on (default 127.0.0.1)"},
     {"--port", "SMCSIM_PORT", "N", "TCP port, 0 for any free one (default 8080)"},
     {"--db", "SMCSIM_DB", "PATH",
-     "SQLite database file, created if missing (default ./data/smcsim.db)"},
+     "SQLite database file, created if missing (default ./data/smcsim.db); not a URL"},
     {"--workers", "SMCSIM_WORKERS", "N", "simulation worker threads (nice 10), 1..64 (default 2)"},
     {"--queue-limit", "SMCSIM_QUEUE_LIMIT", "N",
      "queued jobs before POST answers 503 (default 1000)"},
@@ -47,6 +48,31 @@ long long parse_integer(const std::string& name, const std::string& text, long l
   return value;
 }
 
+// `scheme://...` (RFC 3986 scheme): a connection URL, which would otherwise be taken as a
+// relative path and create a directory named after the scheme.
+bool is_url(const std::string& value) {
+  const auto sep = value.find("://");
+  if (sep == std::string::npos || sep == 0) return false;
+  if (!std::isalpha(static_cast<unsigned char>(value[0]))) return false;
+  for (std::size_t i = 1; i < sep; ++i) {
+    const auto c = static_cast<unsigned char>(value[i]);
+    if (!std::isalnum(c) && c != '+' && c != '-' && c != '.') return false;
+  }
+  return true;
+}
+
+std::string check_db_path(const std::string& name, const std::string& value) {
+  if (value.empty()) throw ConfigError(name + ": must not be empty");
+  if (is_url(value)) {
+    // Only the scheme is echoed: the rest of a connection URL may hold a password.
+    throw ConfigError(name + ": URLs are not supported yet (got a " +
+                      value.substr(0, value.find("://")) +
+                      ":// URL; PostgreSQL support is planned); give the path of a SQLite "
+                      "database file, e.g. ./data/smcsim.db");
+  }
+  return value;
+}
+
 void apply(Config& config, const std::string& flag, const std::string& name,
            const std::string& value) {
   if (flag == "--host") {
@@ -55,8 +81,7 @@ void apply(Config& config, const std::string& flag, const std::string& name,
   } else if (flag == "--port") {
     config.port = static_cast<int>(parse_integer(name, value, 0, 65535));
   } else if (flag == "--db") {
-    if (value.empty()) throw ConfigError(name + ": must not be empty");
-    config.db = value;
+    config.db = check_db_path(name, value);
   } else if (flag == "--workers") {
     config.workers = static_cast<int>(parse_integer(name, value, 1, 64));
   } else if (flag == "--queue-limit") {

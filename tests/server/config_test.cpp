@@ -1,5 +1,6 @@
 #include "config.hpp"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <map>
@@ -52,6 +53,43 @@ TEST(Config, MaxDbMbIsAnIntegerOfMebibytes) {
   EXPECT_EQ(parse_config({}, env_of({{"SMCSIM_MAX_DB_MB", "8"}})).max_db_mb, 8u);
   EXPECT_THROW(parse_config({"--max-db-mb", "-1"}, env_of({})), ConfigError);
   EXPECT_THROW(parse_config({"--max-db-mb", "1.5"}, env_of({})), ConfigError);
+}
+
+// The ConfigError of parse_config, or "" when it parsed.
+std::string config_error(const std::vector<std::string>& args,
+                         std::map<std::string, std::string> vars = {}) {
+  try {
+    parse_config(args, env_of(std::move(vars)));
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, ADbUrlIsRefusedNotTakenAsAPath) {
+  using ::testing::HasSubstr;
+  using ::testing::Not;
+  for (const std::string url :
+       {"postgresql://u@h/db", "postgres://u:secret@h:5432/db", "file://x", "sqlite://x",
+        "sqlite:///abs/path.db", "mysql+pymysql://h/db", "s3://bucket/key"}) {
+    for (const bool from_env : {false, true}) {
+      const std::string message = from_env ? config_error({}, {{"SMCSIM_DB", url}})
+                                           : config_error({"--db", url});
+      SCOPED_TRACE(url);
+      EXPECT_THAT(message, HasSubstr(from_env ? "SMCSIM_DB" : "--db"));
+      EXPECT_THAT(message, HasSubstr("URLs are not supported yet"));
+      EXPECT_THAT(message, HasSubstr("PostgreSQL support is planned"));
+      EXPECT_THAT(message, HasSubstr("path of a SQLite database file"));
+      // The rest of a URL may hold a password: only the scheme is echoed.
+      EXPECT_THAT(message, Not(HasSubstr("secret")));
+    }
+  }
+  EXPECT_THAT(config_error({"--db=postgresql://u@h/db"}), HasSubstr("postgresql:// URL"));
+  // Paths that merely contain a colon or "://" later on are still paths.
+  for (const std::string path : {"data/smcsim.db", "./a:b.db", "/tmp/x://y.db", "file:x.db",
+                                 "://x", "1http://x"}) {
+    EXPECT_EQ(parse_config({"--db", path}, env_of({})).db, path);
+  }
 }
 
 TEST(Config, HelpListsEveryFlagAndVariable) {
