@@ -139,6 +139,9 @@ Config parse_config(const std::vector<std::string>& args, const EnvLookup& env) 
         break;
       }
     }
+    if (!known && arg == "backup") {
+      throw ConfigError("'backup' must be the first argument: smcsim backup [--db PATH] DEST");
+    }
     if (!known) throw ConfigError("unknown argument '" + arg + "' (see --help)");
   }
   return config;
@@ -147,7 +150,8 @@ Config parse_config(const std::vector<std::string>& args, const EnvLookup& env) 
 std::string help_text() {
   std::string text =
       "Usage: smcsim [OPTIONS]\n"
-      "       smcsim --healthcheck URL\n\n"
+      "       smcsim --healthcheck URL\n"
+      "       smcsim backup [--db PATH] [--force] DEST   (see smcsim backup --help)\n\n"
       "Sliding-mode control simulation server for a planar two-link arm. Jobs are POSTed to\n"
       "/v1/jobs and parameter sweeps to /v1/sweeps; both run on a pool of worker threads and\n"
       "are stored in SQLite.\n\n"
@@ -160,8 +164,63 @@ std::string help_text() {
   text +=
       "  --healthcheck URL       GET URL (e.g. http://127.0.0.1:8080/healthz), exit 0 on 2xx\n"
       "  -h, --help              show this help and exit\n"
-      "  --version               print the version and exit\n";
+      "  --version               print the version and exit\n\n"
+      "Subcommands:\n"
+      "  backup DEST             copy the database to DEST while the server runs\n";
   return text;
+}
+
+BackupConfig parse_backup_config(const std::vector<std::string>& args, const EnvLookup& env) {
+  BackupConfig config;
+  if (const auto value = env("SMCSIM_DB")) config.db = check_db_path("SMCSIM_DB", *value);
+  std::vector<std::string> positional;
+  bool options_done = false;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (options_done || arg.empty() || arg[0] != '-' || arg == "-") {
+      positional.push_back(arg);
+    } else if (arg == "--") {
+      options_done = true;
+    } else if (arg == "-h" || arg == "--help") {
+      config.show_help = true;
+    } else if (arg == "--force") {
+      config.force = true;
+    } else if (arg == "--db") {
+      if (i + 1 >= args.size()) throw ConfigError("--db: missing value");
+      config.db = check_db_path("--db", args[++i]);
+    } else if (arg.rfind("--db=", 0) == 0) {
+      config.db = check_db_path("--db", arg.substr(5));
+    } else {
+      throw ConfigError("backup: unknown argument '" + arg + "' (see smcsim backup --help)");
+    }
+  }
+  if (config.show_help) return config;
+  if (positional.empty()) {
+    throw ConfigError("backup: missing DEST, the file to write (see smcsim backup --help)");
+  }
+  if (positional.size() > 1) {
+    throw ConfigError("backup: one DEST expected, got '" + positional[0] + "' and '" +
+                      positional[1] + "'");
+  }
+  if (positional[0].empty()) throw ConfigError("backup: DEST must not be empty");
+  config.dest = positional[0];
+  return config;
+}
+
+std::string backup_help_text() {
+  return "Usage: smcsim backup [--db PATH] [--force] DEST\n\n"
+         "Copies the SQLite database PATH to the file DEST with SQLite's online backup API.\n"
+         "Safe while a server is running on PATH: it keeps serving and writing meanwhile.\n"
+         "The copy is written to DEST.tmp-XXXXXX in DEST's directory, must pass\n"
+         "PRAGMA integrity_check, is fsynced and then renamed over DEST, so DEST is never\n"
+         "left half-written. Start a server on it with smcsim --db DEST.\n\n"
+         "Options:\n"
+         "  --db PATH    the database to copy (default ./data/smcsim.db) [SMCSIM_DB]\n"
+         "  --force      replace DEST if it exists (refused otherwise)\n"
+         "  -h, --help   show this help and exit\n\n"
+         "Prints one line: pages, bytes and seconds. Exit status: 0 copied, 1 failed (the\n"
+         "message says why: PATH missing or not a database, DEST exists or is open, the\n"
+         "check failed, ...), 2 usage error.\n";
 }
 
 }  // namespace smcsim::server

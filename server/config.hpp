@@ -27,6 +27,14 @@ struct Config {
   bool show_version = false;
 };
 
+/// `smcsim backup [--db PATH] [--force] DEST`: the arguments after `backup`.
+struct BackupConfig {
+  std::string db = "./data/smcsim.db";  ///< the database to copy (--db, SMCSIM_DB)
+  std::string dest;                     ///< where the copy goes
+  bool force = false;                   ///< replace an existing DEST
+  bool show_help = false;
+};
+
 /// A flag or environment value that cannot be used; the message names it.
 class ConfigError : public std::runtime_error {
  public:
@@ -40,5 +48,12 @@ Config parse_config(const std::vector<std::string>& args, const EnvLookup& env);
 
 /// The `--help` text.
 std::string help_text();
+
+/// Parses the arguments after `backup` (argv without argv[0] and "backup"); `--db` falls back
+/// to SMCSIM_DB and is checked as the server's is. Throws ConfigError.
+BackupConfig parse_backup_config(const std::vector<std::string>& args, const EnvLookup& env);
+
+/// The `backup --help` text.
+std::string backup_help_text();
 
 }  // namespace smcsim::server

@@ -13,6 +13,7 @@
 #include "config.hpp"
 #include "http/http_server.hpp"
 #include "log.hpp"
+#include "store/backup.hpp"
 
 namespace {
 
@@ -22,10 +23,46 @@ std::optional<std::string> env_lookup(const std::string& name) {
   return std::string(value);
 }
 
+// `smcsim backup ...`: 0 copied, 1 failed, 2 usage error.
+int run_backup(const std::vector<std::string>& args) {
+  using namespace smcsim::server;
+  BackupConfig config;
+  try {
+    config = parse_backup_config(args, env_lookup);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "smcsim: %s\n", e.what());
+    return 2;
+  }
+  if (config.show_help) {
+    std::fputs(backup_help_text().c_str(), stdout);
+    return 0;
+  }
+  try {
+    BackupOptions options;
+    options.force = config.force;
+    const BackupReport r = backup_database(config.db, config.dest, options);
+    char seconds[32];
+    std::snprintf(seconds, sizeof seconds, "%.3f", r.seconds);
+    // Restarts say the source was being written to while it was copied.
+    const std::string restarts =
+        r.restarts > 0 ? ", " + std::to_string(r.restarts) + " restarts" : "";
+    std::printf("smcsim backup: %s -> %s: %s pages, %s bytes, %s s%s, integrity_check ok\n",
+                config.db.c_str(), config.dest.c_str(), std::to_string(r.pages).c_str(),
+                std::to_string(r.bytes).c_str(), seconds, restarts.c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "smcsim backup: %s\n", e.what());
+    return 1;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace smcsim::server;
+  if (argc >= 2 && std::string(argv[1]) == "backup") {
+    return run_backup(std::vector<std::string>(argv + 2, argv + argc));
+  }
   Config config;
   try {
     config = parse_config(std::vector<std::string>(argv + 1, argv + argc), env_lookup);

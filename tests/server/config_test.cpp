@@ -92,13 +92,56 @@ TEST(Config, ADbUrlIsRefusedNotTakenAsAPath) {
   }
 }
 
+TEST(Config, BackupTakesDbForceAndOneDestination) {
+  const BackupConfig c = parse_backup_config({"--db", "/srv/live.db", "--force", "/b/copy.db"},
+                                             env_of({}));
+  EXPECT_EQ(c.db, "/srv/live.db");
+  EXPECT_EQ(c.dest, "/b/copy.db");
+  EXPECT_TRUE(c.force);
+  const BackupConfig d = parse_backup_config({"copy.db"}, env_of({{"SMCSIM_DB", "/e.db"}}));
+  EXPECT_EQ(d.db, "/e.db");
+  EXPECT_EQ(d.dest, "copy.db");
+  EXPECT_FALSE(d.force);
+  EXPECT_EQ(parse_backup_config({"--db=x.db", "--", "-odd.db"}, env_of({})).dest, "-odd.db");
+  EXPECT_EQ(parse_backup_config({"copy.db"}, env_of({})).db, "./data/smcsim.db");
+  EXPECT_TRUE(parse_backup_config({"--help"}, env_of({})).show_help);
+}
+
+TEST(Config, BackupUsageErrorsSayWhatIsWrong) {
+  using ::testing::HasSubstr;
+  const auto error = [](const std::vector<std::string>& args,
+                        std::map<std::string, std::string> vars = {}) -> std::string {
+    try {
+      parse_backup_config(args, env_of(std::move(vars)));
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_THAT(error({}), HasSubstr("missing DEST"));
+  EXPECT_THAT(error({"--db", "x.db"}), HasSubstr("missing DEST"));
+  EXPECT_THAT(error({"a.db", "b.db"}), HasSubstr("one DEST expected"));
+  EXPECT_THAT(error({"--db"}), HasSubstr("--db: missing value"));
+  EXPECT_THAT(error({"--bogus", "a.db"}), HasSubstr("unknown argument '--bogus'"));
+  EXPECT_THAT(error({"--db", "postgresql://h/db", "a.db"}), HasSubstr("URLs are not supported"));
+  EXPECT_THAT(error({"a.db"}, {{"SMCSIM_DB", "sqlite://x"}}), HasSubstr("SMCSIM_DB"));
+  // The subcommand goes first; after server flags it is an error that says so.
+  EXPECT_THAT(config_error({"--db", "x.db", "backup"}), HasSubstr("must be the first argument"));
+}
+
 TEST(Config, HelpListsEveryFlagAndVariable) {
   const std::string help = help_text();
   for (const char* word :
        {"--host", "--port", "--db", "--workers", "--queue-limit", "--max-body", "--token",
         "--max-db-mb", "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT", "SMCSIM_DB", "SMCSIM_WORKERS",
-        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN", "SMCSIM_MAX_DB_MB"}) {
+        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN", "SMCSIM_MAX_DB_MB",
+        "smcsim backup"}) {
     EXPECT_NE(help.find(word), std::string::npos) << word;
+  }
+  const std::string backup = backup_help_text();
+  for (const char* word : {"Usage: smcsim backup", "--db PATH", "--force", "SMCSIM_DB", "DEST",
+                           "integrity_check", "Exit status"}) {
+    EXPECT_NE(backup.find(word), std::string::npos) << word;
   }
 }
 
