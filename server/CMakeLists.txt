@@ -57,6 +57,7 @@ add_library(smcsim_service STATIC
   jobs/path_key.cpp
   log.cpp
   metrics.cpp
+  store/backup.cpp
   store/checkpointer.cpp
   store/job_store.cpp
   store/sqlite.cpp

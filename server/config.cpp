@@ -1,5 +1,6 @@
 #include "config.hpp"
 
+#include <cctype>
 #include <charconv>
 #include <limits>
 
@@ -18,7 +19,7 @@ constexpr Option kOptions[] = {
     {"--host", "SMCSIM_HOST", "ADDR", "address to listen on (default 127.0.0.1)"},
     {"--port", "SMCSIM_PORT", "N", "TCP port, 0 for any free one (default 8080)"},
     {"--db", "SMCSIM_DB", "PATH",
-     "SQLite database file, created if missing (default ./data/smcsim.db)"},
+     "SQLite database file, created if missing (default ./data/smcsim.db); not a URL"},
     {"--workers", "SMCSIM_WORKERS", "N", "simulation worker threads (nice 10), 1..64 (default 2)"},
     {"--queue-limit", "SMCSIM_QUEUE_LIMIT", "N",
      "queued jobs before POST answers 503 (default 1000)"},
@@ -47,6 +48,31 @@ long long parse_integer(const std::string& name, const std::string& text, long l
   return value;
 }
 
+// `scheme://...` (RFC 3986 scheme): a connection URL, which would otherwise be taken as a
+// relative path and create a directory named after the scheme.
+bool is_url(const std::string& value) {
+  const auto sep = value.find("://");
+  if (sep == std::string::npos || sep == 0) return false;
+  if (!std::isalpha(static_cast<unsigned char>(value[0]))) return false;
+  for (std::size_t i = 1; i < sep; ++i) {
+    const auto c = static_cast<unsigned char>(value[i]);
+    if (!std::isalnum(c) && c != '+' && c != '-' && c != '.') return false;
+  }
+  return true;
+}
+
+std::string check_db_path(const std::string& name, const std::string& value) {
+  if (value.empty()) throw ConfigError(name + ": must not be empty");
+  if (is_url(value)) {
+    // Only the scheme is echoed: the rest of a connection URL may hold a password.
+    throw ConfigError(name + ": URLs are not supported yet (got a " +
+                      value.substr(0, value.find("://")) +
+                      ":// URL; PostgreSQL support is planned); give the path of a SQLite "
+                      "database file, e.g. ./data/smcsim.db");
+  }
+  return value;
+}
+
 void apply(Config& config, const std::string& flag, const std::string& name,
            const std::string& value) {
   if (flag == "--host") {
@@ -55,8 +81,7 @@ void apply(Config& config, const std::string& flag, const std::string& name,
   } else if (flag == "--port") {
     config.port = static_cast<int>(parse_integer(name, value, 0, 65535));
   } else if (flag == "--db") {
-    if (value.empty()) throw ConfigError(name + ": must not be empty");
-    config.db = value;
+    config.db = check_db_path(name, value);
   } else if (flag == "--workers") {
     config.workers = static_cast<int>(parse_integer(name, value, 1, 64));
   } else if (flag == "--queue-limit") {
@@ -114,6 +139,9 @@ Config parse_config(const std::vector<std::string>& args, const EnvLookup& env) 
         break;
       }
     }
+    if (!known && arg == "backup") {
+      throw ConfigError("'backup' must be the first argument: smcsim backup [--db PATH] DEST");
+    }
     if (!known) throw ConfigError("unknown argument '" + arg + "' (see --help)");
   }
   return config;
@@ -122,7 +150,8 @@ Config parse_config(const std::vector<std::string>& args, const EnvLookup& env) 
 std::string help_text() {
   std::string text =
       "Usage: smcsim [OPTIONS]\n"
-      "       smcsim --healthcheck URL\n\n"
+      "       smcsim --healthcheck URL\n"
+      "       smcsim backup [--db PATH] [--force] DEST   (see smcsim backup --help)\n\n"
       "Sliding-mode control simulation server for a planar two-link arm. Jobs are POSTed to\n"
       "/v1/jobs and parameter sweeps to /v1/sweeps; both run on a pool of worker threads and\n"
       "are stored in SQLite.\n\n"
@@ -135,8 +164,63 @@ std::string help_text() {
   text +=
       "  --healthcheck URL       GET URL (e.g. http://127.0.0.1:8080/healthz), exit 0 on 2xx\n"
       "  -h, --help              show this help and exit\n"
-      "  --version               print the version and exit\n";
+      "  --version               print the version and exit\n\n"
+      "Subcommands:\n"
+      "  backup DEST             copy the database to DEST while the server runs\n";
   return text;
+}
+
+BackupConfig parse_backup_config(const std::vector<std::string>& args, const EnvLookup& env) {
+  BackupConfig config;
+  if (const auto value = env("SMCSIM_DB")) config.db = check_db_path("SMCSIM_DB", *value);
+  std::vector<std::string> positional;
+  bool options_done = false;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (options_done || arg.empty() || arg[0] != '-' || arg == "-") {
+      positional.push_back(arg);
+    } else if (arg == "--") {
+      options_done = true;
+    } else if (arg == "-h" || arg == "--help") {
+      config.show_help = true;
+    } else if (arg == "--force") {
+      config.force = true;
+    } else if (arg == "--db") {
+      if (i + 1 >= args.size()) throw ConfigError("--db: missing value");
+      config.db = check_db_path("--db", args[++i]);
+    } else if (arg.rfind("--db=", 0) == 0) {
+      config.db = check_db_path("--db", arg.substr(5));
+    } else {
+      throw ConfigError("backup: unknown argument '" + arg + "' (see smcsim backup --help)");
+    }
+  }
+  if (config.show_help) return config;
+  if (positional.empty()) {
+    throw ConfigError("backup: missing DEST, the file to write (see smcsim backup --help)");
+  }
+  if (positional.size() > 1) {
+    throw ConfigError("backup: one DEST expected, got '" + positional[0] + "' and '" +
+                      positional[1] + "'");
+  }
+  if (positional[0].empty()) throw ConfigError("backup: DEST must not be empty");
+  config.dest = positional[0];
+  return config;
+}
+
+std::string backup_help_text() {
+  return "Usage: smcsim backup [--db PATH] [--force] DEST\n\n"
+         "Copies the SQLite database PATH to the file DEST with SQLite's online backup API.\n"
+         "Safe while a server is running on PATH: it keeps serving and writing meanwhile.\n"
+         "The copy is written to DEST.tmp-XXXXXX in DEST's directory, must pass\n"
+         "PRAGMA integrity_check, is fsynced and then renamed over DEST, so DEST is never\n"
+         "left half-written. Start a server on it with smcsim --db DEST.\n\n"
+         "Options:\n"
+         "  --db PATH    the database to copy (default ./data/smcsim.db) [SMCSIM_DB]\n"
+         "  --force      replace DEST if it exists (refused otherwise)\n"
+         "  -h, --help   show this help and exit\n\n"
+         "Prints one line: pages, bytes and seconds. Exit status: 0 copied, 1 failed (the\n"
+         "message says why: PATH missing or not a database, DEST exists or is open, the\n"
+         "check failed, ...), 2 usage error.\n";
 }
 
 }  // namespace smcsim::server

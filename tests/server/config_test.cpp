@@ -1,5 +1,6 @@
 #include "config.hpp"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <map>
@@ -54,13 +55,93 @@ TEST(Config, MaxDbMbIsAnIntegerOfMebibytes) {
   EXPECT_THROW(parse_config({"--max-db-mb", "1.5"}, env_of({})), ConfigError);
 }
 
+// The ConfigError of parse_config, or "" when it parsed.
+std::string config_error(const std::vector<std::string>& args,
+                         std::map<std::string, std::string> vars = {}) {
+  try {
+    parse_config(args, env_of(std::move(vars)));
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, ADbUrlIsRefusedNotTakenAsAPath) {
+  using ::testing::HasSubstr;
+  using ::testing::Not;
+  for (const std::string url :
+       {"postgresql://u@h/db", "postgres://u:secret@h:5432/db", "file://x", "sqlite://x",
+        "sqlite:///abs/path.db", "mysql+pymysql://h/db", "s3://bucket/key"}) {
+    for (const bool from_env : {false, true}) {
+      const std::string message = from_env ? config_error({}, {{"SMCSIM_DB", url}})
+                                           : config_error({"--db", url});
+      SCOPED_TRACE(url);
+      EXPECT_THAT(message, HasSubstr(from_env ? "SMCSIM_DB" : "--db"));
+      EXPECT_THAT(message, HasSubstr("URLs are not supported yet"));
+      EXPECT_THAT(message, HasSubstr("PostgreSQL support is planned"));
+      EXPECT_THAT(message, HasSubstr("path of a SQLite database file"));
+      // The rest of a URL may hold a password: only the scheme is echoed.
+      EXPECT_THAT(message, Not(HasSubstr("secret")));
+    }
+  }
+  EXPECT_THAT(config_error({"--db=postgresql://u@h/db"}), HasSubstr("postgresql:// URL"));
+  // Paths that merely contain a colon or "://" later on are still paths.
+  for (const std::string path : {"data/smcsim.db", "./a:b.db", "/tmp/x://y.db", "file:x.db",
+                                 "://x", "1http://x"}) {
+    EXPECT_EQ(parse_config({"--db", path}, env_of({})).db, path);
+  }
+}
+
+TEST(Config, BackupTakesDbForceAndOneDestination) {
+  const BackupConfig c = parse_backup_config({"--db", "/srv/live.db", "--force", "/b/copy.db"},
+                                             env_of({}));
+  EXPECT_EQ(c.db, "/srv/live.db");
+  EXPECT_EQ(c.dest, "/b/copy.db");
+  EXPECT_TRUE(c.force);
+  const BackupConfig d = parse_backup_config({"copy.db"}, env_of({{"SMCSIM_DB", "/e.db"}}));
+  EXPECT_EQ(d.db, "/e.db");
+  EXPECT_EQ(d.dest, "copy.db");
+  EXPECT_FALSE(d.force);
+  EXPECT_EQ(parse_backup_config({"--db=x.db", "--", "-odd.db"}, env_of({})).dest, "-odd.db");
+  EXPECT_EQ(parse_backup_config({"copy.db"}, env_of({})).db, "./data/smcsim.db");
+  EXPECT_TRUE(parse_backup_config({"--help"}, env_of({})).show_help);
+}
+
+TEST(Config, BackupUsageErrorsSayWhatIsWrong) {
+  using ::testing::HasSubstr;
+  const auto error = [](const std::vector<std::string>& args,
+                        std::map<std::string, std::string> vars = {}) -> std::string {
+    try {
+      parse_backup_config(args, env_of(std::move(vars)));
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_THAT(error({}), HasSubstr("missing DEST"));
+  EXPECT_THAT(error({"--db", "x.db"}), HasSubstr("missing DEST"));
+  EXPECT_THAT(error({"a.db", "b.db"}), HasSubstr("one DEST expected"));
+  EXPECT_THAT(error({"--db"}), HasSubstr("--db: missing value"));
+  EXPECT_THAT(error({"--bogus", "a.db"}), HasSubstr("unknown argument '--bogus'"));
+  EXPECT_THAT(error({"--db", "postgresql://h/db", "a.db"}), HasSubstr("URLs are not supported"));
+  EXPECT_THAT(error({"a.db"}, {{"SMCSIM_DB", "sqlite://x"}}), HasSubstr("SMCSIM_DB"));
+  // The subcommand goes first; after server flags it is an error that says so.
+  EXPECT_THAT(config_error({"--db", "x.db", "backup"}), HasSubstr("must be the first argument"));
+}
+
 TEST(Config, HelpListsEveryFlagAndVariable) {
   const std::string help = help_text();
   for (const char* word :
        {"--host", "--port", "--db", "--workers", "--queue-limit", "--max-body", "--token",
         "--max-db-mb", "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT", "SMCSIM_DB", "SMCSIM_WORKERS",
-        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN", "SMCSIM_MAX_DB_MB"}) {
+        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN", "SMCSIM_MAX_DB_MB",
+        "smcsim backup"}) {
     EXPECT_NE(help.find(word), std::string::npos) << word;
+  }
+  const std::string backup = backup_help_text();
+  for (const char* word : {"Usage: smcsim backup", "--db PATH", "--force", "SMCSIM_DB", "DEST",
+                           "integrity_check", "Exit status"}) {
+    EXPECT_NE(backup.find(word), std::string::npos) << word;
   }
 }
 
