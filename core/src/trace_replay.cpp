@@ -5,6 +5,7 @@
 #include "instant.hpp"
 #include "smcsim/arm.hpp"
 #include "smcsim/kinematics.hpp"
+#include "smcsim/trig.hpp"
 
 namespace smcsim {
 
@@ -44,8 +45,14 @@ Eigen::Vector2d TraceReplay::predict_dq(const Sample& previous, double dt) const
   const Eigen::Vector2d dq(at(Channel::kDq1), at(Channel::kDq2));
   const Eigen::Vector2d tau = Eigen::Vector2d(at(Channel::kTau1), at(Channel::kTau2)) +
                               disturbance_torque(scenario_.disturbance, at(Channel::kT));
-  const Eigen::Vector2d a1 = forward_dynamics(plant_, q, dq, tau);
-  const Eigen::Vector2d a2 = forward_dynamics(plant_, q + dt * dq, dq + dt * a1, tau);
+  // The inline dynamics with our own sin_cos: the out-of-line forward_dynamics was 13 % of
+  // storing a paper job. Freezing the elbow's trig over the period would save one sin_cos but
+  // cost 9 kB of the paper trace's 63 kB.
+  const SinCos start = sin_cos(q[1]);
+  const SinCos end = sin_cos(q[1] + dt * dq[1]);
+  const Eigen::Vector2d a1 = forward_dynamics(plant_, ElbowTrig{start.cos, start.sin}, dq, tau);
+  const Eigen::Vector2d a2 =
+      forward_dynamics(plant_, ElbowTrig{end.cos, end.sin}, dq + dt * a1, tau);
   return dq + 0.5 * dt * (a1 + a2);
 }
 

@@ -122,4 +122,36 @@ void BM_StoreJobWithTrace(benchmark::State& state) {
 }
 BENCHMARK(BM_StoreJobWithTrace)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The codec alone on the paper trace: encoding as the runner does (shared path), and decoding
+// it back (replay without a path, as a download does).
+void BM_EncodeTrace(benchmark::State& state) {
+  const smcsim::Scenario scenario;
+  const smcsim::Result result = smcsim::simulate(scenario);
+  const smcsim::DesiredPath path = smcsim::precompute_desired_path(scenario);
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    const EncodedTrace e = encode_trace(result.trace, &scenario, &path);
+    bytes = e.bytes();
+    benchmark::DoNotOptimize(e.blocks.data());
+  }
+  state.counters["stored_bytes"] = static_cast<double>(bytes);
+  state.counters["raw_bytes"] = static_cast<double>(result.trace.size() * 17 * sizeof(double));
+}
+BENCHMARK(BM_EncodeTrace)->Unit(benchmark::kMicrosecond);
+
+void BM_DecodeTrace(benchmark::State& state) {
+  const smcsim::Scenario scenario;
+  const smcsim::Result result = smcsim::simulate(scenario);
+  const EncodedTrace e = encode_trace(result.trace, &scenario);
+  // Block by block into one reused buffer, as a download streams it.
+  std::vector<smcsim::Sample> block;
+  for (auto _ : state) {
+    TraceDecoder decoder(e.header, &scenario);
+    for (const std::string& b : e.blocks) decoder.next_block(b, block);
+    benchmark::DoNotOptimize(block.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(result.trace.size()));
+}
+BENCHMARK(BM_DecodeTrace)->Unit(benchmark::kMicrosecond);
+
 }  // namespace
