@@ -183,6 +183,9 @@ class JobStore {
   // transaction and does not block the writer.
   std::mutex mutex_;
   Database db_;
+  // The writer's statements on a sweep point's path (claim, finish), prepared once; under
+  // mutex_. Declared after db_ so they are finalized before it closes.
+  StatementCache statements_{db_};
   std::mutex read_mutex_;
   Database read_db_;
   // Last: stops its thread before the connections close.

@@ -109,6 +109,12 @@ bool Statement::step() {
   fail(db_, "step");
 }
 
+StatementCache::Lease StatementCache::get(const char* sql) {
+  std::unique_ptr<Statement>& s = statements_[sql];
+  if (!s) s = std::make_unique<Statement>(db_, sql);
+  return Lease(*s);
+}
+
 void Statement::reset() {
   sqlite3_reset(stmt_);
   sqlite3_clear_bindings(stmt_);

@@ -1,6 +1,8 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <unordered_map>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -73,6 +75,35 @@ class Statement {
  private:
   sqlite3* db_;
   sqlite3_stmt* stmt_ = nullptr;
+};
+
+/// Prepared statements of one connection kept for reuse, keyed by the address of their SQL (a
+/// string literal): preparing costs more than running the short statements a sweep point's
+/// claim and finish need. Guarded like its connection (not thread-safe).
+class StatementCache {
+ public:
+  explicit StatementCache(const Database& db) : db_(db) {}
+
+  /// A statement borrowed from the cache, reset (bindings cleared, locks released) when the
+  /// lease ends, so a cached statement never holds a transaction open between uses.
+  class Lease {
+   public:
+    explicit Lease(Statement& s) : s_(s) {}
+    ~Lease() { s_.reset(); }
+    Lease(const Lease&) = delete;
+    Lease& operator=(const Lease&) = delete;
+    Statement* operator->() const { return &s_; }
+    Statement& operator*() const { return s_; }
+
+   private:
+    Statement& s_;
+  };
+
+  Lease get(const char* sql);
+
+ private:
+  const Database& db_;
+  std::unordered_map<const char*, std::unique_ptr<Statement>> statements_;
 };
 
 /// BEGIN IMMEDIATE ... COMMIT, rolled back if not committed.

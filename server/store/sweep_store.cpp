@@ -127,22 +127,30 @@ std::vector<SweepRecord> JobStore::list_sweeps(int limit, std::optional<std::int
 std::optional<PointRecord> JobStore::claim_point(const std::string& sweep_id,
                                                  const std::string& started_at) {
   std::lock_guard lock(mutex_);
-  Transaction tx(db_);
-  Statement s(db_,
-              std::string("SELECT ") + kPointColumns +
-                  " FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq"
-                  " WHERE w.id = ? AND w.status IN ('queued', 'running') AND p.status = 'queued'"
-                  " ORDER BY p.n LIMIT 1");
-  s.bind(1, sweep_id);
-  if (!s.step()) return std::nullopt;
-  PointRecord point = read_point(s);
-  const std::int64_t seq = *sweep_seq(db_, sweep_id);
-  Statement claim(db_, "UPDATE sweep_points SET status = 'running' WHERE sweep_seq = ? AND n = ?");
-  claim.bind(1, seq).bind(2, point.n);
-  claim.step();
-  mark_started(db_, seq, started_at);
-  tx.commit();
-  point.status = kRunning;
+  // One statement, so one implicit transaction and no BEGIN/COMMIT pair: a sweep runs this
+  // and finish_point once a point, and every prepare and commit saved is a few per cent of a
+  // point (BM_SweepPoints).
+  static constexpr const char* kClaim =
+      "UPDATE sweep_points SET status = 'running' "
+      "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?1 AND status IN ('queued', 'running')) "
+      "AND n = (SELECT p.n FROM sweep_points p WHERE p.sweep_seq = "
+      "(SELECT seq FROM sweeps WHERE id = ?1) AND p.status = 'queued' ORDER BY p.n LIMIT 1) "
+      "RETURNING n, vals, status, metrics, error, samples";
+  std::optional<PointRecord> point;
+  {
+    StatementCache::Lease s = statements_.get(kClaim);
+    s->bind(1, sweep_id);
+    if (!s->step()) return std::nullopt;
+    point = read_point(*s);
+    while (s->step()) {
+    }
+  }
+  // A no-op once the sweep runs: the first claim marks it.
+  static constexpr const char* kStart =
+      "UPDATE sweeps SET status = 'running', started_at = ? WHERE id = ? AND status = 'queued'";
+  StatementCache::Lease start = statements_.get(kStart);
+  start->bind(1, started_at).bind(2, sweep_id);
+  start->step();
   return point;
 }
 
@@ -175,12 +183,13 @@ void JobStore::finish_point(const std::string& sweep_id, std::int64_t n, const s
                             const std::optional<std::string>& error,
                             const std::optional<std::string>& samples) {
   std::lock_guard lock(mutex_);
-  Statement s(db_,
-              "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ? "
-              "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ?");
-  s.bind(1, status).bind_optional(2, metrics).bind_optional(3, error).bind_optional(4, samples);
-  s.bind(5, sweep_id).bind(6, n);
-  s.step();
+  static constexpr const char* kFinish =
+      "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ? "
+      "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ?";
+  StatementCache::Lease s = statements_.get(kFinish);
+  s->bind(1, status).bind_optional(2, metrics).bind_optional(3, error).bind_optional(4, samples);
+  s->bind(5, sweep_id).bind(6, n);
+  s->step();
 }
 
 void JobStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
