@@ -5,6 +5,11 @@ one must be a 503 with Retry-After. A benchmark, not a test (run it against a Re
 
     build/release/server/smcsim --port 8080 --db /tmp/burst.db &
     tests/load/burst.py http://127.0.0.1:8080
+
+Sustained throughput (issue 15: jobs run and stored with their traces, jobs/s from the first
+post until the queue is empty): start the server with --queue-limit 100000 and give a total,
+
+    tests/load/burst.py http://127.0.0.1:8080 20000
 """
 import http.client
 import json
@@ -13,11 +18,14 @@ import threading
 import time
 import urllib.parse
 
-TOTAL, CLIENTS, WATCH_SECONDS = 5000, 8, 60
+TOTAL, CLIENTS, WATCH_SECONDS = 5000, 8, 120
 
 
 def main() -> int:
+    global TOTAL
     url = urllib.parse.urlparse(sys.argv[1] if len(sys.argv) > 1 else "http://127.0.0.1:8080")
+    if len(sys.argv) > 2:
+        TOTAL = int(sys.argv[2])
     lock = threading.Lock()
     counts, accepted, bad_503 = {}, [], 0
     remaining = [TOTAL]
