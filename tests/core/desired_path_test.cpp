@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "controller_params.hpp"
+#include "scenarios.hpp"
 #include "smcsim/errors.hpp"
 #include "smcsim/simulator.hpp"
 
@@ -57,14 +58,7 @@ TEST_P(SharedPathRun, IsBitIdenticalOnThePaperCircle) {
 }
 
 TEST_P(SharedPathRun, IsBitIdenticalOnALineWithAPayloadAndADisturbance) {
-  Scenario s;
-  s.controller = GetParam();
-  s.trajectory = Line{};
-  s.payload = 0.5;
-  s.disturbance.constant = Eigen::Vector2d(2.0, -1.0);
-  s.disturbance.amplitude = Eigen::Vector2d(1.0, 1.0);
-  s.disturbance.frequency = 2.0;
-  expect_same_run(s);
+  expect_same_run(testing::disturbed_line(GetParam()));
 }
 
 TEST_P(SharedPathRun, IsBitIdenticalRecordingEveryThirdPeriodFromAnOffsetStart) {
@@ -84,9 +78,7 @@ TEST(DesiredPath, RunsAcrossTheAtan2WrapAndThroughDivergenceUnchanged) {
   Scenario across;
   across.trajectory = Circle{{-1.0, 0.2}, 0.5, 5.0, Elbow::kDown};
   expect_same_run(across);
-  Scenario diverging;
-  diverging.controller = ComputedTorque{{1e6, 1e6}, {1e4, 1e4}};
-  diverging.simulation.control_period = 0.01;  // as Simulator.DivergenceEndsTheRun...
+  const Scenario diverging = testing::diverging_scenario();
   ASSERT_EQ(simulate(diverging).outcome, Outcome::kDiverged);
   expect_same_run(diverging);
 }

@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "controller_params.hpp"
+#include "scenarios.hpp"
 #include "smcsim/desired_path.hpp"
 #include "smcsim/simulator.hpp"
 
@@ -51,13 +52,7 @@ TEST_P(Replay, RecomputesEveryChannelOfThePaperCircleBitForBit) {
 }
 
 TEST_P(Replay, RecomputesALineWithPayloadDisturbanceTorqueLimitAndOffsetStart) {
-  Scenario s;
-  s.controller = GetParam();
-  s.trajectory = Line{};
-  s.payload = 0.5;
-  s.disturbance.constant = Eigen::Vector2d(2.0, -1.0);
-  s.disturbance.amplitude = Eigen::Vector2d(1.0, 1.0);
-  s.disturbance.frequency = 2.0;
+  Scenario s = testing::disturbed_line(GetParam());
   s.torque_limit = Eigen::Vector2d(40.0, 20.0);
   s.simulation.q0 = Eigen::Vector2d(0.3, 0.7);
   EXPECT_TRUE(replay_mismatches(s, simulate(s).trace).empty());
@@ -89,9 +84,7 @@ INSTANTIATE_TEST_SUITE_P(Controllers, Replay, testing::kAllControllers,
                          testing::controller_name);
 
 TEST(Replay, RecomputesARunThatDivergedAndOneAcrossTheAtan2Wrap) {
-  Scenario diverging;
-  diverging.controller = ComputedTorque{{1e6, 1e6}, {1e4, 1e4}};
-  diverging.simulation.control_period = 0.01;
+  const Scenario diverging = testing::diverging_scenario();
   const Result r = simulate(diverging);
   ASSERT_EQ(r.outcome, Outcome::kDiverged);
   ASSERT_GT(r.trace.size(), 0u);

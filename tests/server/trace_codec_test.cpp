@@ -7,6 +7,7 @@
 #include <string>
 
 #include "controller_params.hpp"
+#include "scenarios.hpp"
 #include "jobs/job_spec.hpp"
 #include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
@@ -87,9 +88,7 @@ INSTANTIATE_TEST_SUITE_P(Controllers, TraceCodecLaws, testing::kAllControllers,
                          testing::controller_name);
 
 TEST(TraceCodec, RoundTripsADivergedRunAndAnEmptyTrace) {
-  Scenario diverging;
-  diverging.controller = ComputedTorque{{1e6, 1e6}, {1e4, 1e4}};
-  diverging.simulation.control_period = 0.01;
+  const Scenario diverging = testing::diverging_scenario();
   const Result r = simulate(diverging);
   ASSERT_EQ(r.outcome, Outcome::kDiverged);
   expect_round_trip(diverging, r.trace);
