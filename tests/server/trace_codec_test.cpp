@@ -9,6 +9,8 @@
 #include "controller_params.hpp"
 #include "scenarios.hpp"
 #include "jobs/job_spec.hpp"
+#include "store/job_store.hpp"
+#include "temp_dir.hpp"
 #include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
 #include "smcsim/simulator.hpp"
@@ -97,7 +99,9 @@ TEST(TraceCodec, RoundTripsADivergedRunAndAnEmptyTrace) {
   EXPECT_TRUE(decode_trace(empty.header, empty.blocks, &diverging).empty());
 }
 
-TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpus) {
+TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpusThroughTheStore) {
+  testing::TempDir dir;
+  JobStore store(dir.file("corpus.db"));
   std::ifstream in(SMCSIM_SCHEMA_CORPUS);
   ASSERT_TRUE(in);
   const nlohmann::json corpus = nlohmann::json::parse(in);
@@ -119,6 +123,19 @@ TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpus) {
       continue;
     }
     expect_round_trip(spec.scenario, r.trace);
+    // And through the database, as the runner stores it and a download reads it.
+    const std::string id = "job" + std::to_string(jobs);
+    store.insert(id, std::nullopt, "{}", std::nullopt, "c");
+    store.claim(id, "s");
+    const EncodedTrace encoded = encode_trace(r.trace, &spec.scenario);
+    store.finish(id, JobOutcome{kSucceeded, "f", "{}", "{}", std::nullopt, &encoded});
+    const std::optional<TraceInfo> info = store.trace_info(id);
+    ASSERT_TRUE(info);
+    std::vector<std::string> blocks;
+    for (std::int64_t b = 0; b < info->header.blocks(); ++b) {
+      blocks.push_back(store.trace_block(info->job_seq, b).value());
+    }
+    EXPECT_TRUE(decode_trace(info->header, blocks, &spec.scenario) == r.trace);
     ++jobs;
   }
   EXPECT_GT(jobs, 10);
