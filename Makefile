@@ -18,7 +18,7 @@ WORKERS ?= 2
 JOBS    ?= $(shell nproc 2>/dev/null || echo 2)
 BENCH_ARGS ?=
 FUZZ_SECONDS ?= 60
-FUZZ_TARGETS := job_spec sweep_spec query
+FUZZ_TARGETS := job_spec sweep_spec query trace_decode
 
 BUILD_PACKAGES := cmake g++ make ninja-build pkg-config \
                   libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev libpagmo-dev \

@@ -18,6 +18,7 @@ constexpr std::size_t kHeaderBytes = 4 + 1 + 1 + 2 + 8 + 8 + 4 + 8;
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ULL;
 constexpr std::uint64_t kFnvPrime = 0x100000001b3ULL;
 constexpr std::uint32_t kAllChannels = (1U << kChannelCount) - 1;
+constexpr std::int64_t kMaxBlockSamples = 65536;
 
 constexpr std::size_t index(Channel c) { return static_cast<std::size_t>(c); }
 constexpr std::uint32_t bit(Channel c) { return 1U << index(c); }
@@ -134,7 +135,8 @@ TraceHeader TraceHeader::parse(std::string_view bytes) {
   h.block_samples = static_cast<std::int64_t>(get(bytes, 16, 8));
   h.stored = static_cast<std::uint32_t>(get(bytes, 24, 4));
   h.checksum = get(bytes, 28, 8);
-  if (h.samples < 0 || h.block_samples < 1 || h.block_samples > (1 << 24) ||
+  // Bounded so that a damaged header cannot make a decoder allocate more than a few MB a block.
+  if (h.samples < 0 || h.block_samples < 1 || h.block_samples > kMaxBlockSamples ||
       (h.stored & ~kAllChannels) != 0 || (!h.replayed && h.stored != kAllChannels) ||
       (h.replayed && (h.stored & kStateChannels) != kStateChannels)) {
     throw TraceCorrupt("inconsistent stored trace header");
@@ -236,9 +238,11 @@ void TraceDecoder::next_block(std::string_view data, std::vector<Sample>& out) {
   const auto m = static_cast<std::size_t>(std::min(header_.block_samples, header_.samples - first));
   const std::vector<std::size_t> channels = stored_channels(header_.stored);
   const std::size_t expected = channels.size() * 8 * m;
-  buffer_.resize(expected);
   const unsigned long long content = ZSTD_getFrameContentSize(data.data(), data.size());
-  if (content != expected) throw TraceCorrupt("trace block " + std::to_string(block_) + " has the wrong size");
+  if (content != expected) {
+    throw TraceCorrupt("trace block " + std::to_string(block_) + " has the wrong size");
+  }
+  buffer_.resize(expected);
   const std::size_t size =
       ZSTD_decompressDCtx(decompressor(), buffer_.data(), expected, data.data(), data.size());
   if (ZSTD_isError(size) || size != expected) {

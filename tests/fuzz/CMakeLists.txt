@@ -3,7 +3,7 @@
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "SMCSIM_BUILD_FUZZERS needs clang (CMAKE_CXX_COMPILER=clang++)")
 endif()
-foreach(name job_spec sweep_spec query)
+foreach(name job_spec sweep_spec query trace_decode)
   add_executable(fuzz_${name} fuzz_${name}.cpp)
   target_link_libraries(fuzz_${name} PRIVATE smcsim::service)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
