@@ -87,12 +87,16 @@ namespace {
 
 // Issue 7's end-to-end target needs storage well under the 2.75 ms a paper job simulates:
 // one job's insert, claim and finish with its 5001-sample trace (17 BLOBs, 680 kB).
-// Issue 15: encoding (the codec's replay with the shared desired path, as the runner does) and
-// the write transaction, what a worker spends storing a finished paper job.
+// The store's part of a finished paper job, as this benchmark always measured it: insert, claim
+// and the finish transaction with the trace. Since issue 15 the trace arrives encoded (the
+// worker encodes it before the call, outside the store's lock): BM_EncodeTrace is that part,
+// and BM_StoreJobWithTrace/encode the two together.
 void BM_StoreJobWithTrace(benchmark::State& state) {
+  const bool encode_each = state.range(0) != 0;
   const smcsim::Scenario scenario;
   const smcsim::Result result = smcsim::simulate(scenario);
   const smcsim::DesiredPath path = smcsim::precompute_desired_path(scenario);
+  const EncodedTrace once = encode_trace(result.trace, &scenario, &path);
   std::size_t stored_bytes = 0;
   char pattern[] = "/tmp/smcsim_bench_XXXXXX";
   const std::string dir = mkdtemp(pattern);
@@ -108,9 +112,11 @@ void BM_StoreJobWithTrace(benchmark::State& state) {
       outcome.status = kSucceeded;
       outcome.finished_at = now_rfc3339();
       outcome.metrics = "{}";
-      const EncodedTrace encoded = encode_trace(result.trace, &scenario, &path);
-      stored_bytes = encoded.bytes();
-      outcome.trace = &encoded;
+      EncodedTrace encoded;
+      if (encode_each) encoded = encode_trace(result.trace, &scenario, &path);
+      const EncodedTrace& stored = encode_each ? encoded : once;
+      stored_bytes = stored.bytes();
+      outcome.trace = &stored;
       store.finish(id, outcome);
     }
     state.counters["stored_bytes"] = static_cast<double>(stored_bytes);
@@ -120,7 +126,12 @@ void BM_StoreJobWithTrace(benchmark::State& state) {
   }
   std::filesystem::remove_all(dir);
 }
-BENCHMARK(BM_StoreJobWithTrace)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_StoreJobWithTrace)
+    ->ArgName("encode")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // The codec alone on the paper trace: encoding as the runner does (shared path), and decoding
 // it back (replay without a path, as a download does).
