@@ -18,9 +18,14 @@ namespace smcsim::server {
 struct App::State {
   explicit State(const Config& c)
       : config(c),
-        store(prepare(c.db), c.max_db_mb << 20),
+        store(prepare(c.db), c.max_db_mb << 20, retention_bytes(c)),
         runner(store, metrics, bounds, c.workers),
         services{config, store, runner, metrics, bounds, responses, draining} {}
+
+  static std::optional<std::int64_t> retention_bytes(const Config& c) {
+    if (!c.trace_retention_mb) return std::nullopt;
+    return static_cast<std::int64_t>(*c.trace_retention_mb << 20);
+  }
 
   static const std::string& prepare(const std::string& db) {
     const std::filesystem::path path(db);

@@ -34,6 +34,10 @@ constexpr Option kOptions[] = {
      "require 'Authorization: Bearer TOKEN' on mutating requests"},
     {"--max-db-mb", "SMCSIM_MAX_DB_MB", "MIB",
      "cap the database at MIB MiB; writes beyond it fail with 507 (default 0: no cap)"},
+    {"--trace-retention", "SMCSIM_TRACE_RETENTION", "MIB|off",
+     "keep finished jobs' traces in at most MIB MiB: past it the oldest are evicted (specs "
+     "and metrics stay) and simulated again when asked for; a full database evicts too "
+     "(default off)"},
 };
 
 long long parse_integer(const std::string& name, const std::string& text, long long lo,
@@ -96,6 +100,21 @@ void apply(Config& config, const std::string& flag, const std::string& name,
     config.token = value;
   } else if (flag == "--max-db-mb") {
     config.max_db_mb = static_cast<std::uint64_t>(parse_integer(name, value, 0, 1LL << 30));
+  } else if (flag == "--trace-retention") {
+    if (value == "off") {
+      config.trace_retention_mb.reset();
+      return;
+    }
+    // 0 is refused rather than read as "off" (as --max-db-mb's 0 is) or as "keep nothing":
+    // either reading would surprise someone.
+    long long mib = 0;
+    const char* end = value.data() + value.size();
+    const auto [ptr, ec] = std::from_chars(value.data(), end, mib);
+    if (ec != std::errc{} || ptr != end || mib < 1 || mib > (1LL << 30)) {
+      throw ConfigError(name + ": expected a size in MiB in [1, " + std::to_string(1LL << 30) +
+                        "] or off, got '" + value + "'");
+    }
+    config.trace_retention_mb = static_cast<std::uint64_t>(mib);
   }
 }
 

@@ -22,6 +22,9 @@ struct Config {
   std::size_t max_body = 1024 * 1024;          ///< bytes
   std::string token;                           ///< empty: no authentication
   std::uint64_t max_db_mb = 0;                 ///< database size cap, MiB; 0: none
+  /// --trace-retention: the traces held in full take at most this many MiB, the oldest jobs'
+  /// evicted past it (simulated again when asked for); nullopt: off, every trace kept.
+  std::optional<std::uint64_t> trace_retention_mb;
   std::optional<std::string> healthcheck_url;  ///< --healthcheck URL: probe and exit
   bool show_help = false;
   bool show_version = false;

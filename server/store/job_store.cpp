@@ -4,6 +4,9 @@
 #include <array>
 #include <cstring>
 #include <span>
+#include <utility>
+
+#include "log.hpp"
 
 namespace smcsim::server {
 namespace {
@@ -100,14 +103,18 @@ ALTER TABLE sweep_points ADD COLUMN samples TEXT;
     // Version 4: traces in the codec's blocks (store/trace_codec.hpp), a seventh of the bytes.
     // migrate() re-encodes every trace of trace_channels (self-contained: a migration does not
     // interpret job specs) and then drops that table. `software` is the version that simulated
-    // a job, NULL for jobs from before this column.
+    // a job, NULL for jobs from before this column. An evicted trace (--trace-retention) has
+    // no blocks left but keeps its header, whose checksum a re-simulation is checked against.
     R"sql(
 CREATE TABLE traces (
   job_seq  INTEGER PRIMARY KEY REFERENCES jobs (seq) ON DELETE CASCADE,
   header   BLOB NOT NULL,
   complete INTEGER NOT NULL,
-  bytes    INTEGER NOT NULL
+  bytes    INTEGER NOT NULL,
+  evicted  INTEGER NOT NULL DEFAULT 0
 );
+-- The traces still held in full, oldest first: what --trace-retention evicts next.
+CREATE INDEX traces_held ON traces (job_seq) WHERE evicted = 0;
 CREATE TABLE trace_blocks (
   job_seq INTEGER NOT NULL REFERENCES traces (job_seq) ON DELETE CASCADE,
   block   INTEGER NOT NULL,
@@ -118,6 +125,12 @@ ALTER TABLE jobs ADD COLUMN software TEXT;
 )sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
+// Traces evicted in one transaction at most: a large eviction (a retention lowered on a big
+// database) commits as it goes rather than holding the write lock throughout.
+constexpr std::int64_t kEvictBatch = 64;
+// What a full database frees beyond the bytes a write needs: the pages of a B-tree cell and
+// of the job row change too.
+constexpr std::int64_t kRoomSlack = 64 * 1024;
 static_assert(kMigrationCount == JobStore::kSchemaVersion);
 
 constexpr const char* kColumns =
@@ -195,11 +208,27 @@ void convert_schema3_traces(Database& db) {
 
 }  // namespace
 
-JobStore::JobStore(const std::string& path, std::uint64_t max_bytes)
-    : db_(path), read_db_(path), checkpointer_(path, db_) {
+JobStore::JobStore(const std::string& path, std::uint64_t max_bytes,
+                   std::optional<std::int64_t> trace_retention_bytes)
+    : db_(path), read_db_(path), retention_(trace_retention_bytes), checkpointer_(path, db_) {
   migrate();
   read_db_.exec("PRAGMA query_only = 1");
   db_.limit_size(max_bytes);
+  {
+    // The one SUM: from here on the total is kept as traces are stored, evicted and deleted.
+    std::lock_guard lock(mutex_);
+    Statement sum(db_, "SELECT COALESCE(SUM(bytes), 0) FROM traces WHERE evicted = 0");
+    sum.step();
+    retained_bytes_ = sum.column_int(0);
+  }
+  if (retention_) {
+    const std::int64_t n = evict_traces_over(*retention_);
+    if (n > 0) {
+      log_line("trace retention: evicted the traces of the " + std::to_string(n) +
+               " oldest jobs at open (" + std::to_string(retained_bytes_.load()) +
+               " bytes of traces held)");
+    }
+  }
 }
 
 void JobStore::migrate() {
@@ -239,6 +268,21 @@ JobRecord JobStore::insert(const std::string& id, const std::optional<std::strin
                            const std::optional<std::string>& idempotency_key,
                            const std::string& created_at) {
   std::lock_guard lock(mutex_);
+  try {
+    return insert_locked(id, name, spec, idempotency_key, created_at);
+  } catch (const StoreError& e) {
+    // The failed transaction has rolled back by now.
+    if (!e.full() || !make_room_locked(2 * static_cast<std::int64_t>(spec.size()) + kRoomSlack)) {
+      throw;
+    }
+  }
+  return insert_locked(id, name, spec, idempotency_key, created_at);
+}
+
+JobRecord JobStore::insert_locked(const std::string& id, const std::optional<std::string>& name,
+                                  const std::string& spec,
+                                  const std::optional<std::string>& idempotency_key,
+                                  const std::string& created_at) {
   Transaction tx(db_);
   if (idempotency_key) {
     Statement existing(db_,
@@ -324,6 +368,25 @@ void JobStore::requeue(const std::string& id) {
 
 void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
   std::lock_guard lock(mutex_);
+  try {
+    finish_locked(id, outcome);
+  } catch (const StoreError& e) {
+    const std::int64_t bytes = outcome.trace ? static_cast<std::int64_t>(outcome.trace->bytes()) : 0;
+    if (!e.full() || !make_room_locked(2 * bytes + kRoomSlack)) throw;
+    log_line("job " + id + ": the database is full; evicted the oldest traces to store it");
+    finish_locked(id, outcome);
+  }
+  if (retention_ && retained_bytes_ > *retention_) {
+    try {
+      evict_locked(*retention_);
+    } catch (const std::exception& e) {
+      // The job is stored; the next finish tries again.
+      log_line(std::string("trace retention: eviction failed: ") + e.what());
+    }
+  }
+}
+
+void JobStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
   Transaction tx(db_);
   Statement s(db_,
               "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
@@ -339,17 +402,89 @@ void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {
   }
-  if (outcome.trace) insert_trace(db_, seq, *outcome.trace, outcome.trace_complete);
+  std::int64_t added = 0;
+  if (outcome.trace) {
+    // A trace stored before for this job (none in practice: a job finishes once) is replaced.
+    Statement before(db_, "SELECT bytes FROM traces WHERE job_seq = ? AND evicted = 0");
+    before.bind(1, seq);
+    if (before.step()) added -= before.column_int(0);
+    insert_trace(db_, seq, *outcome.trace, outcome.trace_complete);
+    added += static_cast<std::int64_t>(outcome.trace->bytes());
+  }
   tx.commit();
+  retained_bytes_ += added;
+}
+
+std::int64_t JobStore::evict_traces_over(std::int64_t cap_bytes) {
+  std::lock_guard lock(mutex_);
+  return evict_locked(cap_bytes);
+}
+
+std::int64_t JobStore::evict_locked(std::int64_t target_bytes) {
+  std::int64_t total = 0;
+  while (retained_bytes_ > target_bytes) {
+    std::vector<std::pair<std::int64_t, std::int64_t>> oldest;  // job_seq, bytes
+    std::int64_t freed = 0;
+    std::int64_t evicted = 0;
+    {
+      Transaction tx(db_);
+      {
+        Statement pick(db_,
+                       "SELECT job_seq, bytes FROM traces WHERE evicted = 0 "
+                       "ORDER BY job_seq LIMIT ?");
+        pick.bind(1, kEvictBatch);
+        while (pick.step()) oldest.emplace_back(pick.column_int(0), pick.column_int(1));
+      }
+      if (oldest.empty()) {
+        retained_bytes_ = 0;  // nothing is held: the total agrees
+        break;
+      }
+      Statement drop(db_, "DELETE FROM trace_blocks WHERE job_seq = ?");
+      Statement mark(db_, "UPDATE traces SET evicted = 1 WHERE job_seq = ?");
+      for (const auto& [seq, bytes] : oldest) {
+        if (retained_bytes_ - freed <= target_bytes) break;
+        drop.reset();
+        drop.bind(1, seq);
+        drop.step();
+        mark.reset();
+        mark.bind(1, seq);
+        mark.step();
+        freed += bytes;
+        ++evicted;
+      }
+      tx.commit();
+    }
+    retained_bytes_ -= freed;
+    evicted_count_ += evicted;
+    total += evicted;
+  }
+  return total;
+}
+
+bool JobStore::make_room_locked(std::int64_t bytes) {
+  if (!retention_) return false;
+  return evict_locked(std::max<std::int64_t>(0, retained_bytes_ - bytes)) > 0;
 }
 
 bool JobStore::remove(const std::string& id) {
   std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  std::int64_t held = 0;
+  {
+    Statement trace(db_,
+                    "SELECT t.bytes FROM traces t JOIN jobs j ON j.seq = t.job_seq "
+                    "WHERE j.id = ? AND t.evicted = 0");
+    trace.bind(1, id);
+    if (trace.step()) held = trace.column_int(0);
+  }
   Statement s(db_,
               "DELETE FROM jobs WHERE id = ? AND status IN ('succeeded', 'failed', 'canceled')");
   s.bind(1, id);
   s.step();
-  return db_.changes() == 1;
+  const bool removed = db_.changes() == 1;
+  tx.commit();
+  if (removed) retained_bytes_ -= held;
+  return removed;
 }
 
 std::vector<std::string> JobStore::recover() {
@@ -375,7 +510,7 @@ std::map<std::string, std::int64_t> JobStore::count_by_status() {
 std::optional<TraceInfo> JobStore::trace_info(const std::string& id) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_,
-              "SELECT t.job_seq, t.header, t.complete, t.bytes FROM traces t "
+              "SELECT t.job_seq, t.header, t.complete, t.bytes, t.evicted FROM traces t "
               "JOIN jobs j ON j.seq = t.job_seq WHERE j.id = ?");
   s.bind(1, id);
   if (!s.step()) return std::nullopt;
@@ -384,6 +519,7 @@ std::optional<TraceInfo> JobStore::trace_info(const std::string& id) {
   info.header = TraceHeader::parse(s.column_blob(1));
   info.complete = s.column_int(2) != 0;
   info.bytes = s.column_int(3);
+  info.evicted = s.column_int(4) != 0;
   return info;
 }
 

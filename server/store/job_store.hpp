@@ -2,6 +2,7 @@
 // Jobs, sweeps and traces in one SQLite file. Thread-safe: a writing and a reading connection,
 // each behind its own mutex.
 
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <mutex>
@@ -58,6 +59,9 @@ struct TraceInfo {
   TraceHeader header;
   bool complete = true;
   std::int64_t bytes = 0;  ///< header and blocks as stored
+  /// --trace-retention dropped the blocks (trace_block finds none); the header is kept, so a
+  /// re-simulation can be checked against its checksum.
+  bool evicted = false;
 };
 
 /// One row of the sweeps table.
@@ -90,8 +94,12 @@ struct PointRecord {
 class JobStore {
  public:
   /// Opens (creating if needed) and migrates the database to the current schema version;
-  /// `max_bytes` > 0 caps the file size (Database::limit_size).
-  explicit JobStore(const std::string& path, std::uint64_t max_bytes = 0);
+  /// `max_bytes` > 0 caps the file size (Database::limit_size). With `trace_retention_bytes`
+  /// (--trace-retention) the traces held in full take at most that many bytes (TraceInfo::
+  /// bytes): past it the oldest jobs' traces are evicted, at open and after each finish(), and
+  /// a write that finds the database full evicts the oldest traces and is tried once more.
+  explicit JobStore(const std::string& path, std::uint64_t max_bytes = 0,
+                    std::optional<std::int64_t> trace_retention_bytes = std::nullopt);
 
   /// Current PRAGMA user_version of the schema.
   static constexpr int kSchemaVersion = 4;
@@ -115,10 +123,26 @@ class JobStore {
   bool cancel_queued(const std::string& id, const std::string& finished_at);
   /// running -> queued (a drain that could not wait for the run).
   void requeue(const std::string& id);
-  /// Final state and trace, one transaction.
+  /// Final state and trace, one transaction; then, with a trace retention, evicts the oldest
+  /// traces past it (a transaction of its own). A full database (StoreError::full()) with a
+  /// retention first evicts the oldest traces, at least twice this trace's bytes, and tries
+  /// once more; it throws when that is not enough.
   void finish(const std::string& id, const JobOutcome& outcome);
   /// Deletes a finished job and its trace; false when absent or not finished.
   bool remove(const std::string& id);
+
+  /// Bytes (TraceInfo::bytes) of the traces held in full, not evicted: a running total, summed
+  /// once at open. Lock-free.
+  [[nodiscard]] std::int64_t retained_trace_bytes() const { return retained_bytes_.load(); }
+  /// Traces this store has evicted since it opened. Lock-free.
+  [[nodiscard]] std::int64_t traces_evicted() const { return evicted_count_.load(); }
+  /// The trace retention in bytes, or nullopt when off.
+  [[nodiscard]] std::optional<std::int64_t> trace_retention() const { return retention_; }
+  /// Evicts the traces of the oldest jobs (lowest seq) until those held in full take at most
+  /// `cap_bytes`: their blocks are deleted, their header kept and marked evicted. At most 64
+  /// traces a transaction, so that a large eviction does not hold the write lock for long.
+  /// Returns how many it evicted.
+  std::int64_t evict_traces_over(std::int64_t cap_bytes);
 
   /// At start: jobs left running by a crash go back to queued; returns all queued ids, oldest
   /// first.
@@ -178,6 +202,17 @@ class JobStore {
 
  private:
   void migrate();
+  // The bodies of insert() and finish(), under mutex_, one transaction each.
+  JobRecord insert_locked(const std::string& id, const std::optional<std::string>& name,
+                          const std::string& spec,
+                          const std::optional<std::string>& idempotency_key,
+                          const std::string& created_at);
+  void finish_locked(const std::string& id, const JobOutcome& outcome);
+  // Under mutex_: evicts the oldest traces until at most `target_bytes` are held.
+  std::int64_t evict_locked(std::int64_t target_bytes);
+  // Under mutex_, after `write` failed with a full database: evicts the oldest traces, at least
+  // `bytes` of them, and returns whether there was any to evict (then `write` is tried again).
+  bool make_room_locked(std::int64_t bytes);
   // Writes go through db_; reads through read_db_, a second connection, so that a GET never
   // waits behind a worker writing a trace: in WAL mode a reader sees every committed
   // transaction and does not block the writer.
@@ -188,6 +223,10 @@ class JobStore {
   StatementCache statements_{db_};
   std::mutex read_mutex_;
   Database read_db_;
+  const std::optional<std::int64_t> retention_;
+  // Changed under mutex_, after the transaction that changed the traces committed.
+  std::atomic<std::int64_t> retained_bytes_{0};
+  std::atomic<std::int64_t> evicted_count_{0};
   // Last: stops its thread before the connections close.
   WalCheckpointer checkpointer_;
 };

@@ -220,6 +220,16 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
   return out;
 }
 
+std::uint64_t trace_checksum(const Trace& trace) {
+  std::uint64_t checksum = kFnvOffset;
+  for (std::size_t j = 0; j < trace.size(); ++j) {
+    Sample s;
+    for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = trace.column(c)[j];
+    checksum = checksum_sample(checksum, s);
+  }
+  return checksum;
+}
+
 TraceDecoder::TraceDecoder(const TraceHeader& header, const Scenario* scenario)
     : header_(header), scenario_(scenario), checksum_(kFnvOffset) {
   if (header_.replayed) {

@@ -63,6 +63,10 @@ struct EncodedTrace {
 EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
                           const DesiredPath* desired = nullptr);
 
+/// TraceHeader::checksum of `trace`, without encoding it: what a re-simulation of an evicted
+/// trace is checked against (equal, with as many samples: bit for bit the trace stored).
+std::uint64_t trace_checksum(const Trace& trace);
+
 /// Decodes a stored trace block by block, in order.
 class TraceDecoder {
  public:

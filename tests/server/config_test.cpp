@@ -66,6 +66,33 @@ std::string config_error(const std::vector<std::string>& args,
   return "";
 }
 
+TEST(Config, TraceRetentionIsMebibytesOrOff) {
+  EXPECT_FALSE(parse_config({}, env_of({})).trace_retention_mb);  // default off
+  EXPECT_EQ(parse_config({"--trace-retention", "512"}, env_of({})).trace_retention_mb, 512u);
+  EXPECT_EQ(parse_config({"--trace-retention=1"}, env_of({})).trace_retention_mb, 1u);
+  EXPECT_EQ(parse_config({}, env_of({{"SMCSIM_TRACE_RETENTION", "64"}})).trace_retention_mb, 64u);
+  EXPECT_FALSE(parse_config({"--trace-retention", "off"}, env_of({})).trace_retention_mb);
+  // The flag overrides the environment, "off" included.
+  EXPECT_FALSE(parse_config({"--trace-retention", "off"},
+                            env_of({{"SMCSIM_TRACE_RETENTION", "64"}}))
+                   .trace_retention_mb);
+  EXPECT_EQ(parse_config({"--trace-retention", "8"}, env_of({{"SMCSIM_TRACE_RETENTION", "off"}}))
+                .trace_retention_mb,
+            8u);
+}
+
+TEST(Config, BadTraceRetentionValuesNameTheFlag) {
+  using ::testing::HasSubstr;
+  for (const char* bad : {"0", "-1", "1.5", "", "OFF", "none", "1073741825", "12MiB"}) {
+    const std::string message = config_error({"--trace-retention", bad});
+    EXPECT_THAT(message, HasSubstr("--trace-retention: expected a size in MiB")) << bad;
+    EXPECT_THAT(message, HasSubstr("or off, got '" + std::string(bad) + "'")) << bad;
+  }
+  EXPECT_THAT(config_error({}, {{"SMCSIM_TRACE_RETENTION", "lots"}}),
+              HasSubstr("SMCSIM_TRACE_RETENTION: expected a size in MiB"));
+  EXPECT_THAT(config_error({"--trace-retention"}), HasSubstr("--trace-retention: missing value"));
+}
+
 TEST(Config, ADbUrlIsRefusedNotTakenAsAPath) {
   using ::testing::HasSubstr;
   using ::testing::Not;
@@ -133,9 +160,9 @@ TEST(Config, HelpListsEveryFlagAndVariable) {
   const std::string help = help_text();
   for (const char* word :
        {"--host", "--port", "--db", "--workers", "--queue-limit", "--max-body", "--token",
-        "--max-db-mb", "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT", "SMCSIM_DB", "SMCSIM_WORKERS",
-        "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN", "SMCSIM_MAX_DB_MB",
-        "smcsim backup"}) {
+        "--max-db-mb", "--trace-retention MIB|off", "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT",
+        "SMCSIM_DB", "SMCSIM_WORKERS", "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN",
+        "SMCSIM_MAX_DB_MB", "SMCSIM_TRACE_RETENTION", "smcsim backup"}) {
     EXPECT_NE(help.find(word), std::string::npos) << word;
   }
   const std::string backup = backup_help_text();

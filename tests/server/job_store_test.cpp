@@ -243,6 +243,147 @@ TEST_F(JobStoreTest, ADatabaseOfSchema3UpgradesInPlaceAndKeepsEveryTraceBitForBi
   EXPECT_EQ(gone.column_int(0), 0);
 }
 
+// The running total against the table it sums.
+std::int64_t summed_trace_bytes(const std::string& path) {
+  Database raw(path);
+  Statement sum(raw, "SELECT COALESCE(SUM(bytes), 0) FROM traces WHERE evicted = 0");
+  sum.step();
+  return sum.column_int(0);
+}
+
+std::int64_t blocks_of(const std::string& path, std::int64_t job_seq) {
+  Database raw(path);
+  Statement count(raw, "SELECT COUNT(*) FROM trace_blocks WHERE job_seq = ?");
+  count.bind(1, job_seq);
+  count.step();
+  return count.column_int(0);
+}
+
+// Inserts, claims and finishes job `id` with `trace`.
+void finish_with(JobStore& store, const std::string& id, const EncodedTrace& trace) {
+  store.insert(id, std::nullopt, "{}", std::nullopt, "c");
+  ASSERT_TRUE(store.claim(id, "t"));
+  store.finish(id, JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &trace});
+}
+
+TEST_F(JobStoreTest, RetentionEvictsTheOldestTracesKeepingTheirHeadersAndARunningTotal) {
+  const Scenario scenario;
+  const Result result = simulate(scenario);
+  const EncodedTrace encoded = encode_trace(result.trace, &scenario);
+  const auto b = static_cast<std::int64_t>(encoded.bytes());
+  // Room for two and a half paper traces: two are held after each finish.
+  JobStore store(db(), 0, b * 5 / 2);
+  EXPECT_EQ(store.trace_retention(), b * 5 / 2);
+  // j1 is inserted before j0 but finishes after it: eviction goes by seq, not finish order.
+  store.insert("j1", std::nullopt, "{}", std::nullopt, "c");
+  for (int i : {0, 2, 3, 4, 5}) {
+    finish_with(store, "j" + std::to_string(i), encoded);
+    if (i == 0) {
+      ASSERT_TRUE(store.claim("j1", "t"));
+      store.finish("j1", JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &encoded});
+    }
+    EXPECT_LE(store.retained_trace_bytes(), b * 5 / 2);
+    EXPECT_EQ(store.retained_trace_bytes(), summed_trace_bytes(db()));
+  }
+  EXPECT_EQ(store.retained_trace_bytes(), 2 * b);
+  EXPECT_EQ(store.traces_evicted(), 4);
+  for (const char* id : {"j1", "j0", "j2", "j3"}) {
+    const std::optional<TraceInfo> info = store.trace_info(id);
+    ASSERT_TRUE(info) << id;  // the header stays
+    EXPECT_TRUE(info->evicted) << id;
+    EXPECT_EQ(info->header.checksum, encoded.header.checksum) << id;
+    EXPECT_EQ(info->header.samples, 5001) << id;
+    EXPECT_EQ(info->bytes, b) << id;
+    EXPECT_FALSE(store.trace_block(info->job_seq, 0)) << id;
+    EXPECT_EQ(blocks_of(db(), info->job_seq), 0) << id;
+    // The job itself is untouched: spec, metrics, samples.
+    EXPECT_EQ(store.find(id)->metrics, "{}");
+    EXPECT_EQ(store.find(id)->samples, 5001);
+  }
+  for (const char* id : {"j4", "j5"}) {
+    EXPECT_FALSE(store.trace_info(id)->evicted) << id;
+    EXPECT_TRUE(read_trace(store, id, &scenario) == result.trace) << id;
+  }
+  // Deleting a held job gives its bytes back; deleting an evicted one changes nothing.
+  EXPECT_TRUE(store.remove("j0"));
+  EXPECT_EQ(store.retained_trace_bytes(), 2 * b);
+  EXPECT_TRUE(store.remove("j4"));
+  EXPECT_EQ(store.retained_trace_bytes(), b);
+  EXPECT_EQ(store.retained_trace_bytes(), summed_trace_bytes(db()));
+  // Explicitly: nothing is evicted under the cap, everything over zero.
+  EXPECT_EQ(store.evict_traces_over(b), 0);
+  EXPECT_EQ(store.evict_traces_over(0), 1);
+  EXPECT_EQ(store.retained_trace_bytes(), 0);
+  EXPECT_TRUE(store.trace_info("j5")->evicted);
+}
+
+TEST_F(JobStoreTest, TheRunningTotalIsSummedAtOpenAndALowerRetentionEvictsThere) {
+  const Scenario scenario;
+  const EncodedTrace encoded = encode_trace(simulate(scenario).trace, &scenario);
+  const auto b = static_cast<std::int64_t>(encoded.bytes());
+  {
+    JobStore store(db());  // retention off: every trace kept
+    for (int i = 0; i < 4; ++i) finish_with(store, "k" + std::to_string(i), encoded);
+    EXPECT_EQ(store.retained_trace_bytes(), 4 * b);
+    EXPECT_EQ(store.evict_traces_over(3 * b), 1);  // callable without a retention too
+  }
+  {
+    JobStore reopened(db());
+    EXPECT_EQ(reopened.retained_trace_bytes(), 3 * b);
+    EXPECT_FALSE(reopened.trace_retention());
+  }
+  JobStore capped(db(), 0, b + b / 2);
+  EXPECT_EQ(capped.retained_trace_bytes(), b);
+  EXPECT_EQ(capped.traces_evicted(), 2);
+  EXPECT_TRUE(capped.trace_info("k2")->evicted);
+  EXPECT_FALSE(capped.trace_info("k3")->evicted);
+}
+
+TEST_F(JobStoreTest, AFullDatabaseEvictsTheOldestTracesAndRetriesOnceWithARetention) {
+  const Scenario scenario;
+  const Result result = simulate(scenario);
+  const EncodedTrace encoded = encode_trace(result.trace, &scenario);
+  constexpr std::uint64_t kCap = 1u << 20;  // --max-db-mb 1: about ten paper traces
+  // Without a retention the database fills and a write fails with full().
+  int fitted = 0;
+  {
+    JobStore store(dir_.file("plain.db"), kCap);
+    for (; fitted < 100; ++fitted) {
+      try {
+        finish_with(store, "p" + std::to_string(fitted), encoded);
+      } catch (const StoreError& e) {
+        EXPECT_TRUE(e.full()) << e.what();
+        break;
+      }
+    }
+    ASSERT_LT(fitted, 100) << "100 paper traces fitted into 1 MiB";
+    ASSERT_GE(fitted, 3);
+  }
+  // With a retention far above the cap, only the full database evicts: three times as many
+  // jobs all store, the oldest traces make room, the newest reads back bit for bit.
+  JobStore store(db(), kCap, std::int64_t{1} << 30);
+  for (int i = 0; i < 3 * fitted; ++i) {
+    ASSERT_NO_THROW(finish_with(store, "r" + std::to_string(i), encoded)) << i;
+    EXPECT_EQ(store.find("r" + std::to_string(i))->status, kSucceeded);
+  }
+  EXPECT_GT(store.traces_evicted(), 0);
+  EXPECT_TRUE(store.trace_info("r0")->evicted);
+  const std::string last = "r" + std::to_string(3 * fitted - 1);
+  EXPECT_FALSE(store.trace_info(last)->evicted);
+  EXPECT_TRUE(read_trace(store, last, &scenario) == result.trace);
+  EXPECT_EQ(store.retained_trace_bytes(), summed_trace_bytes(db()));
+  // A write larger than the whole cap: once nothing is left to evict the retry cannot help,
+  // and it fails full() as without a retention.
+  const std::string big(2u << 20, 'x');
+  try {
+    store.insert("huge", std::nullopt, "{\"pad\":\"" + big + "\"}", std::nullopt, "c");
+    ADD_FAILURE() << "a 2 MiB job fitted into 1 MiB";
+  } catch (const StoreError& e) {
+    EXPECT_TRUE(e.full()) << e.what();
+  }
+  EXPECT_EQ(store.retained_trace_bytes(), 0);  // it evicted every trace trying
+}
+
 TEST_F(JobStoreTest, UnfinishedJobsCannotBeRemoved) {
   JobStore store(db());
   add(store, "a");

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <array>
+#include <cmath>
 #include <fstream>
 #include <string>
 
@@ -139,6 +141,22 @@ TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpusThroughTheStore) {
     ++jobs;
   }
   EXPECT_GT(jobs, 10);
+}
+
+TEST(TraceCodec, TraceChecksumIsTheHeadersWithoutEncoding) {
+  const Scenario paper;
+  const Trace trace = simulate(paper).trace;
+  EXPECT_EQ(trace_checksum(trace), encode_trace(trace, &paper).header.checksum);
+  EXPECT_EQ(trace_checksum(trace), encode_trace(trace, nullptr).header.checksum);
+  EXPECT_EQ(trace_checksum(Trace{}), encode_trace(Trace{}, &paper).header.checksum);
+  // One bit of one sample changes it.
+  std::array<std::vector<double>, kChannelCount> columns;
+  for (std::size_t c = 0; c < kChannelCount; ++c) {
+    columns[c].assign(trace.column(c).begin(), trace.column(c).end());
+  }
+  columns[static_cast<std::size_t>(Channel::kTau1)][2500] =
+      std::nextafter(columns[static_cast<std::size_t>(Channel::kTau1)][2500], 1e9);
+  EXPECT_NE(trace_checksum(Trace::from_columns(columns)), trace_checksum(trace));
 }
 
 TEST(TraceCodec, RefusesCorruptBlocksAndTheWrongScenario) {
