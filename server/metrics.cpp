@@ -47,8 +47,13 @@ void Metrics::observe_point(const std::string& status) {
   ++points_finished_[status];
 }
 
+void Metrics::observe_resimulation(bool identical) {
+  std::lock_guard lock(mutex_);
+  ++(identical ? resimulated_identical_ : resimulated_differing_);
+}
+
 std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_status,
-                            std::size_t queue_depth) const {
+                            std::size_t queue_depth, const TraceGauges& traces) const {
   std::lock_guard lock(mutex_);
   std::string out;
   out += "# HELP smcsim_jobs Jobs in the store by status.\n# TYPE smcsim_jobs gauge\n";
@@ -71,6 +76,31 @@ std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_s
     out += "smcsim_sweep_points_finished_total{status=\"" + label(status) + "\"} " +
            std::to_string(n) + "\n";
   }
+  out +=
+      "# HELP smcsim_trace_bytes Bytes of the stored traces held in full (not evicted).\n"
+      "# TYPE smcsim_trace_bytes gauge\n"
+      "smcsim_trace_bytes " +
+      std::to_string(traces.bytes) + "\n";
+  if (traces.retention_bytes) {
+    out +=
+        "# HELP smcsim_trace_retention_bytes The --trace-retention cap on smcsim_trace_bytes.\n"
+        "# TYPE smcsim_trace_retention_bytes gauge\n"
+        "smcsim_trace_retention_bytes " +
+        std::to_string(*traces.retention_bytes) + "\n";
+  }
+  out +=
+      "# HELP smcsim_traces_evicted_total Traces evicted by this process (--trace-retention).\n"
+      "# TYPE smcsim_traces_evicted_total counter\n"
+      "smcsim_traces_evicted_total " +
+      std::to_string(traces.evicted_total) + "\n";
+  out +=
+      "# HELP smcsim_traces_resimulated_total Evicted traces simulated again to answer a "
+      "request, by whether the checksum matched the stored one.\n"
+      "# TYPE smcsim_traces_resimulated_total counter\n"
+      "smcsim_traces_resimulated_total{result=\"identical\"} " +
+      std::to_string(resimulated_identical_) +
+      "\nsmcsim_traces_resimulated_total{result=\"differs\"} " +
+      std::to_string(resimulated_differing_) + "\n";
   out +=
       "# HELP smcsim_job_run_seconds Wall time of one run on a worker.\n"
       "# TYPE smcsim_job_run_seconds histogram\n";

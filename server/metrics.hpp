@@ -5,10 +5,18 @@
 #include <cstdint>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <tuple>
 
 namespace smcsim::server {
+
+/// The store's traces at scrape time (JobStore::retained_trace_bytes, traces_evicted).
+struct TraceGauges {
+  std::int64_t bytes = 0;          ///< held in full (not evicted), bytes as stored
+  std::int64_t evicted_total = 0;  ///< traces evicted by this process
+  std::optional<std::int64_t> retention_bytes;  ///< --trace-retention, bytes; nullopt: off
+};
 
 class Metrics {
  public:
@@ -19,17 +27,22 @@ class Metrics {
   void observe_http(const std::string& method, const std::string& route, int status);
   void observe_job(const std::string& status, double seconds);
   void observe_point(const std::string& status);
+  /// An evicted trace simulated again to answer a request; `identical`: its checksum is the
+  /// stored one.
+  void observe_resimulation(bool identical);
 
-  /// The exposition text; `jobs_by_status` and `queue_depth` are read by the caller at scrape
-  /// time from the store and the runner.
+  /// The exposition text; `jobs_by_status`, `queue_depth` and `traces` are read by the caller
+  /// at scrape time from the store and the runner.
   std::string render(const std::map<std::string, std::int64_t>& jobs_by_status,
-                     std::size_t queue_depth) const;
+                     std::size_t queue_depth, const TraceGauges& traces = {}) const;
 
  private:
   mutable std::mutex mutex_;
   std::map<std::tuple<std::string, std::string, int>, std::uint64_t> http_requests_;
   std::map<std::string, std::uint64_t> jobs_finished_;
   std::map<std::string, std::uint64_t> points_finished_;
+  std::uint64_t resimulated_identical_ = 0;
+  std::uint64_t resimulated_differing_ = 0;
   std::array<std::uint64_t, kJobSecondsBuckets.size()> job_seconds_buckets_{};
   std::uint64_t job_seconds_count_ = 0;
   double job_seconds_sum_ = 0.0;

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "api/problem.hpp"
+#include "api/trace_source.hpp"
 #include "jobs/job_spec.hpp"
 #include "smcsim/controllers.hpp"
 
@@ -300,7 +301,7 @@ std::optional<std::int64_t> parse_cursor(const Request& request) {
 }
 
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,
-                     const std::function<Trace()>& load) {
+                     const std::function<Trace(TraceProvenance&)>& load) {
   const JobRecord& job = run;
   std::string kind = request.param("kind");
   const bool svg = kind.size() > 4 && kind.ends_with(".svg");
@@ -326,9 +327,12 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
   }
   const std::string etag = etag_for({&job}, request);
   return serve_immutable(s, request, etag, [&] {
-    const Trace trace = load();
-    return svg_response(
+    TraceProvenance provenance;
+    const Trace trace = load(provenance);
+    Response r = svg_response(
         plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
+    provenance.apply(r);
+    return r;
   });
 }
 

@@ -80,12 +80,15 @@ using TraceSourceFactory = std::function<std::unique_ptr<SampleSource>()>;
 
 /// GET .../trace of a run (api/trace_answer.cpp): ?format=json|csv (or Accept), ?channels=,
 /// ?t0= and ?t1= (s, a window), ?every=N (decimation); X-Trace-Complete says whether the run
-/// ran to its end. A small answer is built whole and cached; a large one is streamed.
+/// ran to its end, the source's provenance (X-Trace-Resimulated ...) where the samples come
+/// from. A small answer is built whole and cached; a large one is streamed.
 Response trace_answer(Services& s, const Request& request, const JobRecord& run,
                       const TraceSourceFactory& open);
+struct TraceProvenance;
 /// GET .../plots/{kind}.svg of a finished run: kind, width, height, scale checked; `load()`
-/// is called only when the answer is not cached.
+/// is called only when the answer is not cached, and says in its argument where the samples
+/// come from (the answer's X-Trace-* headers).
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,
-                     const std::function<Trace()>& load);
+                     const std::function<Trace(TraceProvenance&)>& load);
 
 }  // namespace smcsim::server

@@ -73,6 +73,57 @@ JobRecord find_job(Services& s, const std::string& id) {
   return *r;
 }
 
+// --- traces ------------------------------------------------------------------------------------
+
+// An evicted trace simulated again, on the asking thread as a sweep point's is, sharing the
+// workers' desired paths.
+Resimulation resimulate_job(Services& s, const JobRecord& job, const TraceInfo& info) {
+  Resimulation again = resimulate(job, info, &s.runner.desired());
+  s.metrics.observe_resimulation(!again.provenance.differs);
+  return again;
+}
+
+// The samples of a finished job, pass after pass: its stored trace, or, once --trace-retention
+// has evicted it, the job simulated again (on the first pass, shared by the passes of a
+// streamed answer). A trace evicted between two passes is not mixed with a re-simulation: the
+// later pass fails as on a deleted trace, and the transfer aborts.
+TraceSourceFactory job_samples(Services& s, const JobRecord& job) {
+  struct State {
+    std::shared_ptr<const Resimulation> again;
+    bool stored = false;
+  };
+  auto state = std::make_shared<State>();
+  return [&s, job, state]() -> std::unique_ptr<SampleSource> {
+    if (!state->again) {
+      const std::optional<TraceInfo> info = s.store.trace_info(job.id);
+      if (!info) return nullptr;
+      if (!info->evicted || state->stored) {
+        if (info->evicted) throw StoreError("the trace was evicted while it was read");
+        state->stored = true;
+        return stored_samples(s.store, job, *info);
+      }
+      state->again = std::make_shared<const Resimulation>(resimulate_job(s, job, *info));
+    }
+    const std::shared_ptr<const Resimulation>& again = state->again;
+    return memory_samples(std::shared_ptr<const Trace>(again, &again->trace), again->complete,
+                          again->provenance);
+  };
+}
+
+// Every sample of a finished job's trace, for plots and the report: read from the store, or
+// simulated again when evicted (`provenance` says so).
+Trace load_trace(Services& s, const JobRecord& job, TraceProvenance& provenance) {
+  const std::optional<TraceInfo> info = s.store.trace_info(job.id);
+  if (!info) throw ApiError(404, "", "job " + job.id + " has no stored trace");
+  if (info->evicted) {
+    Resimulation again = resimulate_job(s, job, *info);
+    provenance.merge(again.provenance);
+    return std::move(again.trace);
+  }
+  const std::unique_ptr<SampleSource> source = stored_samples(s.store, job, *info);
+  return read_all(*source);
+}
+
 // --- handlers ----------------------------------------------------------------------------------
 
 Response post_job(Services& s, const Request& request) {
@@ -171,20 +222,15 @@ Response get_trace(Services& s, const Request& request) {
                        " and has no trace: it stopped before its first sample (see its error)");
   }
   // A failed (diverged) or canceled job serves the samples it has, marked incomplete.
-  return trace_answer(s, request, job, [&s, job] { return stored_samples(s.store, job); });
+  return trace_answer(s, request, job, job_samples(s, job));
 }
 
 // --- plots -------------------------------------------------------------------------------------
 
-Trace load_trace(Services& s, const JobRecord& job) {
-  const std::unique_ptr<SampleSource> source = stored_samples(s.store, job);
-  if (!source) throw ApiError(404, "", "job " + job.id + " has no stored trace");
-  return read_all(*source);
-}
-
 Response get_plot(Services& s, const Request& request) {
   const JobRecord job = find_job(s, request.param("id"));
-  return plot_answer(s, request, job, [&] { return load_trace(s, job); });
+  return plot_answer(s, request, job,
+                     [&](TraceProvenance& provenance) { return load_trace(s, job, provenance); });
 }
 
 Response get_report(Services& s, const Request& request) {
@@ -198,8 +244,11 @@ Response get_report(Services& s, const Request& request) {
   return serve_immutable(s, request, etag, [&] {
     Response r;
     r.content_type = "text/html; charset=utf-8";
-    r.body = render_report(job, load_trace(s, job), plot_context(job));
-    return immutable(r, etag);
+    TraceProvenance provenance;
+    r.body = render_report(job, load_trace(s, job, provenance), plot_context(job));
+    immutable(r, etag);
+    provenance.apply(r);
+    return r;
   });
 }
 
@@ -237,12 +286,19 @@ Response get_compare(Services& s, const Request& request) {
   return serve_immutable(s, request, etag, [&] {
     std::vector<Trace> traces;
     traces.reserve(jobs.size());
-    for (const JobRecord& j : jobs) traces.push_back(load_trace(s, j));
+    TraceProvenance provenance;
+    for (const JobRecord& j : jobs) {
+      TraceProvenance one;
+      traces.push_back(load_trace(s, j, one));
+      provenance.merge(one);
+    }
     std::vector<plots::CompareItem> items;
     for (std::size_t i = 0; i < jobs.size(); ++i) {
       items.push_back({&traces[i], plot_context(jobs[i])});
     }
-    return svg_response(plots::render_compare(kind, items, width, height), etag);
+    Response r = svg_response(plots::render_compare(kind, items, width, height), etag);
+    provenance.apply(r);
+    return r;
   });
 }
 
@@ -301,7 +357,9 @@ void add_routes(Router& router, Services& s) {
   router.add("GET", "/metrics", [&s](const Request&) {
     Response r;
     r.content_type = "text/plain; version=0.0.4; charset=utf-8";
-    r.body = s.metrics.render(s.store.count_by_status(), s.runner.queue_depth());
+    const TraceGauges traces{s.store.retained_trace_bytes(), s.store.traces_evicted(),
+                             s.store.trace_retention()};
+    r.body = s.metrics.render(s.store.count_by_status(), s.runner.queue_depth(), traces);
     return r;
   });
   router.add("GET", "/livez", [](const Request&) {

@@ -416,7 +416,8 @@ Response get_point_trace(Services& s, const Request& request) {
 
 Response get_point_plot(Services& s, const Request& request) {
   const PointRun run = point_run(s, request);
-  return plot_answer(s, request, run.record, [&] { return simulate_point(run.job); });
+  return plot_answer(s, request, run.record,
+                     [&](TraceProvenance&) { return simulate_point(run.job); });
 }
 
 Response get_point_samples(Services& s, const Request& request) {

@@ -227,9 +227,10 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
   const std::string format = csv_or_json(request);
   const TraceQuery query = parse_query(request);
   const std::string etag = etag_for({&run}, request);
-  const auto headers = [&](Response& r, bool complete) {
+  const auto headers = [&](Response& r, const SampleSource& from) {
     immutable(r, etag);
-    r.set_header("X-Trace-Complete", complete ? "true" : "false");
+    r.set_header("X-Trace-Complete", from.complete() ? "true" : "false");
+    from.provenance().apply(r);
     if (format == "csv") {
       r.content_type = "text/csv; charset=utf-8";
       r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
@@ -243,7 +244,7 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
       if (!source) source = open();
       if (!source) throw ApiError(404, "", id + " has no stored trace");
       Response r;
-      headers(r, source->complete());
+      headers(r, *source);
       r.body = whole_body(*source, query, format, id);
       return r;
     });
@@ -255,7 +256,7 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
   if (!source) throw ApiError(404, "", id + " has no stored trace");
   if (source->samples() * channels <= kWholeValues) return whole();
   Response r;
-  headers(r, source->complete());
+  headers(r, *source);
   source.reset();  // each pass opens its own
   r.stream = [body = std::make_shared<StreamedBody>(open, query, format, id)](std::string& out) {
     return (*body)(out);

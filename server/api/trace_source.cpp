@@ -1,11 +1,17 @@
 #include "api/trace_source.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <optional>
 
 #include <nlohmann/json.hpp>
 
+#include "api/api_common.hpp"
+#include "api/problem.hpp"
+#include "jobs/desired_cache.hpp"
 #include "jobs/job_spec.hpp"
+#include "log.hpp"
 #include "store/trace_codec.hpp"
 
 namespace smcsim::server {
@@ -42,8 +48,8 @@ class StoredSamples final : public SampleSource {
 
 class MemorySamples final : public SampleSource {
  public:
-  MemorySamples(std::shared_ptr<const Trace> trace, bool complete)
-      : trace_(std::move(trace)), complete_(complete) {}
+  MemorySamples(std::shared_ptr<const Trace> trace, bool complete, TraceProvenance provenance)
+      : trace_(std::move(trace)), complete_(complete), provenance_(std::move(provenance)) {}
   [[nodiscard]] std::int64_t samples() const override {
     return static_cast<std::int64_t>(trace_->size());
   }
@@ -59,28 +65,114 @@ class MemorySamples final : public SampleSource {
     }
     return !out.empty();
   }
+  [[nodiscard]] const TraceProvenance& provenance() const override { return provenance_; }
 
  private:
   std::shared_ptr<const Trace> trace_;
   bool complete_;
+  TraceProvenance provenance_;
   std::size_t at_ = 0;
 };
 
-}  // namespace
-
-std::unique_ptr<SampleSource> stored_samples(JobStore& store, const JobRecord& job) {
-  const std::optional<TraceInfo> info = store.trace_info(job.id);
-  if (!info) return nullptr;
-  std::optional<Scenario> scenario;
-  if (info->header.replayed) {
-    scenario = parse_job_spec(nlohmann::json::parse(job.spec)).scenario;
-  }
-  return std::make_unique<StoredSamples>(store, *info, std::move(scenario));
+std::string hex16(std::uint64_t v) {
+  char buffer[17];
+  std::snprintf(buffer, sizeof buffer, "%016llx", static_cast<unsigned long long>(v));
+  return buffer;
 }
 
-std::unique_ptr<SampleSource> memory_samples(std::shared_ptr<const Trace> trace,
-                                             bool complete) {
-  return std::make_unique<MemorySamples>(std::move(trace), complete);
+}  // namespace
+
+void TraceProvenance::merge(const TraceProvenance& other) {
+  resimulated = resimulated || other.resimulated;
+  differs = differs || other.differs;
+  checksum = checksum * 0x100000001b3ULL ^ other.checksum;
+  if (other.software) software = software ? *software + ", " + *other.software : *other.software;
+}
+
+void TraceProvenance::apply(Response& r) const {
+  if (!resimulated) return;
+  r.set_header("X-Trace-Resimulated", "true");
+  if (software) r.set_header("X-Trace-Software", *software);
+  if (!differs) return;
+  r.set_header("X-Trace-Differs", "true");
+  for (auto& [name, value] : r.headers) {
+    if (lower(name) != "etag" || value.size() < 2 || value.back() != '"') continue;
+    value = value.substr(0, value.size() - 1) + "-r" + hex16(checksum) + "\"";
+  }
+}
+
+std::unique_ptr<SampleSource> stored_samples(JobStore& store, const JobRecord& job,
+                                             const TraceInfo& info) {
+  std::optional<Scenario> scenario;
+  if (info.header.replayed) {
+    scenario = parse_job_spec(nlohmann::json::parse(job.spec)).scenario;
+  }
+  return std::make_unique<StoredSamples>(store, info, std::move(scenario));
+}
+
+std::unique_ptr<SampleSource> memory_samples(std::shared_ptr<const Trace> trace, bool complete,
+                                             TraceProvenance provenance) {
+  return std::make_unique<MemorySamples>(std::move(trace), complete, std::move(provenance));
+}
+
+Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired) {
+  Resimulation out;
+  out.complete = info.complete;
+  Result result;
+  try {
+    const JobSpec spec = parse_job_spec(nlohmann::json::parse(job.spec));
+    const std::shared_ptr<const DesiredPath> path =
+        desired ? desired->get(spec.scenario) : nullptr;
+    // A run stopped early (canceled) stored a prefix: the run again stops once it has that
+    // many samples, not hours later at its end. The hook sees k / steps after step k's sample.
+    ProgressHook enough;
+    if (!info.complete) {
+      const std::int64_t steps = spec.scenario.control_steps();
+      const std::int64_t every = spec.scenario.simulation.record_every;
+      const std::int64_t wanted = info.header.samples;
+      enough = [steps, every, wanted](double done) {
+        const std::int64_t k = std::llround(done * static_cast<double>(steps));
+        return k / every + 1 < wanted;
+      };
+    }
+    result = simulate(spec.scenario, enough, path.get());
+  } catch (const std::exception& e) {
+    log_line("job " + job.id + ": its evicted trace could not be simulated again: " + e.what());
+    throw ApiError(500, "",
+                   "the trace of job " + job.id +
+                       " was evicted (--trace-retention) and this server could not simulate it "
+                       "again from its spec");
+  }
+  const auto stored = static_cast<std::size_t>(info.header.samples);
+  if (result.trace.size() > stored) {
+    // A canceled run stored the samples up to its stop; the run again may pass them by a
+    // poll's worth of steps.
+    Trace cut(stored);
+    Sample s;
+    for (std::size_t j = 0; j < stored; ++j) {
+      for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = result.trace.column(c)[j];
+      cut.push_back(s);
+    }
+    out.trace = std::move(cut);
+  } else {
+    out.trace = std::move(result.trace);
+  }
+  TraceProvenance& p = out.provenance;
+  p.resimulated = true;
+  const std::string version = SMCSIM_VERSION;
+  if (job.software != version) {
+    p.software = job.software.value_or("unknown") + "; resimulated-by=" + version;
+  }
+  p.checksum = trace_checksum(out.trace);
+  p.differs = out.trace.size() != stored || p.checksum != info.header.checksum;
+  if (p.differs) {
+    log_line("job " + job.id + ": its evicted trace, simulated again by smcsim " + version +
+             ", differs from the one stored by " + job.software.value_or("an unknown version") +
+             " (" + std::to_string(out.trace.size()) + " samples, checksum " + hex16(p.checksum) +
+             "; stored " + std::to_string(stored) + ", " + hex16(info.header.checksum) +
+             "): served marked X-Trace-Differs");
+  }
+  return out;
 }
 
 Trace read_all(SampleSource& source) {

@@ -4,13 +4,39 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
+#include <string>
 #include <vector>
 
+#include "api/http_types.hpp"
 #include "smcsim/simulator.hpp"
 #include "smcsim/trace.hpp"
 #include "store/job_store.hpp"
 
 namespace smcsim::server {
+
+class DesiredCache;
+
+/// Where the samples of an answer come from when they are not the stored ones: a job whose
+/// trace --trace-retention evicted, simulated again. Default: the stored trace (or a sweep
+/// point, which never had one), nothing to say.
+struct TraceProvenance {
+  bool resimulated = false;
+  /// "<version that simulated the job, or unknown>; resimulated-by=<this version>", when the
+  /// two differ.
+  std::optional<std::string> software;
+  /// The re-simulation is not bit for bit the trace first stored (checksum or length differ).
+  bool differs = false;
+  std::uint64_t checksum = 0;  ///< of the re-simulated samples (TraceHeader::checksum)
+
+  /// With another run's (a comparison plot): resimulated or differs if either is; the software
+  /// notes listed, comma-separated.
+  void merge(const TraceProvenance& other);
+  /// X-Trace-Resimulated: true, X-Trace-Software and X-Trace-Differs: true as they apply. A
+  /// trace that differs gets an ETag of its own (the tag set before, plus its checksum), so
+  /// that it never validates, nor is validated by, a cached copy of the original.
+  void apply(Response& r) const;
+};
 
 class SampleSource {
  public:
@@ -22,18 +48,38 @@ class SampleSource {
   /// The next block of samples into `out` (replaced); false, with `out` empty, at the end.
   /// Throws TraceCorrupt or StoreError (the job was deleted meanwhile).
   virtual bool next(std::vector<Sample>& out) = 0;
+  /// Where the samples come from; the answer carries it in its headers.
+  [[nodiscard]] virtual const TraceProvenance& provenance() const {
+    static const TraceProvenance kStored;
+    return kStored;
+  }
 };
 
-/// The stored trace of `job` (whose spec gives the scenario its channels are recomputed
-/// with); nullptr when the job has none.
-std::unique_ptr<SampleSource> stored_samples(JobStore& store, const JobRecord& job);
+/// The stored trace of `job`, described by `info` (JobStore::trace_info, not evicted), whose
+/// spec gives the scenario its channels are recomputed with.
+std::unique_ptr<SampleSource> stored_samples(JobStore& store, const JobRecord& job,
+                                             const TraceInfo& info);
 
-/// A trace in memory (a sweep point simulated again), in blocks of kTraceBlockSamples; several
-/// passes share it.
+/// A trace in memory (a sweep point or an evicted trace simulated again), in blocks of
+/// kTraceBlockSamples; several passes share it.
 std::unique_ptr<SampleSource> memory_samples(std::shared_ptr<const Trace> trace,
-                                             bool complete = true);
+                                             bool complete = true,
+                                             TraceProvenance provenance = {});
 
 /// Every sample of a source.
 Trace read_all(SampleSource& source);
+
+/// A job whose stored trace was evicted, simulated again.
+struct Resimulation {
+  Trace trace;  ///< as many samples as were stored (a canceled run's are a prefix of the run)
+  bool complete = true;  ///< as stored
+  TraceProvenance provenance;
+};
+
+/// Simulates `job` again from its spec (with the path of `desired` when given, as its first
+/// run did) and checks the samples against the checksum and length in `info`, the job's
+/// evicted trace; a difference is logged and marked in the provenance. Throws ApiError (500)
+/// when the spec no longer simulates.
+Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired);
 
 }  // namespace smcsim::server

@@ -97,6 +97,9 @@ class JobRunner {
   std::optional<double> progress(const std::string& id) const;
 
   [[nodiscard]] std::size_t queue_depth() const;
+  /// The desired paths the workers share (thread-safe); a re-simulation of an evicted trace
+  /// uses it too.
+  [[nodiscard]] DesiredCache& desired() { return desired_; }
   [[nodiscard]] bool workers_alive() const;
 
   /// Stops taking jobs; waits up to `grace` for running ones to finish, then stops them and

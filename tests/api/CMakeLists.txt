@@ -12,7 +12,7 @@ smcsim_target_warnings(smcsim_api_harness)
 smcsim_add_suite(smcsim_api_tests
   SOURCES health_test.cpp jobs_test.cpp lifecycle_test.cpp plots_api_test.cpp readme_test.cpp
           report_test.cpp hostile_test.cpp sweeps_test.cpp study_test.cpp disk_full_test.cpp
-          nginx_test.cpp backup_cli_test.cpp
+          nginx_test.cpp backup_cli_test.cpp retention_test.cpp
           soak_test.cpp
           schema_corpus_test.cpp
   LIBS smcsim_api_harness SQLite::SQLite3)
