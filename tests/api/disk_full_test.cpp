@@ -12,14 +12,13 @@ using nlohmann::json;
 
 TEST(DiskFull, TraceThatDoesNotFitFailsThe507WayReadsGoOnAndSpaceComesBack) {
   TempDir dir;
-  // 3 MiB: about five traces of a 40 s paper run (40,001 samples, about 0.55 MB stored each;
-  // the 5 s paper trace is under 100 kB, so 12 of those would fit).
-  const std::string body = R"({"simulation": {"duration": 40}})";
-  ServerProcess server({"--db", dir.path() + "/smcsim.db", "--max-db-mb", "3", "--workers", "1"});
+  // 1 MiB: about 14 paper jobs with their traces (63 kB stored each), past the schema's pages.
+  const std::string body = "{}";
+  ServerProcess server({"--db", dir.path() + "/smcsim.db", "--max-db-mb", "1", "--workers", "1"});
   const int port = server.port();
   std::vector<std::string> succeeded;
   json failed;
-  for (int i = 0; i < 12 && failed.is_null(); ++i) {
+  for (int i = 0; i < 40 && failed.is_null(); ++i) {
     const HttpResponse r = post_job(port, body);
     if (r.status == 507) break;  // even the job row did not fit: also a clean answer
     ASSERT_EQ(r.status, 202) << r.body;
@@ -30,7 +29,7 @@ TEST(DiskFull, TraceThatDoesNotFitFailsThe507WayReadsGoOnAndSpaceComesBack) {
       failed = job;
     }
   }
-  ASSERT_FALSE(failed.is_null()) << "12 40-second jobs fitted into 3 MiB";
+  ASSERT_FALSE(failed.is_null()) << "40 paper jobs fitted into 1 MiB";
   EXPECT_EQ(failed["status"], "failed");
   EXPECT_EQ(failed["error"]["status"], 507) << failed.dump();
   EXPECT_NE(failed["error"]["detail"].get<std::string>().find("could not be written"),
