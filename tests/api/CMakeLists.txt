@@ -1,6 +1,7 @@
 # API tests: the real smcsim binary on a free loopback port, driven over sockets.
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(ZLIB REQUIRED)
 add_library(smcsim_api_harness STATIC harness.cpp)
 target_include_directories(smcsim_api_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
   ${PROJECT_SOURCE_DIR}/tests/common)
@@ -12,10 +13,10 @@ smcsim_target_warnings(smcsim_api_harness)
 smcsim_add_suite(smcsim_api_tests
   SOURCES health_test.cpp jobs_test.cpp lifecycle_test.cpp plots_api_test.cpp readme_test.cpp
           report_test.cpp hostile_test.cpp sweeps_test.cpp study_test.cpp disk_full_test.cpp
-          nginx_test.cpp backup_cli_test.cpp
+          nginx_test.cpp backup_cli_test.cpp trace_api_test.cpp
           soak_test.cpp
           schema_corpus_test.cpp
-  LIBS smcsim_api_harness SQLite::SQLite3)
+  LIBS smcsim_api_harness SQLite::SQLite3 ZLIB::ZLIB)
 add_dependencies(smcsim_api_tests smcsim)
 target_compile_definitions(smcsim_api_tests PRIVATE
   SMCSIM_SCHEMA_CORPUS="${PROJECT_SOURCE_DIR}/tests/schema/corpus.json"
@@ -28,3 +29,12 @@ find_program(SMCSIM_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRE
 add_test(NAME SchemaCorpus.JsonSchemaAgreesOnEveryCase
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/schema/check_corpus.py
           ${PROJECT_SOURCE_DIR}/schemas ${PROJECT_SOURCE_DIR}/tests/schema/corpus.json)
+
+# The 1e6-sample streaming test decodes the trace about twenty times: in the Debug sanitizer
+# build each decode takes 15-25 s of a core, so it needs more than the suites' 300 s when the
+# two cores are shared. Read after the discovered tests (TEST_INCLUDE_FILES runs in order).
+set(SMCSIM_TRACE_STREAMING_TEST TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake
+  "set_tests_properties(${SMCSIM_TRACE_STREAMING_TEST} PROPERTIES TIMEOUT 900)\n")
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES
+  ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake)
