@@ -128,13 +128,26 @@ std::vector<std::string> split_list(const std::string& text) {
   return pieces;
 }
 
-bool if_none_match(const Request& request, const std::string& etag) {
+namespace {
+
+// The entity tags of If-None-Match, W/ dropped (it compares weakly).
+std::vector<std::string> none_match_tags(const Request& request) {
   const std::optional<std::string> header = request.header("If-None-Match");
-  if (!header) return false;
+  if (!header) return {};
+  std::vector<std::string> tags;
   for (std::string tag : split_list(*header)) {
     tag.erase(0, tag.find_first_not_of(' '));
     tag.erase(tag.find_last_not_of(' ') + 1);
-    if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);  // If-None-Match compares weakly
+    if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);
+    tags.push_back(std::move(tag));
+  }
+  return tags;
+}
+
+}  // namespace
+
+bool if_none_match(const Request& request, const std::string& etag) {
+  for (const std::string& tag : none_match_tags(request)) {
     // The gzip form's tag validates too (api/compression.hpp): same content, other encoding.
     if (tag == "*" || tag == etag || tag == gzip_etag(etag)) return true;
   }
@@ -147,11 +160,21 @@ Response& immutable(Response& r, const std::string& etag) {
   return r;
 }
 
-Response not_modified(const std::string& etag) {
+Response not_modified(const Request& request, const std::string& etag) {
+  // A 304 carries the ETag and Vary of the 200 it stands for (RFC 9110 15.4.5), and a cache
+  // refreshes the stored response whose validator it names (RFC 9111 4.3.4): name the form the
+  // client holds, the gzip one when it holds that (and, holding both, when it accepts gzip).
+  const std::vector<std::string> tags = none_match_tags(request);
+  const std::string gz = gzip_etag(etag);
+  const bool holds_gz = std::find(tags.begin(), tags.end(), gz) != tags.end();
+  const bool holds_identity = std::find(tags.begin(), tags.end(), etag) != tags.end();
+  const std::optional<std::string> accept_encoding = request.header("Accept-Encoding");
+  const bool wants_gz = accept_encoding && accepts_gzip(*accept_encoding);
   Response r;
   r.status = 304;
   r.content_type.clear();
-  return immutable(r, etag);
+  r.set_header("Vary", "Accept-Encoding");  // every immutable answer is compressible
+  return immutable(r, holds_gz && (wants_gz || !holds_identity) ? gz : etag);
 }
 
 int parse_limit(const Request& request) {

@@ -51,14 +51,15 @@ std::vector<std::string> split_list(const std::string& text);
 bool if_none_match(const Request& request, const std::string& etag);
 /// Sets ETag and a one-year immutable Cache-Control.
 Response& immutable(Response& r, const std::string& etag);
-Response not_modified(const std::string& etag);
+/// 304 for a request whose If-None-Match matched `etag` (or its gzip form's tag).
+Response not_modified(const Request& request, const std::string& etag);
 
 // Serves an immutable result: 304 for a matching If-None-Match, else the body rendered before,
 // else `render()` once (a complete response with its ETag headers) kept for the next client.
 template <class Render>
 Response serve_immutable(Services& s, const Request& request, const std::string& etag,
                          const Render& render) {
-  if (if_none_match(request, etag)) return not_modified(etag);
+  if (if_none_match(request, etag)) return not_modified(request, etag);
   if (const std::shared_ptr<const Response> cached = s.responses.get(etag)) return *cached;
   Response r = render();
   s.responses.put(etag, r);

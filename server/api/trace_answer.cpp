@@ -235,7 +235,7 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
       r.set_header("Content-Disposition", "inline; filename=\"" + id + ".csv\"");
     }
   };
-  if (if_none_match(request, etag)) return not_modified(etag);
+  if (if_none_match(request, etag)) return not_modified(request, etag);
   const auto channels = static_cast<std::int64_t>(query.channels.size());
   std::unique_ptr<SampleSource> source;
   const auto whole = [&] {

@@ -870,7 +870,10 @@ TEST_F(TraceApi, GzipIsServedFromTheCacheAndInflatesToTheIdentityBody) {
     EXPECT_EQ(again.header("etag"), gz_etag);
     EXPECT_TRUE(again.body == gz.body);
 
-    // Either validator answers 304, with or without gzip asked for.
+    // Either validator answers 304, with or without gzip asked for. The 304 names the form the
+    // client holds and varies as the 200 does (RFC 9110 15.4.5): a cache picks the stored
+    // response to refresh by that validator (RFC 9111 4.3.4), and one holding the gzip form
+    // could not match a 304 that named the identity form.
     for (const std::string& tag : {gz_etag, etag}) {
       for (const std::string accept : {"gzip", ""}) {
         std::map<std::string, std::string> h{{"If-None-Match", tag}};
@@ -878,8 +881,16 @@ TEST_F(TraceApi, GzipIsServedFromTheCacheAndInflatesToTheIdentityBody) {
         const HttpResponse r = get(trace_of(id, query), h);
         EXPECT_EQ(r.status, 304) << tag << " " << accept;
         EXPECT_TRUE(r.body.empty());
+        EXPECT_EQ(r.header("etag"), tag) << accept;
+        EXPECT_NE(r.header("vary").find("Accept-Encoding"), std::string::npos) << tag << accept;
       }
     }
+    // Holding both forms: the one this request would be answered with.
+    const std::string both = etag + ", " + gz_etag;
+    EXPECT_EQ(get(trace_of(id, query), {{"If-None-Match", both}, {"Accept-Encoding", "gzip"}})
+                  .header("etag"),
+              gz_etag);
+    EXPECT_EQ(get(trace_of(id, query), {{"If-None-Match", both}}).header("etag"), etag);
     EXPECT_EQ(get(trace_of(id, query), {{"If-None-Match", "\"other\""}}).status, 200);
 
     // Refused or not offered: identity.
@@ -907,6 +918,7 @@ TEST_F(TraceApi, GzipIsServedFromTheCacheAndInflatesToTheIdentityBody) {
   const HttpResponse svg_304 =
       get(plot, {{"Accept-Encoding", "gzip"}, {"If-None-Match", svg_gz.header("etag")}});
   EXPECT_EQ(svg_304.status, 304);
+  EXPECT_EQ(svg_304.header("etag"), svg_gz.header("etag"));
 }
 
 // --- 3. incomplete traces -----------------------------------------------------------------------
