@@ -58,11 +58,7 @@ class MemorySamples final : public SampleSource {
     out.clear();
     const std::size_t end =
         std::min(trace_->size(), at_ + static_cast<std::size_t>(kTraceBlockSamples));
-    for (; at_ < end; ++at_) {
-      Sample s;
-      for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = trace_->column(c)[at_];
-      out.push_back(s);
-    }
+    for (; at_ < end; ++at_) out.push_back(trace_->sample(at_));
     return !out.empty();
   }
   [[nodiscard]] const TraceProvenance& provenance() const override { return provenance_; }
@@ -148,11 +144,7 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
     // A canceled run stored the samples up to its stop; the run again may pass them by a
     // poll's worth of steps.
     Trace cut(stored);
-    Sample s;
-    for (std::size_t j = 0; j < stored; ++j) {
-      for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = result.trace.column(c)[j];
-      cut.push_back(s);
-    }
+    for (std::size_t j = 0; j < stored; ++j) cut.push_back(result.trace.sample(j));
     out.trace = std::move(cut);
   } else {
     out.trace = std::move(result.trace);

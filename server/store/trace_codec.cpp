@@ -157,11 +157,6 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
   h.samples = static_cast<std::int64_t>(trace.size());
   h.replayed = scenario != nullptr;
   h.stored = kAllChannels;
-  const auto sample_at = [&](std::size_t j) {
-    Sample s;
-    for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = trace.column(c)[j];
-    return s;
-  };
   std::optional<TraceReplay> replay;
   if (scenario != nullptr) {
     // Store q and dq, and whatever the replay does not reproduce bit for bit.
@@ -186,7 +181,7 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
     planes.assign(channels.size() * 8 * m, 0);
     for (std::size_t j = 0; j < m; ++j) {
       const std::int64_t g = first + static_cast<std::int64_t>(j);
-      const Sample sample = sample_at(static_cast<std::size_t>(g));
+      const Sample sample = trace.sample(static_cast<std::size_t>(g));
       checksum = checksum_sample(checksum, sample);
       predict.start(g, previous);
       const Eigen::Vector2d q_predicted =
@@ -225,9 +220,7 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
 std::uint64_t trace_checksum(const Trace& trace) {
   std::uint64_t checksum = kFnvOffset;
   for (std::size_t j = 0; j < trace.size(); ++j) {
-    Sample s;
-    for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = trace.column(c)[j];
-    checksum = checksum_sample(checksum, s);
+    checksum = checksum_sample(checksum, trace.sample(j));
   }
   return checksum;
 }
@@ -302,7 +295,6 @@ void TraceDecoder::next_block(std::string_view data, std::vector<Sample>& out) {
     previous_ = sample;
   }
   ++block_;
-  sample_ = first + static_cast<std::int64_t>(m);
   if (done() && checksum_ != header_.checksum) {
     throw TraceCorrupt(
         "the decoded trace differs from the one stored (checksum): the core that recomputes its "

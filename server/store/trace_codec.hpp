@@ -88,7 +88,6 @@ class TraceDecoder {
   const Scenario* scenario_;
   std::optional<TraceReplay> replay_;
   std::int64_t block_ = 0;
-  std::int64_t sample_ = 0;
   Sample previous_{};
   Sample before_previous_{};
   std::uint64_t checksum_;

@@ -22,6 +22,9 @@ struct HttpResponse {
 };
 
 /// One request on a fresh connection to 127.0.0.1:port ("Connection: close").
+/// A connected TCP socket to 127.0.0.1:port (the caller closes it); throws when refused.
+int connect_loopback(int port);
+
 HttpResponse http(int port, const std::string& method, const std::string& target,
                   const std::string& body = "",
                   const std::map<std::string, std::string>& headers = {});

@@ -135,19 +135,6 @@ std::string inflate_gzip(const std::string& data) {
 // Reads a response body as it arrives (de-chunked), so that a test can check a trace of hundreds
 // of megabytes without holding it, and see when its first byte came.
 
-int connect_loopback(int port) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  if (fd < 0) throw std::runtime_error("socket() failed");
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<std::uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    ::close(fd);
-    throw std::runtime_error("connect to 127.0.0.1:" + std::to_string(port) + " failed");
-  }
-  return fd;
-}
 
 class StreamedResponse : public std::streambuf {
  public:

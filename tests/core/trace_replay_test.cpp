@@ -104,8 +104,7 @@ TEST(Replay, PredictsTheNextStateToWithinTheIntegratorsLocalError) {
   TraceReplay replay(s);
   double worst_dq = 0.0, worst_q = 0.0, worst_step = 0.0;
   for (std::size_t j = 1; j < r.trace.size(); ++j) {
-    Sample previous;
-    for (std::size_t c = 0; c < kChannelCount; ++c) previous[c] = r.trace.column(c)[j - 1];
+    const Sample previous = r.trace.sample(j - 1);
     const Eigen::Vector2d dq = pair(r.trace, Channel::kDq1, Channel::kDq2, j);
     const Eigen::Vector2d q = pair(r.trace, Channel::kQ1, Channel::kQ2, j);
     worst_dq = std::max(worst_dq, (replay.predict_dq(previous, 1e-3) - dq).cwiseAbs().maxCoeff());

@@ -73,6 +73,13 @@ class Trace {
     return {data_.get() + c * capacity_, size_};
   }
 
+  /// Sample k (k < size()), every channel in Channel order.
+  [[nodiscard]] Sample sample(std::size_t k) const {
+    Sample s;
+    for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = data_[c * capacity_ + k];
+    return s;
+  }
+
   /// Appends one sample; doubles the capacity when full. No allocation while size() <
   /// capacity(), so the simulator's step loop, which sizes the trace first, never allocates.
   void push_back(const Sample& sample) {
