@@ -654,6 +654,17 @@ class TraceApi : public ::testing::Test {
     EXPECT_EQ(done["samples"], 5001);
     return id;
   }
+  // The JSON trace of a run that stopped early: 200, marked incomplete by its header and its
+  // body, with the job's `samples` samples.
+  static json expect_incomplete(const HttpResponse& r, std::int64_t samples) {
+    EXPECT_EQ(r.status, 200) << r.body;
+    EXPECT_EQ(r.header("x-trace-complete"), "false");
+    const json trace = body_json(r);
+    EXPECT_EQ(trace["complete"], false);
+    EXPECT_EQ(trace["samples"], samples);
+    EXPECT_EQ(trace["channels"]["t"].size(), static_cast<std::size_t>(samples));
+    return trace;
+  }
 
   TempDir dir_;
   std::unique_ptr<ServerProcess> server_;
@@ -923,12 +934,7 @@ TEST_F(TraceApi, ADivergedJobServesTheSamplesItHasMarkedIncomplete) {
   EXPECT_LT(samples, 501);  // 5 s at 10 ms in full
 
   const HttpResponse r = get(trace_of(id));
-  ASSERT_EQ(r.status, 200) << r.body;
-  EXPECT_EQ(r.header("x-trace-complete"), "false");
-  const json trace = body_json(r);
-  EXPECT_EQ(trace["complete"], false);
-  EXPECT_EQ(trace["samples"], samples);
-  EXPECT_EQ(trace["channels"]["t"].size(), static_cast<std::size_t>(samples));
+  const json trace = expect_incomplete(r, samples);
   EXPECT_LT(trace["channels"]["t"].back().get<double>(), 5.0);
   for (const auto& [name, values] : trace["channels"].items()) {
     for (const json& v : values) ASSERT_TRUE(v.is_number()) << name;  // finite, as JSON says
@@ -982,13 +988,7 @@ TEST_F(TraceApi, AnUnfinishedJobIs409AndACanceledOneServesItsSamplesIncomplete) 
   const std::int64_t samples = job["samples"].get<std::int64_t>();
   ASSERT_GT(samples, 0) << job.dump();
   EXPECT_LT(samples, 100'001);
-  const HttpResponse r = get(trace_of(running));
-  ASSERT_EQ(r.status, 200) << r.body;
-  EXPECT_EQ(r.header("x-trace-complete"), "false");
-  const json trace = body_json(r);
-  EXPECT_EQ(trace["complete"], false);
-  EXPECT_EQ(trace["samples"], samples);
-  EXPECT_EQ(trace["channels"]["t"].size(), static_cast<std::size_t>(samples));
+  const json trace = expect_incomplete(get(trace_of(running)), samples);
   EXPECT_EQ(trace["channels"]["t"].front(), 0.0);
   const HttpResponse csv = get(trace_of(running, "?format=csv"));
   ASSERT_EQ(csv.status, 200);
