@@ -137,6 +137,27 @@ constexpr const char* kColumns =
     "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
     "metrics, bounds, error, samples, software";
 
+// The statements of a job's path (POST, claim, finish, GET), prepared once per connection: a
+// prepare cost about 0.6 M instructions a paper job, 3 % of running and storing it.
+const std::string kSelectById = std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?";
+const std::string kSelectByKey =
+    std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?";
+constexpr const char* kInsertJob =
+    "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
+    "VALUES (?, ?, 'queued', ?, ?, ?)";
+constexpr const char* kClaimJob =
+    "UPDATE jobs SET status = 'running', started_at = ? WHERE id = ? AND status = 'queued'";
+constexpr const char* kFinishJob =
+    "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
+    "samples = ?, software = ? WHERE id = ? RETURNING seq";
+constexpr const char* kHeldTrace = "SELECT bytes FROM traces WHERE job_seq = ? AND evicted = 0";
+constexpr const char* kInsertTraceHead =
+    "INSERT OR REPLACE INTO traces (job_seq, header, complete, bytes) VALUES (?, ?, ?, ?)";
+constexpr const char* kInsertTraceBlock =
+    "INSERT INTO trace_blocks (job_seq, block, data) VALUES (?, ?, ?)";
+constexpr const char* kSelectTraceBlock =
+    "SELECT data FROM trace_blocks WHERE job_seq = ? AND block = ?";
+
 JobRecord read_record(const Statement& s) {
   JobRecord r;
   r.seq = s.column_int(0);
@@ -156,16 +177,16 @@ JobRecord read_record(const Statement& s) {
   return r;
 }
 
-void insert_trace(Database& db, std::int64_t job_seq, const EncodedTrace& trace, bool complete) {
-  Statement head(db,
-                 "INSERT OR REPLACE INTO traces (job_seq, header, complete, bytes) "
-                 "VALUES (?, ?, ?, ?)");
+void insert_trace(StatementCache& statements, std::int64_t job_seq, const EncodedTrace& trace,
+                  bool complete) {
+  StatementCache::Lease head = statements.get(kInsertTraceHead);
   const std::string header = trace.header.serialize();
-  head.bind(1, job_seq).bind_blob(2, header.data(), header.size());
-  head.bind(3, static_cast<std::int64_t>(complete ? 1 : 0));
-  head.bind(4, static_cast<std::int64_t>(trace.bytes()));
-  head.step();
-  Statement put(db, "INSERT INTO trace_blocks (job_seq, block, data) VALUES (?, ?, ?)");
+  head->bind(1, job_seq).bind_blob(2, header.data(), header.size());
+  head->bind(3, static_cast<std::int64_t>(complete ? 1 : 0));
+  head->bind(4, static_cast<std::int64_t>(trace.bytes()));
+  head->step();
+  StatementCache::Lease lease = statements.get(kInsertTraceBlock);
+  Statement& put = *lease;
   for (std::size_t b = 0; b < trace.blocks.size(); ++b) {
     put.reset();
     put.bind(1, job_seq).bind(2, static_cast<std::int64_t>(b));
@@ -176,6 +197,7 @@ void insert_trace(Database& db, std::int64_t job_seq, const EncodedTrace& trace,
 
 // Schema 3 -> 4: each trace_channels trace (17 float64 BLOBs) re-encoded, then the table gone.
 void convert_schema3_traces(Database& db) {
+  StatementCache statements(db);
   std::vector<std::int64_t> seqs;
   {
     Statement list(db, "SELECT DISTINCT job_seq FROM trace_channels ORDER BY job_seq");
@@ -201,7 +223,7 @@ void convert_schema3_traces(Database& db) {
       throw StoreError("schema migration 4: the trace of job " + std::to_string(seq) +
                        " lacks a channel");
     }
-    insert_trace(db, seq, encode_trace(Trace::from_columns(columns), nullptr), true);
+    insert_trace(statements, seq, encode_trace(Trace::from_columns(columns), nullptr), true);
   }
   db.exec("DROP TABLE trace_channels");
 }
@@ -285,42 +307,44 @@ JobRecord JobStore::insert_locked(const std::string& id, const std::optional<std
                                   const std::string& created_at) {
   Transaction tx(db_);
   if (idempotency_key) {
-    Statement existing(db_,
-                       std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?");
-    existing.bind(1, *idempotency_key);
-    if (existing.step()) return read_record(existing);
+    StatementCache::Lease existing = statements_.get(kSelectByKey.c_str());
+    existing->bind(1, *idempotency_key);
+    if (existing->step()) return read_record(*existing);
   }
-  Statement s(db_,
-              "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
-              "VALUES (?, ?, 'queued', ?, ?, ?)");
-  s.bind(1, id);
-  s.bind_optional(2, name);
-  s.bind(3, spec);
-  s.bind_optional(4, idempotency_key);
-  s.bind(5, created_at);
-  s.step();
-  Statement back(db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?");
-  back.bind(1, id);
-  back.step();
-  JobRecord record = read_record(back);
+  {
+    StatementCache::Lease s = statements_.get(kInsertJob);
+    s->bind(1, id);
+    s->bind_optional(2, name);
+    s->bind(3, spec);
+    s->bind_optional(4, idempotency_key);
+    s->bind(5, created_at);
+    s->step();
+  }
+  JobRecord record;
+  {
+    StatementCache::Lease back = statements_.get(kSelectById.c_str());
+    back->bind(1, id);
+    back->step();
+    record = read_record(*back);
+  }
   tx.commit();  // durable (WAL) before the caller answers 202
   return record;
 }
 
 std::optional<JobRecord> JobStore::find(const std::string& id) {
   std::lock_guard lock(read_mutex_);
-  Statement s(read_db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?");
-  s.bind(1, id);
-  if (!s.step()) return std::nullopt;
-  return read_record(s);
+  StatementCache::Lease s = read_statements_.get(kSelectById.c_str());
+  s->bind(1, id);
+  if (!s->step()) return std::nullopt;
+  return read_record(*s);
 }
 
 std::optional<JobRecord> JobStore::find_by_key(const std::string& idempotency_key) {
   std::lock_guard lock(read_mutex_);
-  Statement s(read_db_, std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?");
-  s.bind(1, idempotency_key);
-  if (!s.step()) return std::nullopt;
-  return read_record(s);
+  StatementCache::Lease s = read_statements_.get(kSelectByKey.c_str());
+  s->bind(1, idempotency_key);
+  if (!s->step()) return std::nullopt;
+  return read_record(*s);
 }
 
 std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, int limit,
@@ -339,11 +363,9 @@ std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, 
 
 bool JobStore::claim(const std::string& id, const std::string& started_at) {
   std::lock_guard lock(mutex_);
-  Statement s(db_,
-              "UPDATE jobs SET status = 'running', started_at = ? "
-              "WHERE id = ? AND status = 'queued'");
-  s.bind(1, started_at).bind(2, id);
-  s.step();
+  StatementCache::Lease s = statements_.get(kClaimJob);
+  s->bind(1, started_at).bind(2, id);
+  s->step();
   return db_.changes() == 1;
 }
 
@@ -388,9 +410,8 @@ void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
 
 void JobStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
   Transaction tx(db_);
-  Statement s(db_,
-              "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
-              "samples = ?, software = ? WHERE id = ? RETURNING seq");
+  StatementCache::Lease lease = statements_.get(kFinishJob);
+  Statement& s = *lease;
   s.bind(1, outcome.status).bind(2, outcome.finished_at);
   s.bind_optional(3, outcome.metrics);
   s.bind_optional(4, outcome.bounds);
@@ -405,10 +426,12 @@ void JobStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
   std::int64_t added = 0;
   if (outcome.trace) {
     // A trace stored before for this job (none in practice: a job finishes once) is replaced.
-    Statement before(db_, "SELECT bytes FROM traces WHERE job_seq = ? AND evicted = 0");
-    before.bind(1, seq);
-    if (before.step()) added -= before.column_int(0);
-    insert_trace(db_, seq, *outcome.trace, outcome.trace_complete);
+    {
+      StatementCache::Lease before = statements_.get(kHeldTrace);
+      before->bind(1, seq);
+      if (before->step()) added -= before->column_int(0);
+    }
+    insert_trace(statements_, seq, *outcome.trace, outcome.trace_complete);
     added += static_cast<std::int64_t>(outcome.trace->bytes());
   }
   tx.commit();
@@ -525,10 +548,10 @@ std::optional<TraceInfo> JobStore::trace_info(const std::string& id) {
 
 std::optional<std::string> JobStore::trace_block(std::int64_t job_seq, std::int64_t block) {
   std::lock_guard lock(read_mutex_);
-  Statement s(read_db_, "SELECT data FROM trace_blocks WHERE job_seq = ? AND block = ?");
-  s.bind(1, job_seq).bind(2, block);
-  if (!s.step()) return std::nullopt;
-  return std::string(s.column_blob(0));
+  StatementCache::Lease s = read_statements_.get(kSelectTraceBlock);
+  s->bind(1, job_seq).bind(2, block);
+  if (!s->step()) return std::nullopt;
+  return std::string(s->column_blob(0));
 }
 
 bool JobStore::healthy() {

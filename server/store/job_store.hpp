@@ -218,11 +218,13 @@ class JobStore {
   // transaction and does not block the writer.
   std::mutex mutex_;
   Database db_;
-  // The writer's statements on a sweep point's path (claim, finish), prepared once; under
+  // The writer's statements on a job's and a sweep point's path, prepared once; under
   // mutex_. Declared after db_ so they are finalized before it closes.
   StatementCache statements_{db_};
   std::mutex read_mutex_;
   Database read_db_;
+  // The reader's statements of a job's GETs; under read_mutex_.
+  StatementCache read_statements_{read_db_};
   const std::optional<std::int64_t> retention_;
   // Changed under mutex_, after the transaction that changed the traces committed.
   std::atomic<std::int64_t> retained_bytes_{0};

@@ -3,6 +3,7 @@
 #include <zstd.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cstring>
 #include <memory>
@@ -10,9 +11,11 @@
 namespace smcsim::server {
 namespace {
 
-// zstd level 3 (its default): measured on the paper trace, levels 1 to 9 lie within 2 % of each
-// other in size once the residuals are shuffled, and 3 compresses at about 300 MB/s.
-constexpr int kZstdLevel = 3;
+// zstd's first fast level: once the residuals are shuffled the frames are mostly zero runs
+// and noise, so the paper trace is 63,266 B at -1 against 62,810 B at 3 (and within 2 % up to
+// 9), while level 3's larger match tables, which other work evicts between two jobs, cost about
+// 0.4 ms of CPU per paper job end to end.
+constexpr int kZstdLevel = -1;
 constexpr char kMagic[4] = {'S', 'M', 'T', 'R'};
 constexpr std::size_t kHeaderBytes = 4 + 1 + 1 + 2 + 8 + 8 + 4 + 8;
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ULL;
@@ -108,6 +111,80 @@ std::uint64_t checksum_sample(std::uint64_t h, const Sample& sample) {
   return h;
 }
 
+// One zstd frame of a block's planes, sized exactly (the bound is 2.5 times the paper trace's
+// frame, and a string keeps its capacity).
+std::string compress_block(const std::vector<std::uint8_t>& planes) {
+  thread_local std::vector<char> scratch;
+  scratch.resize(ZSTD_compressBound(planes.size()));
+  const std::size_t size = ZSTD_compressCCtx(compressor(), scratch.data(), scratch.size(),
+                                             planes.data(), planes.size(), kZstdLevel);
+  if (ZSTD_isError(size)) {
+    throw std::runtime_error(std::string("zstd: ") + ZSTD_getErrorName(size));
+  }
+  return {scratch.data(), size};
+}
+
+void put_residual(std::vector<std::uint8_t>& planes, std::size_t slot, std::size_t m,
+                  std::size_t j, double value, double predicted) {
+  const std::uint64_t r = zigzag(bits(value) - bits(predicted));
+  for (std::size_t b = 0; b < 8; ++b) {
+    planes[(slot * 8 + b) * m + j] = static_cast<std::uint8_t>(r >> (8 * b));
+  }
+}
+
+// The usual case in one pass: every sample is replayed, checked channel by channel against the
+// trace, and its q and dq coded, with the same predictions and layout as the general loop of
+// encode_trace(). False at the first channel the replay does not reproduce (`out` is then
+// unspecified): the caller takes the general path. Measured on the paper trace, the two passes
+// it replaces spent about a fifth of the encoder gathering and copying samples.
+bool encode_state_only(const Trace& trace, const Scenario& scenario, const DesiredPath* desired,
+                       EncodedTrace& out) {
+  TraceReplay replay(scenario, desired);
+  TraceHeader& h = out.header;
+  h.stored = kStateChannels;
+  std::array<const double*, kChannelCount> column{};
+  for (std::size_t c = 0; c < kChannelCount; ++c) column[c] = trace.column(c).data();
+  const double ts = scenario.simulation.control_period;
+  std::uint64_t checksum = kFnvOffset;
+  // Samples g and g - 1 as replayed, which the check makes equal to the trace's, alternating.
+  std::array<Sample, 2> replayed{};
+  // Every byte is written before it is compressed: kept per thread, never cleared.
+  thread_local std::vector<std::uint8_t> planes;
+  out.blocks.clear();
+  for (std::int64_t first = 0; first < h.samples; first += h.block_samples) {
+    const auto m = static_cast<std::size_t>(std::min(h.block_samples, h.samples - first));
+    planes.resize(4 * 8 * m);
+    for (std::size_t j = 0; j < m; ++j) {
+      const auto g = static_cast<std::size_t>(first) + j;
+      Sample& sample = replayed[g & 1];
+      const Sample& previous = replayed[(g & 1) ^ 1];
+      const Eigen::Vector2d q(column[index(Channel::kQ1)][g], column[index(Channel::kQ2)][g]);
+      const Eigen::Vector2d dq(column[index(Channel::kDq1)][g], column[index(Channel::kDq2)][g]);
+      sample = replay.next(q, dq);
+      std::uint64_t differs = 0;
+      for (std::size_t c = 0; c < kChannelCount; ++c) differs |= bits(sample[c]) ^ bits(column[c][g]);
+      if (differs != 0) return false;
+      checksum = checksum_sample(checksum, sample);
+      Eigen::Vector2d dq_predicted = Eigen::Vector2d::Zero();
+      Eigen::Vector2d q_predicted = Eigen::Vector2d::Zero();
+      if (g > 0) {
+        const auto k = static_cast<std::int64_t>(g);
+        const double dt = static_cast<double>(replay.step_of(k) - replay.step_of(k - 1)) * ts;
+        dq_predicted = replay.predict_dq(previous, dt);
+        q_predicted = TraceReplay::predict_q(previous, dq, dt);
+      }
+      // Slots in channel order: q1, q2, dq1, dq2.
+      put_residual(planes, 0, m, j, q[0], q_predicted[0]);
+      put_residual(planes, 1, m, j, q[1], q_predicted[1]);
+      put_residual(planes, 2, m, j, dq[0], dq_predicted[0]);
+      put_residual(planes, 3, m, j, dq[1], dq_predicted[1]);
+    }
+    out.blocks.push_back(compress_block(planes));
+  }
+  h.checksum = checksum;
+  return true;
+}
+
 }  // namespace
 
 std::string TraceHeader::serialize() const {
@@ -157,9 +234,11 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
   h.samples = static_cast<std::int64_t>(trace.size());
   h.replayed = scenario != nullptr;
   h.stored = kAllChannels;
+  if (scenario != nullptr && encode_state_only(trace, *scenario, desired, out)) return out;
   std::optional<TraceReplay> replay;
   if (scenario != nullptr) {
     // Store q and dq, and whatever the replay does not reproduce bit for bit.
+    out.blocks.clear();
     replay.emplace(*scenario, desired);
     h.stored = kStateChannels;
     for (std::size_t j = 0; j < trace.size(); ++j) {
@@ -196,22 +275,12 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
         else if (h.replayed && c == index(Channel::kQ1)) p = q_predicted[0];
         else if (h.replayed && c == index(Channel::kQ2)) p = q_predicted[1];
         else p = predict.generic(c, previous, before);
-        const std::uint64_t r = zigzag(bits(sample[c]) - bits(p));
-        for (std::size_t b = 0; b < 8; ++b) {
-          planes[(i * 8 + b) * m + j] = static_cast<std::uint8_t>(r >> (8 * b));
-        }
+        put_residual(planes, i, m, j, sample[c], p);
       }
       before = previous;
       previous = sample;
     }
-    std::string frame(ZSTD_compressBound(planes.size()), '\0');
-    const std::size_t size = ZSTD_compressCCtx(compressor(), frame.data(), frame.size(),
-                                               planes.data(), planes.size(), kZstdLevel);
-    if (ZSTD_isError(size)) {
-      throw std::runtime_error(std::string("zstd: ") + ZSTD_getErrorName(size));
-    }
-    frame.resize(size);
-    out.blocks.push_back(std::move(frame));
+    out.blocks.push_back(compress_block(planes));
   }
   h.checksum = checksum;
   return out;
