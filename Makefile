@@ -8,6 +8,7 @@
 #   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
 #   make fuzz    libFuzzer targets (clang, ASan+UBSan), each for FUZZ_SECONDS from tests/fuzz/corpus
 #   make docker-test  build both Docker images with a real engine and run them (root; 10-15 min)
+#   make api-lint  schemas/openapi.json under two independent validators (npm, pinned versions)
 # Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS;
 # FUZZ_SECONDS (default 60).
 
@@ -31,10 +32,10 @@ DOCKER_PACKAGES := docker.io debootstrap debian-archive-keyring gpgv python3 cur
 
 CMAKE_GENERATOR := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
 
-.PHONY: run test test-tsan bench fuzz docs-images build-release build-debug deps deps-test deps-bench deps-fuzz format clean help
+.PHONY: run test test-tsan bench fuzz docs-images build-release build-debug deps deps-test deps-bench deps-fuzz deps-node deps-node-debian api-lint format clean help
 
 help:
-	@sed -n '1,12p' Makefile | sed 's/^# \{0,1\}//'
+	@sed -n '1,13p' Makefile | sed 's/^# \{0,1\}//'
 
 # --- dependencies ------------------------------------------------------------------------------
 # Installs only what is missing, says what it installs, and stops with a clear message when it
@@ -71,6 +72,15 @@ deps-bench:
 
 deps-fuzz:
 	$(call install_missing,$(BUILD_PACKAGES) $(FUZZ_PACKAGES))
+
+# Node.js and npm: any that is on the PATH (this machine's may come from NodeSource), else
+# Debian's (Node 18, enough for the pinned validators).
+deps-node:
+	@if command -v npm >/dev/null 2>&1; then echo "deps: npm $$(npm --version) with node $$(node --version)"; \
+	else $(MAKE) --no-print-directory deps-node-debian; fi
+
+deps-node-debian:
+	$(call install_missing,nodejs npm)
 
 # --- builds ------------------------------------------------------------------------------------
 build-release: deps
@@ -136,6 +146,12 @@ fuzz: deps-fuzz
 # on loopback (tests/docker/docker_test.sh). Needs root: it starts its own dockerd when none
 # runs, and makes the base image with debootstrap (cached in /var/cache/smcsim).
 .PHONY: docker-test
+# Two OpenAPI validators nobody here wrote, at the versions tests/contract/package-lock.json pins.
+api-lint: deps-node
+	cd tests/contract && npm ci --no-audit --no-fund --loglevel=error
+	tests/contract/node_modules/.bin/redocly lint --format=stylish schemas/openapi.json
+	tests/contract/node_modules/.bin/swagger-cli validate schemas/openapi.json
+
 docker-test:
 	$(call install_missing,$(DOCKER_PACKAGES))
 	tests/docker/docker_test.sh

@@ -19,6 +19,12 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
   ${smcsim_schema_dir}/bounds_request.schema.json ${smcsim_schema_dir}/problem.schema.json
   ${smcsim_schema_dir}/sweep.schema.json)
 file(READ ${smcsim_schema_dir}/openapi.json SMCSIM_OPENAPI)
+# The repository's document refers to the schema files beside it; the served one (at
+# /openapi.json) to the routes that serve them.
+foreach(schema job bounds_request problem sweep)
+  string(REPLACE "\"$ref\": \"${schema}.schema.json" "\"$ref\": \"/v1/schemas/${schema}.schema.json"
+         SMCSIM_OPENAPI "${SMCSIM_OPENAPI}")
+endforeach()
 file(READ ${smcsim_schema_dir}/job.schema.json SMCSIM_JOB_SCHEMA)
 file(READ ${smcsim_schema_dir}/bounds_request.schema.json SMCSIM_BOUNDS_REQUEST_SCHEMA)
 file(READ ${smcsim_schema_dir}/problem.schema.json SMCSIM_PROBLEM_SCHEMA)

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <functional>
+#include <set>
 #include <sstream>
 #include <thread>
 #include <vector>
@@ -290,6 +292,34 @@ TEST_F(JobsApi, MetricsOpenApiAndSchemasAreServed) {
   EXPECT_EQ(schema["$schema"], "https://json-schema.org/draft/2020-12/schema");
   EXPECT_EQ(body_json(http(port(), "GET", "/v1/schemas/job.schema.json")), schema);
   EXPECT_EQ(http(port(), "GET", "/v1/schemas/nope").status, 404);
+}
+
+// The repository's openapi.json refers to the schema files beside it; the served copy must
+// refer to routes of the server instead, each of which answers with that schema.
+TEST_F(JobsApi, EveryExternalRefOfTheServedDocumentResolvesOnTheServer) {
+  const json openapi = body_json(http(port(), "GET", "/openapi.json"));
+  std::set<std::string> targets;
+  const std::function<void(const json&)> walk = [&](const json& node) {
+    if (node.is_object()) {
+      for (const auto& [key, value] : node.items()) {
+        if (key == "$ref" && value.is_string() && value.get<std::string>().rfind('#', 0) != 0) {
+          targets.insert(value.get<std::string>().substr(0, value.get<std::string>().find('#')));
+        } else {
+          walk(value);
+        }
+      }
+    } else if (node.is_array()) {
+      for (const json& item : node) walk(item);
+    }
+  };
+  walk(openapi);
+  EXPECT_EQ(targets.size(), 4U);
+  for (const std::string& target : targets) {
+    ASSERT_EQ(target.rfind("/v1/schemas/", 0), 0U) << target;
+    const HttpResponse r = http(port(), "GET", target);
+    EXPECT_EQ(r.status, 200) << target;
+    EXPECT_EQ(body_json(r)["$schema"], "https://json-schema.org/draft/2020-12/schema") << target;
+  }
 }
 
 }  // namespace
