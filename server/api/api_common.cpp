@@ -183,11 +183,14 @@ int parse_limit(const Request& request) {
   if (!text) return kDefaultPageSize;
   int limit = 0;
   const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), limit);
-  if (ec != std::errc() || end != text->data() + text->size() || limit < 1) {
-    throw ApiError(400, "", "limit must be an integer >= 1, got '" + *text + "'",
-                   {{"/limit", "must be an integer >= 1"}});
+  // Refused rather than clamped past the maximum: a client that asked for 1,000 and got 500
+  // would take the short page for the end of the list.
+  if (ec != std::errc() || end != text->data() + text->size() || limit < 1 ||
+      limit > kMaxPageSize) {
+    throw ApiError(400, "", "limit must be an integer from 1 to 500, got '" + *text + "'",
+                   {{"/limit", "must be an integer from 1 to 500"}});
   }
-  return std::min(limit, kMaxPageSize);
+  return limit;
 }
 
 std::string short_number(double v) {

@@ -38,6 +38,10 @@ nlohmann::json optional_json(const std::optional<std::string>& text);
 std::optional<std::string> idempotency_key(const Request& request);
 /// ?limit=, 1..500, default 50.
 int parse_limit(const Request& request);
+
+/// The query parameters of every trace route and every job plot route (Router::add).
+inline const std::vector<std::string> kTraceQuery = {"format", "channels", "t0", "t1", "every"};
+inline const std::vector<std::string> kPlotQuery = {"width", "height", "scale"};
 /// ?cursor= of a list page (the seq handed out as next_cursor), 400 when not one.
 std::optional<std::int64_t> parse_cursor(const Request& request);
 /// ?format=json|csv, else csv when Accept asks for text/csv, else json; 400 for others.

@@ -339,14 +339,17 @@ std::string format_double(double value) {
 
 void add_routes(Router& router, Services& s) {
   router.add("POST", "/v1/jobs", [&s](const Request& r) { return post_job(s, r); });
-  router.add("GET", "/v1/jobs", [&s](const Request& r) { return list_jobs(s, r); });
+  router.add("GET", "/v1/jobs", [&s](const Request& r) { return list_jobs(s, r); },
+             {"status", "limit", "cursor"});
   router.add("GET", "/v1/jobs/{id}", [&s](const Request& r) { return get_job(s, r); });
   router.add("DELETE", "/v1/jobs/{id}", [&s](const Request& r) { return delete_job(s, r); });
-  router.add("GET", "/v1/jobs/{id}/trace", [&s](const Request& r) { return get_trace(s, r); });
+  router.add("GET", "/v1/jobs/{id}/trace", [&s](const Request& r) { return get_trace(s, r); },
+             kTraceQuery);
   router.add("GET", "/v1/jobs/{id}/plots/{kind}",
-             [&s](const Request& r) { return get_plot(s, r); });
+             [&s](const Request& r) { return get_plot(s, r); }, kPlotQuery);
   router.add("GET", "/v1/jobs/{id}/report", [&s](const Request& r) { return get_report(s, r); });
-  router.add("GET", "/v1/plots/compare.svg", [&s](const Request& r) { return get_compare(s, r); });
+  router.add("GET", "/v1/plots/compare.svg", [&s](const Request& r) { return get_compare(s, r); },
+             {"jobs", "kind", "width", "height"});
   router.add("POST", "/v1/bounds", [&s](const Request& r) { return post_bounds(s, r); });
   router.add("GET", "/v1/schemas/{name}", get_schema);
   router.add("GET", "/openapi.json", [](const Request&) {

@@ -1,5 +1,6 @@
 #include "api/router.hpp"
 
+#include <algorithm>
 #include <exception>
 #include <optional>
 #include <set>
@@ -42,10 +43,33 @@ std::optional<std::map<std::string, std::string>> match(const std::vector<std::s
 
 }  // namespace
 
-void Router::add(std::string method, std::string pattern, Handler handler) {
+void reject_unknown_query(const Request& request, std::span<const std::string> accepted) {
+  std::string names;
+  for (const std::string& n : accepted) names += (names.empty() ? "" : ", ") + n;
+  const std::string takes =
+      names.empty() ? "this resource takes no query parameters" : "accepted: " + names;
+  std::vector<FieldError> errors;
+  std::set<std::string> seen;
+  for (const auto& [name, value] : request.query) {
+    if (std::find(accepted.begin(), accepted.end(), name) == accepted.end()) {
+      errors.push_back({"/" + name, "unknown query parameter (" + takes + ")"});
+    } else if (!seen.insert(name).second) {
+      errors.push_back({"/" + name, "given more than once"});
+    }
+  }
+  if (errors.empty()) return;
+  const std::string detail =
+      errors.size() == 1 ? "query parameter '" + errors[0].path.substr(1) + "': " + errors[0].message
+                         : std::to_string(errors.size()) + " query parameters are refused (" +
+                               takes + "; see errors)";
+  throw ApiError(400, "", detail, std::move(errors));
+}
+
+void Router::add(std::string method, std::string pattern, Handler handler,
+                 std::vector<std::string> query) {
   std::vector<std::string> segments = split_path(pattern);
-  routes_.push_back(
-      {std::move(method), std::move(pattern), std::move(segments), std::move(handler)});
+  routes_.push_back({std::move(method), std::move(pattern), std::move(segments),
+                     std::move(handler), std::move(query)});
 }
 
 std::string Router::route_of(const std::string& path) const {
@@ -79,6 +103,7 @@ Response Router::dispatch_unobserved(Request request) const {
         continue;
       }
       request.path_params = std::move(*params);
+      reject_unknown_query(request, r.query);
       return r.handler(request);
     }
     if (!allowed.empty()) {

@@ -2,6 +2,7 @@
 
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -15,13 +16,22 @@ using Handler = std::function<Response(const Request&)>;
 /// captures: "/v1/jobs/{id}/trace". dispatch() is the one place where exceptions become HTTP
 /// responses: ApiError -> its problem, smcsim::InputError -> 422 with its field path, anything
 /// else -> a generic 500 that does not leak the message (it goes to `log` instead).
+/// Throws ApiError 400 for a query parameter of `request` not in `accepted`, or given twice:
+/// what Router applies to every route, and what a handler applies again where the parameters
+/// that apply depend on the resource (a plot that has no log form takes no `scale`).
+void reject_unknown_query(const Request& request, std::span<const std::string> accepted);
+
 class Router {
  public:
   using Logger = std::function<void(const std::string&)>;
   /// Told of every dispatched request: method, route pattern (see route_of), status.
   using Observer = std::function<void(const std::string&, const std::string&, int)>;
 
-  void add(std::string method, std::string pattern, Handler handler);
+  /// `query`: the query parameters the route takes. Any other, or one given twice, is refused
+  /// with 400 before the handler runs, naming it and listing these (a misspelt parameter must
+  /// not be silently ignored, as an unknown body field is not).
+  void add(std::string method, std::string pattern, Handler handler,
+           std::vector<std::string> query = {});
   [[nodiscard]] Response dispatch(Request request) const;
   void set_logger(Logger log) { log_ = std::move(log); }
   void set_observer(Observer observer) { observer_ = std::move(observer); }
@@ -39,6 +49,7 @@ class Router {
     std::string pattern;
     std::vector<std::string> segments;
     Handler handler;
+    std::vector<std::string> query;
   };
   [[nodiscard]] Response dispatch_unobserved(Request request) const;
   std::vector<Route> routes_;

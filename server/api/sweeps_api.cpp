@@ -667,18 +667,22 @@ Response get_sweep_plot(Services& s, const Request& request) {
 
 void add_sweep_routes(Router& router, Services& s) {
   router.add("POST", "/v1/sweeps", [&s](const Request& r) { return post_sweep(s, r); });
-  router.add("GET", "/v1/sweeps", [&s](const Request& r) { return list_sweeps(s, r); });
-  router.add("GET", "/v1/sweeps/{id}", [&s](const Request& r) { return get_sweep(s, r); });
+  router.add("GET", "/v1/sweeps", [&s](const Request& r) { return list_sweeps(s, r); },
+             {"limit", "cursor"});
+  router.add("GET", "/v1/sweeps/{id}", [&s](const Request& r) { return get_sweep(s, r); },
+             {"best"});
   router.add("DELETE", "/v1/sweeps/{id}", [&s](const Request& r) { return delete_sweep(s, r); });
-  router.add("GET", "/v1/sweeps/{id}/points", [&s](const Request& r) { return get_points(s, r); });
+  router.add("GET", "/v1/sweeps/{id}/points", [&s](const Request& r) { return get_points(s, r); },
+             {"format"});
   router.add("GET", "/v1/sweeps/{id}/points/{n}/trace",
-             [&s](const Request& r) { return get_point_trace(s, r); });
+             [&s](const Request& r) { return get_point_trace(s, r); }, kTraceQuery);
   router.add("GET", "/v1/sweeps/{id}/points/{n}/samples",
              [&s](const Request& r) { return get_point_samples(s, r); });
   router.add("GET", "/v1/sweeps/{id}/points/{n}/plots/{kind}",
-             [&s](const Request& r) { return get_point_plot(s, r); });
+             [&s](const Request& r) { return get_point_plot(s, r); }, kPlotQuery);
   router.add("GET", "/v1/sweeps/{id}/plots/{metric}",
-             [&s](const Request& r) { return get_sweep_plot(s, r); });
+             [&s](const Request& r) { return get_sweep_plot(s, r); },
+             {"width", "height", "scale", "x", "y", "color"});
 }
 
 }  // namespace smcsim::server

@@ -177,7 +177,19 @@ TEST_F(JobsApi, ListPagesNewestFirstWithACursor) {
   EXPECT_EQ(http(port(), "GET", "/v1/jobs?status=done").status, 400);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=0").status, 400);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs?cursor=xyz").status, 400);
-  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=100000").status, 200);  // capped, not refused
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=500").status, 200);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=501").status, 400);  // refused, not clamped
+  // A misspelt parameter is refused, naming it and what the route takes, not ignored (which
+  // listed every job for ?stauts=failed).
+  const HttpResponse misspelt = http(port(), "GET", "/v1/jobs?stauts=failed");
+  EXPECT_EQ(misspelt.status, 400);
+  const json problem = body_json(misspelt);
+  ASSERT_EQ(problem["errors"].size(), 1u);
+  EXPECT_EQ(problem["errors"][0]["path"], "/stauts");
+  EXPECT_NE(problem["errors"][0]["message"].get<std::string>().find("status, limit, cursor"),
+            std::string::npos);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=2&limit=3").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + ids[0] + "?wide=1").status, 400);
 }
 
 TEST_F(JobsApi, CancelStopsARunningJobAndAQueuedOneAndDeleteRemovesFinishedOnes) {

@@ -69,6 +69,38 @@ TEST(Router, InputErrorIsA422WithTheFieldPath) {
   EXPECT_EQ(body["errors"][0]["path"], "/controller/tau0");
 }
 
+TEST(Router, QueryParametersARouteDoesNotTakeAre400NamingEachAndListingTheAccepted) {
+  Router router;
+  router.add("GET", "/v1/jobs", [](const Request&) { return Response{}; }, {"status", "limit"});
+  router.add("GET", "/v1/jobs/{id}", [](const Request&) { return Response{}; });
+  Request ok = get("/v1/jobs");
+  ok.query = {{"status", "failed"}, {"limit", "2"}};
+  EXPECT_EQ(router.dispatch(ok).status, 200);
+
+  Request misspelt = get("/v1/jobs");
+  misspelt.query = {{"stauts", "failed"}, {"limit", "2"}, {"widht", "3"}};
+  const Response r = router.dispatch(misspelt);
+  EXPECT_EQ(r.status, 400);
+  const nlohmann::json body = nlohmann::json::parse(r.body);
+  ASSERT_EQ(body["errors"].size(), 2u);
+  EXPECT_EQ(body["errors"][0]["path"], "/stauts");
+  EXPECT_EQ(body["errors"][1]["path"], "/widht");
+  EXPECT_NE(body["errors"][0]["message"].get<std::string>().find("accepted: status, limit"),
+            std::string::npos);
+
+  Request twice = get("/v1/jobs");
+  twice.query = {{"limit", "2"}, {"limit", "3"}};
+  const nlohmann::json again = nlohmann::json::parse(router.dispatch(twice).body);
+  EXPECT_EQ(again["status"], 400);
+  EXPECT_EQ(again["errors"][0]["message"], "given more than once");
+
+  Request none = get("/v1/jobs/abc");
+  none.query = {{"verbose", "1"}};
+  const nlohmann::json takes_none = nlohmann::json::parse(router.dispatch(none).body);
+  EXPECT_NE(takes_none["detail"].get<std::string>().find("takes no query parameters"),
+            std::string::npos);
+}
+
 TEST(Router, RouteOfGivesThePatternForMetrics) {
   EXPECT_EQ(make_router().route_of("/v1/jobs/xyz"), "/v1/jobs/{id}");
   EXPECT_EQ(make_router().route_of("/nope"), "unmatched");
