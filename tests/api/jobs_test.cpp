@@ -332,6 +332,12 @@ TEST_F(JobsApi, EveryExternalRefOfTheServedDocumentResolvesOnTheServer) {
     EXPECT_EQ(r.status, 200) << target;
     EXPECT_EQ(body_json(r)["$schema"], "https://json-schema.org/draft/2020-12/schema") << target;
   }
+  // The document's enum of schema names is what the server serves.
+  const json names = openapi["paths"]["/v1/schemas/{name}"]["get"]["parameters"][0]["schema"]["enum"];
+  EXPECT_EQ(names.size(), 8U);
+  for (const json& name : names) {
+    EXPECT_EQ(http(port(), "GET", "/v1/schemas/" + name.get<std::string>()).status, 200) << name;
+  }
 }
 
 }  // namespace
