@@ -30,6 +30,18 @@ add_test(NAME SchemaCorpus.JsonSchemaAgreesOnEveryCase
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/schema/check_corpus.py
           ${PROJECT_SOURCE_DIR}/schemas ${PROJECT_SOURCE_DIR}/tests/schema/corpus.json)
 
+# The black-box contract test (tests/contract/contract_test.py, also `make api-test URL=...`):
+# every operation of schemas/openapi.json against the real binary, and the same exchanges
+# checked against tampered copies of the document, which must fail.
+add_test(NAME Contract.EveryOperationAnswersAsTheDocumentDeclares
+  COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
+          --binary $<TARGET_FILE:smcsim>)
+add_test(NAME Contract.ATamperedDocumentIsCaught
+  COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
+          --self-test --binary $<TARGET_FILE:smcsim>)
+set_tests_properties(Contract.EveryOperationAnswersAsTheDocumentDeclares
+  Contract.ATamperedDocumentIsCaught PROPERTIES TIMEOUT 300)
+
 # The 1e6-sample streaming test decodes the trace about twenty times: in the Debug sanitizer
 # build each decode takes 15-25 s of a core, so it needs more than the suites' 300 s when the
 # two cores are shared. Read after the discovered tests (TEST_INCLUDE_FILES runs in order).

@@ -839,6 +839,15 @@ def exercise(run, local):
         run.call("getSweepPlot", mpath)
         run.query_cases("getSweepPlot", mpath, skip={"x", "y", "color"})
         run.path_cases("getSweepPlot", mpath)
+    # A grid of three parameters has no plot (409), whatever its state.
+    r = run.call("postSweep", body={"name": "contract 3-d", "mode": "grid", "base": QUICK_BASE,
+                                    "vary": {"/controller/tau0": [50], "/controller/c/0": [10],
+                                             "/controller/boundary_layer": [0]}},
+                 expect=frozenset({202}))
+    cube = (r.json() or {}).get("id") if r else None
+    if cube:
+        run.call("getSweepPlot", {"id": cube, "metric": "rms_ee_error"}, expect=frozenset({409}),
+                 note="three parameters")
     if study:
         spath = {"id": study}
         run.call("getSweep", spath)
@@ -867,6 +876,22 @@ def exercise(run, local):
     slow_grid = (r.json() or {}).get("id") if r else None
     if slow:
         run.wait("getJob", slow, lambda b: b.get("status") != "queued", "the slow job running")
+    if slow_grid:
+        run.wait("getSweep", slow_grid, lambda b: b.get("status") != "queued",
+                 "the slow grid running")
+    # With both workers busy these wait in the queue: canceled at once (200).
+    r = run.call("createJob", body={"name": "contract queued", **SLOW_BASE},
+                 expect=frozenset({202}))
+    queued = (r.json() or {}).get("id") if r else None
+    if queued:
+        run.call("deleteJob", {"id": queued}, expect=frozenset({200, 202}), note="cancel queued")
+    r = run.call("postSweep", body=grid_sweep(SLOW_BASE, "contract queued"),
+                 expect=frozenset({202}))
+    queued = (r.json() or {}).get("id") if r else None
+    if queued:
+        run.call("deleteSweep", {"id": queued}, expect=frozenset({200, 202}),
+                 note="cancel queued")
+    if slow:
         spath = {"id": slow}
         not_yet = frozenset({409})
         run.call("getTrace", spath, expect=not_yet, note="not finished")
