@@ -229,6 +229,7 @@ class Exchange:
     reply: Reply = None
     error: str = ""
     extras: list = dataclasses.field(default_factory=list)  # (check(reply, doc), doc_dependent)
+    proxied: bool = False  # answered by a reverse proxy in front (--proxy): only the status class
 
 
 def expectation_text(expect):
@@ -292,6 +293,8 @@ def check_exchange(doc, x, consistency=True):
     if op is None:
         return [f"the document has no operation {x.op}"]
     r = x.reply
+    if x.proxied:
+        return [] if 400 <= r.status < 500 else [f"expected a 4xx, got {r.status}"]
     out = []
     problem = r.json() if media_of(r.header("Content-Type")) == "application/problem+json" else None
     if not meets(x.expect, r.status):
@@ -442,7 +445,7 @@ class Run:
         lines = list(header_lines)
         if self.token and op.secured():
             lines.append(f"Authorization: Bearer {self.token}")
-        x = Exchange(op_id, f"{op.method} {target} [{note}]", expect)
+        x = Exchange(op_id, f"{op.method} {target} [{note}]", expect, proxied=self.args.proxy)
         try:
             x.reply = self.client.send_raw(op.method, target, lines, payload)
         except (OSError, http.client.HTTPException) as e:
@@ -552,18 +555,19 @@ class Run:
         self.call(op_id, path, body=gzip.compress(invalid),
                   headers=[("Content-Encoding", "gzip")], expect=frozenset({415}),
                   note="Content-Encoding gzip")
-        transport = BAD if self.args.proxy else None
+        # Behind a proxy (--proxy) these are the proxy's to answer: nginx reads a chunked body
+        # and forwards it with a length (here malformed JSON: 400), refuses a large one itself.
         self.raw(op_id, ["Content-Type: application/json", "Transfer-Encoding: chunked"],
-                 b"9\r\n{\"name\": \r\n0\r\n\r\n", expect=transport or frozenset({411}),
+                 b"9\r\n{\"name\": \r\n0\r\n\r\n", expect=frozenset({411}),
                  note="chunked, no Content-Length")
-        self.raw(op_id, ["Content-Type: application/json"], expect=transport or frozenset({411}),
+        self.raw(op_id, ["Content-Type: application/json"], expect=frozenset({411}),
                  note="no Content-Length")
         self.raw(op_id, ["Content-Type: application/json", f"Content-Length: {ABOVE_ANY_MAX_BODY}"],
-                 expect=transport or frozenset({413}), note="Content-Length above any --max-body")
+                 expect=frozenset({413}), note="Content-Length above any --max-body")
         if self.args.max_body:
             self.raw(op_id, ["Content-Type: application/json",
                              f"Content-Length: {self.args.max_body + 1}"],
-                     expect=transport or frozenset({413}), note="Content-Length --max-body + 1")
+                     expect=frozenset({413}), note="Content-Length --max-body + 1")
         self.raw(op_id, ["Content-Type: application/json", "Content-Length: 12x"],
                  expect=BAD, note="Content-Length not a number")
         if op.secured() and self.token:
