@@ -45,6 +45,7 @@ import sys
 import tempfile
 import time
 import urllib.parse
+import xml.etree.ElementTree
 
 import jsonschema
 
@@ -355,8 +356,7 @@ def check_body(doc, response, r):
     schema = content[key].get("schema")
     if is_json_media(media):
         try:
-            body = json.loads(r.body, parse_constant=lambda c: (_ for _ in ()).throw(
-                ValueError(f"{c} is not JSON")))
+            body = json.loads(r.body, parse_constant=not_json)
         except ValueError as e:
             return [f"the {media} body is not JSON: {shorten(e, 120)}"]
         out = []
@@ -370,11 +370,21 @@ def check_body(doc, response, r):
                 out.append(f"body: and {len(errors) - 3} more schema errors")
         return out
     try:
-        r.body.decode("utf-8")
+        text = r.body.decode("utf-8")
     except UnicodeDecodeError:
         if media.startswith("text/") or media.endswith("+xml"):
             return [f"the {media} body is not UTF-8"]
+        return []
+    if media.endswith("+xml"):
+        try:
+            xml.etree.ElementTree.fromstring(text)
+        except xml.etree.ElementTree.ParseError as e:
+            return [f"the {media} body is not well-formed XML: {e}"]
     return []
+
+
+def not_json(constant):
+    raise ValueError(f"{constant} is not JSON")
 
 
 def names_parameter(name):
