@@ -436,13 +436,7 @@ class Run:
         label = f"{op.method} {shorten(target, 140)}" + (f" [{note}]" if note else "")
         x = Exchange(op_id, label, expect, extras=[(e, False) if callable(e) else e
                                                    for e in extras])
-        try:
-            x.reply = self.client.send(op.method, target, hdrs, data)
-        except (OSError, http.client.HTTPException) as e:
-            x.error = f"no answer: {e}"
-        self.exchanges.append(x)
-        self.track(op_id, x.reply)
-        r = x.reply
+        r = self.record(x, lambda: self.client.send(op.method, target, hdrs, data))
         if r and conditional and op.method == "GET" and 200 <= r.status < 300 and r.header("ETag"):
             self.call(op_id, path, query, list(headers) + [("If-None-Match", r.header("ETag"))],
                       expect=frozenset({304}), note=(note + "; " if note else "") + "If-None-Match",
@@ -456,12 +450,16 @@ class Run:
         if self.token and op.secured():
             lines.append(f"Authorization: Bearer {self.token}")
         x = Exchange(op_id, f"{op.method} {target} [{note}]", expect, proxied=self.args.proxy)
+        return self.record(x, lambda: self.client.send_raw(op.method, target, lines, payload))
+
+    def record(self, x, send):
+        """Sends, keeps the exchange and the ids of what it created; the reply or None."""
         try:
-            x.reply = self.client.send_raw(op.method, target, lines, payload)
+            x.reply = send()
         except (OSError, http.client.HTTPException) as e:
             x.error = f"no answer: {e}"
         self.exchanges.append(x)
-        self.track(op_id, x.reply)
+        self.track(x.op, x.reply)
         return x.reply
 
     @staticmethod
