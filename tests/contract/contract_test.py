@@ -299,7 +299,8 @@ def check_exchange(doc, x, consistency=True):
     out = []
     problem = r.json() if media_of(r.header("Content-Type")) == "application/problem+json" else None
     if not meets(x.expect, r.status):
-        detail = f" ({shorten(problem.get('detail', ''), 140)})" if isinstance(problem, dict) else ""
+        detail = f" ({shorten(problem.get('detail', ''), 140)})" if isinstance(problem, dict) \
+            else ""
         out.append(f"expected {expectation_text(x.expect)}, got {r.status}{detail}")
     responses = op.spec.get("responses", {})
     key = declared_key(responses, r.status)
@@ -680,7 +681,8 @@ def served_document(r, doc):
     served = r.json()
     # The served copy's $refs name the routes that serve the schema files (/v1/schemas/...).
     text = json.dumps(served)
-    text = re.sub(r'"\$ref": "/v1/schemas/([a-z_]+)(\.schema\.json)?', r'"$ref": "\1.schema.json', text)
+    text = re.sub(r'"\$ref": "/v1/schemas/([a-z_]+)(\.schema\.json)?', r'"$ref": "\1.schema.json',
+                  text)
     if json.loads(text) != doc.doc:
         return [f"the served document is not {doc.path.name} "
                 f"(first difference at {first_difference(json.loads(text), doc.doc)})"]
@@ -831,7 +833,8 @@ def exercise(run, local):
     if grid:
         gpath = {"id": grid}
         run.call("getSweep", gpath, headers=[("Accept-Encoding", "gzip")], note="gzip")
-        run.query_cases("getSweep", gpath, values={"best": ["rms_ee_error"]}, bad={"best": ["bogus"]})
+        run.query_cases("getSweep", gpath, values={"best": ["rms_ee_error"]},
+                        bad={"best": ["bogus"]})
         run.path_cases("getSweep", gpath)
         run.call("getSweepPoints", gpath, headers=[("Accept", "text/csv")], note="Accept: text/csv")
         run.query_cases("getSweepPoints", gpath)
