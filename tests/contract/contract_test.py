@@ -771,9 +771,11 @@ def exercise(run, local):
     run.query_cases("computeBounds", None, unknown=False)
     run.call("computeBounds", query={UNKNOWN_PARAMETER: "1"}, body={}, expect=frozenset({400}),
              note="unknown query parameter", extras=[names_parameter(UNKNOWN_PARAMETER)])
-    for op_id in ("createJob", "postSweep"):
-        run.call(op_id, query={UNKNOWN_PARAMETER: "1"}, body=[], expect=frozenset({400}),
-                 note="unknown query parameter and a wrong body")
+    # Valid bodies, so that only the parameter is wrong (what a server that ignores it
+    # creates is deleted at the end).
+    for op_id, body in (("createJob", quick), ("postSweep", grid_sweep(QUICK_BASE, "contract"))):
+        run.call(op_id, query={UNKNOWN_PARAMETER: "1"}, body=body, expect=frozenset({400}),
+                 note="unknown query parameter", extras=[names_parameter(UNKNOWN_PARAMETER)])
 
     # Reads that need nothing finished.
     for op_id in ("getOpenApi", "getMetrics", "livez", "readyz", "healthz"):
@@ -822,6 +824,9 @@ def exercise(run, local):
     # errors: a plot with a log form, so that every parameter applies.
     run.query_cases("getPlot", {"id": job, "kind": "errors"})
     run.path_cases("getPlot", {"id": job, "kind": "errors"})
+    # Inapplicable: the workspace plot has no log form (only errors and sliding have).
+    run.call("getPlot", {"id": job, "kind": "workspace"}, {"scale": "log"},
+             expect=frozenset({400}), note="inapplicable", extras=[names_parameter("scale")])
     run.call("getReport", jpath)
     run.query_cases("getReport", jpath)
     run.path_cases("getReport", jpath)
@@ -849,11 +854,16 @@ def exercise(run, local):
             run.call("getSweepPointPlot", {**ppath, "kind": kind})
         run.query_cases("getSweepPointPlot", {**ppath, "kind": "errors"})
         run.path_cases("getSweepPointPlot", {**ppath, "kind": "errors"})
+        run.call("getSweepPointPlot", {**ppath, "kind": "workspace"}, {"scale": "log"},
+                 expect=frozenset({400}), note="inapplicable", extras=[names_parameter("scale")])
         run.call("getSweepPointSamples", ppath, expect=frozenset({404}), note="not robust")
         mpath = {"id": grid, "metric": "rms_ee_error"}
         run.call("getSweepPlot", mpath)
         run.query_cases("getSweepPlot", mpath, skip={"x", "y", "color"})
         run.path_cases("getSweepPlot", mpath)
+        # Inapplicable: x is the pareto plot's (of a study).
+        run.call("getSweepPlot", mpath, {"x": "rms_ee_error"}, expect=frozenset({400}),
+                 note="inapplicable", extras=[names_parameter("x")])
     # A grid of three parameters has no plot (409), whatever its state.
     r = run.call("postSweep", body={"name": "contract 3-d", "mode": "grid", "base": QUICK_BASE,
                                     "vary": {"/controller/tau0": [50], "/controller/c/0": [10],
