@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <mutex>
 #include <random>
 
@@ -257,20 +258,46 @@ plots::PlotContext plot_context(const JobRecord& job) {
   return ctx;
 }
 
-int size_param(const Request& request, const char* name, int fallback) {
+int size_param(const Request& request, const char* name, int fallback, int min) {
   const std::optional<std::string> text = request.query_param(name);
   if (!text) return fallback;
   int v = 0;
   const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
-  if (ec != std::errc() || end != text->data() + text->size() || v < plots::kMinSize ||
+  if (ec != std::errc() || end != text->data() + text->size() || v < min ||
       v > plots::kMaxSize) {
     throw ApiError(400, "",
-                   std::string(name) + " must be an integer in [" +
-                       std::to_string(plots::kMinSize) + ", " + std::to_string(plots::kMaxSize) +
-                       "] px, got '" + *text + "'",
+                   std::string(name) + " must be an integer in [" + std::to_string(min) + ", " +
+                       std::to_string(plots::kMaxSize) + "] px, got '" + *text + "'",
                    {{std::string("/") + name, "out of range"}});
   }
   return v;
+}
+
+namespace {
+
+std::optional<double> time_param(const Request& request, const char* name) {
+  const std::optional<std::string> text = request.query_param(name);
+  if (!text) return std::nullopt;
+  double v = 0.0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+  if (text->empty() || ec != std::errc() || end != text->data() + text->size() ||
+      !std::isfinite(v)) {
+    throw ApiError(400, "", std::string(name) + " must be a finite number of seconds, got '" +
+                                *text + "'",
+                   {{std::string("/") + name, "not a finite number"}});
+  }
+  return v;
+}
+
+}  // namespace
+
+plots::TimeWindow time_window(const Request& request) {
+  plots::TimeWindow w{time_param(request, "t0"), time_param(request, "t1")};
+  if (w.t0 && w.t1 && *w.t0 > *w.t1) {
+    throw ApiError(400, "", "t0 must not be after t1",
+                   {{"/t0", "after t1"}, {"/t1", "before t0"}});
+  }
+  return w;
 }
 
 std::string list_of(std::span<const std::string_view> names) {
@@ -339,10 +366,14 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
     throw ApiError(409, "", job.id + " is " + job.status + ": plots exist only for succeeded runs");
   }
   const bool dashboard = kind == "dashboard";
+  // The dashboard's six panels need room: each at least 300 x 272 px.
   const int width =
-      size_param(request, "width", dashboard ? plots::kDashboardWidth : plots::kDefaultWidth);
+      size_param(request, "width", dashboard ? plots::kDashboardWidth : plots::kDefaultWidth,
+                 dashboard ? plots::kDashboardMinWidth : plots::kMinSize);
   const int height =
-      size_param(request, "height", dashboard ? plots::kDashboardHeight : plots::kDefaultHeight);
+      size_param(request, "height", dashboard ? plots::kDashboardHeight : plots::kDefaultHeight,
+                 dashboard ? plots::kDashboardMinHeight : plots::kMinSize);
+  const plots::TimeWindow window = time_window(request);
   const std::string scale = request.query_param("scale").value_or("linear");
   if (scale != "linear" && scale != "log") {
     throw ApiError(400, "", "scale must be linear or log, got '" + scale + "'",
@@ -353,7 +384,8 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
     TraceProvenance provenance;
     const Trace trace = load(provenance);
     Response r = svg_response(
-        plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
+        plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log", window),
+        etag);
     provenance.apply(r);
     return r;
   });

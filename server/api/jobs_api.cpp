@@ -280,6 +280,19 @@ Response get_compare(Services& s, const Request& request) {
   }
   const int width = size_param(request, "width", plots::kDefaultWidth);
   const int height = size_param(request, "height", plots::kDefaultHeight);
+  const plots::TimeWindow window = time_window(request);
+  int joint = 0;  // both
+  if (const std::optional<std::string> text = request.query_param("joint")) {
+    if (kind != "torques") {
+      throw ApiError(400, "", "joint applies to kind=torques only, not to kind=" + kind,
+                     {{"/joint", "only with kind=torques"}});
+    }
+    if (*text != "1" && *text != "2") {
+      throw ApiError(400, "", "joint must be 1 or 2, got '" + *text + "'",
+                     {{"/joint", "must be 1 or 2"}});
+    }
+    joint = *text == "1" ? 1 : 2;
+  }
   std::vector<const JobRecord*> refs;
   for (const JobRecord& j : jobs) refs.push_back(&j);
   const std::string etag = etag_for(refs, request);
@@ -296,7 +309,8 @@ Response get_compare(Services& s, const Request& request) {
     for (std::size_t i = 0; i < jobs.size(); ++i) {
       items.push_back({&traces[i], plot_context(jobs[i])});
     }
-    Response r = svg_response(plots::render_compare(kind, items, width, height), etag);
+    Response r =
+        svg_response(plots::render_compare(kind, items, width, height, joint, window), etag);
     provenance.apply(r);
     return r;
   });

@@ -13,6 +13,7 @@
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
+#include "jobs/units.hpp"
 #include "log.hpp"
 #include "plots/sweep_plots.hpp"
 #include "smcsim/bounds.hpp"
@@ -25,6 +26,31 @@ namespace {
 
 using nlohmann::json;
 using nlohmann::ordered_json;
+
+// A varied value as an axis label: numbers short, strings bare, a controller object by its type
+// and the fields given ("super_twisting k1=[30,10]").
+std::string value_label(const json& v) {
+  if (v.is_number()) return short_number(v.get<double>());
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_array()) {
+    std::string out;
+    for (const json& e : v) out += (out.empty() ? "" : ",") + value_label(e);
+    return "[" + out + "]";
+  }
+  if (v.is_object()) {
+    std::string out = v.contains("type") ? value_label(v["type"]) : "";
+    for (const auto& [key, value] : v.items()) {
+      if (key != "type") out += (out.empty() ? "" : " ") + key + "=" + value_label(value);
+    }
+    return out.empty() ? "{}" : out;
+  }
+  return v.dump();
+}
+
+// A parameter (a JSON Pointer) or a metric, with its unit.
+std::string axis_label(const std::string& key) {
+  return key.starts_with("/") ? field_label(key) : metric_label(key);
+}
 
 SweepRecord find_sweep(Services& s, const std::string& id) {
   if (!valid_job_id(id)) {
@@ -498,8 +524,9 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     response.body = plots::render_convergence(
         label + ": " +
             (single ? "best feasible " + spec.objectives[0] : "hypervolume of the front"),
-        single ? spec.objectives[0] : "hypervolume (objectives scaled to [0, 1], ref 1.1)", line,
-        width, height);
+        single ? metric_label(spec.objectives[0])
+               : "hypervolume (objectives scaled to [0, 1], ref 1.1)",
+        line, width, height);
   } else if (name == "pareto") {
     const std::string x = request.query_param("x").value_or(spec.objectives[0]);
     const std::string y = request.query_param("y").value_or(
@@ -523,16 +550,17 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     }
     response.body = plots::render_pareto(label + ": " + y + " against " + x + " (" +
                                              std::to_string(evaluations.size()) + " designs)",
-                                         x, y, colour, designs, width, height);
+                                         metric_label(x), metric_label(y), axis_label(colour),
+                                         designs, width, height);
   } else if (name == "designs") {
     std::vector<std::string> axes;
     std::vector<bool> log_axes;
     for (const SweepParameter& p : spec.parameters) {
-      axes.push_back(p.pointer);
+      axes.push_back(field_label(p.pointer));
       log_axes.push_back(p.log_scale);
     }
     for (const std::string& o : spec.objectives) {
-      axes.push_back(o);
+      axes.push_back(metric_label(o));
       log_axes.push_back(false);
     }
     const std::string colour = colour_param(spec.objectives[0]);
@@ -547,7 +575,7 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     }
     response.body =
         plots::render_designs(label + ": " + std::to_string(evaluations.size()) + " designs", axes,
-                              log_axes, colour, designs, width, height);
+                              log_axes, axis_label(colour), designs, width, height);
   } else {
     std::vector<plots::Point> feasible, infeasible;
     for (std::size_t i = 0; i < evaluations.size(); ++i) {
@@ -560,7 +588,7 @@ Response study_plot(Services& s, const Request& request, const SweepRecord& r,
     plots::Chart chart;
     chart.title = label + ": " + name + " of each design";
     chart.x_label = "simulations";
-    chart.y_label = name;
+    chart.y_label = metric_label(name);
     chart.tight_x = false;
     chart.log_y = request.query_param("scale").value_or("linear") == "log";
     plots::Series a;
@@ -635,8 +663,10 @@ Response get_sweep_plot(Services& s, const Request& request) {
     in.title = (r.name ? *r.name : "sweep " + r.id.substr(0, 8)) + ": " + metric;
     in.mode = r.mode;
     in.metric = metric;
+    in.metric_label = metric_label(metric);
     for (const SweepParameter& p : spec.parameters) {
       in.parameters.push_back(p.pointer);
+      in.parameter_labels.push_back(field_label(p.pointer));
       in.log_scale.push_back(p.log_scale);
     }
     for (const PointRecord& p : s.store.points(r.id)) {
@@ -644,7 +674,7 @@ Response get_sweep_plot(Services& s, const Request& request) {
       const json values = json::parse(p.values);
       for (const json& v : values) {
         pp.x.push_back(v.is_number() ? std::optional<double>(v.get<double>()) : std::nullopt);
-        pp.x_text.push_back(v.is_number() ? short_number(v.get<double>()) : v.dump());
+        pp.x_text.push_back(value_label(v));
       }
       pp.metric = metric_of(p, metric);
       pp.failed = p.status == kFailed;

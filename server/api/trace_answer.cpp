@@ -27,20 +27,6 @@ struct TraceQuery {
   std::int64_t every = 1;
 };
 
-double time_param(const Request& request, const char* name, double fallback) {
-  const std::optional<std::string> text = request.query_param(name);
-  if (!text) return fallback;
-  double v = 0.0;
-  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
-  if (text->empty() || ec != std::errc() || end != text->data() + text->size() ||
-      !std::isfinite(v)) {
-    throw ApiError(400, "", std::string(name) + " must be a finite number of seconds, got '" +
-                                *text + "'",
-                   {{std::string("/") + name, "not a finite number"}});
-  }
-  return v;
-}
-
 TraceQuery parse_query(const Request& request) {
   TraceQuery q;
   if (const std::optional<std::string> list = request.query_param("channels")) {
@@ -61,12 +47,9 @@ TraceQuery parse_query(const Request& request) {
   } else {
     for (std::size_t c = 0; c < kChannelCount; ++c) q.channels.push_back(c);
   }
-  q.t0 = time_param(request, "t0", q.t0);
-  q.t1 = time_param(request, "t1", q.t1);
-  if (q.t0 > q.t1) {
-    throw ApiError(400, "", "t0 must not be after t1",
-                   {{"/t0", "after t1"}, {"/t1", "before t0"}});
-  }
+  const plots::TimeWindow window = time_window(request);
+  q.t0 = window.t0.value_or(q.t0);
+  q.t1 = window.t1.value_or(q.t1);
   if (const std::optional<std::string> text = request.query_param("every")) {
     std::int64_t v = 0;
     const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);

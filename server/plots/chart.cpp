@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 
 namespace smcsim::plots {
 namespace {
@@ -39,129 +40,394 @@ struct Range {
 // Widens a degenerate or empty range so that it can be drawn.
 Range drawable(Range r, bool log) {
   if (r.empty()) return log ? Range{1e-3, 1.0} : Range{-1.0, 1.0};
-  if (r.lo == r.hi) {
-    if (log) return {r.lo / 10.0, r.hi * 10.0};
-    const double d = r.lo == 0.0 ? 1.0 : std::abs(r.lo) * 0.1;
-    return {r.lo - d, r.hi + d};
+  // Constant to round-off: a span below 1e-9 of the values cannot be labelled distinctly.
+  if (r.hi - r.lo <= 1e-9 * std::max(std::abs(r.lo), std::abs(r.hi))) {
+    const double c = 0.5 * (r.lo + r.hi);
+    if (log) return {c / 10.0, c * 10.0};
+    const double d = c == 0.0 ? 1.0 : std::abs(c) * 0.1;
+    return {c - d, c + d};
   }
   return r;
 }
 
-struct Axis {
-  double lo, hi;  // data range shown
-  double p0, p1;  // pixel positions of lo and hi
-  bool log = false;
-  [[nodiscard]] double map(double v) const {
-    if (log) {
-      const double l = std::log10(std::max(v, lo));
-      return p0 + (l - std::log10(lo)) / (std::log10(hi) - std::log10(lo)) * (p1 - p0);
-    }
-    return p0 + (v - lo) / (hi - lo) * (p1 - p0);
+// Decimals a fixed-point label needs for ticks `step` apart (a 1-2-5 step: exact).
+int decimals_for(double step) {
+  return std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+}
+
+std::string fixed_label(double v, int decimals) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, "%.*f", std::min(decimals, 20), v);
+  std::string s = buffer;
+  // A negative value that rounds to zero prints as "-0.00".
+  if (s.front() == '-' && s.find_first_not_of("-0.") == std::string::npos) s.erase(0, 1);
+  return s;
+}
+
+// "1.5e12", "5e-4": the mantissa with the digits the step needs, no '+', no leading zeros.
+std::string exponent_label(double v, double step) {
+  if (v == 0.0) return "0";
+  const int e = static_cast<int>(std::floor(std::log10(std::abs(v)) + 1e-9));
+  const int es = static_cast<int>(std::floor(std::log10(step) + 1e-9));
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, "%.*e", std::clamp(e - es, 0, 15), v);
+  std::string s = buffer;
+  const std::size_t at = s.find('e');
+  std::string mantissa = s.substr(0, at);
+  if (mantissa.find('.') != std::string::npos) {
+    while (mantissa.back() == '0') mantissa.pop_back();
+    if (mantissa.back() == '.') mantissa.pop_back();
   }
+  return mantissa + "e" + std::to_string(std::atoi(s.c_str() + at + 1));
+}
+
+bool exponent_form(double max_abs) { return max_abs >= 1e5 || (max_abs > 0.0 && max_abs < 1e-3); }
+
+// Labels of ticks `step` apart, all in one form (decided by the largest).
+std::vector<std::string> linear_labels(const std::vector<double>& values, double step) {
+  double max_abs = step;
+  for (const double v : values) max_abs = std::max(max_abs, std::abs(v));
+  const bool e = exponent_form(max_abs);
+  const int decimals = decimals_for(step);
+  std::vector<std::string> out;
+  out.reserve(values.size());
+  for (const double v : values) out.push_back(e ? exponent_label(v, step) : fixed_label(v, decimals));
+  return out;
+}
+
+// A tick of a log axis, m * 10^k: "0.002", "200", "1e-5", "2e6".
+std::string log_label(double v) {
+  const double k = std::floor(std::log10(v) + 1e-9);
+  const double decade = std::pow(10.0, k);
+  if (exponent_form(v)) return exponent_label(v, decade);
+  return fixed_label(v, static_cast<int>(std::max(0.0, -k)));
+}
+
+// One set of ticks the axis could take.
+struct Candidate {
+  double lo, hi;                // the axis range with these ticks
+  std::vector<double> values;   // increasing
+  double step = 0.0;            // linear step; 0: log labels
 };
 
-std::vector<double> log_ticks(double lo, double hi, int max_ticks) {
-  const int k0 = static_cast<int>(std::floor(std::log10(lo) + 1e-9));
-  const int k1 = static_cast<int>(std::ceil(std::log10(hi) - 1e-9));
-  std::vector<double> ticks;
-  if (k1 - k0 <= 1) {
-    for (int k = k0; k <= k1; ++k) {
-      for (const double m : {1.0, 2.0, 5.0}) {
+double position(double v, double lo, double hi, bool log, double length) {
+  if (log) {
+    const double l = std::log10(std::max(v, lo));
+    return (l - std::log10(lo)) / (std::log10(hi) - std::log10(lo)) * length;
+  }
+  return (v - lo) / (hi - lo) * length;
+}
+
+// Multiples of `step` within [a, b], exact zero kept exact.
+std::vector<double> multiples(double a, double b, double step) {
+  std::vector<double> out;
+  const double first = std::ceil(a / step - 1e-9), last = std::floor(b / step + 1e-9);
+  for (double k = first; k <= last; k += 1.0) {
+    const double v = k * step;
+    out.push_back(std::abs(v) < step * 1e-9 ? 0.0 : std::clamp(v, a, b));
+  }
+  return out;
+}
+
+std::vector<Candidate> linear_candidates(double lo, double hi, bool extend) {
+  std::vector<Candidate> out;
+  const double span = hi - lo;
+  const int e0 = static_cast<int>(std::floor(std::log10(span / 100.0)));
+  const int e1 = static_cast<int>(std::ceil(std::log10(span))) + 1;
+  for (int e = e1; e >= e0; --e) {  // coarse to fine
+    for (const double m : {5.0, 2.0, 1.0}) {
+      const double step = m * std::pow(10.0, e);
+      if (span / step > 100.0) continue;
+      Candidate c{lo, hi, {}, step};
+      if (extend) {
+        c.lo = std::floor(lo / step + 1e-9) * step;
+        c.hi = std::ceil(hi / step - 1e-9) * step;
+        if (c.lo == c.hi) continue;
+      }
+      c.values = multiples(c.lo, c.hi, step);
+      if (c.values.size() >= 2) out.push_back(std::move(c));
+    }
+  }
+  return out;
+}
+
+std::vector<Candidate> log_candidates(double lo, double hi, bool extend) {
+  if (extend) {
+    lo = std::pow(10.0, std::floor(std::log10(lo) + 1e-9));
+    hi = std::pow(10.0, std::ceil(std::log10(hi) - 1e-9));
+    if (hi <= lo) hi = lo * 10.0;
+  }
+  const double k0 = std::ceil(std::log10(lo) - 1e-9), k1 = std::floor(std::log10(hi) + 1e-9);
+  const auto inside = [&](double v) { return v >= lo * (1 - 1e-9) && v <= hi * (1 + 1e-9); };
+  std::vector<Candidate> out;
+  for (const double every : {100.0, 50.0, 25.0, 20.0, 10.0, 9.0, 8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0}) {
+    Candidate c{lo, hi, {}, 0.0};
+    for (double k = std::ceil(k0 / every) * every; k <= k1; k += every) {
+      c.values.push_back(std::clamp(std::pow(10.0, k), lo, hi));
+    }
+    if (c.values.size() >= 2) out.push_back(std::move(c));
+  }
+  for (const std::vector<double>& mantissas :
+       {std::vector<double>{1, 3}, std::vector<double>{1, 2, 5},
+        std::vector<double>{1, 2, 3, 4, 5, 6, 7, 8, 9}}) {
+    Candidate c{lo, hi, {}, 0.0};
+    for (double k = k0 - 1; k <= k1; k += 1.0) {
+      for (const double m : mantissas) {
         const double v = m * std::pow(10.0, k);
-        if (v >= lo * (1 - 1e-9) && v <= hi * (1 + 1e-9)) ticks.push_back(v);
+        if (inside(v)) c.values.push_back(std::clamp(v, lo, hi));
       }
     }
-    return ticks;
+    if (c.values.size() >= 2) out.push_back(std::move(c));
   }
-  // Only decades inside [lo, hi]: a tight log axis (a spectrum, a log-spaced sweep) does not
-  // start on a decade, and Axis::map would draw the decade below lo at lo.
-  const int every = std::max(1, (k1 - k0 + max_ticks - 1) / max_ticks);
-  for (int k = k0; k <= k1; k += every) {
-    const double v = std::pow(10.0, k);
-    if (v >= lo * (1 - 1e-9) && v <= hi * (1 + 1e-9)) ticks.push_back(v);
+  // Less than a decade or so: linear steps read better than 1-2-5 sets with one or two ticks.
+  if (hi / lo < 30.0) {
+    for (Candidate& c : linear_candidates(lo, hi, false)) {
+      if (c.values.front() > 0.0) out.push_back(std::move(c));
+    }
   }
-  return ticks;
+  std::stable_sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
+    return a.values.size() < b.values.size();
+  });
+  return out;
 }
 
-std::string log_label(double v) {
-  const int k = static_cast<int>(std::lround(std::log10(v)));
-  if (std::abs(v - std::pow(10.0, k)) < 1e-9 * v && (k < -2 || k > 3)) {
-    return "1e" + std::to_string(k);
-  }
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%g", v);
-  return buffer;
+// Half the extent of a label along the axis.
+double half_extent(const std::string& label, const TickRequest& r, double font) {
+  return r.horizontal ? 0.5 * text_width(label, font) : 0.5 * font;
 }
 
-void polyline(std::string& out, const std::vector<Point>& pts, const Axis& ax, const Axis& ay,
-              const char* colour, double width, bool dashed, const std::string& clip) {
-  if (pts.empty()) return;
-  out += "<polyline fill=\"none\" stroke=\"";
-  out += colour;
-  out += "\" stroke-width=\"" + num(width) + "\" stroke-linejoin=\"round\"";
-  if (dashed) out += " stroke-dasharray=\"6 4\"";
-  out += " clip-path=\"url(#" + clip + ")\" points=\"";
-  double last_x = kInf, last_y = kInf;
-  for (const Point& p : pts) {
-    if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
-    const double px = std::round(ax.map(p.x) * 10.0) / 10.0;
-    const double py = std::round(ay.map(p.y) * 10.0) / 10.0;
-    if (px == last_x && py == last_y) continue;  // same pixel tenth: invisible
-    put(out, px);
-    out += ',';
-    put(out, py);
-    out += ' ';
-    last_x = px;
-    last_y = py;
+// Drops the first and last ticks while their labels would leave the room the axis has.
+void drop_clipped_ends(std::vector<double>& values, std::vector<double>& pos,
+                       std::vector<std::string>& labels, const TickRequest& r, double font) {
+  while (!pos.empty() && pos.back() + half_extent(labels.back(), r, font) > r.length + r.after) {
+    values.pop_back();
+    pos.pop_back();
+    labels.pop_back();
   }
-  out += "\"/>\n";
+  std::size_t first = 0;
+  while (first < pos.size() && pos[first] - half_extent(labels[first], r, font) < -r.before) {
+    ++first;
+  }
+  const auto cut = static_cast<std::ptrdiff_t>(first);
+  values.erase(values.begin(), values.begin() + cut);
+  pos.erase(pos.begin(), pos.begin() + cut);
+  labels.erase(labels.begin(), labels.begin() + cut);
 }
 
-// Width of a label in pixels at `size`, for layout (DejaVu Sans averages ~0.6 em).
-double text_width(const std::string& s, double size) {
-  std::size_t chars = 0;
-  for (const char c : s) chars += (static_cast<unsigned char>(c) & 0xC0) != 0x80 ? 1 : 0;
-  return static_cast<double>(chars) * size * 0.6;
+// The smallest spacing of the labels along the axis when none overlaps the next, else a
+// negative number.
+double fit(const std::vector<double>& pos, const std::vector<std::string>& labels,
+           const TickRequest& r, double font) {
+  double previous_end = -kInf, spacing = kInf;
+  const double gap = r.horizontal ? 0.5 * font : 0.25 * font;
+  for (std::size_t i = 0; i < pos.size(); ++i) {
+    const double half = half_extent(labels[i], r, font);
+    if (i > 0 && pos[i] - half < previous_end + gap) return -1.0;
+    if (i > 0) spacing = std::min(spacing, pos[i] - pos[i - 1]);
+    previous_end = pos[i] + half;
+  }
+  return pos.size() >= 2 ? spacing : -1.0;
 }
 
 }  // namespace
 
-double nice_step(double lo, double hi, int max_ticks) {
-  const double span = hi - lo;
-  max_ticks = std::max(max_ticks, 2);
-  if (!(span > 0.0) || !std::isfinite(span)) return 1.0;
-  const double magnitude = std::pow(10.0, std::floor(std::log10(span / max_ticks)));
-  for (const double m : {1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0}) {
-    const double step = m * magnitude;
-    const double count = std::floor(hi / step + 1e-9) - std::ceil(lo / step - 1e-9) + 1.0;
-    if (count <= max_ticks) return step;
-  }
-  return 100.0 * magnitude;
+double AxisTicks::offset_of(double v, double length) const {
+  return position(v, lo, hi, log, length);
 }
 
-std::vector<double> nice_ticks(double lo, double hi, int max_ticks) {
-  const Range r = drawable(Range{std::min(lo, hi), std::max(lo, hi)}, false);
-  const double step = nice_step(r.lo, r.hi, max_ticks);
-  std::vector<double> ticks;
-  const double first = std::ceil(r.lo / step - 1e-9);
-  const double last = std::floor(r.hi / step + 1e-9);
-  for (double k = first; k <= last; k += 1.0) {
-    const double v = k * step;
-    ticks.push_back(std::abs(v) < step * 1e-9 ? 0.0 : v);
+double text_width(std::string_view text, double size) {
+  double em = 0.0;
+  for (const char ch : text) {
+    const auto c = static_cast<unsigned char>(ch);
+    if ((c & 0xC0) == 0x80) continue;  // a UTF-8 continuation byte
+    if (c >= 0x80) {
+      em += 1.0;  // ·, ², τ, −, ×, …: at most 1 em
+    } else if (c >= '0' && c <= '9') {
+      em += 0.64;
+    } else if (std::string_view(".,:;'|!ilj ").find(ch) != std::string_view::npos) {
+      em += 0.37;
+    } else if (std::string_view("-I").find(ch) != std::string_view::npos) {
+      em += 0.44;
+    } else if (std::string_view("()[]/\\frt").find(ch) != std::string_view::npos) {
+      em += 0.5;
+    } else if (std::string_view("mwMW%@").find(ch) != std::string_view::npos) {
+      em += 1.1;
+    } else if (c >= 'a' && c <= 'z') {
+      em += 0.64;
+    } else {
+      em += 0.84;  // capitals, + = < > ~ # & and the rest
+    }
   }
-  return ticks;
+  return em * size;
 }
 
 std::string tick_label(double value, double step) {
-  const double a = std::abs(value);
-  char buffer[32];
-  if (a != 0.0 && (a >= 1e6 || a < 1e-4 || step < 1e-4)) {
-    std::snprintf(buffer, sizeof buffer, "%.3g", value);
-    return buffer;
+  return exponent_form(std::max(std::abs(value), step)) ? exponent_label(value, step)
+                                         : fixed_label(value, decimals_for(step));
+}
+
+namespace {
+
+// The labels of one candidate in one mode; empty when the mode does not apply to it.
+enum class Mode { kPlain, kOffset, kScaled };
+
+struct Labelled {
+  std::vector<std::string> labels;
+  double offset = 0.0;  // labels are (value - offset) / unit
+  double unit = 1.0;
+};
+
+bool label(const Candidate& c, Mode mode, bool log, Labelled& out) {
+  out = Labelled{};
+  if (mode == Mode::kPlain) {
+    if (c.step > 0.0) {
+      out.labels = linear_labels(c.values, c.step);
+    } else {
+      for (const double v : c.values) out.labels.push_back(log_label(v));
+    }
+    return true;
   }
-  const int decimals = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
-  std::snprintf(buffer, sizeof buffer, "%.*f", decimals, value == 0.0 ? 0.0 : value);
-  return buffer;
+  if (log) {
+    if (mode == Mode::kOffset) return false;
+    // In units of the decade below the range: "1", "1.5", "2" x 1e-12.
+    out.unit = std::pow(10.0, std::floor(std::log10(c.lo) + 1e-9));
+    for (const double v : c.values) {
+      out.labels.push_back(c.step > 0.0 ? fixed_label(v / out.unit, decimals_for(c.step / out.unit))
+                                        : log_label(v / out.unit));
+    }
+    return true;
+  }
+  const double p = std::pow(10.0, std::ceil(std::log10(c.hi - c.lo)));
+  out.offset = std::floor(c.lo / p + 1e-9) * p;
+  if (mode == Mode::kOffset) {
+    if (out.offset == 0.0) return false;  // the same as plain
+    std::vector<double> shifted;
+    for (const double v : c.values) shifted.push_back(v - out.offset);
+    out.labels = linear_labels(shifted, c.step);
+    return true;
+  }
+  // Small integers: multiples of the step's power of ten above the offset.
+  out.unit = std::pow(10.0, std::floor(std::log10(c.step) + 1e-9));
+  for (const double v : c.values) out.labels.push_back(fixed_label((v - out.offset) / out.unit, 0));
+  return true;
+}
+
+std::string compact(std::string s) {
+  if (s.find('.') != std::string::npos && s.find('e') == std::string::npos) {
+    while (s.back() == '0') s.pop_back();
+    if (s.back() == '.') s.pop_back();
+  }
+  return s;
+}
+
+std::optional<AxisTicks> choose(const TickRequest& r, const Range& range) {
+  const std::vector<Candidate> candidates =
+      r.log ? log_candidates(range.lo, range.hi, r.extend)
+            : linear_candidates(range.lo, range.hi, r.extend);
+  const double comfort = r.horizontal ? 80.0 : 38.0;
+  const double span = r.log ? std::log10(range.hi / range.lo) : range.hi - range.lo;
+  // Labels as they are; relative to an offset (a narrow range far from zero); in units of a
+  // power of ten (the axis title says which). Each at the preferred size, then smaller.
+  struct Attempt {
+    double font;
+    Mode mode;
+  };
+  std::vector<Attempt> attempts;
+  for (const double f : {r.font, r.font - 1.0, r.font - 2.0}) {
+    if (f >= 8.0) attempts.push_back({f, Mode::kPlain});
+  }
+  for (const double f : {r.font, r.font - 2.0}) {
+    if (f >= 8.0) attempts.push_back({f, Mode::kOffset});
+  }
+  attempts.push_back({8.0, Mode::kPlain});
+  attempts.push_back({8.0, Mode::kOffset});
+  attempts.push_back({r.font, Mode::kScaled});
+  attempts.push_back({8.0, Mode::kScaled});
+
+  struct Fitted {
+    const Candidate* c;
+    std::vector<double> values;
+    Labelled labelled;
+    double spacing;
+  };
+  for (const Attempt& a : attempts) {
+    std::vector<Fitted> fitted;  // coarse to fine
+    for (const Candidate& c : candidates) {
+      // Labels have at least one digit: skip sets that cannot fit before formatting them.
+      const double least = r.horizontal ? 0.64 * a.font + 0.5 * a.font : 1.25 * a.font;
+      if (static_cast<double>(c.values.size()) * least > r.length + r.before + r.after) continue;
+      Labelled l;
+      if (!label(c, a.mode, r.log, l)) continue;
+      if (r.max_label > 0.0) {
+        double widest = 0.0;
+        for (const std::string& s : l.labels) widest = std::max(widest, text_width(s, a.font));
+        if (widest > r.max_label) continue;
+      }
+      std::vector<double> values = c.values, pos;
+      for (const double v : values) pos.push_back(position(v, c.lo, c.hi, r.log, r.length));
+      drop_clipped_ends(values, pos, l.labels, r, a.font);
+      const double spacing = fit(pos, l.labels, r, a.font);
+      if (spacing < 0.0 || static_cast<int>(values.size()) < r.min_ticks) continue;
+      fitted.push_back({&c, std::move(values), std::move(l), spacing});
+    }
+    if (fitted.empty()) continue;
+    // The finest comfortable set; else the coarsest that does not stretch the range past 2.5
+    // times the data's; else the finest.
+    const Fitted* pick = nullptr;
+    for (auto it = fitted.rbegin(); it != fitted.rend() && !pick; ++it) {
+      if (it->spacing >= comfort) pick = &*it;
+    }
+    for (auto it = fitted.begin(); it != fitted.end() && !pick; ++it) {
+      const double stretched =
+          r.log ? std::log10(it->c->hi / it->c->lo) : it->c->hi - it->c->lo;
+      if (stretched <= 2.5 * span) pick = &*it;
+    }
+    if (!pick) pick = &fitted.back();
+    AxisTicks t;
+    t.lo = pick->c->lo;
+    t.hi = pick->c->hi;
+    t.log = r.log;
+    t.values = pick->values;
+    t.labels = pick->labelled.labels;
+    t.font = a.font;
+    if (pick->labelled.unit != 1.0) {
+      t.note = ", in units of " + exponent_label(pick->labelled.unit, pick->labelled.unit);
+    }
+    if (pick->labelled.offset != 0.0) {
+      const double p = std::pow(10.0, std::ceil(std::log10(t.hi - t.lo)));
+      t.note += ", relative to " + compact(tick_label(pick->labelled.offset, p));
+    }
+    return t;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+AxisTicks axis_ticks(const TickRequest& request) {
+  TickRequest r = request;
+  Range range;
+  range.add(std::min(r.lo, r.hi));
+  range.add(std::max(r.lo, r.hi));
+  if (r.log && !range.empty() && range.lo <= 0.0) range = Range{};
+  range = drawable(range, r.log);
+  r.length = std::max(r.length, 1.0);
+  if (std::optional<AxisTicks> t = choose(r, range)) return *t;
+  // A tight axis too short for enough ticks inside it is widened to its outer ticks.
+  if (!r.extend) {
+    r.extend = true;
+    if (std::optional<AxisTicks> t = choose(r, range)) return *t;
+  }
+  // Nothing fits (an axis a few pixels long): as many ticks as fit, else none.
+  for (r.min_ticks = std::min(r.min_ticks, 3) - 1; r.min_ticks >= 1; --r.min_ticks) {
+    if (std::optional<AxisTicks> t = choose(r, range)) return *t;
+  }
+  AxisTicks t;
+  t.lo = range.lo;
+  t.hi = range.hi;
+  t.log = r.log;
+  t.font = 8.0;
+  return t;
 }
 
 std::vector<Point> decimate_columns(std::span<const double> x, std::span<const double> y, double x0,
@@ -236,170 +502,750 @@ std::string svg_document(double width, double height, const std::string& title,
   return out;
 }
 
-std::string render_chart(const Chart& chart, double x, double y, double width, double height) {
-  constexpr double kLeft = 66, kRight = 14, kTop = 30, kBottom = 44;
-  const double pw = std::max(40.0, width - kLeft - kRight);
-  const double ph = std::max(40.0, height - kTop - kBottom);
+namespace {
 
+constexpr double kTickFont = 11, kAxisFont = 12, kRefFont = 10, kLegendFont = 11, kLegendRow = 16;
+// px from the bottom of the plot area to the top of the x tick labels: the lowest y tick label
+// reaches half its size below the plot area.
+constexpr double kXTickGap = 6;
+
+struct Axis {
+  double lo, hi;  // data range shown
+  double p0, p1;  // pixel positions of lo and hi
+  bool log = false;
+  [[nodiscard]] double map(double v) const { return p0 + position(v, lo, hi, log, p1 - p0); }
+};
+
+struct Box {
+  double x0, y0, x1, y1;
+  [[nodiscard]] bool intersects(const Box& o) const {
+    return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1;
+  }
+};
+
+// Room taken from the plot area for what found no free place inside it.
+struct Reserve {
+  double bottom = 0.0;  // legend rows below the x axis title
+  double right = 0.0;   // labels of horizontal reference lines
+};
+
+// Where everything of one chart goes, in the chart's own pixels.
+struct Frame {
+  double w = 0, h = 0;
+  double left = 0, right = 0, top = 0, bottom = 0;
+  double pw = 0, ph = 0;
+  double title_font = 14, title_y = 19;
+  Axis ax{0, 1, 0, 1}, ay{0, 1, 0, 1};
+  AxisTicks xt, yt;
+  [[nodiscard]] Box plot() const { return {left, top, left + pw, top + ph}; }
+};
+
+// The centre of a text `w` wide near `c` that keeps it within [0, size] when it can.
+double centred(double c, double w, double size) {
+  return std::max(std::min(c, size - 3.0 - w / 2), std::min(3.0 + w / 2, size / 2));
+}
+
+double fitted_font(const std::string& text, double font, double room) {
+  const double w = text_width(text, font);
+  return w > room && w > 0.0 ? std::max(7.0, std::floor(font * room / w)) : font;
+}
+
+// Pads [lo, hi] by `fraction` of the result on each side (in log10 on a log axis).
+Range padded(Range r, double fraction, bool log) {
+  fraction = std::clamp(fraction, 0.0, 0.3);
+  if (log) {
+    const Range l = padded({std::log10(r.lo), std::log10(r.hi)}, fraction, false);
+    return {std::pow(10.0, l.lo), std::pow(10.0, l.hi)};
+  }
+  const double grown = (r.hi - r.lo) / (1.0 - 2.0 * fraction);
+  return {r.lo - fraction * grown, r.hi + fraction * grown};
+}
+
+// Categorical ticks: every k-th category labelled, each label cut to its slot.
+AxisTicks category_ticks(const std::vector<std::string>& names, double length, double before,
+                         double after) {
+  AxisTicks t;
+  const auto n = static_cast<double>(names.size());
+  t.lo = -0.5;
+  t.hi = n - 0.5;
+  t.font = kTickFont;
+  const double slot = length / n;
+  std::size_t every = 1;
+  const auto widest = [&](std::size_t k) {
+    double w = 0.0;
+    for (std::size_t i = 0; i < names.size(); i += k) w = std::max(w, text_width(names[i], t.font));
+    return w;
+  };
+  while (every < names.size() && widest(every) > slot * static_cast<double>(every) - 6.0 &&
+         slot * static_cast<double>(every) < 120.0) {
+    ++every;
+  }
+  const double room = std::max(12.0, slot * static_cast<double>(every) - 6.0);
+  for (std::size_t i = 0; i < names.size(); i += every) {
+    std::string label = names[i];
+    // Cut to the slot, and to what the ends of the axis leave.
+    const double centre = (static_cast<double>(i) + 0.5) * slot;
+    const double limit = std::min(room, 2.0 * std::min(centre + before, length + after - centre));
+    while (label.size() > 1 && text_width(label, t.font) > limit) {
+      do {
+        label.pop_back();
+      } while (!label.empty() && (static_cast<unsigned char>(label.back()) & 0xC0) == 0x80);
+      if (!label.empty() && static_cast<unsigned char>(label.back()) >= 0xC0) label.pop_back();
+      if (label.size() <= 1) break;
+      if (text_width(label + "…", t.font) <= limit) {
+        label += "…";
+        break;
+      }
+    }
+    t.values.push_back(static_cast<double>(i));
+    t.labels.push_back(label);
+  }
+  return t;
+}
+
+Frame layout(const Chart& c, double w, double h, const Reserve& reserve) {
+  Frame f;
+  f.w = w;
+  f.h = h;
+  const bool small = h < 150.0;
+  f.title_font = fitted_font(c.title, small ? 12.0 : 14.0, w - 8.0);
+  f.top = c.title.empty() ? 10.0 : (small ? 26.0 : 30.0);
+  f.title_y = f.top - (small ? 10.0 : 11.0);
+  f.bottom = kXTickGap + kTickFont + 2.0 + (c.x_label.empty() ? 0.0 : 4.0 + kAxisFont) + 4.0 +
+             reserve.bottom;
+  const double left_fixed = c.y_label.empty() ? 4.0 : 6.0 + kAxisFont + 2.0;
+  f.right = 14.0 + reserve.right;
+  f.ph = std::max(20.0, h - f.top - f.bottom);
+
+  const bool categorical = !c.x_categories.empty();
   Range rx, ry;
-  // The data decide the view; background lines (workspace arcs, sliding lines) show where
-  // they cross it.
-  for (const Series& s : chart.series) {
+  bool h_refs = false;
+  for (const Series& s : c.series) {
     if (!s.fit) continue;
     for (const Point& p : s.points) {
-      if (!chart.log_x || p.x > 0.0) rx.add(p.x);
-      if (!chart.log_y || p.y > 0.0) ry.add(p.y);
+      if (!c.log_x || p.x > 0.0) rx.add(p.x);
+      if (!c.log_y || p.y > 0.0) ry.add(p.y);
     }
   }
-  for (const RefLine& r : chart.ref_lines) {
-    if (r.vertical && (!chart.log_x || r.value > 0.0))
-      rx.add(r.value);
-    else if (r.vertical)
-      continue;
-    else if (!chart.log_y || r.value > 0.0)
+  for (const RefLine& r : c.ref_lines) {
+    if (r.vertical) {
+      if (!categorical && (!c.log_x || r.value > 0.0)) rx.add(r.value);
+    } else if (!c.log_y || r.value > 0.0) {
       ry.add(r.value);
-  }
-  rx = drawable(rx, chart.log_x);
-  ry = drawable(ry, chart.log_y);
-  const int max_x_ticks = std::clamp(static_cast<int>(pw / 75.0), 2, 10);
-  const int max_y_ticks = std::clamp(static_cast<int>(ph / 38.0), 2, 10);
-
-  if (chart.equal_aspect) {
-    const double units = std::max((rx.hi - rx.lo) / pw, (ry.hi - ry.lo) / ph) * 1.06;
-    const double cx = 0.5 * (rx.lo + rx.hi), cy = 0.5 * (ry.lo + ry.hi);
-    rx = {cx - 0.5 * units * pw, cx + 0.5 * units * pw};
-    ry = {cy - 0.5 * units * ph, cy + 0.5 * units * ph};
-  } else {
-    if (!chart.tight_x && !chart.log_x) {
-      const double sx = nice_step(rx.lo, rx.hi, max_x_ticks);
-      rx = {std::floor(rx.lo / sx + 1e-9) * sx, std::ceil(rx.hi / sx - 1e-9) * sx};
+      h_refs = true;
     }
-    if (chart.log_y) {
-      ry = {std::pow(10.0, std::floor(std::log10(ry.lo) + 1e-9)),
-            std::pow(10.0, std::ceil(std::log10(ry.hi) - 1e-9))};
-      if (ry.lo == ry.hi) ry.hi = ry.lo * 10.0;
+  }
+  rx = drawable(rx, c.log_x);
+  ry = drawable(ry, c.log_y);
+  // Headroom: no data and no reference line on the frame, and room for a reference line's
+  // label between it and the frame.
+  const auto y_range = [&] {
+    return padded(ry, std::max(0.04, (h_refs ? kRefFont + 6.0 : 4.0) / f.ph), c.log_y);
+  };
+  const auto x_range = [&](double pw) {
+    if (categorical) return Range{-0.5, static_cast<double>(c.x_categories.size()) - 0.5};
+    if (!c.tight_x || c.log_x) return padded(rx, std::max(0.04, 4.0 / pw), c.log_x);
+    // A time axis spans the data, unless a vertical line would sit on its ends.
+    const double margin = 0.02 * (rx.hi - rx.lo);
+    for (const RefLine& r : c.ref_lines) {
+      if (r.vertical && (r.value < rx.lo + margin || r.value > rx.hi - margin)) {
+        return padded(rx, 0.02, false);
+      }
+    }
+    return rx;
+  };
+  const int min_y = h < 150.0 ? 3 : 4, min_x = w < 150.0 ? 3 : 4;
+  f.left = left_fixed + 30.0;
+  for (int pass = 0; pass < 3; ++pass) {
+    f.pw = std::max(20.0, w - f.left - f.right);
+    Range x = x_range(f.pw), y = y_range();
+    if (c.equal_aspect) {
+      const double units = std::max((x.hi - x.lo) / f.pw, (y.hi - y.lo) / f.ph) * 1.06;
+      const double cx = 0.5 * (x.lo + x.hi), cy = 0.5 * (y.lo + y.hi);
+      x = {cx - 0.5 * units * f.pw, cx + 0.5 * units * f.pw};
+      y = {cy - 0.5 * units * f.ph, cy + 0.5 * units * f.ph};
+    }
+    f.yt = axis_ticks({.lo = y.lo,
+                       .hi = y.hi,
+                       .length = f.ph,
+                       .horizontal = false,
+                       .log = c.log_y,
+                       .extend = !c.equal_aspect,
+                       .min_ticks = min_y,
+                       .font = kTickFont,
+                       .before = kXTickGap,
+                       .after = c.title.empty() ? f.top - 2.0 : f.top - f.title_y - 5.0,
+                       // Long y labels would leave a narrow panel no room for its x axis.
+                       .max_label = std::max(40.0, 0.2 * w)});
+    double label_w = 0.0;
+    for (const std::string& l : f.yt.labels) label_w = std::max(label_w, text_width(l, f.yt.font));
+    const double left = left_fixed + label_w + 6.0;
+    const double pw = std::max(20.0, w - left - f.right);
+    const double before = left - left_fixed - 2.0, after = f.right - reserve.right - 2.0;
+    if (categorical) {
+      f.xt = category_ticks(c.x_categories, pw, before, after);
     } else {
-      const double sy = nice_step(ry.lo, ry.hi, max_y_ticks);
-      ry = {std::floor(ry.lo / sy + 1e-9) * sy, std::ceil(ry.hi / sy - 1e-9) * sy};
+      const Range xr = c.equal_aspect ? x : x_range(pw);
+      f.xt = axis_ticks({.lo = xr.lo,
+                         .hi = xr.hi,
+                         .length = pw,
+                         .horizontal = true,
+                         .log = c.log_x,
+                         .extend = !c.tight_x && !c.log_x && !c.equal_aspect,
+                         .min_ticks = min_x,
+                         .font = kTickFont,
+                         .before = before,
+                         .after = after});
+    }
+    const bool settled = left == f.left;
+    f.left = left;
+    f.pw = pw;
+    if (settled || !c.equal_aspect) break;
+  }
+  f.ax = {f.xt.lo, f.xt.hi, f.left, f.left + f.pw, f.xt.log};
+  f.ay = {f.yt.lo, f.yt.hi, f.top + f.ph, f.top, f.yt.log};
+  return f;
+}
+
+// Which cells of the plot area something is drawn in (3 px cells).
+class Occupancy {
+ public:
+  explicit Occupancy(const Box& area)
+      : area_(area),
+        nx_(static_cast<std::size_t>(std::ceil((area.x1 - area.x0) / kCell)) + 1),
+        ny_(static_cast<std::size_t>(std::ceil((area.y1 - area.y0) / kCell)) + 1),
+        cells_(nx_ * ny_, 0) {}
+
+  void mark(double x, double y) {
+    if (!(x >= area_.x0 && x <= area_.x1 && y >= area_.y0 && y <= area_.y1)) return;
+    cells_[cell_y(y) * nx_ + cell_x(x)] = 1;
+  }
+  void segment(Point a, Point b) {
+    if (!clip(a, b)) return;
+    const double steps = std::ceil(std::max(std::abs(b.x - a.x), std::abs(b.y - a.y)) / kCell);
+    for (double k = 0; k <= steps; k += 1.0) {
+      const double t = steps > 0 ? k / steps : 0.0;
+      mark(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y));
     }
   }
-  const Axis ax{rx.lo, rx.hi, kLeft, kLeft + pw, chart.log_x};
-  const Axis ay{ry.lo, ry.hi, kTop + ph, kTop, chart.log_y};
+  // Marked cells under the box (its edges by half a pixel inside: a label 3 px off a line does
+  // not share the line's cell).
+  [[nodiscard]] int count(const Box& b) const {
+    if (!(b.x1 > area_.x0 && b.x0 < area_.x1 && b.y1 > area_.y0 && b.y0 < area_.y1)) return 0;
+    int n = 0;
+    const std::size_t x0 = cell_x(b.x0 + 0.5), x1 = cell_x(b.x1 - 0.5), y0 = cell_y(b.y0 + 0.5),
+                      y1 = cell_y(b.y1 - 0.5);
+    for (std::size_t j = y0; j <= y1; ++j) {
+      for (std::size_t i = x0; i <= x1; ++i) n += cells_[j * nx_ + i];
+    }
+    return n;
+  }
+
+ private:
+  static constexpr double kCell = 3.0;
+  [[nodiscard]] std::size_t cell_x(double x) const {
+    return static_cast<std::size_t>(
+        std::clamp(std::floor((x - area_.x0) / kCell), 0.0, static_cast<double>(nx_ - 1)));
+  }
+  [[nodiscard]] std::size_t cell_y(double y) const {
+    return static_cast<std::size_t>(
+        std::clamp(std::floor((y - area_.y0) / kCell), 0.0, static_cast<double>(ny_ - 1)));
+  }
+  // Liang-Barsky: the part of a-b inside the area.
+  bool clip(Point& a, Point& b) const {
+    double t0 = 0.0, t1 = 1.0;
+    const double dx = b.x - a.x, dy = b.y - a.y;
+    const double p[4] = {-dx, dx, -dy, dy};
+    const double q[4] = {a.x - area_.x0, area_.x1 - a.x, a.y - area_.y0, area_.y1 - a.y};
+    for (int i = 0; i < 4; ++i) {
+      if (p[i] == 0.0) {
+        if (q[i] < 0.0) return false;
+        continue;
+      }
+      const double t = q[i] / p[i];
+      if (p[i] < 0.0) {
+        t0 = std::max(t0, t);
+      } else {
+        t1 = std::min(t1, t);
+      }
+      if (t0 > t1) return false;
+    }
+    const Point a0 = a;
+    a = {a0.x + t0 * dx, a0.y + t0 * dy};
+    b = {a0.x + t1 * dx, a0.y + t1 * dy};
+    return true;
+  }
+  Box area_;
+  std::size_t nx_, ny_;
+  std::vector<unsigned char> cells_;
+};
+
+bool drawable_point(const Chart& c, const Point& p) {
+  return std::isfinite(p.x) && std::isfinite(p.y) && (!c.log_x || p.x > 0.0) &&
+         (!c.log_y || p.y > 0.0);
+}
+
+Occupancy occupancy(const Chart& c, const Frame& f) {
+  Occupancy occ(f.plot());
+  const auto add = [&](const Series& s, bool line) {
+    const Point* last = nullptr;
+    for (const Point& p : s.points) {
+      if (!drawable_point(c, p)) {
+        last = nullptr;
+        continue;
+      }
+      const Point q{f.ax.map(p.x), f.ay.map(p.y)};
+      if (line && last) occ.segment({f.ax.map(last->x), f.ay.map(last->y)}, q);
+      if (s.dots || s.markers || !line) {
+        for (const double d : {-4.0, 0.0, 4.0}) {
+          occ.mark(q.x + d, q.y);
+          occ.mark(q.x, q.y + d);
+        }
+      }
+      occ.mark(q.x, q.y);
+      last = &p;
+    }
+  };
+  for (const Series& s : c.background) add(s, true);
+  for (const Series& s : c.series) add(s, s.line);
+  return occ;
+}
+
+// Where a label or the legend went.
+enum class Where {
+  kNowhere,      // no label, or no room at all
+  kInside,       // on a free spot of the plot area
+  kOverlapping,  // the least covered spot of the plot area (no margin to go to)
+  kMargin,       // right of the plot area (a horizontal line's label), below it (the legend)
+  kLegend,       // a vertical line's label: an entry of the legend
+};
+
+struct Placed {
+  Box box{0, 0, 0, 0};
+  Where where = Where::kNowhere;
+  int score = std::numeric_limits<int>::max();
+};
+
+struct RefGeometry {
+  bool vertical;
+  double at;  // px: x of a vertical line, y of a horizontal one
+};
+
+std::vector<RefGeometry> ref_geometry(const Chart& c, const Frame& f) {
+  std::vector<RefGeometry> out;
+  for (const RefLine& r : c.ref_lines) {
+    const bool shown = r.vertical ? (!c.log_x || r.value > 0.0) && c.x_categories.empty()
+                                  : (!c.log_y || r.value > 0.0);
+    out.push_back({r.vertical, shown ? (r.vertical ? f.ax.map(r.value) : f.ay.map(r.value))
+                                     : std::numeric_limits<double>::quiet_NaN()});
+  }
+  return out;
+}
+
+// More than the data cells any label covers.
+constexpr int kOverLabel = 1'000'000;
+
+// Data under the box, reference lines through it, boxes already placed on it.
+int score(const Box& placed, const Occupancy& occ, const std::vector<RefGeometry>& refs,
+          std::size_t own, const std::vector<Box>& taken) {
+  // With a pixel and a half to spare around it: text widths are estimates.
+  const Box b{placed.x0 - 1.5, placed.y0 - 1.0, placed.x1 + 1.5, placed.y1 + 1.0};
+  int n = occ.count(b);
+  for (std::size_t i = 0; i < refs.size(); ++i) {
+    if (i == own || std::isnan(refs[i].at)) continue;
+    const bool crosses = refs[i].vertical ? refs[i].at > b.x0 - 1 && refs[i].at < b.x1 + 1
+                                          : refs[i].at > b.y0 - 1 && refs[i].at < b.y1 + 1;
+    n += crosses ? 50 : 0;
+  }
+  for (const Box& t : taken) n += b.intersects(t) ? kOverLabel : 0;
+  return n;
+}
+
+Placed best_of(const std::vector<Box>& candidates, const Box& area, const Occupancy& occ,
+               const std::vector<RefGeometry>& refs, std::size_t own,
+               const std::vector<Box>& taken) {
+  Placed best;
+  for (const Box& b : candidates) {
+    if (b.x0 < area.x0 + 1 || b.x1 > area.x1 - 1 || b.y0 < area.y0 + 1 || b.y1 > area.y1 - 1) {
+      continue;
+    }
+    const int s = score(b, occ, refs, own, taken);
+    if (s < best.score) best = {b, s == 0 ? Where::kInside : Where::kOverlapping, s};
+  }
+  return best;
+}
+
+struct LegendEntry {
+  std::string name;
+  std::string colour;
+  bool dashed;
+};
+
+// The named series, unless there is only one (the axis title says what it is), and the labels
+// of vertical lines that found no place by their line.
+std::vector<LegendEntry> legend_entries(const Chart& c, const std::vector<Placed>& ref_labels) {
+  std::vector<LegendEntry> out;
+  for (const Series& s : c.series) {
+    if (!s.name.empty()) out.push_back({s.name, s.colour, s.dashed});
+  }
+  if (out.size() == 1) out.clear();
+  for (std::size_t i = 0; i < c.ref_lines.size(); ++i) {
+    const RefLine& r = c.ref_lines[i];
+    if (ref_labels[i].where == Where::kLegend) {
+      out.push_back({r.label, "#555555", true});
+    }
+  }
+  return out;
+}
+
+double entry_width(const LegendEntry& e) { return 33.0 + text_width(e.name, kLegendFont) + 10.0; }
+
+// Rows of a legend laid out below the plot within `room` px.
+int legend_rows(const std::vector<LegendEntry>& entries, double room) {
+  int rows = entries.empty() ? 0 : 1;
+  double x = 0.0;
+  for (const LegendEntry& e : entries) {
+    if (x > 0.0 && x + entry_width(e) > room) {
+      ++rows;
+      x = 0.0;
+    }
+    x += entry_width(e);
+  }
+  return rows;
+}
+
+// Where the reference labels and the legend go.
+struct Placement {
+  std::vector<Placed> refs;  // per reference line (empty box: no label)
+  std::vector<LegendEntry> legend;
+  Placed legend_box;
+  bool legend_below = false;
+};
+
+Placement place(const Chart& c, const Frame& f, const Reserve& reserve) {
+  const Occupancy occ = occupancy(c, f);
+  const std::vector<RefGeometry> geometry = ref_geometry(c, f);
+  const Box area = f.plot();
+  Placement out;
+  std::vector<Box> taken;
+  out.refs.resize(c.ref_lines.size());
+  for (std::size_t i = 0; i < c.ref_lines.size(); ++i) {
+    const RefLine& r = c.ref_lines[i];
+    if (r.label.empty() || std::isnan(geometry[i].at)) continue;
+    const double w = text_width(r.label, kRefFont) + 2.0, h = kRefFont + 2.0;
+    const double p = geometry[i].at;
+    // Along the line, on either side of it: the ends first, then nine places between them.
+    std::vector<Box> candidates;
+    const double room = r.vertical ? area.y1 - area.y0 - h - 6.0 : area.x1 - area.x0 - w - 8.0;
+    for (const double k : {0.0, 8.0, 4.0, 1.0, 2.0, 3.0, 5.0, 6.0, 7.0}) {
+      const double along = std::max(0.0, room) * k / 8.0;
+      if (r.vertical) {
+        const double y0 = area.y0 + 3.0 + along;
+        candidates.push_back({p + 3.0, y0, p + 3.0 + w, y0 + h});
+        candidates.push_back({p - 3.0 - w, y0, p - 3.0, y0 + h});
+      } else {
+        const double x0 = area.x0 + 4.0 + along;
+        candidates.push_back({x0, p - 3.0 - h, x0 + w, p - 3.0});
+        candidates.push_back({x0, p + 3.0, x0 + w, p + 3.0 + h});
+      }
+    }
+    Placed best = best_of(candidates, area, occ, geometry, i, taken);
+    // Never over another label: rather in the margin or the legend, or not at all.
+    if (best.where == Where::kOverlapping && best.score >= kOverLabel) best.where = Where::kNowhere;
+    if (best.where != Where::kInside) {
+      if (r.vertical) {
+        best.where = Where::kLegend;
+      } else if (reserve.right > 0.0) {
+        best = {{area.x1 + 4.0, p - 0.5 * h, area.x1 + 4.0 + w, p + 0.5 * h}, Where::kMargin, 0};
+      } else if (best.where == Where::kNowhere) {
+        best.box = {0.0, 0.0, w, h};  // its size, for the margin the next layout may give
+      }
+    }
+    if (best.where != Where::kLegend && best.where != Where::kNowhere) taken.push_back(best.box);
+    out.refs[i] = best;
+  }
+  // Labels in the right margin are pushed apart from each other.
+  std::vector<std::size_t> outside;
+  for (std::size_t i = 0; i < out.refs.size(); ++i) {
+    if (out.refs[i].where == Where::kMargin) {
+      outside.push_back(i);
+    }
+  }
+  std::sort(outside.begin(), outside.end(),
+            [&](std::size_t a, std::size_t b) { return out.refs[a].box.y0 < out.refs[b].box.y0; });
+  for (std::size_t k = 1; k < outside.size(); ++k) {
+    Box& prev = out.refs[outside[k - 1]].box;
+    Box& b = out.refs[outside[k]].box;
+    if (b.y0 < prev.y1 + 1.0) {
+      const double d = prev.y1 + 1.0 - b.y0;
+      b.y0 += d;
+      b.y1 += d;
+    }
+  }
+
+  out.legend = legend_entries(c, out.refs);
+  if (out.legend.empty()) return out;
+  double lw = 0.0;
+  for (const LegendEntry& e : out.legend) lw = std::max(lw, text_width(e.name, kLegendFont));
+  const double w = lw + 38.0, h = kLegendRow * static_cast<double>(out.legend.size()) + 6.0;
+  // The corners first (top right, top left, bottom right, bottom left), then the middles of
+  // the edges, then anywhere on a 5 x 5 grid.
+  std::vector<Box> candidates;
+  const double fx[5] = {1.0, 0.0, 0.5, 0.25, 0.75}, fy[5] = {0.0, 1.0, 0.5, 0.25, 0.75};
+  for (const double y : fy) {
+    for (const double x : fx) {
+      const double x0 = area.x0 + 6.0 + x * (area.x1 - area.x0 - 12.0 - w);
+      const double y0 = area.y0 + 6.0 + y * (area.y1 - area.y0 - 12.0 - h);
+      candidates.push_back({x0, y0, x0 + w, y0 + h});
+    }
+  }
+  out.legend_box = best_of(candidates, area, occ, geometry, geometry.size(), taken);
+  if (out.legend_box.where != Where::kInside && reserve.bottom > 0.0) {
+    out.legend_below = true;
+    const double top = f.top + f.ph + f.bottom - reserve.bottom;
+    out.legend_box = {{4.0, top, f.w - 4.0, top + reserve.bottom - 2.0}, Where::kMargin, 0};
+  } else if (out.legend_box.where == Where::kNowhere) {
+    out.legend_box.box = {area.x0, area.y0, area.x0 + w, area.y0 + h};  // no room: drawn over
+  }
+  // The legend goes before any reference label it would cover.
+  for (std::size_t i = 0; i < out.refs.size(); ++i) {
+    Placed& r = out.refs[i];
+    if (r.where != Where::kNowhere && r.where != Where::kLegend &&
+        r.box.intersects(out.legend_box.box) && !out.legend_below) {
+      r.where = Where::kNowhere;
+    }
+  }
+  return out;
+}
+
+void polyline(std::string& out, const Chart& c, const std::vector<Point>& pts, const Frame& f,
+              const char* colour, double width, bool dashed, double opacity,
+              const std::string& clip) {
+  if (pts.empty()) return;
+  out += "<polyline fill=\"none\" stroke=\"";
+  out += colour;
+  out += "\" stroke-width=\"" + num(width) + "\" stroke-linejoin=\"round\"";
+  if (dashed) out += " stroke-dasharray=\"6 4\"";
+  if (opacity < 1.0) out += " stroke-opacity=\"" + num(opacity) + "\"";
+  out += " clip-path=\"url(#" + clip + ")\" points=\"";
+  double last_x = kInf, last_y = kInf;
+  for (const Point& p : pts) {
+    if (!drawable_point(c, p)) continue;
+    const double px = std::round(f.ax.map(p.x) * 10.0) / 10.0;
+    const double py = std::round(f.ay.map(p.y) * 10.0) / 10.0;
+    if (px == last_x && py == last_y) continue;  // same pixel tenth: invisible
+    put(out, px);
+    out += ',';
+    put(out, py);
+    out += ' ';
+    last_x = px;
+    last_y = py;
+  }
+  out += "\"/>\n";
+}
+
+// A series that turns back about every pixel column (a chattering torque) hides whatever it
+// is drawn over.
+bool is_dense(const Series& s, const Frame& f) {
+  if (!s.dense_aware || !s.line || s.points.size() < 3) return false;
+  std::size_t turns = 0;
+  for (std::size_t i = 2; i < s.points.size(); ++i) {
+    const double a = s.points[i - 1].y - s.points[i - 2].y, b = s.points[i].y - s.points[i - 1].y;
+    turns += (a > 0.0 && b < 0.0) || (a < 0.0 && b > 0.0) ? 1 : 0;
+  }
+  return static_cast<double>(turns) > 0.5 * f.pw;
+}
+
+double envelope(const Series& s) {
+  Range r;
+  for (const Point& p : s.points) r.add(p.y);
+  return r.empty() ? 0.0 : r.hi - r.lo;
+}
+
+}  // namespace
+
+std::string render_chart(const Chart& chart, double x, double y, double width, double height) {
+  Reserve reserve;
+  Frame f = layout(chart, width, height, reserve);
+  Placement placement = place(chart, f, reserve);
+  // What found no free place inside the plot area goes to the margins: one more layout.
+  {
+    Reserve wanted;
+    for (std::size_t i = 0; i < placement.refs.size(); ++i) {
+      const Placed& p = placement.refs[i];
+      if (!chart.ref_lines[i].vertical && !chart.ref_lines[i].label.empty() &&
+          p.where != Where::kInside) {
+        wanted.right = std::max(wanted.right, p.box.x1 - p.box.x0 + 6.0);
+      }
+    }
+    if (!placement.legend.empty() && placement.legend_box.where != Where::kInside) {
+      wanted.bottom =
+          kLegendRow * static_cast<double>(legend_rows(placement.legend, width - 8.0)) + 4.0;
+    }
+    // Only while the plot area keeps a usable size.
+    if (f.ph - wanted.bottom < std::max(40.0, 0.3 * height)) wanted.bottom = 0.0;
+    if (f.pw - wanted.right < std::max(120.0, 0.5 * width)) wanted.right = 0.0;
+    if (wanted.bottom > 0.0 || wanted.right > 0.0) {
+      reserve = wanted;
+      f = layout(chart, width, height, reserve);
+      placement = place(chart, f, reserve);
+    }
+  }
   const std::string clip =
       "clip" + std::to_string(static_cast<long>(x)) + "_" + std::to_string(static_cast<long>(y));
+  const Box area = f.plot();
 
   std::string out;
   out.reserve(64 * 1024);
-  out += "<g transform=\"translate(" + num(x) + "," + num(y) + ")\">\n";
-  out += "<defs><clipPath id=\"" + clip + "\"><rect x=\"" + num(kLeft) + "\" y=\"" + num(kTop) +
-         "\" width=\"" + num(pw) + "\" height=\"" + num(ph) + "\"/></clipPath></defs>\n";
-  out += "<text x=\"" + num(kLeft + pw / 2) +
-         "\" y=\"19\" text-anchor=\"middle\" font-size=\"14\" " +
-         "font-weight=\"bold\" fill=\"#222\">" + xml_escape(chart.title) + "</text>\n";
+  out += "<g class=\"chart\" data-size=\"" + num(width) + " " + num(height) +
+         "\" transform=\"translate(" + num(x) + "," + num(y) + ")\">\n";
+  out += "<defs><clipPath id=\"" + clip + "\"><rect x=\"" + num(area.x0) + "\" y=\"" +
+         num(area.y0) + "\" width=\"" + num(f.pw) + "\" height=\"" + num(f.ph) +
+         "\"/></clipPath></defs>\n";
+  if (!chart.title.empty()) {
+    out += "<text x=\"" +
+           num(centred(f.left + f.pw / 2, text_width(chart.title, f.title_font), width)) +
+           "\" y=\"" + num(f.title_y) + "\" text-anchor=\"middle\" font-size=\"" +
+           num(f.title_font) + "\" font-weight=\"bold\" fill=\"#222\">" +
+           xml_escape(chart.title) + "</text>\n";
+  }
 
   // Grid and tick labels.
-  const std::vector<double> xt =
-      chart.log_x ? log_ticks(rx.lo, rx.hi, max_x_ticks) : nice_ticks(rx.lo, rx.hi, max_x_ticks);
-  const double x_step = chart.log_x ? 1.0 : nice_step(rx.lo, rx.hi, max_x_ticks);
-  const std::vector<double> yt =
-      chart.log_y ? log_ticks(ry.lo, ry.hi, max_y_ticks) : nice_ticks(ry.lo, ry.hi, max_y_ticks);
-  const double y_step = chart.log_y ? 1.0 : nice_step(ry.lo, ry.hi, max_y_ticks);
   out += "<g stroke=\"#e3e3e3\" stroke-width=\"1\">\n";
-  for (const double t : xt) {
-    out += "<line x1=\"" + num(ax.map(t)) + "\" y1=\"" + num(kTop) + "\" x2=\"" + num(ax.map(t)) +
-           "\" y2=\"" + num(kTop + ph) + "\"/>\n";
+  for (const double t : f.xt.values) {
+    const double px = f.ax.map(t);
+    out += "<line x1=\"" + num(px) + "\" y1=\"" + num(area.y0) + "\" x2=\"" + num(px) +
+           "\" y2=\"" + num(area.y1) + "\"/>\n";
   }
-  for (const double t : yt) {
-    out += "<line x1=\"" + num(kLeft) + "\" y1=\"" + num(ay.map(t)) + "\" x2=\"" + num(kLeft + pw) +
-           "\" y2=\"" + num(ay.map(t)) + "\"/>\n";
+  for (const double t : f.yt.values) {
+    const double py = f.ay.map(t);
+    out += "<line x1=\"" + num(area.x0) + "\" y1=\"" + num(py) + "\" x2=\"" + num(area.x1) +
+           "\" y2=\"" + num(py) + "\"/>\n";
   }
-  out += "</g>\n<g font-size=\"11\" fill=\"#333\">\n";
-  for (const double t : xt) {
-    out += "<text x=\"" + num(ax.map(t)) + "\" y=\"" + num(kTop + ph + 15) +
-           "\" text-anchor=\"middle\">" + (chart.log_x ? log_label(t) : tick_label(t, x_step)) +
+  out += std::string("</g>\n<g class=\"xticks") + (chart.x_categories.empty() ? "" : " categorical") +
+         "\" font-size=\"" + num(f.xt.font) +
+         "\" fill=\"#333\" text-anchor=\"middle\">\n";
+  for (std::size_t i = 0; i < f.xt.values.size(); ++i) {
+    out += "<text x=\"" + num(f.ax.map(f.xt.values[i])) + "\" y=\"" +
+           num(area.y1 + kXTickGap + 0.8 * f.xt.font) + "\">" + xml_escape(f.xt.labels[i]) +
            "</text>\n";
   }
-  for (const double t : yt) {
-    out += "<text x=\"" + num(kLeft - 5) + "\" y=\"" + num(ay.map(t) + 4) +
-           "\" text-anchor=\"end\">" + (chart.log_y ? log_label(t) : tick_label(t, y_step)) +
-           "</text>\n";
+  out += "</g>\n<g class=\"yticks\" font-size=\"" + num(f.yt.font) +
+         "\" fill=\"#333\" text-anchor=\"end\">\n";
+  for (std::size_t i = 0; i < f.yt.values.size(); ++i) {
+    out += "<text x=\"" + num(area.x0 - 5.0) + "\" y=\"" +
+           num(f.ay.map(f.yt.values[i]) + 0.35 * f.yt.font) + "\">" +
+           xml_escape(f.yt.labels[i]) + "</text>\n";
   }
   out += "</g>\n";
-  out += "<text x=\"" + num(kLeft + pw / 2) + "\" y=\"" + num(kTop + ph + 34) +
-         "\" text-anchor=\"middle\" font-size=\"12\" fill=\"#222\">" + xml_escape(chart.x_label) +
-         "</text>\n";
-  out += "<text transform=\"translate(14," + num(kTop + ph / 2) +
-         ") rotate(-90)\" text-anchor=\"middle\" font-size=\"12\" fill=\"#222\">" +
-         xml_escape(chart.y_label) + "</text>\n";
+  const std::string x_title = chart.x_label + f.xt.note;
+  if (!x_title.empty()) {
+    const double font = fitted_font(x_title, kAxisFont, width - 8.0);
+    out += "<text x=\"" + num(centred(f.left + f.pw / 2, text_width(x_title, font), width)) +
+           "\" y=\"" + num(area.y1 + kXTickGap + kTickFont + 2.0 + 4.0 + 0.8 * kAxisFont) +
+           "\" text-anchor=\"middle\" font-size=\"" + num(font) + "\" fill=\"#222\">" +
+           xml_escape(x_title) + "</text>\n";
+  }
+  const std::string y_title = chart.y_label + f.yt.note;
+  if (!y_title.empty()) {
+    const double font = fitted_font(y_title, kAxisFont, height - 8.0);
+    const double centre = centred(f.top + f.ph / 2, text_width(y_title, font), height);
+    out += "<text transform=\"translate(" + num(6.0 + 0.8 * font) + "," + num(centre) +
+           ") rotate(-90)\" text-anchor=\"middle\" font-size=\"" + num(font) +
+           "\" fill=\"#222\">" + xml_escape(y_title) + "</text>\n";
+  }
 
   for (const Series& s : chart.background) {
-    polyline(out, s.points, ax, ay, "#9a9a9a", s.width, s.dashed, clip);
+    polyline(out, chart, s.points, f, "#9a9a9a", s.width, s.dashed, 1.0, clip);
   }
-  for (const RefLine& r : chart.ref_lines) {
-    if (chart.log_y && !r.vertical && r.value <= 0.0) continue;
-    if (chart.log_x && r.vertical && r.value <= 0.0) continue;
-    const double p = r.vertical ? ax.map(r.value) : ay.map(r.value);
-    if (r.vertical) {
-      out += "<line x1=\"" + num(p) + "\" y1=\"" + num(kTop) + "\" x2=\"" + num(p) + "\" y2=\"" +
-             num(kTop + ph) + "\"";
+  const std::vector<RefGeometry> geometry = ref_geometry(chart, f);
+  for (std::size_t i = 0; i < chart.ref_lines.size(); ++i) {
+    const double p = geometry[i].at;
+    if (std::isnan(p)) continue;
+    if (geometry[i].vertical) {
+      out += "<line class=\"ref\" x1=\"" + num(p) + "\" y1=\"" + num(area.y0) + "\" x2=\"" +
+             num(p) + "\" y2=\"" + num(area.y1) + "\"";
     } else {
-      out += "<line x1=\"" + num(kLeft) + "\" y1=\"" + num(p) + "\" x2=\"" + num(kLeft + pw) +
-             "\" y2=\"" + num(p) + "\"";
+      out += "<line class=\"ref\" x1=\"" + num(area.x0) + "\" y1=\"" + num(p) + "\" x2=\"" +
+             num(area.x1) + "\" y2=\"" + num(p) + "\"";
     }
-    out += " stroke=\"#555\" stroke-width=\"1\" stroke-dasharray=\"3 3\" clip-path=\"url(#" + clip +
-           ")\"/>\n";
-    if (!r.label.empty()) {
-      const double tx = r.vertical ? p + 3 : kLeft + 4;
-      const double ty = r.vertical ? kTop + ph - 6 : p - 3;
-      out += "<text x=\"" + num(tx) + "\" y=\"" + num(ty) + "\" font-size=\"10\" fill=\"#444\">" +
-             xml_escape(r.label) + "</text>\n";
-    }
+    out += " stroke=\"#555\" stroke-width=\"1\" stroke-dasharray=\"3 3\"/>\n";
   }
-  for (const Series& s : chart.series) {
-    if (s.line) polyline(out, s.points, ax, ay, s.colour, s.width, s.dashed, clip);
+  // Dense series first, the widest band at the back and translucent, so that a series drawn
+  // over it still shows; then the others in their order.
+  std::vector<std::size_t> order;
+  std::vector<bool> dense(chart.series.size(), false);
+  for (std::size_t i = 0; i < chart.series.size(); ++i) {
+    dense[i] = is_dense(chart.series[i], f);
+    if (dense[i]) order.push_back(i);
+  }
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return envelope(chart.series[a]) > envelope(chart.series[b]);
+  });
+  const bool several_dense = order.size() > 1 || (order.size() == 1 && chart.series.size() > 1);
+  for (std::size_t i = 0; i < chart.series.size(); ++i) {
+    if (!dense[i]) order.push_back(i);
+  }
+  for (const std::size_t i : order) {
+    const Series& s = chart.series[i];
+    if (s.line) {
+      polyline(out, chart, s.points, f, s.colour, s.width, s.dashed,
+               dense[i] && several_dense ? 0.6 : 1.0, clip);
+    }
     if (s.dots) {
       out += "<g fill=\"" + std::string(s.colour) + "\" clip-path=\"url(#" + clip + ")\">\n";
       for (const Point& p : s.points) {
-        if ((chart.log_x && p.x <= 0.0) || (chart.log_y && p.y <= 0.0)) continue;
-        out +=
-            "<circle cx=\"" + num(ax.map(p.x)) + "\" cy=\"" + num(ay.map(p.y)) + "\" r=\"3\"/>\n";
+        if (!drawable_point(chart, p)) continue;
+        out += "<circle cx=\"" + num(f.ax.map(p.x)) + "\" cy=\"" + num(f.ay.map(p.y)) +
+               "\" r=\"3\"/>\n";
       }
       out += "</g>\n";
     }
-    if (s.markers && !s.points.empty()) {
+    if (s.markers && !s.points.empty() && drawable_point(chart, s.points.front()) &&
+        drawable_point(chart, s.points.back())) {
       const Point a = s.points.front(), b = s.points.back();
-      out += "<circle cx=\"" + num(ax.map(a.x)) + "\" cy=\"" + num(ay.map(a.y)) +
+      out += "<circle cx=\"" + num(f.ax.map(a.x)) + "\" cy=\"" + num(f.ay.map(a.y)) +
              "\" r=\"4\" fill=\"none\" stroke=\"" + s.colour + "\" stroke-width=\"1.5\"/>\n";
-      out += "<rect x=\"" + num(ax.map(b.x) - 3.5) + "\" y=\"" + num(ay.map(b.y) - 3.5) +
+      out += "<rect x=\"" + num(f.ax.map(b.x) - 3.5) + "\" y=\"" + num(f.ay.map(b.y) - 3.5) +
              "\" width=\"7\" height=\"7\" fill=\"" + s.colour + "\"/>\n";
     }
   }
-  out += "<rect x=\"" + num(kLeft) + "\" y=\"" + num(kTop) + "\" width=\"" + num(pw) +
-         "\" height=\"" + num(ph) + "\" fill=\"none\" stroke=\"#444\" stroke-width=\"1\"/>\n";
+  out += "<rect x=\"" + num(area.x0) + "\" y=\"" + num(area.y0) + "\" width=\"" + num(f.pw) +
+         "\" height=\"" + num(f.ph) + "\" fill=\"none\" stroke=\"#444\" stroke-width=\"1\"/>\n";
 
-  // Legend in the top-right corner of the plot area.
-  double legend_w = 0.0;
-  std::size_t entries = 0;
-  for (const Series& s : chart.series) {
-    if (s.name.empty()) continue;
-    legend_w = std::max(legend_w, text_width(s.name, 11));
-    ++entries;
+  for (std::size_t i = 0; i < chart.ref_lines.size(); ++i) {
+    const Placed& p = placement.refs[i];
+    if (p.where == Where::kNowhere || p.where == Where::kLegend) continue;
+    out += "<text class=\"ref-label\" x=\"" + num(p.box.x0 + 1.0) + "\" y=\"" +
+           num(p.box.y1 - 1.0 - 0.2 * kRefFont) + "\" font-size=\"" + num(kRefFont) +
+           "\" fill=\"#444\">" + xml_escape(chart.ref_lines[i].label) + "</text>\n";
   }
-  if (entries > 0) {
-    const double w = legend_w + 38, h = 16.0 * static_cast<double>(entries) + 6;
-    const double lx = kLeft + pw - w - 6, ly = kTop + 6;
-    out += "<g font-size=\"11\" fill=\"#222\"><rect x=\"" + num(lx) + "\" y=\"" + num(ly) +
-           "\" width=\"" + num(w) + "\" height=\"" + num(h) +
-           "\" fill=\"#ffffff\" fill-opacity=\"0.85\" stroke=\"#bbb\"/>\n";
-    double ey = ly + 14;
-    for (const Series& s : chart.series) {
-      if (s.name.empty()) continue;
-      out += "<line x1=\"" + num(lx + 6) + "\" y1=\"" + num(ey - 4) + "\" x2=\"" + num(lx + 28) +
-             "\" y2=\"" + num(ey - 4) + "\" stroke=\"" + s.colour + "\" stroke-width=\"2\"" +
-             (s.dashed ? " stroke-dasharray=\"6 4\"" : "") + "/>\n";
-      out += "<text x=\"" + num(lx + 33) + "\" y=\"" + num(ey) + "\">" + xml_escape(s.name) +
+
+  if (!placement.legend.empty()) {
+    const Box& b = placement.legend_box.box;
+    out += "<g class=\"legend\" font-size=\"" + num(kLegendFont) + "\" fill=\"#222\">";
+    if (!placement.legend_below) {
+      out += "<rect x=\"" + num(b.x0) + "\" y=\"" + num(b.y0) + "\" width=\"" + num(b.x1 - b.x0) +
+             "\" height=\"" + num(b.y1 - b.y0) +
+             "\" fill=\"#ffffff\" fill-opacity=\"0.85\" stroke=\"#bbb\"/>";
+    }
+    out += "\n";
+    double ex = b.x0, ey = b.y0 + 14.0;
+    for (const LegendEntry& e : placement.legend) {
+      if (placement.legend_below && ex > b.x0 && ex + entry_width(e) > b.x1) {
+        ex = b.x0;
+        ey += kLegendRow;
+      }
+      out += "<line x1=\"" + num(ex + 6) + "\" y1=\"" + num(ey - 4) + "\" x2=\"" + num(ex + 28) +
+             "\" y2=\"" + num(ey - 4) + "\" stroke=\"" + e.colour + "\" stroke-width=\"2\"" +
+             (e.dashed ? " stroke-dasharray=\"6 4\"" : "") + "/>\n";
+      out += "<text x=\"" + num(ex + 33) + "\" y=\"" + num(ey) + "\">" + xml_escape(e.name) +
              "</text>\n";
-      ey += 16;
+      if (placement.legend_below) {
+        ex += entry_width(e);
+      } else {
+        ey += kLegendRow;
+      }
     }
     out += "</g>\n";
   }

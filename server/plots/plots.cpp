@@ -1,8 +1,10 @@
 #include "plots/plots.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <span>
 
 #include "plots/chart.hpp"
 #include "smcsim/metrics.hpp"
@@ -12,21 +14,64 @@ namespace {
 
 using C = Channel;
 
+// The samples of a trace within a time window: every plot reads its trace through one.
+class View {
+ public:
+  View(const Trace& trace, const TimeWindow& window) : trace_(&trace), end_(trace.size()) {
+    const auto t = trace[C::kT];
+    if (window.t0) {
+      begin_ = static_cast<std::size_t>(std::lower_bound(t.begin(), t.end(), *window.t0) -
+                                        t.begin());
+    }
+    if (window.t1) {
+      end_ = static_cast<std::size_t>(std::upper_bound(t.begin(), t.end(), *window.t1) -
+                                      t.begin());
+    }
+    end_ = std::max(begin_, end_);
+  }
+  [[nodiscard]] std::span<const double> operator[](C c) const {
+    return (*trace_)[c].subspan(begin_, end_ - begin_);
+  }
+  [[nodiscard]] std::size_t size() const { return end_ - begin_; }
+  [[nodiscard]] bool whole() const { return begin_ == 0 && end_ == trace_->size(); }
+  // The window as a trace of its own (a copy unless it is the whole trace).
+  [[nodiscard]] Trace copy() const {
+    std::array<std::vector<double>, kChannelCount> columns;
+    for (std::size_t c = 0; c < kChannelCount; ++c) {
+      const auto col = (*this)[static_cast<C>(c)];
+      columns[c].assign(col.begin(), col.end());
+    }
+    return Trace::from_columns(columns);
+  }
+  [[nodiscard]] const Trace& trace() const { return *trace_; }
+
+ private:
+  const Trace* trace_;
+  std::size_t begin_ = 0;
+  std::size_t end_;
+};
+
+std::string number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.4g", v);
+  return buffer;
+}
+
 // Per-sample signals evaluated lazily by the decimators: no temporary of trace size (a 1e6-sample
 // trace would need 8 MB per derived series).
-auto channel(const Trace& tr, C c) {
+auto channel(const View& tr, C c) {
   return [s = tr[c]](std::size_t i) { return s[i]; };
 }
-auto difference(const Trace& tr, C a, C b) {
+auto difference(const View& tr, C a, C b) {
   return [x = tr[a], y = tr[b]](std::size_t i) { return x[i] - y[i]; };
 }
-auto tip_error(const Trace& tr) {
+auto tip_error(const View& tr) {
   return [x = tr[C::kX], y = tr[C::kY], xd = tr[C::kXd], yd = tr[C::kYd]](std::size_t i) {
     const double dx = xd[i] - x[i], dy = yd[i] - y[i];
     return std::sqrt(dx * dx + dy * dy);
   };
 }
-auto norm2(const Trace& tr, C a, C b) {
+auto norm2(const View& tr, C a, C b) {
   return [x = tr[a], y = tr[b]](std::size_t i) { return std::sqrt(x[i] * x[i] + y[i] * y[i]); };
 }
 template <class F>
@@ -36,7 +81,7 @@ auto absolute(F f) {
 
 // A time series decimated to the pixel columns of a panel `width` wide.
 template <class Y>
-Series timeline(const Trace& tr, const Y& y, double width, std::string name, const char* colour,
+Series timeline(const View& tr, const Y& y, double width, std::string name, const char* colour,
                 bool dashed = false) {
   const auto t = tr[C::kT];
   const double t0 = t.empty() ? 0.0 : t.front(), t1 = t.empty() ? 1.0 : t.back();
@@ -61,7 +106,7 @@ Series circle_arc(double radius) {
 }
 
 // `by_title`: a comparison, where each series is named after its job.
-Chart workspace_chart(const std::vector<const Trace*>& traces,
+Chart workspace_chart(const std::vector<const View*>& traces,
                       const std::vector<const PlotContext*>& contexts, bool by_title) {
   Chart c;
   c.title = "Tip path";
@@ -72,7 +117,7 @@ Chart workspace_chart(const std::vector<const Trace*>& traces,
   const PlotContext& first = *contexts.front();
   c.background.push_back(circle_arc(first.l1 + first.l2));
   if (first.l1 != first.l2) c.background.push_back(circle_arc(std::abs(first.l1 - first.l2)));
-  const Trace& t0 = *traces.front();
+  const View& t0 = *traces.front();
   Series desired;
   desired.name = "desired";
   desired.colour = kPalette[6];
@@ -90,7 +135,7 @@ Chart workspace_chart(const std::vector<const Trace*>& traces,
   return c;
 }
 
-Chart joint_chart(const Trace& tr, int joint, double width) {
+Chart joint_chart(const View& tr, int joint, double width) {
   Chart c;
   c.title = joint == 0 ? "Joint 1" : "Joint 2";
   c.x_label = "t (s)";
@@ -102,7 +147,7 @@ Chart joint_chart(const Trace& tr, int joint, double width) {
   return c;
 }
 
-Chart joint_error_chart(const Trace& tr, double width, bool log) {
+Chart joint_error_chart(const View& tr, double width, bool log) {
   Chart c;
   c.title = "Joint tracking error";
   c.x_label = "t (s)";
@@ -120,7 +165,7 @@ Chart joint_error_chart(const Trace& tr, double width, bool log) {
   return c;
 }
 
-Chart tip_error_chart(const std::vector<const Trace*>& traces,
+Chart tip_error_chart(const std::vector<const View*>& traces,
                       const std::vector<const PlotContext*>& contexts, double width, bool log,
                       bool by_title) {
   Chart c;
@@ -136,7 +181,7 @@ Chart tip_error_chart(const std::vector<const Trace*>& traces,
   return c;
 }
 
-Chart torque_chart(const Trace& tr, const PlotContext& ctx, int joint, double width,
+Chart torque_chart(const View& tr, const PlotContext& ctx, int joint, double width,
                    const std::string& name = "") {
   Chart c;
   c.title = joint == 0 ? "Torque, joint 1" : "Torque, joint 2";
@@ -150,13 +195,13 @@ Chart torque_chart(const Trace& tr, const PlotContext& ctx, int joint, double wi
   c.series.push_back(std::move(s));
   if (ctx.torque_ref) {
     const double v = (*ctx.torque_ref)[static_cast<std::size_t>(joint)];
-    c.ref_lines.push_back({v, "+" + ctx.torque_ref_name});
-    c.ref_lines.push_back({-v, "-" + ctx.torque_ref_name});
+    c.ref_lines.push_back({v, "+" + ctx.torque_ref_name + " = " + number(v) + " N·m"});
+    c.ref_lines.push_back({-v, "-" + ctx.torque_ref_name + " = " + number(-v) + " N·m"});
   }
   return c;
 }
 
-Chart sliding_chart(const Trace& tr, const PlotContext& ctx, double width, bool log) {
+Chart sliding_chart(const View& tr, const PlotContext& ctx, double width, bool log) {
   Chart c;
   c.title = "Sliding variable";
   c.x_label = "t (s)";
@@ -171,13 +216,15 @@ Chart sliding_chart(const Trace& tr, const PlotContext& ctx, double width, bool 
   }
   c.series.push_back(timeline(tr, norm2(tr, C::kS1, C::kS2), width, "||s||", kPalette[6]));
   c.ref_lines.push_back({ctx.reach_threshold, "reach threshold"});
-  if (ctx.reaching_time) {
+  const auto t = tr[C::kT];
+  if (ctx.reaching_time && !t.empty() && *ctx.reaching_time >= t.front() &&
+      *ctx.reaching_time <= t.back()) {
     c.ref_lines.push_back({*ctx.reaching_time, "reached", true});
   }
   return c;
 }
 
-Chart phase_chart(const Trace& tr, const PlotContext& ctx, int joint) {
+Chart phase_chart(const View& tr, const PlotContext& ctx, int joint) {
   Chart c;
   c.title = joint == 0 ? "Phase plane, joint 1" : "Phase plane, joint 2";
   c.x_label = joint == 0 ? "q_e1 (rad)" : "q_e2 (rad)";
@@ -224,14 +271,14 @@ std::string hertz(double f) {
 // The one-sided PSD of tau1 and tau2 (smcsim::torque_spectrum) on log-log axes, DC left out,
 // decimated per pixel column of log f by maximum; values below 1e-10 of the peak (100 dB) are
 // drawn at that floor so that round-off does not stretch the axis over 30 decades.
-Chart spectrum_chart(const Trace& tr, const PlotContext& ctx, double width) {
+Chart spectrum_chart(const View& tr, const PlotContext& ctx, double width) {
   Chart c;
   c.title = "Torque spectrum";
   c.x_label = "f (Hz)";
   c.y_label = "PSD ((N·m)²/Hz)";
   c.log_x = true;
   c.log_y = true;
-  const TorqueSpectrum sp = torque_spectrum(tr);
+  const TorqueSpectrum sp = tr.whole() ? torque_spectrum(tr.trace()) : torque_spectrum(tr.copy());
   const std::size_t bins = sp.size();
   double peak = 0.0;
   for (std::size_t j = 1; j < bins; ++j) peak = std::max({peak, sp.psd1[j], sp.psd2[j]});
@@ -281,42 +328,67 @@ std::string header(const PlotContext& ctx, double width) {
   return out;
 }
 
-// Charts stacked vertically over the whole width.
-std::string stack(const std::vector<Chart>& charts, double width, double height) {
+// Charts stacked vertically over the whole width (x, y, width, height: the area they share).
+std::string stack(const std::vector<Chart>& charts, double x, double y, double width,
+                  double height) {
   std::string out;
   const double h = height / static_cast<double>(charts.size());
   for (std::size_t i = 0; i < charts.size(); ++i) {
-    out += render_chart(charts[i], 0, h * static_cast<double>(i), width, h);
+    out += render_chart(charts[i], x, y + h * static_cast<double>(i), width, h);
   }
   return out;
 }
 
+// Two charts side by side when each gets 250 px, else one above the other.
+std::string pair(const Chart& a, const Chart& b, double width, double height) {
+  if (width >= 500.0) return render_chart(a, 0, 0, width / 2, height) +
+                             render_chart(b, width / 2, 0, width / 2, height);
+  return stack({a, b}, 0, 0, width, height);
+}
+
+// tau1 above tau2 in one panel area: the chattering band of one would hide the other.
+std::string torque_pair(const View& tr, const PlotContext& ctx, double x, double y, double width,
+                        double height, const char* title) {
+  Chart upper = torque_chart(tr, ctx, 0, width);
+  Chart lower = torque_chart(tr, ctx, 1, width);
+  upper.title = title;
+  lower.title = "";
+  const double h = std::round(height * 0.5 + 10.0);  // the upper one carries the title
+  return render_chart(upper, x, y, width, h) + render_chart(lower, x, y + h, width, height - h);
+}
+
+std::string empty_note(const View& v, const TimeWindow& window) {
+  if (v.size() > 0 || v.trace().empty()) return "";
+  return " (no samples in [" + (window.t0 ? number(*window.t0) : "start") + ", " +
+         (window.t1 ? number(*window.t1) : "end") + "] s)";
+}
+
 }  // namespace
 
-std::string render_plot(std::string_view kind, const Trace& tr, const PlotContext& ctx, int width,
-                        int height, bool log_scale) {
+std::string render_plot(std::string_view kind, const Trace& trace, const PlotContext& ctx,
+                        int width, int height, bool log_scale, const TimeWindow& window) {
   const double w = width, h = height;
-  const std::vector<const Trace*> traces{&tr};
+  const View tr(trace, window);
+  const std::vector<const View*> traces{&tr};
   const std::vector<const PlotContext*> contexts{&ctx};
   std::string body;
-  std::string title = ctx.title + ": " + std::string(kind);
+  std::string title = ctx.title + ": " + std::string(kind) + empty_note(tr, window);
   if (kind == "workspace") {
     body = render_chart(workspace_chart(traces, contexts, false), 0, 0, w, h);
   } else if (kind == "joints") {
-    body = stack({joint_chart(tr, 0, w), joint_chart(tr, 1, w)}, w, h);
+    body = stack({joint_chart(tr, 0, w), joint_chart(tr, 1, w)}, 0, 0, w, h);
   } else if (kind == "errors") {
     body = stack({joint_error_chart(tr, w, log_scale),
                   tip_error_chart(traces, contexts, w, log_scale, false)},
-                 w, h);
+                 0, 0, w, h);
   } else if (kind == "torques") {
-    body = stack({torque_chart(tr, ctx, 0, w), torque_chart(tr, ctx, 1, w)}, w, h);
+    body = stack({torque_chart(tr, ctx, 0, w), torque_chart(tr, ctx, 1, w)}, 0, 0, w, h);
   } else if (kind == "sliding") {
     body = render_chart(sliding_chart(tr, ctx, w, log_scale), 0, 0, w, h);
   } else if (kind == "spectrum") {
     body = render_chart(spectrum_chart(tr, ctx, w), 0, 0, w, h);
   } else if (kind == "phase") {
-    body = render_chart(phase_chart(tr, ctx, 0), 0, 0, w / 2, h) +
-           render_chart(phase_chart(tr, ctx, 1), w / 2, 0, w / 2, h);
+    body = pair(phase_chart(tr, ctx, 0), phase_chart(tr, ctx, 1), w, h);
   } else {  // dashboard: 3 x 2 panels under a header with the key metrics
     constexpr double kHeader = 56;
     const double pw = w / 3, ph = (h - kHeader) / 2;
@@ -325,51 +397,63 @@ std::string render_plot(std::string_view kind, const Trace& tr, const PlotContex
     joints.title = "Joints";
     joints.y_label = "q (rad)";
     for (Series& s : joint_chart(tr, 1, pw).series) joints.series.push_back(std::move(s));
-    Chart torques = torque_chart(tr, ctx, 0, pw);
-    torques.title = "Torques";
-    torques.y_label = "tau (N·m)";
-    Series tau2 = timeline(tr, channel(tr, C::kTau2), pw, "tau2", kPalette[1]);
-    tau2.width = 0.8;
-    torques.series.push_back(std::move(tau2));
     const Chart panels[6] = {workspace_chart(traces, contexts, false), joints,
-                             joint_error_chart(tr, pw, log_scale),     torques,
+                             joint_error_chart(tr, pw, log_scale),     Chart{},
                              sliding_chart(tr, ctx, pw, log_scale),    phase_chart(tr, ctx, 0)};
     for (int i = 0; i < 6; ++i) {
-      body += render_chart(panels[i], pw * (i % 3), kHeader + ph * (i / 3), pw, ph);
+      const double px = pw * (i % 3), py = kHeader + ph * (i / 3);
+      body += i == 3 ? torque_pair(tr, ctx, px, py, pw, ph, "Torques")
+                     : render_chart(panels[i], px, py, pw, ph);
     }
-    title = ctx.title + ": dashboard";
+    title = ctx.title + ": dashboard" + empty_note(tr, window);
   }
   return svg_document(w, h, title, body);
 }
 
 std::string render_compare(std::string_view kind, const std::vector<CompareItem>& items, int width,
-                           int height) {
+                           int height, int joint, const TimeWindow& window) {
   const double w = width, h = height;
-  std::vector<const Trace*> traces;
+  std::vector<View> views;
+  views.reserve(items.size());
+  for (const CompareItem& item : items) views.emplace_back(*item.trace, window);
+  std::vector<const View*> traces;
   std::vector<const PlotContext*> contexts;
-  for (const CompareItem& item : items) {
-    traces.push_back(item.trace);
-    contexts.push_back(&item.context);
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    traces.push_back(&views[i]);
+    contexts.push_back(&items[i].context);
   }
   std::string body;
   if (kind == "workspace") {
     body = render_chart(workspace_chart(traces, contexts, true), 0, 0, w, h);
   } else if (kind == "errors") {
     body = render_chart(tip_error_chart(traces, contexts, w, false, true), 0, 0, w, h);
+  } else if (kind == "torques") {
+    std::vector<Chart> charts;
+    for (int j = 0; j < 2; ++j) {
+      if (joint != 0 && joint != j + 1) continue;
+      Chart c;
+      c.title = j == 0 ? "Torque, joint 1" : "Torque, joint 2";
+      c.x_label = "t (s)";
+      c.y_label = j == 0 ? "tau1 (N·m)" : "tau2 (N·m)";
+      for (std::size_t i = 0; i < items.size(); ++i) {
+        Series s = timeline(views[i], channel(views[i], j == 0 ? C::kTau1 : C::kTau2), w,
+                            items[i].context.title, kPalette[i % 8]);
+        s.width = 0.8;
+        c.series.push_back(std::move(s));
+      }
+      charts.push_back(std::move(c));
+    }
+    body = stack(charts, 0, 0, w, h);
   } else {
     Chart c;
-    const bool torques = kind == "torques";
-    c.title = torques ? "Torque, joint 1" : "||s||";
+    c.title = "||s||";
     c.x_label = "t (s)";
-    c.y_label = torques ? "tau1 (N·m)" : "||s|| (rad/s)";
-    c.log_y = !torques;
+    c.y_label = "||s|| (rad/s)";
+    c.log_y = true;
     for (std::size_t i = 0; i < items.size(); ++i) {
-      const Trace& tr = *items[i].trace;
-      Series s =
-          torques
-              ? timeline(tr, channel(tr, C::kTau1), w, items[i].context.title, kPalette[i % 8])
-              : timeline(tr, norm2(tr, C::kS1, C::kS2), w, items[i].context.title, kPalette[i % 8]);
-      s.width = torques ? 0.8 : 1.2;
+      Series s = timeline(views[i], norm2(views[i], C::kS1, C::kS2), w, items[i].context.title,
+                          kPalette[i % 8]);
+      s.width = 1.2;
       c.series.push_back(std::move(s));
     }
     body = render_chart(c, 0, 0, w, h);

@@ -31,25 +31,38 @@ struct PlotContext {
   std::vector<std::string> key_metrics;             ///< "rms_ee_error = 1.19 mm", for the dashboard
 };
 
-/// Default and bounds of ?width=&height=, px.
+/// Default and bounds of ?width=&height=, px. The dashboard's six panels need at least
+/// kDashboardMinWidth x kDashboardMinHeight (each panel 300 x 272 px, the torque panel split
+/// in two).
 inline constexpr int kDefaultWidth = 800;
 inline constexpr int kDefaultHeight = 500;
 inline constexpr int kDashboardWidth = 1200;
 inline constexpr int kDashboardHeight = 820;
 inline constexpr int kMinSize = 200;
+inline constexpr int kDashboardMinWidth = 900;
+inline constexpr int kDashboardMinHeight = 600;
 inline constexpr int kMaxSize = 4000;
 
-/// A complete SVG document; `kind` must be one of kPlotKinds. `log_scale` draws |e| (errors)
-/// and ||s|| (sliding) on a log axis.
-std::string render_plot(std::string_view kind, const Trace& trace, const PlotContext& context,
-                        int width, int height, bool log_scale);
+/// The part of a trace a plot shows: the samples with t0 <= t <= t1 (s); an unset end is the
+/// trace's own.
+struct TimeWindow {
+  std::optional<double> t0;
+  std::optional<double> t1;
+};
 
-/// Overlay of several jobs (up to 8) for one of kCompareKinds, legend by job title.
+/// A complete SVG document; `kind` must be one of kPlotKinds. `log_scale` draws |e| (errors)
+/// and ||s|| (sliding) on a log axis. Every kind shows the samples of `window` only (the
+/// spectrum is that of the window).
+std::string render_plot(std::string_view kind, const Trace& trace, const PlotContext& context,
+                        int width, int height, bool log_scale, const TimeWindow& window = {});
+
+/// Overlay of several jobs (up to 8) for one of kCompareKinds, legend by job title. Torques:
+/// `joint` 1 or 2 draws that joint, 0 both (two panels).
 struct CompareItem {
   const Trace* trace;
   PlotContext context;
 };
 std::string render_compare(std::string_view kind, const std::vector<CompareItem>& items, int width,
-                           int height);
+                           int height, int joint = 0, const TimeWindow& window = {});
 
 }  // namespace smcsim::plots

@@ -27,24 +27,45 @@ std::string failed_note(std::size_t failed) {
   return failed == 0 ? "" : " (" + std::to_string(failed) + " failed)";
 }
 
+const std::string& parameter_label(const SweepPlotInput& in, std::size_t i) {
+  return i < in.parameter_labels.size() && !in.parameter_labels[i].empty()
+             ? in.parameter_labels[i]
+             : in.parameters.at(i);
+}
+
+const std::string& metric_label(const SweepPlotInput& in) {
+  return in.metric_label.empty() ? in.metric : in.metric_label;
+}
+
 std::string line_plot(const SweepPlotInput& in, int width, int height, bool log_y) {
   Chart chart;
   chart.title = in.title;
-  chart.x_label = in.parameters.at(0);
-  chart.y_label = in.metric;
+  chart.x_label = parameter_label(in, 0);
+  chart.y_label = metric_label(in);
   chart.log_y = log_y;
-  chart.log_x = in.log_scale.at(0);
   chart.tight_x = false;
+  // Values that are not numbers (controller objects, arrays): one category each, in order.
+  const bool categorical = std::any_of(in.points.begin(), in.points.end(),
+                                       [](const SweepPlotPoint& p) { return !p.x.at(0); });
+  const auto x_of = [&](const SweepPlotPoint& p) -> double {
+    if (!categorical) return *p.x[0];
+    const auto at = std::find(chart.x_categories.begin(), chart.x_categories.end(), p.x_text.at(0));
+    if (at != chart.x_categories.end()) return static_cast<double>(at - chart.x_categories.begin());
+    chart.x_categories.push_back(p.x_text[0]);
+    return static_cast<double>(chart.x_categories.size() - 1);
+  };
+  chart.log_x = !categorical && in.log_scale.at(0);
   Series ok;
   ok.name = in.metric;
   ok.dots = true;
+  ok.line = !categorical;
   std::vector<Point> failed_x, done;
   for (const SweepPlotPoint& p : in.points) {
-    if (!p.x.at(0)) continue;
+    const double x = x_of(p);
     if (p.failed) {
-      failed_x.push_back({*p.x[0], 0.0});
+      failed_x.push_back({x, 0.0});
     } else if (p.metric && std::isfinite(*p.metric)) {
-      done.push_back({*p.x[0], *p.metric});
+      done.push_back({x, *p.metric});
     }
   }
   std::stable_sort(done.begin(), done.end(), [](Point a, Point b) { return a.x < b.x; });
@@ -53,8 +74,22 @@ std::string line_plot(const SweepPlotInput& in, int width, int height, bool log_
   if (in.tau0_min && in.parameters[0] == "/controller/tau0") {
     chart.ref_lines.push_back({*in.tau0_min, "tau0_min (eq. 33)", true});
   }
-  // A failed point has no metric to place it by: a dashed vertical at its parameter value.
-  for (const Point& f : failed_x) chart.ref_lines.push_back({f.x, "failed", true});
+  // A failed point has no metric to place it by: a dashed vertical at its parameter value, the
+  // first one labelled.
+  if (categorical) {
+    Series failed;
+    failed.name = failed_x.empty() ? "" : "failed";
+    failed.colour = kFailedColour;
+    failed.dots = true;
+    failed.line = false;
+    failed.fit = false;
+    for (const Point& f : failed_x) failed.points.push_back({f.x, done.empty() ? 0.0 : done[0].y});
+    if (!failed.points.empty()) chart.series.push_back(failed);
+  } else {
+    for (std::size_t i = 0; i < failed_x.size(); ++i) {
+      chart.ref_lines.push_back({failed_x[i].x, i == 0 ? "failed" : "", true});
+    }
+  }
   chart.title += failed_note(failed_x.size());
   const std::string body = render_chart(chart, 0, 0, width, height);
   return svg_document(width, height, in.title, body);
@@ -76,6 +111,34 @@ std::string ramp(double f) {
   return buffer;
 }
 
+// Labels along a categorical axis `length` px long, every k-th one so that they do not
+// overlap (widths along x, the font size along y).
+std::size_t label_stride(const std::vector<std::string>& labels, double length, bool along_x,
+                         double font) {
+  const double slot = length / static_cast<double>(std::max<std::size_t>(1, labels.size()));
+  for (std::size_t k = 1; k < labels.size(); ++k) {
+    double need = 0.0;
+    for (std::size_t i = 0; i < labels.size(); i += k) {
+      need = std::max(need, along_x ? text_width(labels[i], font) + 6.0 : font * 1.3);
+    }
+    if (need <= slot * static_cast<double>(k)) return k;
+  }
+  return std::max<std::size_t>(1, labels.size());
+}
+
+// `label` shortened with "…" to at most `room` px at `font`.
+std::string cut(std::string label, double room, double font) {
+  if (text_width(label, font) <= room) return label;
+  while (label.size() > 1 && text_width(label + "…", font) > room) {
+    label.pop_back();
+    while (!label.empty() && (static_cast<unsigned char>(label.back()) & 0xC0) == 0x80) {
+      label.pop_back();
+    }
+    if (!label.empty() && static_cast<unsigned char>(label.back()) >= 0xC0) label.pop_back();
+  }
+  return label + "…";
+}
+
 std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y) {
   // Distinct values of each parameter in order of appearance (a grid lists them so).
   std::vector<std::string> xs, ys;
@@ -92,12 +155,16 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
   }
   if (!(lo <= hi)) lo = 0.0, hi = 1.0;
   if (lo == hi) hi = lo + 1.0;
-  const double left = 90, right = 90, top = 34, bottom = 56;
+  const double tick_font = 10;
+  double y_label_w = 0.0;
+  for (const std::string& y : ys) y_label_w = std::max(y_label_w, text_width(y, tick_font));
+  const double left = 22.0 + std::min(y_label_w, 0.25 * width) + 6.0;
+  const double right = 95, top = 34, bottom = 56;
   const double pw = std::max(40.0, width - left - right),
                ph = std::max(40.0, height - top - bottom);
   const double cw = pw / static_cast<double>(xs.size()), ch = ph / static_cast<double>(ys.size());
   std::string out;
-  out += "<text x=\"" + num(left + pw / 2) +
+  out += "<text x=\"" + num(std::max(left + pw / 2, 4.0 + text_width(in.title, 14) / 2)) +
          "\" y=\"20\" text-anchor=\"middle\" font-size=\"14\" "
          "font-weight=\"bold\" fill=\"#222\">" +
          xml_escape(in.title) + "</text>\n";
@@ -122,42 +189,60 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
            "\" height=\"" + num(ch + 0.5) + "\" fill=\"" + fill + "\"><title>" + xml_escape(tip) +
            "</title></rect>\n";
   }
-  // Axis labels: at most ~12 per axis.
-  out += "<g font-size=\"10\" fill=\"#333\">\n";
-  const std::size_t step_x = std::max<std::size_t>(1, xs.size() / 12);
+  // The parameter axes are categorical: every k-th value labelled, none overlapping.
+  out += "<g class=\"chart\" data-size=\"" + num(width) + " " + num(height) +
+         "\" transform=\"translate(0,0)\">\n<g class=\"xticks categorical\" font-size=\"" +
+         num(tick_font) + "\" fill=\"#333\" text-anchor=\"middle\">\n";
+  const std::size_t step_x = label_stride(xs, pw, true, tick_font);
   for (std::size_t i = 0; i < xs.size(); i += step_x) {
+    const double room = std::min(cw * static_cast<double>(step_x) - 6.0,
+                                 2.0 * (left + (static_cast<double>(i) + 0.5) * cw) - 4.0);
     out += "<text x=\"" + num(left + (static_cast<double>(i) + 0.5) * cw) + "\" y=\"" +
-           num(top + ph + 14) + "\" text-anchor=\"middle\">" + xml_escape(xs[i]) + "</text>\n";
+           num(top + ph + 14) + "\">" + xml_escape(cut(xs[i], room, tick_font)) + "</text>\n";
   }
-  const std::size_t step_y = std::max<std::size_t>(1, ys.size() / 12);
+  out += "</g>\n<g class=\"yticks categorical\" font-size=\"" + num(tick_font) +
+         "\" fill=\"#333\" text-anchor=\"end\">\n";
+  const std::size_t step_y = label_stride(ys, ph, false, tick_font);
   for (std::size_t i = 0; i < ys.size(); i += step_y) {
     out += "<text x=\"" + num(left - 5) + "\" y=\"" +
-           num(top + ph - (static_cast<double>(i) + 0.5) * ch + 3) + "\" text-anchor=\"end\">" +
-           xml_escape(ys[i]) + "</text>\n";
+           num(top + ph - (static_cast<double>(i) + 0.5) * ch + 3.5) + "\">" +
+           xml_escape(cut(ys[i], left - 28.0, tick_font)) + "</text>\n";
   }
-  out += "</g>\n";
+  out += "</g>\n</g>\n";
   out += "<text x=\"" + num(left + pw / 2) + "\" y=\"" + num(top + ph + 34) +
          "\" text-anchor=\"middle\" font-size=\"12\" fill=\"#222\">" +
-         xml_escape(in.parameters[0]) + "</text>\n";
+         xml_escape(parameter_label(in, 0)) + "</text>\n";
   out += "<text transform=\"translate(14," + num(top + ph / 2) +
          ") rotate(-90)\" text-anchor=\"middle\" font-size=\"12\" fill=\"#222\">" +
-         xml_escape(in.parameters[1]) + "</text>\n";
-  // Colour bar.
-  const double bx = left + pw + 20, bw = 14;
+         xml_escape(parameter_label(in, 1)) + "</text>\n";
+  // Colour bar with round ticks of the metric.
+  const double bx = left + pw + 14, bw = 14;
   for (int k = 0; k < 50; ++k) {
     const double f = (k + 0.5) / 50.0;
     out += "<rect x=\"" + num(bx) + "\" y=\"" + num(top + ph * (1.0 - (k + 1) / 50.0)) +
            "\" width=\"" + num(bw) + "\" height=\"" + num(ph / 50.0 + 0.5) + "\" fill=\"" +
            ramp(f) + "\"/>\n";
   }
-  out += "<g font-size=\"10\" fill=\"#333\">\n";
-  for (int k = 0; k <= 4; ++k) {
-    const double v = lo + (hi - lo) * k / 4.0;
-    out += "<text x=\"" + num(bx + bw + 4) + "\" y=\"" + num(top + ph * (1.0 - k / 4.0) + 3) +
-           "\">" + short_number(log_y ? std::pow(10.0, v) : v) + "</text>\n";
+  const AxisTicks bar = axis_ticks({.lo = log_y ? std::pow(10.0, lo) : lo,
+                                    .hi = log_y ? std::pow(10.0, hi) : hi,
+                                    .length = ph,
+                                    .horizontal = false,
+                                    .log = log_y,
+                                    .min_ticks = height < 150 ? 3 : 4,
+                                    .font = 10,
+                                    .before = 6,
+                                    .after = 8});
+  out += "<g class=\"chart\" data-size=\"" + num(width) + " " + num(height) +
+         "\" transform=\"translate(0,0)\" data-axes=\"y\">\n<g class=\"yticks\" font-size=\"" +
+         num(bar.font) + "\" fill=\"#333\" text-anchor=\"start\">\n";
+  for (std::size_t k = 0; k < bar.values.size(); ++k) {
+    const double y = top + ph - bar.offset_of(bar.values[k], ph);
+    out += "<text x=\"" + num(bx + bw + 4) + "\" y=\"" + num(y + 0.35 * bar.font) + "\">" +
+           xml_escape(cut(bar.labels[k], right - bw - 18, bar.font)) + "</text>\n";
   }
-  out += "</g>\n<text x=\"" + num(bx) + "\" y=\"" + num(top - 6) +
-         "\" font-size=\"11\" fill=\"#222\">" + xml_escape(in.metric) + "</text>\n";
+  out += "</g>\n</g>\n<text x=\"" + num(bx + bw) + "\" y=\"" + num(top - 6) +
+         "\" text-anchor=\"end\" font-size=\"11\" fill=\"#222\">" +
+         xml_escape(metric_label(in) + bar.note) + "</text>\n";
   if (failed > 0) {
     out += "<text x=\"" + num(left) + "\" y=\"" + num(height - 6.0) +
            "\" font-size=\"10\" fill=\"" + kFailedColour +
@@ -167,6 +252,7 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
 }
 
 std::string histogram(const SweepPlotInput& in, int width, int height, bool log_y) {
+  // With log_y the bins are even in log10 of the metric, on a log metric axis.
   std::vector<double> v;
   std::size_t failed = 0;
   for (const SweepPlotPoint& p : in.points) {
@@ -175,11 +261,13 @@ std::string histogram(const SweepPlotInput& in, int width, int height, bool log_
       v.push_back(log_y ? std::log10(*p.metric) : *p.metric);
     }
   }
+  const auto unscaled = [&](double x) { return log_y ? std::pow(10.0, x) : x; };
   Chart chart;
   chart.title = in.title + failed_note(failed);
-  chart.x_label = log_y ? "log10 " + in.metric : in.metric;
+  chart.x_label = metric_label(in);
   chart.y_label = "points";
   chart.tight_x = false;
+  chart.log_x = log_y;
   Series bars;
   bars.name = "";
   if (!v.empty()) {
@@ -193,16 +281,15 @@ std::string histogram(const SweepPlotInput& in, int width, int height, bool log_
     for (const double x : v) {
       count[std::min(bins - 1, static_cast<std::size_t>((x - lo) / w))] += 1.0;
     }
-    bars.points.push_back({lo, 0.0});
+    bars.points.push_back({unscaled(lo), 0.0});
     for (std::size_t b = 0; b < bins; ++b) {
-      bars.points.push_back({lo + w * static_cast<double>(b), count[b]});
-      bars.points.push_back({lo + w * static_cast<double>(b + 1), count[b]});
+      bars.points.push_back({unscaled(lo + w * static_cast<double>(b)), count[b]});
+      bars.points.push_back({unscaled(lo + w * static_cast<double>(b + 1)), count[b]});
     }
-    bars.points.push_back({hi, 0.0});
+    bars.points.push_back({unscaled(hi), 0.0});
   }
   chart.series.push_back(bars);
-  if (in.target)
-    chart.ref_lines.push_back({log_y ? std::log10(*in.target) : *in.target, "target", true});
+  if (in.target) chart.ref_lines.push_back({*in.target, "target", true});
   return svg_document(width, height, in.title, render_chart(chart, 0, 0, width, height));
 }
 
@@ -210,7 +297,7 @@ std::string search_plot(const SweepPlotInput& in, int width, int height) {
   Chart chart;
   chart.title = in.title;
   chart.x_label = "evaluation";
-  chart.y_label = in.parameters.at(0);
+  chart.y_label = parameter_label(in, 0);
   chart.tight_x = false;
   Series met;
   met.name = "meets " + in.metric + " <= " + (in.target ? short_number(*in.target) : "target");
@@ -389,10 +476,22 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
   const auto ax = [&](std::size_t a) {
     return m == 1 ? left + pw / 2 : left + pw * static_cast<double>(a) / static_cast<double>(m - 1);
   };
+  // Round ticks over each axis' range (a constant one widened around its value).
+  std::vector<AxisTicks> ticks;
+  for (std::size_t a = 0; a < m; ++a) {
+    const bool known = std::isfinite(lo[a]);
+    ticks.push_back(axis_ticks({.lo = !known ? 1.0 : log_axes[a] ? std::pow(10.0, lo[a]) : lo[a],
+                                .hi = !known ? 10.0 : log_axes[a] ? std::pow(10.0, hi[a]) : hi[a],
+                                .length = ph,
+                                .horizontal = false,
+                                .log = log_axes[a],
+                                .min_ticks = height < 150 ? 3 : 4,
+                                .font = 10,
+                                .before = 6,
+                                .after = 8}));
+  }
   const auto ay = [&](std::size_t a, double v) {
-    const double s = scaled(a, v);
-    const double f = hi[a] > lo[a] ? (s - lo[a]) / (hi[a] - lo[a]) : 0.5;
-    return top + ph * (1.0 - f);
+    return top + ph - ticks[a].offset_of(v, ph);
   };
   const ColourBins bins = colour_bins(designs);
   std::string out;
@@ -423,26 +522,26 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
   for (const StudyPlotDesign& d : designs) {
     if (d.feasible && d.front) line(d, kPalette[6], 2.5, 1.0);
   }
-  // Axes with five labels each, from the bottom of its range to the top.
-  out += "<g font-size=\"10\" fill=\"#333\">\n";
+  // Each axis with its round ticks, labelled to its right.
+  const double room = m > 1 ? pw / static_cast<double>(m - 1) - 10.0 : right - 10.0;
   for (std::size_t a = 0; a < m; ++a) {
     out += "<line x1=\"" + num(ax(a)) + "\" y1=\"" + num(top) + "\" x2=\"" + num(ax(a)) +
            "\" y2=\"" + num(top + ph) + "\" stroke=\"#444\" stroke-width=\"1\"/>\n";
-    if (std::isfinite(lo[a])) {
-      for (int k = 0; k <= 4; ++k) {
-        const double v = lo[a] + (hi[a] - lo[a]) * k / 4.0;
-        const double y = top + ph * (1.0 - k / 4.0);
-        out += "<line x1=\"" + num(ax(a) - 3) + "\" y1=\"" + num(y) + "\" x2=\"" + num(ax(a) + 3) +
-               "\" y2=\"" + num(y) + "\" stroke=\"#444\"/><text x=\"" + num(ax(a) + 5) + "\" y=\"" +
-               num(y + 3) + "\">" + short_number(log_axes[a] ? std::pow(10.0, v) : v) + "</text>\n";
-        if (hi[a] == lo[a]) break;  // one value: one label
-      }
+    out += "<g class=\"chart\" data-size=\"" + num(width) + " " + num(height) +
+           "\" transform=\"translate(0,0)\" data-axes=\"y\">\n<g class=\"yticks\" font-size=\"" +
+           num(ticks[a].font) + "\" fill=\"#333\" text-anchor=\"start\">\n";
+    for (std::size_t k = 0; k < ticks[a].values.size(); ++k) {
+      const double y = ay(a, ticks[a].values[k]);
+      out += "<line x1=\"" + num(ax(a) - 3) + "\" y1=\"" + num(y) + "\" x2=\"" + num(ax(a) + 3) +
+             "\" y2=\"" + num(y) + "\" stroke=\"#444\"/><text x=\"" + num(ax(a) + 5) + "\" y=\"" +
+             num(y + 0.35 * ticks[a].font) + "\">" + xml_escape(ticks[a].labels[k]) + "</text>\n";
     }
+    out += "</g>\n</g>\n";
     out += "<text x=\"" + num(ax(a)) + "\" y=\"" + num(top + ph + 18 + (a % 2 == 0 ? 0.0 : 13.0)) +
-           "\" text-anchor=\"middle\" font-size=\"11\">" + xml_escape(axes[a]) +
-           (log_axes[a] ? " (log)" : "") + "</text>\n";
+           "\" text-anchor=\"middle\" font-size=\"11\" fill=\"#333\">" +
+           xml_escape(cut(axes[a] + ticks[a].note + (log_axes[a] ? " (log)" : ""), 2.0 * room, 11)) +
+           "</text>\n";
   }
-  out += "</g>\n";
   // The colour scale of the feasible designs, as a bar with its ends.
   const double ly = height - 12.0;
   std::string legend = "black: ";

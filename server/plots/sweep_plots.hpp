@@ -24,6 +24,8 @@ struct SweepPlotInput {
   std::string mode;                     ///< grid, random or search
   std::string metric;                   ///< the metric plotted, e.g. rms_ee_error
   std::vector<std::string> parameters;  ///< JSON Pointers
+  std::vector<std::string> parameter_labels;  ///< per parameter, its axis label with the unit
+  std::string metric_label;                   ///< the metric's axis label with its unit
   std::vector<bool> log_scale;          ///< per parameter: the grid was log-spaced
   std::vector<SweepPlotPoint> points;   ///< in point order
   std::optional<double> tau0_min;       ///< N·m: drawn when the parameter is /controller/tau0
@@ -32,10 +34,11 @@ struct SweepPlotInput {
 };
 
 /// A complete SVG document. Grid with one parameter: the metric against it (log x when the
-/// grid was log-spaced, failed points as red crosses along the bottom); with two: a heatmap
-/// with a colour bar (failed cells grey, log colour scale when `log_y`). Random: a histogram
-/// of the metric. Search: the parameter value at each evaluation, marked by whether it met the
-/// target. `log_y` puts the metric on a log axis. The caller checks that a grid has one or two
+/// grid was log-spaced, failed points as dashed verticals; a categorical axis, a dot per value,
+/// when the values are not numbers, e.g. controller objects); with two: a heatmap with a
+/// colour bar (failed cells grey, log colour scale when `log_y`). Random: a histogram of the
+/// metric. Search: the parameter value at each evaluation, marked by whether it met the target.
+/// `log_y` puts the metric on a log axis. The caller checks that a grid has one or two
 /// parameters.
 std::string render_sweep_plot(const SweepPlotInput& input, int width, int height, bool log_y);
 

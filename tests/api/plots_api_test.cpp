@@ -1,7 +1,11 @@
 // Plot endpoints over HTTP: content, caching, errors, comparison.
 #include <gtest/gtest.h>
 
+#include <chrono>
+
 #include "api_util.hpp"
+#include "png_check.hpp"
+#include "svg_axes.hpp"
 
 namespace smcsim::testing {
 namespace {
@@ -111,6 +115,196 @@ TEST_F(PlotsApi, CompareOverlaysUpToEightJobs) {
   EXPECT_EQ(http(port(), "GET", "/v1/plots/compare.svg?jobs=nope").status, 404);
   EXPECT_EQ(http(port(), "GET", "/v1/plots/compare.svg?jobs=" + ids[0] + "&kind=phase").status,
             400);
+}
+
+
+const char* const kKinds[] = {"workspace", "joints", "errors", "torques",
+                              "sliding",   "phase",  "spectrum", "dashboard"};
+
+// The document size of a plot answer (its viewBox), from the <svg> element.
+std::pair<double, double> svg_size(const std::string& svg) {
+  const std::size_t at = svg.find("<svg");
+  const std::string tag = svg.substr(at, svg.find('>', at) - at);
+  return {attr(tag, "width"), attr(tag, "height")};
+}
+
+// The paper job, and the same with its torques saturated at [30, 10] N·m: every axis of every
+// plot readable at the default size, at the smallest (200 x 200; the dashboard 900 x 600) and
+// at elongated ones. Today's code drew errors.svg's joint-error axis with one label "0.000" and
+// the limited job's joint-1 torque axis with one label "0".
+TEST_F(PlotsApi, EveryAxisOfEveryPlotIsReadableAtEverySize) {
+  const auto started = std::chrono::steady_clock::now();
+  const std::string paper = submit(port(), R"({"name": "paper"})");
+  const std::string limited = submit(port(), R"({"name": "limited", "torque_limit": [30, 10]})");
+  ASSERT_EQ(wait_for(port(), paper)["status"], "succeeded");
+  ASSERT_EQ(wait_for(port(), limited)["status"], "succeeded");
+  for (const std::string& id : {paper, limited}) {
+    for (const char* kind : kKinds) {
+      const bool dashboard = std::string(kind) == "dashboard";
+      for (const char* size : {"", "?width=200&height=200", "?width=1600&height=300",
+                               "?width=300&height=1200", "?width=4000&height=4000"}) {
+        std::string query = size;
+        if (dashboard && query == "?width=200&height=200") query = "?width=900&height=600";
+        const HttpResponse r = http(port(), "GET", "/v1/jobs/" + id + "/plots/" + kind + ".svg" + query);
+        ASSERT_EQ(r.status, 200) << kind << query << r.body.substr(0, 300);
+        const auto [w, h] = svg_size(r.body);
+        expect_readable_axes(r.body, w, h, id.substr(0, 6) + " " + kind + query);
+        if (query.empty() || dashboard) expect_clear_annotations(r.body, std::string(kind) + query);
+      }
+    }
+  }
+  // The two cases of the issue, by name.
+  const std::vector<ParsedChart> errors =
+      parse_charts(http(port(), "GET", "/v1/jobs/" + paper + "/plots/errors.svg").body);
+  ASSERT_EQ(errors.size(), 2u);
+  EXPECT_GE(errors[0].y_ticks.size(), 4u) << "joint error axis";
+  const std::string torques = http(port(), "GET", "/v1/jobs/" + limited + "/plots/torques.svg").body;
+  const std::vector<ParsedChart> limits = parse_charts(torques);
+  ASSERT_EQ(limits.size(), 2u);
+  EXPECT_GE(limits[0].y_ticks.size(), 4u) << "torque axis of joint 1";
+  // The ±limit lines carry their numbers.
+  for (const char* label : {"+limit = 30 N·m", "-limit = -30 N·m", "+limit = 10 N·m", "-limit = -10 N·m"}) {
+    EXPECT_NE(torques.find(label), std::string::npos) << label;
+  }
+  // The dashboard's six panels need 300 x 272 px each.
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?width=899").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?height=599").status, 400);
+  std::printf("[ timing ] readable axes of 2 jobs x 8 kinds x 5 sizes: %.1f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
+}
+
+// Every plot of the paper job, a comparison and a sweep's plots, drawn by rsvg-convert: a PNG
+// of the plot's size that is not blank.
+TEST_F(PlotsApi, EveryPlotRendersNonBlankInARealRenderer) {
+  SMCSIM_REQUIRE_RSVG();
+  const std::string paper = submit(port(), R"({"name": "paper"})");
+  const std::string sweep = submit_sweep(port(), R"({"name": "tau0", "mode": "grid",
+      "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},
+      "vary": {"/controller/tau0": [20, 50, 100]}})");
+  const std::string types = submit_sweep(port(), R"({"name": "laws", "mode": "grid",
+      "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},
+      "vary": {"/controller": [{"type": "unit_vector"}, {"type": "super_twisting"},
+                               {"type": "computed_torque"}]}})");
+  const std::string grid2 = submit_sweep(port(), R"({"name": "tau0 x phi", "mode": "grid",
+      "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},
+      "vary": {"/controller/tau0": [20, 50], "/controller/boundary_layer": [0, 0.1]}})");
+  ASSERT_EQ(wait_for(port(), paper)["status"], "succeeded");
+  for (const char* kind : kKinds) {
+    const HttpResponse r = http(port(), "GET", "/v1/jobs/" + paper + "/plots/" + kind + ".svg");
+    ASSERT_EQ(r.status, 200);
+    const auto [w, h] = svg_size(r.body);
+    expect_renders_non_blank(r.body, w, h, kind);
+  }
+  const HttpResponse compare =
+      http(port(), "GET", "/v1/plots/compare.svg?kind=torques&jobs=" + paper);
+  expect_renders_non_blank(compare.body, 800, 500, "compare");
+  for (const std::string& id : {sweep, types, grid2}) {
+    ASSERT_EQ(wait_for_sweep(port(), id)["status"], "succeeded");
+    for (const char* query : {"", "?scale=log"}) {
+      const HttpResponse r =
+          http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg" + query);
+      ASSERT_EQ(r.status, 200) << r.body.substr(0, 300);
+      expect_renders_non_blank(r.body, 800, 500, "sweep " + id.substr(0, 6) + query);
+      expect_readable_axes(r.body, 800, 500, "sweep " + id.substr(0, 6) + query);
+    }
+  }
+}
+
+// A grid over /controller (three control laws) is a categorical axis with a dot per law, and
+// sweep axes are labelled by name and unit, not by JSON Pointer.
+TEST_F(PlotsApi, SweepPlotsHaveCategoricalAxesAndUnits) {
+  const std::string types = submit_sweep(port(), R"({"name": "laws", "mode": "grid",
+      "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},
+      "vary": {"/controller": [{"type": "unit_vector"}, {"type": "super_twisting"},
+                               {"type": "computed_torque"}]}})");
+  const std::string tau0 = submit_sweep(port(), R"({"name": "tau0", "mode": "grid",
+      "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},
+      "vary": {"/controller/tau0": [20, 50, 100], "/controller/c/0": [5, 10]}})");
+  ASSERT_EQ(wait_for_sweep(port(), types)["status"], "succeeded");
+  const std::string svg = http(port(), "GET", "/v1/sweeps/" + types + "/plots/rms_ee_error.svg").body;
+  const std::vector<ParsedChart> charts = parse_charts(svg);
+  ASSERT_EQ(charts.size(), 1u);
+  EXPECT_TRUE(charts[0].categorical_x);
+  ASSERT_EQ(charts[0].x_ticks.size(), 3u);
+  EXPECT_EQ(charts[0].x_ticks[0].text, "unit_vector");
+  EXPECT_EQ(charts[0].x_ticks[1].text, "super_twisting");
+  EXPECT_EQ(charts[0].x_ticks[2].text, "computed_torque");
+  std::size_t dots = 0;
+  for (std::size_t at = svg.find("<circle"); at != std::string::npos; at = svg.find("<circle", at + 1)) ++dots;
+  EXPECT_EQ(dots, 3u);
+  EXPECT_NE(svg.find(">rms_ee_error (m)<"), std::string::npos);
+  EXPECT_NE(svg.find(">controller<"), std::string::npos);
+  ASSERT_EQ(wait_for_sweep(port(), tau0)["status"], "succeeded");
+  const std::string heat = http(port(), "GET", "/v1/sweeps/" + tau0 + "/plots/rms_ee_error.svg").body;
+  EXPECT_NE(heat.find(">tau0 (N·m)<"), std::string::npos);
+  EXPECT_NE(heat.find(">c, joint 1 (1/s)<"), std::string::npos);
+  EXPECT_EQ(heat.find(">/controller/tau0<"), std::string::npos);
+  expect_readable_axes(heat, 800, 500, "heatmap");
+}
+
+TEST_F(PlotsApi, CompareTorquesShowsBothJointsOrTheOneAskedFor) {
+  const std::string a = submit(port(), kQuickJob);
+  const std::string b = submit(port(), R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5},
+      "controller": {"boundary_layer": 0.1}})");
+  wait_for(port(), a);
+  wait_for(port(), b);
+  const std::string base = "/v1/plots/compare.svg?kind=torques&jobs=" + a + "," + b;
+  const std::string both = http(port(), "GET", base).body;
+  EXPECT_EQ(parse_charts(both).size(), 2u);
+  EXPECT_NE(both.find("Torque, joint 1"), std::string::npos);
+  EXPECT_NE(both.find("Torque, joint 2"), std::string::npos);
+  const std::string second = http(port(), "GET", base + "&joint=2").body;
+  EXPECT_EQ(parse_charts(second).size(), 1u);
+  EXPECT_EQ(second.find("Torque, joint 1"), std::string::npos);
+  EXPECT_NE(second.find("tau2 (N·m)"), std::string::npos);
+  for (const char* bad : {"&joint=3", "&joint=0", "&joint=", "&joint=one"}) {
+    const HttpResponse r = http(port(), "GET", base + bad);
+    EXPECT_EQ(r.status, 400) << bad;
+    EXPECT_EQ(r.header("content-type"), "application/problem+json") << bad;
+    EXPECT_NE(r.body.find("\"/joint\""), std::string::npos) << bad << r.body;
+  }
+  const HttpResponse other =
+      http(port(), "GET", "/v1/plots/compare.svg?kind=errors&joint=1&jobs=" + a);
+  EXPECT_EQ(other.status, 400);
+  EXPECT_NE(other.body.find("\"/joint\""), std::string::npos);
+}
+
+// ?t0=&t1= zooms every plot onto a window (a few periods of the switching), validated as the
+// trace's window is.
+TEST_F(PlotsApi, AWindowZoomsEveryPlotAndIsValidated) {
+  const std::string id = submit(port(), kQuickJob);
+  ASSERT_EQ(wait_for(port(), id)["status"], "succeeded");
+  for (const char* kind : kKinds) {
+    const HttpResponse r =
+        http(port(), "GET", "/v1/jobs/" + id + "/plots/" + kind + ".svg?t0=0.1&t1=0.11");
+    ASSERT_EQ(r.status, 200) << kind << r.body.substr(0, 300);
+    const auto [w, h] = svg_size(r.body);
+    expect_readable_axes(r.body, w, h, std::string(kind) + " window");
+    if (std::string(kind) == "torques") {
+      // The time axis spans the window: ticks between 0.1 and 0.11 s.
+      for (const SvgText& t : parse_charts(r.body)[0].x_ticks) {
+        double v = 0.0;
+        ASSERT_TRUE(label_value(t.text, v)) << t.text;
+        EXPECT_GE(v, 0.1 - 1e-12);
+        EXPECT_LE(v, 0.11 + 1e-12);
+      }
+    }
+  }
+  const HttpResponse compare = http(
+      port(), "GET", "/v1/plots/compare.svg?kind=sliding&t0=0.2&t1=0.3&jobs=" + id);
+  EXPECT_EQ(compare.status, 200);
+  const std::string plot = "/v1/jobs/" + id + "/plots/torques.svg";
+  for (const auto& [query, pointer] :
+       {std::pair{"?t0=abc", "/t0"}, std::pair{"?t1=inf", "/t1"}, std::pair{"?t0=nan", "/t0"},
+        std::pair{"?t0=0.3&t1=0.2", "/t0"}, std::pair{"?t1=", "/t1"}}) {
+    for (const std::string& target :
+         {plot + query, "/v1/plots/compare.svg" + std::string(query) + "&jobs=" + id}) {
+      const HttpResponse r = http(port(), "GET", target);
+      EXPECT_EQ(r.status, 400) << target;
+      EXPECT_NE(r.body.find(std::string("\"") + pointer + "\""), std::string::npos)
+          << target << r.body;
+    }
+  }
 }
 
 }  // namespace

@@ -1,10 +1,13 @@
 // Every plot kind for every controller type, and for degenerate traces, is SVG that xmllint
 // accepts and rsvg-convert renders.
 #include "plots/plots.hpp"
+#include "plots/chart.hpp"
 
 #include <gtest/gtest.h>
 
 #include "controller_params.hpp"
+#include "scenarios.hpp"
+#include "svg_axes.hpp"
 #include "svg_check.hpp"
 #include "temp_dir.hpp"
 
@@ -142,6 +145,127 @@ TEST(Plots, CompareOverlaysOneToEightJobs) {
       EXPECT_NE(svg.find(items.back().context.title), std::string::npos) << "legend entry";
     }
   }
+}
+
+// The scenarios the issue names: the paper job, the same with its torques saturated at
+// [30, 10] N·m, and the disturbed line (whose joint 2 phase plane had one label).
+std::vector<std::pair<std::string, Scenario>> issue_scenarios() {
+  Scenario paper;
+  Scenario limited;
+  limited.torque_limit = Eigen::Vector2d(30.0, 10.0);
+  return {{"paper", paper},
+          {"limited", limited},
+          {"line", smcsim::testing::disturbed_line(UnitVector{})}};
+}
+
+PlotContext limited_context(const Scenario& s, const Result& r) {
+  PlotContext ctx = context_for(s, r);
+  if (s.torque_limit) {
+    ctx.torque_ref = std::array<double, 2>{(*s.torque_limit)[0], (*s.torque_limit)[1]};
+    ctx.torque_ref_name = "limit";
+  }
+  return ctx;
+}
+
+// Every axis of every kind, at the smallest size (the dashboard's smallest: 600 x 400), the
+// default, elongated ones and the largest, read back from the SVG.
+TEST(Plots, EveryAxisOfEveryKindIsReadableAtEverySize) {
+  for (const auto& [name, scenario] : issue_scenarios()) {
+    const Result r = simulate(scenario);
+    ASSERT_EQ(r.outcome, Outcome::kSucceeded) << name;
+    const PlotContext ctx = limited_context(scenario, r);
+    for (const std::string_view kind : kPlotKinds) {
+      const bool dashboard = kind == "dashboard";
+      for (auto [w, h] : {std::pair{200, 200}, std::pair{800, 500}, std::pair{1600, 300},
+                          std::pair{300, 1200}, std::pair{4000, 4000}}) {
+        if (dashboard) w = std::max(w, kDashboardMinWidth), h = std::max(h, kDashboardMinHeight);
+        for (const bool log : {false, true}) {
+          if (log && kind != "errors" && kind != "sliding") continue;
+          const std::string svg = render_plot(kind, r.trace, ctx, w, h, log);
+          const std::string label = name + " " + std::string(kind) + " " + std::to_string(w) +
+                                    "x" + std::to_string(h) + (log ? " log" : "");
+          smcsim::testing::expect_readable_axes(svg, w, h, label);
+          if (w == 800 || dashboard) smcsim::testing::expect_clear_annotations(svg, label);
+        }
+      }
+    }
+  }
+}
+
+TEST(Plots, TorqueReferenceLinesCarryTheirValues) {
+  Scenario limited;
+  limited.torque_limit = Eigen::Vector2d(30.0, 10.0);
+  const Result r = simulate(limited);
+  const std::string svg =
+      render_plot("torques", r.trace, limited_context(limited, r), kDefaultWidth, kDefaultHeight, false);
+  for (const char* label : {"+limit = 30 N·m", "-limit = -30 N·m", "+limit = 10 N·m", "-limit = -10 N·m"}) {
+    EXPECT_NE(svg.find(label), std::string::npos) << label;
+  }
+}
+
+// The ideal law's tau2 band would cover tau1's in one panel: the dashboard gives each its own.
+TEST(Plots, TheDashboardDrawsEachJointsTorqueInItsOwnPanel) {
+  Scenario s;
+  const Result r = simulate(s);
+  const std::string svg =
+      render_plot("dashboard", r.trace, context_for(s, r), kDashboardWidth, kDashboardHeight, false);
+  ASSERT_EQ(smcsim::testing::parse_charts(svg).size(), 7u);  // six panels, torques split in two
+  const auto count = [&](const std::string& needle) {
+    int n = 0;
+    for (std::size_t at = svg.find(needle); at != std::string::npos; at = svg.find(needle, at + 1)) ++n;
+    return n;
+  };
+  const int tau1 = count(">tau1 (N·m)<"), tau2 = count(">tau2 (N·m)<");
+  EXPECT_EQ(tau1, 1);
+  EXPECT_EQ(tau2, 1);
+}
+
+TEST(Plots, AWindowShowsOnlyItsSamples) {
+  Scenario s;
+  const Result r = simulate(s);
+  const PlotContext ctx = context_for(s, r);
+  const TimeWindow window{2.0, 2.02};  // 20 control periods: the switching itself
+  for (const std::string_view kind : kPlotKinds) {
+    const bool dashboard = kind == "dashboard";
+    const int w = dashboard ? kDashboardWidth : kDefaultWidth;
+    const int h = dashboard ? kDashboardHeight : kDefaultHeight;
+    const std::string svg = render_plot(kind, r.trace, ctx, w, h, false, window);
+    smcsim::testing::expect_readable_axes(svg, w, h, std::string(kind) + " window");
+    if (kind == "torques" || kind == "joints" || kind == "sliding") {
+      for (const auto& c : smcsim::testing::parse_charts(svg)) {
+        for (const auto& t : c.x_ticks) {
+          double v = 0.0;
+          ASSERT_TRUE(smcsim::testing::label_value(t.text, v)) << t.text;
+          EXPECT_GE(v, 2.0 - 1e-9) << kind;
+          EXPECT_LE(v, 2.02 + 1e-9) << kind;
+        }
+      }
+    }
+  }
+  // A window without samples says so.
+  const std::string none = render_plot("torques", r.trace, ctx, 800, 500, false, {20.0, 30.0});
+  EXPECT_NE(none.find("no samples in [20, 30] s"), std::string::npos);
+  smcsim::testing::expect_valid_svg(none, "empty window");
+}
+
+TEST(Plots, CompareTorquesDrawsTheJointAskedForOrBoth) {
+  Scenario ideal, layer;
+  layer.controller = UnitVector{{10.0, 10.0}, 50.0, 0.1};
+  const Result a = simulate(ideal), b = simulate(layer);
+  std::vector<CompareItem> items{{&a.trace, context_for(ideal, a)}, {&b.trace, context_for(layer, b)}};
+  items[0].context.title = "ideal";
+  items[1].context.title = "phi 0.1";
+  const std::string both = render_compare("torques", items, 800, 500);
+  EXPECT_EQ(smcsim::testing::parse_charts(both).size(), 2u);
+  smcsim::testing::expect_readable_axes(both, 800, 500, "compare both");
+  const std::string second = render_compare("torques", items, 800, 500, 2);
+  ASSERT_EQ(smcsim::testing::parse_charts(second).size(), 1u);
+  EXPECT_NE(second.find("Torque, joint 2"), std::string::npos);
+  EXPECT_EQ(second.find("Torque, joint 1"), std::string::npos);
+  // The ideal law's band is drawn first and translucent, the smooth torque over it.
+  const std::size_t band = both.find("stroke-opacity=\"0.6\"");
+  ASSERT_NE(band, std::string::npos);
+  EXPECT_NE(both.find("stroke=\"" + std::string(kPalette[1]) + "\"", band), std::string::npos);
 }
 
 }  // namespace
