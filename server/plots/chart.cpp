@@ -720,12 +720,20 @@ class Occupancy {
     if (!(x >= area_.x0 && x <= area_.x1 && y >= area_.y0 && y <= area_.y1)) return;
     cells_[cell_y(y) * nx_ + cell_x(x)] = 1;
   }
+  // Every cell the segment passes, a step of at most one cell at a time (a chattering torque
+  // draws thousands of segments across the plot: this is the hot loop of a render).
   void segment(Point a, Point b) {
     if (!clip(a, b)) return;
-    const double steps = std::ceil(std::max(std::abs(b.x - a.x), std::abs(b.y - a.y)) / kCell);
-    for (double k = 0; k <= steps; k += 1.0) {
-      const double t = steps > 0 ? k / steps : 0.0;
-      mark(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y));
+    const double ax = (a.x - area_.x0) / kCell, ay = (a.y - area_.y0) / kCell;
+    const double bx = (b.x - area_.x0) / kCell, by = (b.y - area_.y0) / kCell;
+    const double steps = std::ceil(std::max(std::abs(bx - ax), std::abs(by - ay)));
+    const double dx = steps > 0 ? (bx - ax) / steps : 0.0, dy = steps > 0 ? (by - ay) / steps : 0.0;
+    const auto last_x = static_cast<double>(nx_ - 1), last_y = static_cast<double>(ny_ - 1);
+    double x = ax, y = ay;
+    for (double k = 0; k <= steps; k += 1.0, x += dx, y += dy) {
+      const auto i = static_cast<std::size_t>(std::clamp(x, 0.0, last_x));
+      const auto j = static_cast<std::size_t>(std::clamp(y, 0.0, last_y));
+      cells_[j * nx_ + i] = 1;
     }
   }
   // Marked cells under the box (its edges by half a pixel inside: a label 3 px off a line does
@@ -824,6 +832,7 @@ struct Placed {
   Box box{0, 0, 0, 0};
   Where where = Where::kNowhere;
   int score = std::numeric_limits<int>::max();
+  double font = kRefFont;
 };
 
 struct RefGeometry {
@@ -881,14 +890,17 @@ struct LegendEntry {
   bool dashed;
 };
 
-// The named series, unless there is only one (the axis title says what it is), and the labels
-// of vertical lines that found no place by their line.
+// The named series, but not one alone that the title or the y axis already names ("tau1" of
+// "tau1 (N·m)"), and the labels of vertical lines that found no place by their line.
 std::vector<LegendEntry> legend_entries(const Chart& c, const std::vector<Placed>& ref_labels) {
   std::vector<LegendEntry> out;
   for (const Series& s : c.series) {
     if (!s.name.empty()) out.push_back({s.name, s.colour, s.dashed});
   }
-  if (out.size() == 1) out.clear();
+  if (out.size() == 1 && (c.y_label.find(out[0].name) != std::string::npos ||
+                          c.title.find(out[0].name) != std::string::npos)) {
+    out.clear();
+  }
   for (std::size_t i = 0; i < c.ref_lines.size(); ++i) {
     const RefLine& r = c.ref_lines[i];
     if (ref_labels[i].where == Where::kLegend) {
@@ -932,24 +944,32 @@ Placement place(const Chart& c, const Frame& f, const Reserve& reserve) {
   for (std::size_t i = 0; i < c.ref_lines.size(); ++i) {
     const RefLine& r = c.ref_lines[i];
     if (r.label.empty() || std::isnan(geometry[i].at)) continue;
-    const double w = text_width(r.label, kRefFont) + 2.0, h = kRefFont + 2.0;
     const double p = geometry[i].at;
-    // Along the line, on either side of it: the ends first, then nine places between them.
-    std::vector<Box> candidates;
-    const double room = r.vertical ? area.y1 - area.y0 - h - 6.0 : area.x1 - area.x0 - w - 8.0;
-    for (const double k : {0.0, 8.0, 4.0, 1.0, 2.0, 3.0, 5.0, 6.0, 7.0}) {
-      const double along = std::max(0.0, room) * k / 8.0;
-      if (r.vertical) {
-        const double y0 = area.y0 + 3.0 + along;
-        candidates.push_back({p + 3.0, y0, p + 3.0 + w, y0 + h});
-        candidates.push_back({p - 3.0 - w, y0, p - 3.0, y0 + h});
-      } else {
-        const double x0 = area.x0 + 4.0 + along;
-        candidates.push_back({x0, p - 3.0 - h, x0 + w, p - 3.0});
-        candidates.push_back({x0, p + 3.0, x0 + w, p + 3.0 + h});
+    // Along the line, on either side of it: the ends first, then seven places between them;
+    // at 10 px, else smaller.
+    Placed best;
+    for (const double font : {kRefFont, kRefFont - 1.0, kRefFont - 2.0}) {
+      const double w = text_width(r.label, font) + 2.0, h = font + 2.0;
+      std::vector<Box> candidates;
+      const double room = r.vertical ? area.y1 - area.y0 - h - 6.0 : area.x1 - area.x0 - w - 8.0;
+      for (const double k : {0.0, 8.0, 4.0, 1.0, 2.0, 3.0, 5.0, 6.0, 7.0}) {
+        const double along = std::max(0.0, room) * k / 8.0;
+        if (r.vertical) {
+          const double y0 = area.y0 + 3.0 + along;
+          candidates.push_back({p + 3.0, y0, p + 3.0 + w, y0 + h});
+          candidates.push_back({p - 3.0 - w, y0, p - 3.0, y0 + h});
+        } else {
+          const double x0 = area.x0 + 4.0 + along;
+          candidates.push_back({x0, p - 3.0 - h, x0 + w, p - 3.0});
+          candidates.push_back({x0, p + 3.0, x0 + w, p + 3.0 + h});
+        }
       }
+      Placed at = best_of(candidates, area, occ, geometry, i, taken);
+      at.font = font;
+      if (font == kRefFont || at.score < best.score) best = at;
+      if (best.where == Where::kInside) break;
     }
-    Placed best = best_of(candidates, area, occ, geometry, i, taken);
+    const double w = text_width(r.label, kRefFont) + 2.0, h = kRefFont + 2.0;  // in the margin
     // Never over another label: rather in the margin or the legend, or not at all.
     if (best.where == Where::kOverlapping && best.score >= kOverLabel) best.where = Where::kNowhere;
     if (best.where != Where::kInside) {
@@ -1217,7 +1237,7 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
     const Placed& p = placement.refs[i];
     if (p.where == Where::kNowhere || p.where == Where::kLegend) continue;
     out += "<text class=\"ref-label\" x=\"" + num(p.box.x0 + 1.0) + "\" y=\"" +
-           num(p.box.y1 - 1.0 - 0.2 * kRefFont) + "\" font-size=\"" + num(kRefFont) +
+           num(p.box.y1 - 1.0 - 0.2 * p.font) + "\" font-size=\"" + num(p.font) +
            "\" fill=\"#444\">" + xml_escape(chart.ref_lines[i].label) + "</text>\n";
   }
 

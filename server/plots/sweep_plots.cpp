@@ -300,7 +300,7 @@ std::string search_plot(const SweepPlotInput& in, int width, int height) {
   chart.y_label = parameter_label(in, 0);
   chart.tight_x = false;
   Series met;
-  met.name = "meets " + in.metric + " <= " + (in.target ? short_number(*in.target) : "target");
+  met.name = "meets " + metric_label(in) + " <= " + (in.target ? short_number(*in.target) : "target");
   met.dots = true;
   met.line = false;
   met.colour = kPalette[2];

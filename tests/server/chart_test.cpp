@@ -374,7 +374,7 @@ TEST(Chart, TheLegendTakesACornerWithoutData) {
     s.points.push_back({x, x < 50 ? 0.0 : (i % 2 == 0 ? -92.0 : 92.0)});
   }
   c.series.push_back(s);
-  Series zero;  // a second series: one alone gets no legend
+  Series zero;  // a second series, so that there is a legend
   zero.name = "zero";
   zero.colour = kPalette[1];
   zero.points = {{0.0, 0.0}, {50.0, 0.0}};

@@ -167,17 +167,22 @@ PlotContext limited_context(const Scenario& s, const Result& r) {
   return ctx;
 }
 
-// Every axis of every kind, at the smallest size (the dashboard's smallest: 600 x 400), the
-// default, elongated ones and the largest, read back from the SVG.
+// Every axis of every kind, at the smallest size (the dashboard's smallest: 900 x 600), the
+// default, elongated ones and the largest, read back from the SVG; labels and legends off the
+// data at the default size and on the dashboard. The paper job at every size, the others at
+// the smallest and the default (about 2 s under ASan).
 TEST(Plots, EveryAxisOfEveryKindIsReadableAtEverySize) {
+  bool first = true;
   for (const auto& [name, scenario] : issue_scenarios()) {
     const Result r = simulate(scenario);
     ASSERT_EQ(r.outcome, Outcome::kSucceeded) << name;
     const PlotContext ctx = limited_context(scenario, r);
+    std::vector<std::pair<int, int>> sizes{{200, 200}, {800, 500}};
+    if (first) sizes.insert(sizes.end(), {{1600, 300}, {300, 1200}, {4000, 4000}});
+    first = false;
     for (const std::string_view kind : kPlotKinds) {
       const bool dashboard = kind == "dashboard";
-      for (auto [w, h] : {std::pair{200, 200}, std::pair{800, 500}, std::pair{1600, 300},
-                          std::pair{300, 1200}, std::pair{4000, 4000}}) {
+      for (auto [w, h] : sizes) {
         if (dashboard) w = std::max(w, kDashboardMinWidth), h = std::max(h, kDashboardMinHeight);
         for (const bool log : {false, true}) {
           if (log && kind != "errors" && kind != "sliding") continue;

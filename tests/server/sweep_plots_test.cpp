@@ -1,15 +1,112 @@
-// The design-study plots render for ordinary and degenerate inputs: no design, one design,
-// nothing feasible, every design alike, missing metrics.
+// The sweep plots: every axis readable (round ticks that fit), a categorical axis for values
+// that are not numbers, units on the axes. The design-study plots render for ordinary and
+// degenerate inputs: no design, one design, nothing feasible, every design alike, missing
+// metrics.
 #include "plots/sweep_plots.hpp"
 
 #include <gtest/gtest.h>
 
+#include "svg_axes.hpp"
 #include "svg_check.hpp"
 
 namespace smcsim::plots {
 namespace {
 
 using smcsim::testing::expect_valid_svg;
+
+using smcsim::testing::expect_readable_axes;
+using smcsim::testing::parse_charts;
+
+SweepPlotPoint point(std::optional<double> x, const std::string& text, std::optional<double> m,
+                     bool failed = false) {
+  return {{x}, {text}, m, failed};
+}
+
+SweepPlotInput one_parameter(const std::string& mode) {
+  SweepPlotInput in;
+  in.title = "tau0 grid: rms_ee_error";
+  in.mode = mode;
+  in.metric = "rms_ee_error";
+  in.metric_label = "rms_ee_error (m)";
+  in.parameters = {"/controller/tau0"};
+  in.parameter_labels = {"tau0 (N·m)"};
+  in.log_scale = {mode == "grid"};
+  for (int i = 0; i < 41; ++i) {
+    const double tau0 = 5.0 * std::pow(100.0, i / 40.0);
+    in.points.push_back(point(tau0, std::to_string(tau0), i == 3 ? std::nullopt
+                                                                   : std::optional(1e-3 * (1 + std::abs(i - 20))),
+                              i == 3));
+  }
+  in.tau0_min = 137.5;
+  in.target = 0.005;
+  in.found = 41.9;
+  return in;
+}
+
+TEST(SweepPlots, EveryAxisIsReadableAndLabelledWithItsUnit) {
+  SweepPlotInput heat;
+  heat.title = "tau0 x phi";
+  heat.mode = "grid";
+  heat.metric = "rms_ee_error";
+  heat.metric_label = "rms_ee_error (m)";
+  heat.parameters = {"/controller/tau0", "/controller/boundary_layer"};
+  heat.parameter_labels = {"tau0 (N·m)", "phi (rad/s)"};
+  heat.log_scale = {false, false};
+  for (int i = 0; i < 30; ++i) {
+    for (int j = 0; j < 12; ++j) {
+      heat.points.push_back({{10.0 + 10 * i, 0.01 * j},
+                             {std::to_string(10 + 10 * i), "0.0" + std::to_string(j)},
+                             1e-3 * (1 + i + j),
+                             false});
+    }
+  }
+  for (const auto& [in, name] : {std::pair{one_parameter("grid"), "grid"},
+                                 std::pair{one_parameter("random"), "random"},
+                                 std::pair{one_parameter("search"), "search"},
+                                 std::pair{heat, "heatmap"}}) {
+    for (const auto& [w, h] : {std::pair{800, 500}, std::pair{200, 200}, std::pair{1600, 300}}) {
+      for (const bool log : {false, true}) {
+        const std::string svg = render_sweep_plot(in, w, h, log);
+        const std::string label = std::string(name) + " " + std::to_string(w) + "x" +
+                                  std::to_string(h) + (log ? " log" : "");
+        expect_readable_axes(svg, w, h, label);
+        if (w == 800 && !log) expect_valid_svg(svg, label);
+        EXPECT_EQ(svg.find(">/controller/tau0<"), std::string::npos) << label << ": raw pointer";
+        EXPECT_NE(svg.find("rms_ee_error (m)"), std::string::npos) << label;
+        if (in.mode != "random") {
+          EXPECT_NE(svg.find("tau0 (N·m)"), std::string::npos) << label;
+        }
+      }
+    }
+  }
+}
+
+TEST(SweepPlots, AGridOverControllerObjectsHasACategoricalAxis) {
+  SweepPlotInput in;
+  in.title = "laws";
+  in.mode = "grid";
+  in.metric = "rms_ee_error";
+  in.metric_label = "rms_ee_error (m)";
+  in.parameters = {"/controller"};
+  in.parameter_labels = {"controller"};
+  in.log_scale = {false};
+  in.points = {point(std::nullopt, "unit_vector", 1.2e-3),
+               point(std::nullopt, "super_twisting", 0.8e-3),
+               point(std::nullopt, "computed_torque", std::nullopt, true)};
+  const std::string svg = render_sweep_plot(in, 800, 500, false);
+  const auto charts = parse_charts(svg);
+  ASSERT_EQ(charts.size(), 1u);
+  EXPECT_TRUE(charts[0].categorical_x);
+  ASSERT_EQ(charts[0].x_ticks.size(), 3u);
+  EXPECT_EQ(charts[0].x_ticks[2].text, "computed_torque");
+  std::size_t dots = 0;
+  for (std::size_t at = svg.find("<circle"); at != std::string::npos; at = svg.find("<circle", at + 1)) {
+    ++dots;
+  }
+  EXPECT_EQ(dots, 3u);  // two results and the failed point
+  EXPECT_NE(svg.find("(1 failed)"), std::string::npos);
+  expect_readable_axes(svg, 800, 500, "laws");
+}
 
 std::vector<StudyPlotDesign> designs(std::size_t n, bool feasible) {
   std::vector<StudyPlotDesign> out;
@@ -36,9 +133,14 @@ TEST(StudyPlots, RenderForOrdinaryAndDegenerateStudies) {
     expect_valid_svg(render_pareto("t <&>", "torque_variation", "rms_ee_error", "/controller/tau0",
                                    cases[c], 800, 500),
                      label + " pareto");
-    expect_valid_svg(render_designs("t", {"/controller/tau0", "/controller/c/0", "rms_ee_error"},
-                                    {true, false, false}, "rms_ee_error", cases[c], 800, 500),
-                     label + " designs");
+    const std::string parallel =
+        render_designs("t", {"tau0 (N·m)", "c, joint 1 (1/s)", "rms_ee_error (m)"},
+                       {true, false, false}, "rms_ee_error", cases[c], 800, 500);
+    expect_valid_svg(parallel, label + " designs");
+    expect_readable_axes(parallel, 800, 500, label + " designs");
+    expect_readable_axes(render_pareto("t", "torque_variation (N·m/s)", "rms_ee_error (m)",
+                                       "tau0 (N·m)", cases[c], 800, 500),
+                         800, 500, label + " pareto");
   }
   expect_valid_svg(render_convergence("t", "hypervolume", {}, 800, 500), "empty convergence");
   expect_valid_svg(render_convergence("t", "best", {{16, 3.0}, {32, 2.0}, {48, 2.0}}, 200, 200),
