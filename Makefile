@@ -5,7 +5,7 @@
 #   make test-tsan  the server and API suites under ThreadSanitizer
 #   make build-release  the Release server of `make run`, without starting it
 #   make bench   Release build with Google Benchmark, run smcsim_bench
-#   make docs-images  regenerate docs/*.svg (the README's pictures) with the server
+#   make docs-images  regenerate docs/*.svg (the README's pictures: jobs, sweeps, the study) with the server
 #   make fuzz    libFuzzer targets (clang, ASan+UBSan), each for FUZZ_SECONDS from tests/fuzz/corpus
 #   make docker-test  build both Docker images with a real engine and run them (root; 10-15 min)
 # Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS;

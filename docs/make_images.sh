@@ -29,6 +29,24 @@ curl -sf "$base$layer/plots/dashboard.svg" -o boundary-layer-dashboard.svg
 ids="${ideal##*/},${layer##*/},${twist##*/}"
 curl -sf "$base/v1/plots/compare.svg?kind=torques&jobs=$ids" -o compare-torques.svg
 curl -sf "$base/v1/plots/compare.svg?kind=sliding&jobs=$ids" -o compare-sliding.svg
+# The README's sweeps: the log grid and the search over tau0, and a grid over control laws
+# (a categorical axis).
+post_sweep() {
+  curl -sf -o /dev/null -w '%header{location}' -X POST "$base/v1/sweeps" \
+    -H 'Content-Type: application/json' -d "$1"
+}
+grid=$(post_sweep '{"name": "tau0 grid", "mode": "grid",
+  "vary": {"/controller/tau0": {"from": 5, "to": 500, "steps": 41, "scale": "log"}}}')
+search=$(post_sweep '{"name": "tau0 needed", "mode": "search", "param": "/controller/tau0",
+  "range": [5, 200], "metric": "rms_ee_error", "target": 0.005}')
+laws=$(post_sweep '{"name": "control laws", "mode": "grid",
+  "vary": {"/controller": [{"type": "unit_vector"}, {"type": "unit_vector", "boundary_layer": 0.1},
+                           {"type": "componentwise"}, {"type": "super_twisting"},
+                           {"type": "computed_torque"}]}}')
+for sweep in "$grid" "$search" "$laws"; do wait_done "$sweep"; done
+curl -sf "$base$grid/plots/rms_ee_error.svg?scale=log" -o sweep_tau0_grid.svg
+curl -sf "$base$search/plots/rms_ee_error.svg" -o sweep_tau0_search.svg
+curl -sf "$base$laws/plots/rms_ee_error.svg?scale=log" -o sweep_controllers.svg
 # The README's design study (a few seconds of simulation).
 study=$(curl -sf -o /dev/null -w '%header{location}' -X POST "$base/v1/sweeps" \
   -H 'Content-Type: application/json' -d @study-example.json)
