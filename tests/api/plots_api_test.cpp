@@ -1,8 +1,6 @@
 // Plot endpoints over HTTP: content, caching, errors, comparison.
 #include <gtest/gtest.h>
 
-#include <chrono>
-
 #include "api_util.hpp"
 #include "png_check.hpp"
 #include "svg_axes.hpp"
@@ -128,12 +126,11 @@ std::pair<double, double> svg_size(const std::string& svg) {
   return {attr(tag, "width"), attr(tag, "height")};
 }
 
-// The paper job, and the same with its torques saturated at [30, 10] N·m: every axis of every
-// plot readable at the default size, at the smallest (200 x 200; the dashboard 900 x 600) and
-// at elongated ones. Today's code drew errors.svg's joint-error axis with one label "0.000" and
-// the limited job's joint-1 torque axis with one label "0".
+// The paper job, and the same with its torques saturated at [30, 10] N·m, as served: every axis
+// of every plot readable at the default size and at the smallest (200 x 200; the dashboard
+// 900 x 600; plots_test covers more sizes). The code before drew errors.svg's joint-error axis
+// with one label "0.000" and the limited job's joint-1 torque axis with one label "0".
 TEST_F(PlotsApi, EveryAxisOfEveryPlotIsReadableAtEverySize) {
-  const auto started = std::chrono::steady_clock::now();
   const std::string paper = submit(port(), R"({"name": "paper"})");
   const std::string limited = submit(port(), R"({"name": "limited", "torque_limit": [30, 10]})");
   ASSERT_EQ(wait_for(port(), paper)["status"], "succeeded");
@@ -141,8 +138,7 @@ TEST_F(PlotsApi, EveryAxisOfEveryPlotIsReadableAtEverySize) {
   for (const std::string& id : {paper, limited}) {
     for (const char* kind : kKinds) {
       const bool dashboard = std::string(kind) == "dashboard";
-      for (const char* size : {"", "?width=200&height=200", "?width=1600&height=300",
-                               "?width=300&height=1200", "?width=4000&height=4000"}) {
+      for (const char* size : {"", "?width=200&height=200"}) {
         std::string query = size;
         if (dashboard && query == "?width=200&height=200") query = "?width=900&height=600";
         const HttpResponse r = http(port(), "GET", "/v1/jobs/" + id + "/plots/" + kind + ".svg" + query);
@@ -169,8 +165,6 @@ TEST_F(PlotsApi, EveryAxisOfEveryPlotIsReadableAtEverySize) {
   // The dashboard's six panels need 300 x 272 px each.
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?width=899").status, 400);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?height=599").status, 400);
-  std::printf("[ timing ] readable axes of 2 jobs x 8 kinds x 5 sizes: %.1f s\n",
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
 }
 
 // Every plot of the paper job, a comparison and a sweep's plots, drawn by rsvg-convert: a PNG
@@ -282,7 +276,9 @@ TEST_F(PlotsApi, AWindowZoomsEveryPlotAndIsValidated) {
     expect_readable_axes(r.body, w, h, std::string(kind) + " window");
     if (std::string(kind) == "torques") {
       // The time axis spans the window: ticks between 0.1 and 0.11 s.
-      for (const SvgText& t : parse_charts(r.body)[0].x_ticks) {
+      const std::vector<ParsedChart> charts = parse_charts(r.body);
+      ASSERT_FALSE(charts.empty());
+      for (const SvgText& t : charts[0].x_ticks) {
         double v = 0.0;
         ASSERT_TRUE(label_value(t.text, v)) << t.text;
         EXPECT_GE(v, 0.1 - 1e-12);

@@ -122,7 +122,7 @@ inline void expect_renders_non_blank(const std::string& svg, double width, doubl
   std::size_t other = 0;
   for (const std::uint32_t c : image.rgba) {
     if (colours.size() < 16) colours.insert(c);
-    other += c != image.rgba.front() ? 1 : 0;
+    other += c != image.rgba.front() ? 1u : 0u;
   }
   EXPECT_GE(colours.size(), 3u) << label << ": blank";
   EXPECT_GE(static_cast<double>(other), 0.005 * static_cast<double>(image.rgba.size()))

@@ -22,14 +22,22 @@ SweepPlotPoint point(std::optional<double> x, const std::string& text, std::opti
   return {{x}, {text}, m, failed};
 }
 
-SweepPlotInput one_parameter(const std::string& mode) {
+// An input of rms_ee_error over `parameters` (labelled `labels`), no points yet.
+SweepPlotInput input(const std::string& mode, std::vector<std::string> parameters,
+                     std::vector<std::string> labels) {
   SweepPlotInput in;
-  in.title = "tau0 grid: rms_ee_error";
+  in.title = "sweep: rms_ee_error";
   in.mode = mode;
   in.metric = "rms_ee_error";
   in.metric_label = "rms_ee_error (m)";
-  in.parameters = {"/controller/tau0"};
-  in.parameter_labels = {"tau0 (N·m)"};
+  in.log_scale.assign(parameters.size(), false);
+  in.parameters = std::move(parameters);
+  in.parameter_labels = std::move(labels);
+  return in;
+}
+
+SweepPlotInput one_parameter(const std::string& mode) {
+  SweepPlotInput in = input(mode, {"/controller/tau0"}, {"tau0 (N·m)"});
   in.log_scale = {mode == "grid"};
   for (int i = 0; i < 41; ++i) {
     const double tau0 = 5.0 * std::pow(100.0, i / 40.0);
@@ -44,14 +52,8 @@ SweepPlotInput one_parameter(const std::string& mode) {
 }
 
 TEST(SweepPlots, EveryAxisIsReadableAndLabelledWithItsUnit) {
-  SweepPlotInput heat;
-  heat.title = "tau0 x phi";
-  heat.mode = "grid";
-  heat.metric = "rms_ee_error";
-  heat.metric_label = "rms_ee_error (m)";
-  heat.parameters = {"/controller/tau0", "/controller/boundary_layer"};
-  heat.parameter_labels = {"tau0 (N·m)", "phi (rad/s)"};
-  heat.log_scale = {false, false};
+  SweepPlotInput heat = input("grid", {"/controller/tau0", "/controller/boundary_layer"},
+                              {"tau0 (N·m)", "phi (rad/s)"});
   for (int i = 0; i < 30; ++i) {
     for (int j = 0; j < 12; ++j) {
       heat.points.push_back({{10.0 + 10 * i, 0.01 * j},
@@ -82,14 +84,7 @@ TEST(SweepPlots, EveryAxisIsReadableAndLabelledWithItsUnit) {
 }
 
 TEST(SweepPlots, AGridOverControllerObjectsHasACategoricalAxis) {
-  SweepPlotInput in;
-  in.title = "laws";
-  in.mode = "grid";
-  in.metric = "rms_ee_error";
-  in.metric_label = "rms_ee_error (m)";
-  in.parameters = {"/controller"};
-  in.parameter_labels = {"controller"};
-  in.log_scale = {false};
+  SweepPlotInput in = input("grid", {"/controller"}, {"controller"});
   in.points = {point(std::nullopt, "unit_vector", 1.2e-3),
                point(std::nullopt, "super_twisting", 0.8e-3),
                point(std::nullopt, "computed_torque", std::nullopt, true)};
