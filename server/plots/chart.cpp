@@ -371,16 +371,21 @@ std::optional<AxisTicks> choose(const TickRequest& r, const Range& range) {
       fitted.push_back({&c, std::move(values), std::move(l), spacing});
     }
     if (fitted.empty()) continue;
-    // The finest comfortable set; else the coarsest that does not stretch the range past 2.5
-    // times the data's; else the finest.
+    // Among the sets that stretch an extended range least (at most 1.35 times the data's, when
+    // there are such; else 2.5 times): the finest comfortable one, else the coarsest; else the
+    // finest of all.
+    const auto stretch = [&](const Fitted& f) {
+      return (r.log ? std::log10(f.c->hi / f.c->lo) : f.c->hi - f.c->lo) / span;
+    };
     const Fitted* pick = nullptr;
-    for (auto it = fitted.rbegin(); it != fitted.rend() && !pick; ++it) {
-      if (it->spacing >= comfort) pick = &*it;
-    }
-    for (auto it = fitted.begin(); it != fitted.end() && !pick; ++it) {
-      const double stretched =
-          r.log ? std::log10(it->c->hi / it->c->lo) : it->c->hi - it->c->lo;
-      if (stretched <= 2.5 * span) pick = &*it;
+    for (const double limit : {1.35, 2.5}) {
+      for (auto it = fitted.rbegin(); it != fitted.rend() && !pick; ++it) {
+        if (it->spacing >= comfort && stretch(*it) <= limit) pick = &*it;
+      }
+      for (auto it = fitted.begin(); it != fitted.end() && !pick; ++it) {
+        if (stretch(*it) <= limit) pick = &*it;
+      }
+      if (pick) break;
     }
     if (!pick) pick = &fitted.back();
     AxisTicks t;
@@ -970,8 +975,9 @@ Placement place(const Chart& c, const Frame& f, const Reserve& reserve) {
       if (best.where == Where::kInside) break;
     }
     const double w = text_width(r.label, kRefFont) + 2.0, h = kRefFont + 2.0;  // in the margin
-    // Never over another label: rather in the margin or the legend, or not at all.
-    if (best.where == Where::kOverlapping && best.score >= kOverLabel) best.where = Where::kNowhere;
+    // Never over the data or another label: rather in the margin or the legend, or not at all
+    // (a panel too small for it still has its ticks).
+    if (best.where == Where::kOverlapping) best.where = Where::kNowhere;
     if (best.where != Where::kInside) {
       if (r.vertical) {
         best.where = Where::kLegend;

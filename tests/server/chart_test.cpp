@@ -107,10 +107,12 @@ TEST(Chart, TicksOfTypicalAxes) {
   // A 5 s run over 720 px: a tick a second.
   EXPECT_EQ(values({.lo = 0, .hi = 5, .length = 720, .before = 20, .after = 12}),
             (std::vector<std::string>{"0", "1", "2", "3", "4", "5"}));
-  // The joint error of the paper job (a few 1e-5 rad at most): round values, not one "0.000".
+  // The joint error of the paper job (a few 1e-5 rad at most): round values, not one "0.000";
+  // the range stretched least (a step of 2e-5 would widen it 1.6 times).
   EXPECT_EQ(values({.lo = -2.3e-5, .hi = 4.1e-5, .length = 176, .horizontal = false,
                     .extend = true, .before = 6, .after = 6}),
-            (std::vector<std::string>{"-4e-5", "-2e-5", "0", "2e-5", "4e-5", "6e-5"}));
+            (std::vector<std::string>{"-3e-5", "-2e-5", "-1e-5", "0", "1e-5", "2e-5", "3e-5",
+                                      "4e-5", "5e-5"}));
   // Torques saturated at ±30 with headroom.
   EXPECT_EQ(values({.lo = -33, .hi = 33, .length = 176, .horizontal = false, .extend = true,
                     .before = 6, .after = 6}),
