@@ -41,7 +41,7 @@ int parse_limit(const Request& request);
 
 /// The query parameters of every trace route and every job plot route (Router::add).
 inline const std::vector<std::string> kTraceQuery = {"format", "channels", "t0", "t1", "every"};
-inline const std::vector<std::string> kPlotQuery = {"width", "height", "scale"};
+inline const std::vector<std::string> kPlotQuery = {"width", "height", "scale", "t0", "t1"};
 /// ?cursor= of a list page (the seq handed out as next_cursor), 400 when not one.
 std::optional<std::int64_t> parse_cursor(const Request& request);
 /// ?format=json|csv, else csv when Accept asks for text/csv, else json; 400 for others.
@@ -73,8 +73,11 @@ Response serve_immutable(Services& s, const Request& request, const std::string&
 std::string short_number(double v);
 /// The plot context (title, geometry, reference lines, key metrics) of a run.
 plots::PlotContext plot_context(const JobRecord& job);
-/// ?width= / ?height= within the plot size bounds.
-int size_param(const Request& request, const char* name, int fallback);
+/// ?width= / ?height= within the plot size bounds (at least `min` px).
+int size_param(const Request& request, const char* name, int fallback,
+               int min = plots::kMinSize);
+/// ?t0= and ?t1= (s): finite numbers, t0 <= t1; 400 naming /t0 or /t1 otherwise.
+plots::TimeWindow time_window(const Request& request);
 std::string list_of(std::span<const std::string_view> names);
 Response svg_response(std::string body, const std::string& etag);
 
