@@ -36,8 +36,11 @@ std::optional<std::vector<SearchEvaluation>> search_evaluations(JobStore& store,
     SearchEvaluation e;
     e.value = json::parse(p.values).at(0).get<double>();
     if (p.status == kSucceeded && p.metrics) {
+      // A metric stored before it existed is missing: no value, like a failed point.
       const json m = json::parse(*p.metrics);
-      if (m.at(metric).is_number()) e.metric = m[metric].get<double>();
+      if (const auto it = m.find(metric); it != m.end() && it->is_number()) {
+        e.metric = it->get<double>();
+      }
     }
     done.push_back(e);
   }

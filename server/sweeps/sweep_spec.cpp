@@ -776,24 +776,71 @@ SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> 
   const auto meets = [&](const SearchEvaluation& e) {
     return e.metric && *e.metric <= spec.target;
   };
-  const auto shown = [](const SearchEvaluation& e) {
-    return e.metric ? format_number(*e.metric) : std::string("unavailable (the point failed)");
-  };
   const std::string& name = spec.parameters.at(0).pointer;
+  // "/controller/tau0 = 200 gives rms_ee_error = 0.0123 (meets the target)"
+  const auto shown = [&](const SearchEvaluation& e) {
+    return name + " = " + format_number(e.value) + " gives " + spec.metric + " = " +
+           (e.metric ? format_number(*e.metric) : std::string("nothing (the point failed)")) +
+           (meets(e) ? " (meets the target)" : " (does not meet it)");
+  };
+  // Both ends first, hi then lo: a range that does not bracket the target is reported with
+  // what each end showed, since that tells a range to widen from a metric that is not
+  // monotone, for which no bisection works.
   if (evaluations.empty()) return {SearchStep::Kind::kEvaluate, spec.hi, 0.0, ""};
-  if (!meets(evaluations[0])) {
-    return {SearchStep::Kind::kOutOfRange, spec.hi, 0.0,
-            "the upper end of the range does not meet the target: " + name + " = " +
-                format_number(spec.hi) + " gives " + spec.metric + " = " + shown(evaluations[0]) +
-                ", above " + format_number(spec.target) +
-                ". Raise hi, or run a grid: the metric need not fall monotonically"};
-  }
   if (evaluations.size() == 1) return {SearchStep::Kind::kEvaluate, spec.lo, 0.0, ""};
-  if (meets(evaluations[1])) {
+  const SearchEvaluation& high = evaluations[0];
+  const SearchEvaluation& low = evaluations[1];
+  const std::string target = spec.metric + " <= " + format_number(spec.target);
+  const std::string ends = ": " + shown(low) + ", " + shown(high) + ". ";
+  const std::string grid =
+      "run a grid (mode \"grid\") over the range to see where " + spec.metric + " meets it";
+  if (meets(high) && meets(low)) {
     return {SearchStep::Kind::kOutOfRange, spec.lo, 0.0,
-            "the lower end of the range already meets the target: " + name + " = " +
-                format_number(spec.lo) + " gives " + spec.metric + " = " + shown(evaluations[1]) +
-                ". Lower lo, or run a grid to see where the metric crosses the target"};
+            "both ends of the range meet the target " + target + ends +
+                "Lower lo to where it is not met yet, or " + grid};
+  }
+  if (meets(low)) {
+    return {SearchStep::Kind::kOutOfRange, spec.hi, 0.0,
+            "the lower end of the range meets the target " + target +
+                " and the upper end does not" + ends + spec.metric + " does not fall as " + name +
+                " grows over the range (it is not monotone, or rises), so no bisection finds "
+                "where it crosses the target: " + grid +
+                "; a search needs an upper end that meets the target and a lower end that does "
+                "not"};
+  }
+  const bool geometric = spec.lo > 0.0;
+  const auto middle = [geometric](double a, double b) {
+    return geometric ? std::sqrt(a * b) : 0.5 * (a + b);
+  };
+  if (!meets(high)) {
+    // Neither end meets it. The middle of the range tells a metric that falls across it (a
+    // larger hi may meet the target) from one that is lower inside than at both ends: not
+    // monotone, as the error against tau0 is once chattering grows with it, and a lower hi is
+    // the fix. One more simulation, on the way to a failure only.
+    if (evaluations.size() == 2) {
+      return {SearchStep::Kind::kEvaluate, middle(spec.lo, spec.hi), 0.0, ""};
+    }
+    const SearchEvaluation& mid = evaluations[2];
+    const std::string seen = "neither end of the range meets the target " + target + ": " +
+                             shown(low) + ", " + shown(high) + "; in the middle " + shown(mid) +
+                             ". ";
+    const bool ends_known = low.metric && high.metric;
+    const bool dips = meets(mid) || (ends_known && mid.metric &&
+                                     *mid.metric < std::min(*low.metric, *high.metric));
+    if (dips) {
+      return {SearchStep::Kind::kOutOfRange, spec.hi, 0.0,
+              seen + spec.metric + " is lower inside the range than at its ends: it is not " +
+                  "monotone, so no bisection over the whole range applies. Lower hi (to " +
+                  format_number(mid.value) + (meets(mid) ? ", which meets the target" : "") +
+                  ") and search again, or " + grid};
+    }
+    const bool falling = ends_known && *high.metric < *low.metric;
+    return {SearchStep::Kind::kOutOfRange, spec.hi, 0.0,
+            seen + (falling ? spec.metric + " falls from lo to hi: raise hi if it keeps falling, "
+                                            "or " + grid + " (it need not fall monotonically)"
+                            : spec.metric + " does not fall from lo to hi, so a larger hi is "
+                                            "unlikely to help (it rises with " + name +
+                                  ", or is not monotone): " + grid)};
   }
   double a = spec.lo, b = spec.hi, metric_b = *evaluations[0].metric;
   for (std::size_t i = 2; i < evaluations.size(); ++i) {
@@ -804,14 +851,13 @@ SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> 
       a = evaluations[i].value;
     }
   }
-  const bool geometric = spec.lo > 0.0;
   const bool converged =
       geometric ? b <= a * (1.0 + spec.tolerance)
                 : b - a <= spec.tolerance * std::max(std::abs(spec.lo), std::abs(spec.hi));
   if (converged || static_cast<int>(evaluations.size()) - 2 >= kMaxSearchSteps) {
     return {SearchStep::Kind::kFound, b, metric_b, ""};
   }
-  return {SearchStep::Kind::kEvaluate, geometric ? std::sqrt(a * b) : 0.5 * (a + b), 0.0, ""};
+  return {SearchStep::Kind::kEvaluate, middle(a, b), 0.0, ""};
 }
 
 }  // namespace smcsim::server

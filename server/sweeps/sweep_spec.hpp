@@ -138,7 +138,11 @@ struct SearchEvaluation {
 };
 
 /// The next step of a search given its evaluations so far, in order. It evaluates hi first,
-/// then lo, and requires that hi meets the target and lo does not; then it bisects (at the
+/// then lo, and requires that hi meets the target and lo does not; else kOutOfRange, with a
+/// message giving each end's value and whether it meets the target, and what to do (lower lo,
+/// raise or lower hi, or a grid when the metric is not monotone). When neither end meets it,
+/// the middle of the range is evaluated first, to tell a metric that falls across the range
+/// from one that dips inside it. A range that brackets the target is bisected (at the
 /// geometric mean when lo > 0, so the tolerance is relative; else at the arithmetic mean)
 /// until the bracket [a, b] satisfies b <= a (1 + tolerance), or b - a <= tolerance ·
 /// max(|lo|, |hi|) when lo <= 0.
@@ -146,7 +150,7 @@ struct SearchStep {
   enum class Kind { kEvaluate, kFound, kOutOfRange } kind = Kind::kEvaluate;
   double value = 0.0;         ///< kEvaluate: the value to try; kFound: the smallest meeting
   double metric_value = 0.0;  ///< kFound: the metric at `value`
-  std::string message;        ///< kOutOfRange: which end of the range is wrong
+  std::string message;        ///< kOutOfRange: what the ends showed and what to try
 };
 SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> evaluations);
 

@@ -186,21 +186,114 @@ TEST(SweepSpec, ChatteringMeasuresAreMetricsAndTheCutoffAParameter) {
             std::make_pair(422, std::string("/vary/~1simulation~1chattering_cutoff")));
 }
 
-TEST(SweepSpec, SearchRefusesARangeThatDoesNotBracketTheTarget) {
+TEST(SweepSpec, SearchEvaluatesBothEndsBeforeRefusingARangeThatDoesNotBracketTheTarget) {
   const SweepSpec spec = parse_sweep_spec_text(
       R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
           "metric": "rms_ee_error", "target": 0.005})");
+  // hi misses: lo is evaluated too before the search gives up, so both ends can be reported.
   std::vector<SearchEvaluation> high_misses = {{200.0, 0.5}};
   SearchStep step = plan_search(spec, high_misses);
-  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_NE(step.message.find("upper end"), std::string::npos);
+  EXPECT_EQ(step.kind, SearchStep::Kind::kEvaluate);
+  EXPECT_EQ(step.value, 10.0);
   std::vector<SearchEvaluation> low_meets = {{200.0, 0.001}, {10.0, 0.001}};
   step = plan_search(spec, low_meets);
   EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_NE(step.message.find("lower end"), std::string::npos);
-  // A failed point (no metric) does not meet the target.
-  std::vector<SearchEvaluation> high_failed = {{200.0, std::nullopt}};
-  EXPECT_EQ(plan_search(spec, high_failed).kind, SearchStep::Kind::kOutOfRange);
+  EXPECT_NE(step.message.find("both ends of the range meet the target"), std::string::npos)
+      << step.message;
+  EXPECT_NE(step.message.find("Lower lo"), std::string::npos) << step.message;
+  // A failed point (no metric) does not meet the target, and is said to have failed.
+  std::vector<SearchEvaluation> high_failed = {{200.0, std::nullopt}, {10.0, 0.7}, {44.7, 0.6}};
+  step = plan_search(spec, high_failed);
+  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  EXPECT_NE(step.message.find("= 200 gives rms_ee_error = nothing (the point failed) (does not "
+                              "meet it)"),
+            std::string::npos)
+      << step.message;
+}
+
+// The message names both ends with their values and whether each meets the target.
+void expect_both_ends(const std::string& message, const std::string& low, bool low_meets,
+                      const std::string& high, bool high_meets) {
+  const auto verdict = [](bool meets) { return meets ? " (meets the target)" : " (does not meet it)"; };
+  EXPECT_NE(message.find("/controller/tau0 = 10 gives rms_ee_error = " + low + verdict(low_meets)),
+            std::string::npos)
+      << message;
+  EXPECT_NE(
+      message.find("/controller/tau0 = 200 gives rms_ee_error = " + high + verdict(high_meets)),
+      std::string::npos)
+      << message;
+}
+
+TEST(SweepSpec, AFailedSearchAboveTheTargetAtBothEndsSaysWhatEachShowed) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
+          "metric": "rms_ee_error", "target": 0.005})");
+  // Neither end meets it: the middle of the range (geometric, sqrt(10 · 200)) is tried first.
+  std::vector<SearchEvaluation> ends = {{200.0, 0.02}, {10.0, 0.6}};
+  const SearchStep probe = plan_search(spec, ends);
+  ASSERT_EQ(probe.kind, SearchStep::Kind::kEvaluate);
+  EXPECT_DOUBLE_EQ(probe.value, std::sqrt(2000.0));
+  // Falling across the range, the middle in between: a larger hi may meet the target.
+  std::vector<SearchEvaluation> falling = {{200.0, 0.02}, {10.0, 0.6}, {probe.value, 0.1}};
+  SearchStep step = plan_search(spec, falling);
+  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  EXPECT_NE(step.message.find("neither end of the range meets the target rms_ee_error <= 0.005"),
+            std::string::npos)
+      << step.message;
+  expect_both_ends(step.message, "0.6", false, "0.02", false);
+  EXPECT_NE(step.message.find("in the middle /controller/tau0 = 44.7214 gives rms_ee_error = 0.1 "
+                              "(does not meet it)"),
+            std::string::npos)
+      << step.message;
+  EXPECT_NE(step.message.find("raise hi"), std::string::npos) << step.message;
+  EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+  // Rising across it: a larger hi will not help.
+  std::vector<SearchEvaluation> rising = {{200.0, 0.6}, {10.0, 0.02}, {probe.value, 0.1}};
+  step = plan_search(spec, rising);
+  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  EXPECT_EQ(step.message.find("raise hi"), std::string::npos) << step.message;
+  EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+}
+
+TEST(SweepSpec, AFailedSearchThatDipsInsideTheRangeSaysItIsNotMonotoneAndToLowerHi) {
+  // The paper's error against tau0: too little tau0 does not track, too much chatters, and a
+  // 5 mm target is met in between only (README: a search on [5, 500]). Lower at hi than at lo,
+  // "raise hi" would be wrong; the middle shows the dip.
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [5, 500],
+          "metric": "rms_ee_error", "target": 0.005})");
+  for (const double middle : {0.0012, 0.008}) {  // meets the target, or only dips toward it
+    std::vector<SearchEvaluation> valley = {{500.0, 0.0138}, {5.0, 1.5}, {50.0, middle}};
+    const SearchStep step = plan_search(spec, valley);
+    ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+    EXPECT_NE(step.message.find("/controller/tau0 = 5 gives rms_ee_error = 1.5 (does not meet it)"),
+              std::string::npos)
+        << step.message;
+    EXPECT_NE(
+        step.message.find("/controller/tau0 = 500 gives rms_ee_error = 0.0138 (does not meet it)"),
+        std::string::npos)
+        << step.message;
+    EXPECT_NE(step.message.find("not monotone"), std::string::npos) << step.message;
+    EXPECT_NE(step.message.find("Lower hi (to 50"), std::string::npos) << step.message;
+    EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+    EXPECT_EQ(step.message.find("aise hi"), std::string::npos) << step.message;
+  }
+}
+
+TEST(SweepSpec, AFailedSearchWhoseMetricIsNotMonotoneSuggestsTheGrid) {
+  // The lower end meets the target and the upper does not: the metric rises somewhere in the
+  // range, so no bisection applies. Both ends are reported; the advice is the grid, never
+  // "raise hi".
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
+          "metric": "rms_ee_error", "target": 0.005})");
+  std::vector<SearchEvaluation> rising = {{200.0, 0.009}, {10.0, 0.004}};
+  const SearchStep step = plan_search(spec, rising);
+  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  expect_both_ends(step.message, "0.004", true, "0.009", false);
+  EXPECT_NE(step.message.find("not monotone"), std::string::npos) << step.message;
+  EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+  EXPECT_EQ(step.message.find("aise hi"), std::string::npos) << step.message;
 }
 
 TEST(SweepSpec, PointJobSetsTheValueAndKeepsDefaultsThatDependOnIt) {
