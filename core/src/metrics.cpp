@@ -149,6 +149,7 @@ Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
   double joint_sq = 0.0;
   double ee_sq = 0.0;
   double rate_sq = 0.0;
+  std::size_t on_manifold = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const double e1 = qd1[k] - q1[k];
     const double e2 = qd2[k] - q2[k];
@@ -161,8 +162,12 @@ Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
     const double ee2 = dx * dx + dy * dy;
     ee_sq += ee2;
     m.max_ee_error = std::max(m.max_ee_error, std::sqrt(ee2));
-    if (!m.reaching_time && std::sqrt(s1[k] * s1[k] + s2[k] * s2[k]) <= options.reach_threshold) {
-      m.reaching_time = t[k];
+    if (std::sqrt(s1[k] * s1[k] + s2[k] * s2[k]) <= options.reach_threshold) {
+      if (!m.first_reach_time) m.first_reach_time = t[k];
+      if (!m.reaching_time) m.reaching_time = t[k];  // until a later sample leaves again
+      ++on_manifold;
+    } else {
+      m.reaching_time.reset();
     }
     m.max_abs_tau = std::max({m.max_abs_tau, std::abs(tau1[k]), std::abs(tau2[k])});
     if (k + 1 < n) {
@@ -177,6 +182,7 @@ Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
   const double count = static_cast<double>(n);
   m.rms_joint_error = std::sqrt(joint_sq / count);
   m.rms_ee_error = std::sqrt(ee_sq / count);
+  m.on_manifold_fraction = static_cast<double>(on_manifold) / count;
   m.final_ee_error = std::hypot(xd[n - 1] - x[n - 1], yd[n - 1] - y[n - 1]);
   const double span = t[n - 1] - t[0];
   if (span > 0.0) {

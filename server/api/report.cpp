@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "jobs/units.hpp"
 #include "plots/chart.hpp"
 
 namespace smcsim::server {
@@ -12,36 +13,39 @@ namespace {
 using nlohmann::json;
 using plots::xml_escape;
 
+// A row of a table: the key in the job's metrics or bounds and what it means; the unit comes
+// from jobs/units.hpp.
 struct Quantity {
   const char* key;
   const char* label;
-  const char* unit;
 };
 
 constexpr Quantity kMetrics[] = {
-    {"rms_ee_error", "RMS tip error", "m"},
-    {"max_ee_error", "max tip error", "m"},
-    {"final_ee_error", "final tip error", "m"},
-    {"rms_joint_error", "RMS joint error", "rad"},
-    {"max_joint_error", "max joint error", "rad"},
-    {"reaching_time", "reaching time (||s|| <= threshold)", "s"},
-    {"max_abs_tau", "max |tau_i|", "N·m"},
-    {"control_energy", "control energy Σ||tau||² Ts", "N²·m²·s"},
-    {"torque_variation", "torque variation (chattering index)", "N·m/s"},
-    {"rms_torque_rate", "RMS torque rate ||Δtau|| / Ts", "N·m/s"},
-    {"chattering_power", "torque power above the cutoff (fraction)", "1"},
-    {"chattering_frequency", "strongest torque frequency above the cutoff", "Hz"},
-    {"switching_rate", "sign changes of s1 and s2 per second", "1/s"},
+    {"rms_ee_error", "RMS tip error"},
+    {"max_ee_error", "max tip error"},
+    {"final_ee_error", "final tip error"},
+    {"rms_joint_error", "RMS joint error"},
+    {"max_joint_error", "max joint error"},
+    {"reaching_time", "reaching time (||s|| <= threshold from then to the end; — if never)"},
+    {"first_reach_time", "first time ||s|| <= threshold"},
+    {"on_manifold_fraction", "fraction of the run with ||s|| <= threshold"},
+    {"max_abs_tau", "max |tau_i|"},
+    {"control_energy", "control energy Σ||tau||² Ts"},
+    {"torque_variation", "torque variation (chattering index)"},
+    {"rms_torque_rate", "RMS torque rate ||Δtau|| / Ts"},
+    {"chattering_power", "torque power above the cutoff (fraction)"},
+    {"chattering_frequency", "strongest torque frequency above the cutoff"},
+    {"switching_rate", "sign changes of s1 and s2 per second"},
 };
 
 constexpr Quantity kBounds[] = {
-    {"m_plus", "M+ = max λmax(M)", "kg·m²"},
-    {"m_minus", "M- = min λmin(M)", "kg·m²"},
-    {"n_plus", "N+ = max ||N(q_d, q_d')||", "N·m"},
-    {"a_plus", "A+ = max ||q_d''||", "rad/s²"},
-    {"v_plus", "max ||q_d'||", "rad/s"},
-    {"xi", "margin ξ", "N·m"},
-    {"tau0_min", "sufficient tau0 = M+ (N+/M- + A+) + ξ", "N·m"},
+    {"m_plus", "M+ = max λmax(M)"},
+    {"m_minus", "M- = min λmin(M)"},
+    {"n_plus", "N+ = max ||N(q_d, q_d')||"},
+    {"a_plus", "A+ = max ||q_d''||"},
+    {"v_plus", "max ||q_d'||"},
+    {"xi", "margin ξ"},
+    {"tau0_min", "sufficient tau0 = M+ (N+/M- + A+) + ξ"},
 };
 
 std::string number(const json& v) {
@@ -51,13 +55,15 @@ std::string number(const json& v) {
   return buffer;
 }
 
-std::string table(const json& values, std::span<const Quantity> rows) {
+std::string table(const json& values, std::span<const Quantity> rows,
+                  std::span<const units::Unit> unit_table) {
   std::string out =
       "<table>\n<thead><tr><th>quantity</th><th>value</th><th>unit</th></tr></thead><tbody>\n";
   for (const Quantity& q : rows) {
+    const std::optional<units::Unit> unit = units::find(unit_table, q.key);
     out += "<tr><td>" + xml_escape(q.label) + " <code>" + q.key + "</code></td><td class=\"num\">" +
            number(values.is_object() ? values.value(q.key, json()) : json()) + "</td><td>" +
-           q.unit + "</td></tr>\n";
+           std::string(unit ? unit->unit : "") + "</td></tr>\n";
   }
   return out + "</tbody></table>\n";
 }
@@ -126,8 +132,8 @@ std::string render_report(const JobRecord& job, const Trace& trace,
     out += "<p class=\"verdict\">" + xml_escape(line) + "</p>\n";
   }
 
-  out += "<div class=\"tables\">\n<section>\n<h2>Metrics</h2>\n" + table(metrics, kMetrics) +
-         "</section>\n<section>\n<h2>Bounds</h2>\n" + table(bounds, kBounds) +
+  out += "<div class=\"tables\">\n<section>\n<h2>Metrics</h2>\n" + table(metrics, kMetrics, units::kMetrics) +
+         "</section>\n<section>\n<h2>Bounds</h2>\n" + table(bounds, kBounds, units::kBounds) +
          "</section>\n</div>\n";
 
   out += "<h2>Plots</h2>\n";

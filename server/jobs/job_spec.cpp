@@ -443,6 +443,8 @@ json to_json(const smcsim::Metrics& m) {
           {"max_ee_error", m.max_ee_error},
           {"final_ee_error", m.final_ee_error},
           {"reaching_time", m.reaching_time ? json(*m.reaching_time) : json(nullptr)},
+          {"first_reach_time", m.first_reach_time ? json(*m.first_reach_time) : json(nullptr)},
+          {"on_manifold_fraction", m.on_manifold_fraction},
           {"max_abs_tau", m.max_abs_tau},
           {"control_energy", m.control_energy},
           {"torque_variation", m.torque_variation},

@@ -172,7 +172,7 @@ Chart sliding_chart(const Trace& tr, const PlotContext& ctx, double width, bool 
   c.series.push_back(timeline(tr, norm2(tr, C::kS1, C::kS2), width, "||s||", kPalette[6]));
   c.ref_lines.push_back({ctx.reach_threshold, "reach threshold"});
   if (ctx.reaching_time) {
-    c.ref_lines.push_back({*ctx.reaching_time, "reached", true});
+    c.ref_lines.push_back({*ctx.reaching_time, "reaching time", true});
   }
   return c;
 }

@@ -25,7 +25,7 @@ struct PlotContext {
   std::optional<std::array<double, 2>> torque_ref;  ///< ±tau0 per joint or the torque limit
   std::string torque_ref_name = "tau0";             ///< reference lines are labelled ±name
   double reach_threshold = 0.1;                     ///< rad/s
-  std::optional<double> reaching_time;              ///< s
+  std::optional<double> reaching_time;  ///< s, the metric: within the threshold from then on
   double chattering_cutoff = 10.0;                  ///< Hz, marked on the spectrum
   std::optional<double> chattering_frequency;       ///< Hz, the metric, marked on the spectrum
   std::vector<std::string> key_metrics;             ///< "rms_ee_error = 1.19 mm", for the dashboard

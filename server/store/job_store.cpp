@@ -123,6 +123,22 @@ CREATE TABLE trace_blocks (
 );
 ALTER TABLE jobs ADD COLUMN software TEXT;
 )sql",
+    // Version 5: reaching_time is the time from which ||s|| stays within the threshold (it was
+    // the first time it got there). What older releases stored under that name is kept as
+    // first_reach_time, and reaching_time is dropped: the metrics cannot say when a run settled.
+    // A study point's per-sample metrics (`samples`) keep the old key.
+    R"sql(
+UPDATE jobs SET metrics = json_remove(json_set(metrics, '$.first_reach_time',
+                                               json_extract(metrics, '$.reaching_time')),
+                                      '$.reaching_time')
+  WHERE json_valid(metrics) AND json_type(metrics, '$.reaching_time') IS NOT NULL
+    AND json_type(metrics, '$.first_reach_time') IS NULL;
+UPDATE sweep_points SET metrics = json_remove(json_set(metrics, '$.first_reach_time',
+                                                       json_extract(metrics, '$.reaching_time')),
+                                              '$.reaching_time')
+  WHERE json_valid(metrics) AND json_type(metrics, '$.reaching_time') IS NOT NULL
+    AND json_type(metrics, '$.first_reach_time') IS NULL;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 // Traces evicted in one transaction at most: a large eviction (a retention lowered on a big

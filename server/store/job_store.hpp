@@ -102,7 +102,7 @@ class JobStore {
                     std::optional<std::int64_t> trace_retention_bytes = std::nullopt);
 
   /// Current PRAGMA user_version of the schema.
-  static constexpr int kSchemaVersion = 4;
+  static constexpr int kSchemaVersion = 5;
 
   /// Inserts a queued job. When `idempotency_key` is taken, inserts nothing and returns the
   /// job that holds it.

@@ -2,6 +2,7 @@
 // traces, every sweep plot kind, fairness with single jobs, cancellation, restart, auth.
 #include <gtest/gtest.h>
 
+#include <charconv>
 #include <csignal>
 #include <cstdlib>
 #include <fstream>
@@ -53,15 +54,32 @@ TEST_F(SweepsApi, SearchFindsTheSmallestTau0ThatTracksAndItIsBelowTheBound) {
   expect_valid_svg(plot.body, "search");
 }
 
-TEST_F(SweepsApi, SearchWithABadRangeFailsSayingWhichEnd) {
+// A number as the server's messages print it (smcsim::format_number: six significant digits).
+std::string six_digits(double v) {
+  char buffer[32];
+  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, 6);
+  return std::string(buffer, end);
+}
+
+TEST_F(SweepsApi, SearchWithABadRangeFailsSayingWhatBothEndsGave) {
   const std::string id = submit_sweep(port(), R"({"mode": "search", "base": )" + kQuickBase +
                                                   R"(, "param": "/controller/tau0",
       "range": [1, 2], "metric": "rms_ee_error", "target": 0.001})");
   const json sweep = wait_for_sweep(port(), id);
   ASSERT_EQ(sweep["status"], "failed");
-  EXPECT_NE(sweep["error"]["detail"].get<std::string>().find("upper end"), std::string::npos)
+  const std::string detail = sweep["error"]["detail"].get<std::string>();
+  EXPECT_NE(detail.find("neither end of the range meets the target"), std::string::npos)
       << sweep.dump();
-  EXPECT_NE(sweep["error"]["detail"].get<std::string>().find("grid"), std::string::npos);
+  // Both ends were evaluated (hi, then lo) and the middle, and the message gives each value.
+  const json points = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"))["points"];
+  ASSERT_EQ(points.size(), 3u);
+  for (const json& p : points) {
+    const std::string end = "/controller/tau0 = " + six_digits(p["values"]["/controller/tau0"].get<double>()) +
+                            " gives rms_ee_error = " + six_digits(p["metrics"]["rms_ee_error"].get<double>()) +
+                            " (does not meet it)";
+    EXPECT_NE(detail.find(end), std::string::npos) << end << "\n" << detail;
+  }
+  EXPECT_NE(detail.find("grid"), std::string::npos);
 }
 
 TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
@@ -81,8 +99,9 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   const std::string header = csv.body.substr(0, csv.body.find('\n'));
   EXPECT_EQ(header,
             "n,/controller/tau0,/controller/c/0,/controller/c/1,status,chattering_frequency,"
-            "chattering_power,control_energy,final_ee_error,max_abs_tau,max_ee_error,"
-            "max_joint_error,reaching_time,rms_ee_error,rms_joint_error,rms_torque_rate,"
+            "chattering_power,control_energy,final_ee_error,first_reach_time,max_abs_tau,"
+            "max_ee_error,max_joint_error,on_manifold_fraction,reaching_time,rms_ee_error,"
+            "rms_joint_error,rms_torque_rate,"
             "switching_rate,torque_variation,error");
   EXPECT_EQ(std::count(csv.body.begin(), csv.body.end(), '\n'), 9);  // header + 8 rows
   EXPECT_NE(csv.body.find("\n1,10,10,10,succeeded,"), std::string::npos) << csv.body;

@@ -45,7 +45,10 @@ TEST(Metrics, HandComputedValues) {
   EXPECT_NEAR(m.max_ee_error, 0.4, 1e-12);
   EXPECT_NEAR(m.final_ee_error, 0.4, 1e-12);
   ASSERT_TRUE(m.reaching_time.has_value());
-  EXPECT_EQ(*m.reaching_time, 0.5);  // ||s|| = 0.1 <= 0.1 first at t = 0.5
+  EXPECT_EQ(*m.reaching_time, 0.5);  // ||s|| = 0.1 <= 0.1 from t = 0.5 to the end
+  ASSERT_TRUE(m.first_reach_time.has_value());
+  EXPECT_EQ(*m.first_reach_time, 0.5);
+  EXPECT_DOUBLE_EQ(m.on_manifold_fraction, 2.0 / 3.0);  // two of the three samples
   EXPECT_EQ(m.max_abs_tau, 10.0);
   // Held torques over [0, 0.5) and [0.5, 1): (100 + 0) 0.5 + (100 + 25) 0.5.
   EXPECT_NEAR(m.control_energy, 112.5, 1e-12);
@@ -59,12 +62,60 @@ TEST(Metrics, HandComputedValues) {
 TEST(Metrics, NoReachingTimeWhenTheThresholdIsNeverMet) {
   const Metrics m = compute_metrics(three_samples(), {.reach_threshold = -1.0});
   EXPECT_FALSE(m.reaching_time.has_value());
+  EXPECT_FALSE(m.first_reach_time.has_value());
+  EXPECT_EQ(m.on_manifold_fraction, 0.0);
+}
+
+// Samples 0.5 s apart with s = (norms[k], 0): ||s|| is norms[k].
+Trace sliding_norms(const std::vector<double>& norms) {
+  std::array<std::vector<double>, kChannelCount> columns;
+  for (auto& c : columns) c.assign(norms.size(), 0.0);
+  for (std::size_t k = 0; k < norms.size(); ++k) {
+    columns[static_cast<std::size_t>(Channel::kT)][k] = 0.5 * static_cast<double>(k);
+    columns[static_cast<std::size_t>(Channel::kS1)][k] = norms[k];
+  }
+  return Trace::from_columns(columns);
+}
+
+TEST(Metrics, ReachingTimeIsWhenSStaysWithinTheThresholdToTheEnd) {
+  // In at t = 0.5, out at t = 1 and 1.5, in again from t = 2 on: reached for good at t = 2.
+  const Metrics m =
+      compute_metrics(sliding_norms({5.0, 0.05, 0.3, 0.2, 0.1, 0.0, 0.09}), {.reach_threshold = 0.1});
+  ASSERT_TRUE(m.reaching_time.has_value());
+  EXPECT_EQ(*m.reaching_time, 2.0);
+  ASSERT_TRUE(m.first_reach_time.has_value());
+  EXPECT_EQ(*m.first_reach_time, 0.5);
+  EXPECT_DOUBLE_EQ(m.on_manifold_fraction, 4.0 / 7.0);
+}
+
+TEST(Metrics, ARunThatStartsOnTheManifoldAndLeavesItHasNoReachingTime) {
+  // On the manifold at t = 0 (s = 0, the default start), lost after: first reached at 0, never
+  // settled (the paper's tau0 = 20 behaves so, Simulator.PaperScenarioFailsToTrackWithTau0Of20).
+  const Metrics m = compute_metrics(sliding_norms({0.0, 0.02, 0.5, 3.0, 8.0}), {});
+  EXPECT_FALSE(m.reaching_time.has_value());
+  ASSERT_TRUE(m.first_reach_time.has_value());
+  EXPECT_EQ(*m.first_reach_time, 0.0);
+  EXPECT_DOUBLE_EQ(m.on_manifold_fraction, 2.0 / 5.0);
+}
+
+TEST(Metrics, ARunOnTheManifoldThroughoutReachesItAtTheStart) {
+  const Metrics m = compute_metrics(sliding_norms({0.0, 0.1, 0.0}), {.reach_threshold = 0.1});
+  ASSERT_TRUE(m.reaching_time.has_value());
+  EXPECT_EQ(*m.reaching_time, 0.0);
+  EXPECT_EQ(m.on_manifold_fraction, 1.0);
+  // One sample: reached at its time when within the threshold, else not at all.
+  const Metrics one = compute_metrics(sliding_norms({0.2}), {.reach_threshold = 0.1});
+  EXPECT_FALSE(one.reaching_time.has_value());
+  EXPECT_FALSE(one.first_reach_time.has_value());
+  EXPECT_EQ(one.on_manifold_fraction, 0.0);
 }
 
 TEST(Metrics, EmptyTraceGivesZeros) {
   const Metrics m = compute_metrics(Trace{}, {});
   EXPECT_EQ(m.rms_ee_error, 0.0);
   EXPECT_FALSE(m.reaching_time.has_value());
+  EXPECT_FALSE(m.first_reach_time.has_value());
+  EXPECT_EQ(m.on_manifold_fraction, 0.0);
   EXPECT_EQ(m.chattering_power, 0.0);
   EXPECT_FALSE(m.chattering_frequency.has_value());
 }

@@ -41,12 +41,82 @@ TEST(Simulator, PaperScenarioTracksWithTau0Of50) {
   const Result r = simulate(paper(50.0));
   EXPECT_LT(r.metrics.rms_ee_error, 5e-3);
   EXPECT_LT(r.metrics.max_ee_error, 1e-2);
+  // On the manifold from the start and kept there: reached at t = 0, all the run on it
+  // (||s|| peaks at a few 0.01 rad/s, measured).
+  ASSERT_TRUE(r.metrics.reaching_time.has_value());
+  EXPECT_EQ(*r.metrics.reaching_time, 0.0);
+  EXPECT_EQ(r.metrics.on_manifold_fraction, 1.0);
+}
+
+double sliding_norm(const Result& r, std::size_t k) {
+  return std::hypot(r.trace[Channel::kS1][k], r.trace[Channel::kS2][k]);
+}
+
+// The reaching metrics against their definitions over the recorded ||s_k||: every sample from
+// reaching_time on is within the threshold and the one before it is not; no sample before
+// first_reach_time is within it; on_manifold_fraction counts at least the samples from
+// reaching_time on and at most those from first_reach_time on.
+void expect_reaching_metrics_as_defined(const Result& r, double threshold) {
+  const Metrics& m = r.metrics;
+  const auto t = r.trace[Channel::kT];
+  const std::size_t n = r.trace.size();
+  std::size_t settled = n;  // first index of the final run within the threshold
+  if (m.reaching_time) {
+    settled = static_cast<std::size_t>(std::find(t.begin(), t.end(), *m.reaching_time) - t.begin());
+    ASSERT_LT(settled, n) << "reaching_time " << *m.reaching_time << " is no sample time";
+    for (std::size_t k = settled; k < n; ++k) ASSERT_LE(sliding_norm(r, k), threshold) << k;
+    if (settled > 0) {
+      EXPECT_GT(sliding_norm(r, settled - 1), threshold);
+    }
+  } else {
+    EXPECT_GT(sliding_norm(r, n - 1), threshold);
+  }
+  std::size_t first = n;
+  if (m.first_reach_time) {
+    if (m.reaching_time) {
+      ASSERT_LE(*m.first_reach_time, *m.reaching_time);
+    }
+    first = static_cast<std::size_t>(std::find(t.begin(), t.end(), *m.first_reach_time) - t.begin());
+    ASSERT_LT(first, n);
+    EXPECT_LE(sliding_norm(r, first), threshold);
+  } else {
+    EXPECT_FALSE(m.reaching_time.has_value());
+  }
+  for (std::size_t k = 0; k < first; ++k) ASSERT_GT(sliding_norm(r, k), threshold) << k;
+  const double count = static_cast<double>(n);
+  EXPECT_GE(m.on_manifold_fraction, static_cast<double>(n - settled) / count);
+  EXPECT_LE(m.on_manifold_fraction, static_cast<double>(n - first) / count);
 }
 
 TEST(Simulator, PaperScenarioFailsToTrackWithTau0Of20) {
   // Measured about 0.65 m: the torque cannot follow the desired acceleration.
   const Result r = simulate(paper(20.0));
   EXPECT_GT(r.metrics.rms_ee_error, 0.1);
+  // It starts on the manifold (s = 0 at the desired state) and loses it: ||s|| grows to about
+  // 8 rad/s (measured). Reached at t = 0, it never settles: no reaching time.
+  ASSERT_TRUE(r.metrics.first_reach_time.has_value());
+  EXPECT_EQ(*r.metrics.first_reach_time, 0.0);
+  EXPECT_FALSE(r.metrics.reaching_time.has_value());
+  double peak = 0.0;
+  for (std::size_t k = 0; k < r.trace.size(); ++k) peak = std::max(peak, sliding_norm(r, k));
+  EXPECT_GT(peak, 1.0);
+  EXPECT_LT(r.metrics.on_manifold_fraction, 0.5);  // 0.37 measured
+  expect_reaching_metrics_as_defined(r, 0.1);
+}
+
+TEST(Simulator, ARunThatNeverReachesTheManifoldHasNoReachingTimes) {
+  // From q = (0, 1) rad at rest, against q_d(0) = (0.140, 0.896) rad: ||s(0)|| = ||C q_e(0)||
+  // = 1.75 rad/s, more than tau0 = 50 can bring under 0.1 within 0.1 s (the same start
+  // reaches it later in the 5 s run of StartsOnTheDesiredStateByDefault...).
+  Scenario s = paper(50.0);
+  s.simulation.duration = 0.1;
+  s.simulation.q0 = Eigen::Vector2d(0.0, 1.0);
+  const Result r = simulate(s);
+  ASSERT_EQ(r.outcome, Outcome::kSucceeded);
+  EXPECT_FALSE(r.metrics.reaching_time.has_value());
+  EXPECT_FALSE(r.metrics.first_reach_time.has_value());
+  EXPECT_EQ(r.metrics.on_manifold_fraction, 0.0);
+  expect_reaching_metrics_as_defined(r, 0.1);
 }
 
 TEST(Simulator, IdealUnitLawAppliesExactlyTau0WhereverSIsNonZero) {
@@ -113,9 +183,13 @@ TEST(Simulator, StartsOnTheDesiredStateByDefaultAndFromTheGivenOneOtherwise) {
   const Result offset = simulate(s);
   EXPECT_EQ(offset.trace[Channel::kQ1][0], 0.0);
   EXPECT_EQ(offset.trace[Channel::kDq1][0], 0.5);
-  // Off the manifold at t = 0, it reaches ||s|| <= 0.1 later in the run.
+  // Off the manifold at t = 0, it reaches ||s|| <= 0.1 later in the run and stays there.
   ASSERT_TRUE(offset.metrics.reaching_time.has_value());
   EXPECT_GT(*offset.metrics.reaching_time, 0.0);
+  EXPECT_GT(*offset.metrics.first_reach_time, 0.0);
+  EXPECT_GT(offset.metrics.on_manifold_fraction, 0.0);
+  EXPECT_LT(offset.metrics.on_manifold_fraction, 1.0);
+  expect_reaching_metrics_as_defined(offset, 0.1);
 }
 
 TEST(Simulator, IsDeterministic) {

@@ -34,6 +34,33 @@ TEST_F(JobStoreTest, MigratesToTheCurrentSchemaVersionOnce) {
   EXPECT_EQ(v.column_int(0), JobStore::kSchemaVersion);
 }
 
+TEST_F(JobStoreTest, MetricsOfSchema4KeepTheirFirstEntryTimeAsFirstReachTime) {
+  // Until schema 4, reaching_time was the first time ||s|| got within the threshold: kept
+  // under its new name, and no reaching_time (when the run settled is not in the metrics).
+  {
+    JobStore store(db());
+    add(store, "old");
+    add(store, "never");
+    add(store, "new");
+  }
+  {
+    Database raw(db());
+    raw.exec(R"sql(UPDATE jobs SET metrics = '{"rms_ee_error":1,"reaching_time":0.25}' WHERE id = 'old';
+UPDATE jobs SET metrics = '{"rms_ee_error":2,"reaching_time":null}' WHERE id = 'never';
+UPDATE jobs SET metrics = '{"first_reach_time":0,"reaching_time":null}' WHERE id = 'new';
+INSERT INTO sweeps (id, mode, status, spec, total, created_at)
+  VALUES ('sw', 'grid', 'succeeded', '{}', 1, 'c');
+INSERT INTO sweep_points (sweep_seq, n, vals, status, metrics)
+  VALUES ((SELECT seq FROM sweeps WHERE id = 'sw'), 0, '[1]', 'succeeded', '{"reaching_time":0.5}');
+PRAGMA user_version = 4;)sql");
+  }
+  JobStore store(db());
+  EXPECT_EQ(store.find("old")->metrics, R"({"rms_ee_error":1,"first_reach_time":0.25})");
+  EXPECT_EQ(store.find("never")->metrics, R"({"rms_ee_error":2,"first_reach_time":null})");
+  EXPECT_EQ(store.find("new")->metrics, R"({"first_reach_time":0,"reaching_time":null})");
+  EXPECT_EQ(store.points("sw").at(0).metrics, R"({"first_reach_time":0.5})");
+}
+
 TEST_F(JobStoreTest, RefusesADatabaseFromANewerVersion) {
   { JobStore store(db()); }
   {

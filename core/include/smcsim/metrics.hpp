@@ -19,7 +19,17 @@ struct Metrics {
   double rms_ee_error = 0.0;            ///< m, sqrt(mean_k ||x_d - x||²), tip distance
   double max_ee_error = 0.0;            ///< m, max_k ||x_d - x||
   double final_ee_error = 0.0;          ///< m, ||x_d - x|| at the last sample
-  std::optional<double> reaching_time;  ///< s, first t_k with ||s|| <= threshold; none if never
+  /// s, the time from which the run stays on the manifold: the first t_k such that
+  /// ||s_j|| <= threshold for every j >= k, up to the last sample. None when the last sample
+  /// is above the threshold (the run never settles, or leaves the manifold and does not come
+  /// back). 0 for a run on the manifold throughout.
+  std::optional<double> reaching_time;
+  /// s, the first t_k with ||s_k|| <= threshold, whether or not the run stays there; none if
+  /// never. At most reaching_time.
+  std::optional<double> first_reach_time;
+  /// 1, in [0, 1]: the fraction of the samples with ||s_k|| <= threshold, the fraction of the
+  /// run spent on the manifold (to 1 / n with the uniform spacing of the record). 0 when empty.
+  double on_manifold_fraction = 0.0;
   double max_abs_tau = 0.0;             ///< N·m, max over k and i of |tau_i|
   double control_energy = 0.0;          ///< N²·m²·s, Σ_{k<n-1} ||tau_k||² (t_{k+1} - t_k)
   double torque_variation = 0.0;  ///< N·m/s, Σ_k Σ_i |tau_{k+1,i} - tau_{k,i}| / (t_last - t_0)
@@ -48,7 +58,8 @@ struct Metrics {
 
 /// What compute_metrics needs besides the trace (SimulationOptions holds both for a job).
 struct MetricOptions {
-  double reach_threshold = 0.1;     ///< rad/s, ||s|| at which reaching_time is taken
+  /// rad/s, ||s|| at or below which the run counts as on the manifold (the reaching metrics)
+  double reach_threshold = 0.1;
   double chattering_cutoff = 10.0;  ///< Hz, fc of chattering_power and chattering_frequency
 };
 
@@ -84,7 +95,7 @@ TorqueSpectrum torque_spectrum(const Trace& trace);
 /// transform 1.7 times as long).
 std::size_t spectrum_length(std::size_t n);
 
-/// Metrics of a trace. An empty trace gives all zeros and no reaching time or chattering
+/// Metrics of a trace. An empty trace gives all zeros and no reaching times or chattering
 /// frequency. With one sample per control period (record_every = 1) control_energy is exact
 /// for the held torque. Allocates the spectrum's buffers (O(n), after the simulation's step
 /// loop).

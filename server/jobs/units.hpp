@@ -1,0 +1,105 @@
+#pragma once
+// The units of every number the API answers with, in one place: the job JSON's `units`
+// object, the trace's CSV header (`t_s,q1_rad,...`) and JSON `units`, and plot labels.
+// SI throughout (model notes); "1" is a dimensionless ratio.
+
+#include <algorithm>
+#include <array>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include "smcsim/trace.hpp"
+
+namespace smcsim::server::units {
+
+/// A named quantity and its unit: `unit` as printed for people (UTF-8, "N·m"), `ascii` as the
+/// suffix of a CSV column ("N_m": letters, digits and '_' only).
+struct Unit {
+  std::string_view name;
+  std::string_view unit;
+  std::string_view ascii;
+};
+
+/// Trace channels, in Channel order (the names of kChannelNames).
+inline constexpr std::array<Unit, kChannelCount> kChannels = {{
+    {"t", "s", "s"},
+    {"q1", "rad", "rad"},
+    {"q2", "rad", "rad"},
+    {"dq1", "rad/s", "rad_per_s"},
+    {"dq2", "rad/s", "rad_per_s"},
+    {"qd1", "rad", "rad"},
+    {"qd2", "rad", "rad"},
+    {"dqd1", "rad/s", "rad_per_s"},
+    {"dqd2", "rad/s", "rad_per_s"},
+    {"s1", "rad/s", "rad_per_s"},
+    {"s2", "rad/s", "rad_per_s"},
+    {"tau1", "N·m", "N_m"},
+    {"tau2", "N·m", "N_m"},
+    {"x", "m", "m"},
+    {"y", "m", "m"},
+    {"xd", "m", "m"},
+    {"yd", "m", "m"},
+}};
+
+static_assert(
+    [] {
+      for (std::size_t c = 0; c < kChannelCount; ++c) {
+        if (kChannels[c].name != kChannelNames[c]) return false;
+      }
+      return true;
+    }(),
+    "units::kChannels follows kChannelNames");
+
+/// The keys of a job's `metrics` (smcsim::Metrics as jobs/job_spec.hpp's to_json writes it).
+inline constexpr std::array<Unit, 15> kMetrics = {{
+    {"rms_joint_error", "rad", "rad"},
+    {"max_joint_error", "rad", "rad"},
+    {"rms_ee_error", "m", "m"},
+    {"max_ee_error", "m", "m"},
+    {"final_ee_error", "m", "m"},
+    {"reaching_time", "s", "s"},
+    {"first_reach_time", "s", "s"},
+    {"on_manifold_fraction", "1", "1"},
+    {"max_abs_tau", "N·m", "N_m"},
+    {"control_energy", "N²·m²·s", "N2_m2_s"},
+    {"torque_variation", "N·m/s", "N_m_per_s"},
+    {"rms_torque_rate", "N·m/s", "N_m_per_s"},
+    {"chattering_power", "1", "1"},
+    {"chattering_frequency", "Hz", "Hz"},
+    {"switching_rate", "1/s", "per_s"},
+}};
+
+/// The keys of a job's `bounds` (smcsim::Bounds).
+inline constexpr std::array<Unit, 7> kBounds = {{
+    {"m_plus", "kg·m²", "kg_m2"},
+    {"m_minus", "kg·m²", "kg_m2"},
+    {"n_plus", "N·m", "N_m"},
+    {"a_plus", "rad/s²", "rad_per_s2"},
+    {"v_plus", "rad/s", "rad_per_s"},
+    {"xi", "N·m", "N_m"},
+    {"tau0_min", "N·m", "N_m"},
+}};
+
+/// The entry of `table` named `name`, if any.
+constexpr std::optional<Unit> find(std::span<const Unit> table, std::string_view name) {
+  const auto it =
+      std::find_if(table.begin(), table.end(), [name](const Unit& u) { return u.name == name; });
+  if (it == table.end()) return std::nullopt;
+  return *it;
+}
+
+/// The unit of a metric ("m" for rms_ee_error), or none for a name that is not a metric.
+constexpr std::optional<std::string_view> metric_unit(std::string_view metric) {
+  const std::optional<Unit> u = find(kMetrics, metric);
+  if (!u) return std::nullopt;
+  return u->unit;
+}
+
+/// The CSV column of trace channel `c` (index into kChannelNames): name and unit, "q1_rad".
+inline std::string csv_column(std::size_t c) {
+  return std::string(kChannels.at(c).name) + "_" + std::string(kChannels.at(c).ascii);
+}
+
+}  // namespace smcsim::server::units
