@@ -35,6 +35,20 @@ double progress_of(const JobRecord& r, const JobRunner& runner) {
   return 0.0;
 }
 
+// Where the job's results are: every plot kind and the report beside the trace. They answer
+// once the job has finished with samples (409 before).
+json links_json(const std::string& self) {
+  json plots = json::object();
+  for (const std::string_view kind : plots::kPlotKinds) {
+    plots[std::string(kind)] = self + "/plots/" + std::string(kind) + ".svg";
+  }
+  return {{"self", self},
+          {"trace", self + "/trace"},
+          {"trace_csv", self + "/trace?format=csv"},
+          {"plots", std::move(plots)},
+          {"report", self + "/report"}};
+}
+
 json job_json(const JobRecord& r, const JobRunner& runner) {
   const std::string self = "/v1/jobs/" + r.id;
   return {
@@ -49,9 +63,9 @@ json job_json(const JobRecord& r, const JobRunner& runner) {
       {"samples", r.samples},
       {"metrics", optional_json(r.metrics)},
       {"bounds", optional_json(r.bounds)},
+      {"units", units_json()},
       {"error", optional_json(r.error)},
-      {"links",
-       {{"self", self}, {"trace", self + "/trace"}, {"trace_csv", self + "/trace?format=csv"}}}};
+      {"links", links_json(self)}};
 }
 
 bool finished(const JobRecord& r) {

@@ -8,6 +8,7 @@
 #include "api/api_common.hpp"
 #include "api/problem.hpp"
 #include "api/trace_source.hpp"
+#include "jobs/units.hpp"
 
 namespace smcsim::server {
 namespace {
@@ -97,10 +98,12 @@ class Selection {
   std::int64_t in_window_ = 0;
 };
 
+// Each column named with its unit, "t_s,q1_rad,tau1_N_m" (jobs/units.hpp): a CSV has no other
+// place to say it.
 std::string csv_header(const TraceQuery& q) {
   std::string out;
   for (std::size_t i = 0; i < q.channels.size(); ++i) {
-    out += (i ? "," : "") + std::string(kChannelNames[q.channels[i]]);
+    out += (i ? "," : "") + units::csv_column(q.channels[i]);
   }
   return out + "\n";
 }
@@ -113,9 +116,14 @@ void csv_row(std::string& out, const TraceQuery& q, const Sample& s) {
   out += '\n';
 }
 
-std::string json_prefix(const std::string& id, bool complete) {
-  return "{\"job\":\"" + id + "\",\"complete\":" + (complete ? "true" : "false") +
-         ",\"channels\":{";
+std::string json_prefix(const std::string& id, bool complete, const TraceQuery& q) {
+  std::string out = "{\"job\":\"" + id + "\",\"complete\":" + (complete ? "true" : "false") +
+                    ",\"units\":{";
+  for (std::size_t i = 0; i < q.channels.size(); ++i) {
+    const units::Unit& u = units::kChannels[q.channels[i]];
+    out += (i ? ",\"" : "\"") + std::string(u.name) + "\":\"" + std::string(u.unit) + "\"";
+  }
+  return out + "},\"channels\":{";
 }
 
 // The whole body at once, from one pass over the source.
@@ -138,7 +146,7 @@ std::string whole_body(SampleSource& source, const TraceQuery& q, const std::str
     }
   }
   if (format == "csv") return csv;
-  std::string out = json_prefix(id, source.complete());
+  std::string out = json_prefix(id, source.complete(), q);
   out.reserve(kept * q.channels.size() * 20 + 256);
   for (std::size_t i = 0; i < q.channels.size(); ++i) {
     out += (i ? ",\"" : "\"") + std::string(kChannelNames[q.channels[i]]) + "\":[";
@@ -166,7 +174,7 @@ class StreamedBody {
       if (format_ == "csv") {
         out += csv_header(q_);
       } else if (channel_ == 0) {
-        out += json_prefix(id_, source_->complete());
+        out += json_prefix(id_, source_->complete(), q_);
         out += "\"" + std::string(kChannelNames[q_.channels[0]]) + "\":[";
       } else {
         out += ",\"" + std::string(kChannelNames[q_.channels[channel_]]) + "\":[";

@@ -3,10 +3,12 @@
 #include <cmath>
 #include <initializer_list>
 #include <limits>
+#include <span>
 #include <string_view>
 #include <vector>
 
 #include "api/problem.hpp"
+#include "jobs/units.hpp"
 #include "smcsim/errors.hpp"
 
 namespace smcsim::server {
@@ -453,6 +455,18 @@ json to_json(const smcsim::Metrics& m) {
           {"chattering_frequency",
            m.chattering_frequency ? json(*m.chattering_frequency) : json(nullptr)},
           {"switching_rate", m.switching_rate}};
+}
+
+const json& units_json() {
+  static const json all = [] {
+    json out = json::object();
+    for (const auto& table : {std::span<const units::Unit>(units::kMetrics),
+                              std::span<const units::Unit>(units::kBounds)}) {
+      for (const units::Unit& u : table) out[std::string(u.name)] = std::string(u.unit);
+    }
+    return out;
+  }();
+  return all;
 }
 
 }  // namespace smcsim::server

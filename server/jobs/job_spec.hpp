@@ -58,5 +58,8 @@ BoundsRequest parse_bounds_request(const nlohmann::json& body);
 
 nlohmann::json to_json(const Bounds& bounds);
 nlohmann::json to_json(const smcsim::Metrics& metrics);
+/// The unit of every key of to_json(Metrics) and to_json(Bounds) (jobs/units.hpp), "1" for a
+/// ratio: a job's `units`.
+const nlohmann::json& units_json();
 
 }  // namespace smcsim::server

@@ -43,6 +43,21 @@ TEST_F(JobsApi, PaperJobIsAcceptedRunsAndReportsMetricsAndBounds) {
   EXPECT_EQ(done["samples"], 5001);
   EXPECT_LT(done["metrics"]["rms_ee_error"].get<double>(), 5e-3);  // measured 1.2 mm
   EXPECT_NEAR(done["bounds"]["tau0_min"].get<double>(), 137.5, 0.1);
+  // Every number of metrics and bounds has its unit in `units`, and nothing else is there.
+  std::set<std::string> keys;
+  for (const char* part : {"metrics", "bounds"}) {
+    for (const auto& [key, value] : done[part].items()) {
+      keys.insert(key);
+      EXPECT_TRUE(done["units"].contains(key)) << key;
+    }
+  }
+  EXPECT_EQ(done["units"].size(), keys.size());
+  EXPECT_EQ(done["units"]["rms_ee_error"], "m");
+  EXPECT_EQ(done["units"]["reaching_time"], "s");
+  EXPECT_EQ(done["units"]["on_manifold_fraction"], "1");
+  EXPECT_EQ(done["units"]["tau0_min"], "N·m");
+  EXPECT_EQ(done["units"]["m_plus"], "kg·m²");
+  EXPECT_EQ(job["units"], done["units"]);  // the same while queued
   EXPECT_TRUE(done["started_at"].is_string());
   EXPECT_TRUE(done["finished_at"].get<std::string>().ends_with("Z"));
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id).header("retry-after"), "");
@@ -59,6 +74,13 @@ TEST_F(JobsApi, TraceAsJsonAndCsvAgreeAndChannelsSelect) {
   ASSERT_EQ(trace["channels"].size(), 17u);
   EXPECT_EQ(trace["channels"]["t"].size(), 501u);
   EXPECT_EQ(trace["channels"]["t"].back(), 0.5);
+  // Every channel's unit beside it.
+  ASSERT_EQ(trace["units"].size(), 17u);
+  EXPECT_EQ(trace["units"]["t"], "s");
+  EXPECT_EQ(trace["units"]["q1"], "rad");
+  EXPECT_EQ(trace["units"]["dq2"], "rad/s");
+  EXPECT_EQ(trace["units"]["tau1"], "N·m");
+  EXPECT_EQ(trace["units"]["xd"], "m");
 
   const HttpResponse csv =
       http(port(), "GET", "/v1/jobs/" + id + "/trace?format=csv&channels=t,tau1");
@@ -67,7 +89,7 @@ TEST_F(JobsApi, TraceAsJsonAndCsvAgreeAndChannelsSelect) {
   std::istringstream lines(csv.body);
   std::string line;
   std::getline(lines, line);
-  EXPECT_EQ(line, "t,tau1");
+  EXPECT_EQ(line, "t_s,tau1_N_m");  // each column's unit after its name
   std::size_t rows = 0;
   while (std::getline(lines, line)) {
     const auto comma = line.find(',');
@@ -78,12 +100,45 @@ TEST_F(JobsApi, TraceAsJsonAndCsvAgreeAndChannelsSelect) {
   EXPECT_EQ(rows, 501u);
   const HttpResponse accept =
       http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=q1", "", {{"Accept", "text/csv"}});
-  EXPECT_TRUE(accept.body.starts_with("q1\n")) << accept.body.substr(0, 50);
+  EXPECT_TRUE(accept.body.starts_with("q1_rad\n")) << accept.body.substr(0, 50);
+  const HttpResponse all = http(port(), "GET", "/v1/jobs/" + id + "/trace?format=csv");
+  EXPECT_TRUE(all.body.starts_with("t_s,q1_rad,q2_rad,dq1_rad_per_s,dq2_rad_per_s,qd1_rad,qd2_rad,"
+                                   "dqd1_rad_per_s,dqd2_rad_per_s,s1_rad_per_s,s2_rad_per_s,"
+                                   "tau1_N_m,tau2_N_m,x_m,y_m,xd_m,yd_m\n"))
+      << all.body.substr(0, 200);
 
   const HttpResponse bad = http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=t,bogus");
   EXPECT_EQ(bad.status, 400);
   EXPECT_NE(bad.body.find("bogus"), std::string::npos);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/trace?format=xml").status, 400);
+}
+
+TEST_F(JobsApi, LinksNameTheTraceEveryPlotAndTheReportAndEachAnswers) {
+  const std::string id = submit(port(), kQuickJob);
+  const json job = wait_for(port(), id);
+  ASSERT_EQ(job["status"], "succeeded");
+  const std::string self = "/v1/jobs/" + id;
+  const json& links = job["links"];
+  EXPECT_EQ(links["self"], self);
+  EXPECT_EQ(links["report"], self + "/report");
+  // Every plot kind there is: the ones a 404 for an unknown kind lists.
+  const std::string unknown = body_json(http(port(), "GET", self + "/plots/nope.svg"))["detail"];
+  std::size_t kinds = 0;
+  for (const auto& [kind, href] : links["plots"].items()) {
+    EXPECT_EQ(href, self + "/plots/" + kind + ".svg");
+    EXPECT_NE(unknown.find(kind), std::string::npos) << kind << " is not a plot: " << unknown;
+    ++kinds;
+  }
+  EXPECT_EQ(kinds, static_cast<std::size_t>(std::count(unknown.begin(), unknown.end(), ',') + 1))
+      << unknown;
+  for (const char* name : {"self", "trace", "trace_csv", "report"}) {
+    EXPECT_EQ(http(port(), "GET", links[name].get<std::string>()).status, 200) << name;
+  }
+  for (const auto& [kind, href] : links["plots"].items()) {
+    const HttpResponse plot = http(port(), "GET", href.get<std::string>());
+    EXPECT_EQ(plot.status, 200) << kind;
+    EXPECT_EQ(plot.header("content-type"), "image/svg+xml") << kind;
+  }
 }
 
 TEST_F(JobsApi, ShapeErrorsAre400ListingEveryField) {

@@ -50,7 +50,7 @@ TEST(Readme, WalkthroughRuns) {
   std::ifstream csv(dir.path() + "/trace.csv");
   std::string header;
   std::getline(csv, header);
-  EXPECT_EQ(header, "t,q1,q2,tau1,tau2");
+  EXPECT_EQ(header, "t_s,q1_rad,q2_rad,tau1_N_m,tau2_N_m");
   int rows = 0;
   for (std::string line; std::getline(csv, line);) ++rows;
   EXPECT_EQ(rows, 5001);

@@ -72,12 +72,24 @@ struct Csv {
   std::vector<std::vector<double>> rows;
 };
 
+// The channels of a CSV header: each column is the channel's name and unit, "q1_rad" (the
+// unit follows the first '_'; no channel name has one).
+std::vector<std::string> csv_channels(const std::string& header) {
+  std::vector<std::string> names;
+  for (const std::string& column : split(header, ',')) {
+    const auto at = column.find('_');
+    EXPECT_NE(at, std::string::npos) << "'" << column << "' names no unit";
+    names.push_back(column.substr(0, at));
+  }
+  return names;
+}
+
 Csv parse_csv(const std::string& body) {
   Csv csv;
   std::istringstream lines(body);
   std::string line;
   if (!std::getline(lines, line)) return csv;
-  csv.names = split(line, ',');
+  csv.names = csv_channels(line);
   while (std::getline(lines, line)) {
     std::vector<double> row;
     for (const std::string& field : split(line, ',')) row.push_back(to_double(field));
@@ -494,7 +506,7 @@ TraceCount count_csv(std::streambuf& buf) {
     count.error = "empty body";
     return count;
   }
-  count.names = split(line, ',');
+  count.names = csv_channels(line);
   count.lines = 1;
   const auto commas = static_cast<std::ptrdiff_t>(count.names.size()) - 1;
   std::string first;

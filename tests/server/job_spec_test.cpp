@@ -194,6 +194,22 @@ TEST(JobSpec, MetricsJsonHasTheChatteringMeasuresWithANullFrequencyWhenNone) {
   EXPECT_EQ(to_json(m)["chattering_frequency"], 480.0);
 }
 
+TEST(JobSpec, UnitsNameEveryKeyOfMetricsAndBoundsAndNothingElse) {
+  // A metric added without a unit (jobs/units.hpp) fails here, not silently in the API.
+  std::set<std::string> keys;
+  for (const json& part : {to_json(smcsim::Metrics{}), to_json(Bounds{})}) {
+    for (const auto& [key, value] : part.items()) keys.insert(key);
+  }
+  std::set<std::string> with_units;
+  for (const auto& [key, unit] : units_json().items()) {
+    with_units.insert(key);
+    EXPECT_FALSE(unit.get<std::string>().empty()) << key;
+  }
+  EXPECT_EQ(with_units, keys);
+  EXPECT_EQ(units_json()["control_energy"], "N²·m²·s");
+  EXPECT_EQ(units_json()["a_plus"], "rad/s²");
+}
+
 TEST(JobSpec, BoundsRequestIsStrictToo) {
   EXPECT_EQ(parse_bounds_request(json::parse(R"({"xi": 2})")).xi, 2.0);
   try {
