@@ -17,7 +17,11 @@ COPY core core
 COPY server server
 # The server compiles the JSON Schemas in (server/CMakeLists.txt reads them at configure time).
 COPY schemas schemas
+# No .git in the build context: the commit GET /v1/version reports is given, e.g.
+#   docker build --build-arg SMCSIM_GIT_COMMIT=$(git rev-parse HEAD) -f docker/Dockerfile .
+ARG SMCSIM_GIT_COMMIT=unknown
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMCSIM_BUILD_TESTS=OFF \
+      -DSMCSIM_GIT_COMMIT=${SMCSIM_GIT_COMMIT} \
  && cmake --build /build --target smcsim \
  && strip /build/server/smcsim
 

@@ -28,6 +28,17 @@ configure_file(schemas.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp @ONLY)
 set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp PROPERTIES
   COMPILE_OPTIONS "-Wno-overlength-strings")
 
+# The git commit of the build (build_info.hpp), written by a script at every build rather than
+# read once at configure time, so that a rebuilt binary names the tree it was built from.
+set(SMCSIM_GIT_COMMIT "" CACHE STRING
+  "The git commit the binary reports (GET /v1/version); empty: ask git at every build")
+set(smcsim_build_info_cpp ${CMAKE_CURRENT_BINARY_DIR}/build_info.cpp)
+add_custom_target(smcsim_build_info
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUTPUT=${smcsim_build_info_cpp}
+          -DCOMMIT=${SMCSIM_GIT_COMMIT} -P ${CMAKE_CURRENT_SOURCE_DIR}/build_info.cmake
+  BYPRODUCTS ${smcsim_build_info_cpp}
+  VERBATIM)
+
 # The SVG plots: core and the standard library only, so the benchmarks can link them alone.
 add_library(smcsim_plots STATIC plots/chart.cpp plots/plots.cpp plots/sweep_plots.cpp)
 add_library(smcsim::plots ALIAS smcsim_plots)
@@ -67,7 +78,9 @@ add_library(smcsim_service STATIC
   sweeps/sweep_spec.cpp
   thread_priority.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp
+  ${smcsim_build_info_cpp}
 )
+add_dependencies(smcsim_service smcsim_build_info)
 add_library(smcsim::service ALIAS smcsim_service)
 target_include_directories(smcsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smcsim_service PUBLIC smcsim::core smcsim::plots nlohmann_json::nlohmann_json

@@ -183,7 +183,7 @@ std::string help_text() {
   text +=
       "  --healthcheck URL       GET URL (e.g. http://127.0.0.1:8080/healthz), exit 0 on 2xx\n"
       "  -h, --help              show this help and exit\n"
-      "  --version               print the version and exit\n\n"
+      "  --version               print the version and git commit and exit\n\n"
       "Subcommands:\n"
       "  backup DEST             copy the database to DEST while the server runs\n";
   return text;

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "app.hpp"
+#include "build_info.hpp"
 #include "config.hpp"
 #include "http/http_server.hpp"
 #include "log.hpp"
@@ -75,7 +76,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (config.show_version) {
-    std::puts("smcsim " SMCSIM_VERSION);
+    std::printf("smcsim %s (commit %s)\n", std::string(software_version()).c_str(),
+                std::string(software_commit()).c_str());
     return 0;
   }
   if (config.healthcheck_url) return run_healthcheck(*config.healthcheck_url);

@@ -10,6 +10,7 @@
 
 #include "api/problem.hpp"
 #include "api/trace_source.hpp"
+#include "build_info.hpp"
 #include "jobs/job_spec.hpp"
 #include "smcsim/controllers.hpp"
 
@@ -91,7 +92,9 @@ bool valid_job_id(const std::string& id) {
 // --- immutable results: ETag and caching ------------------------------------------------------
 
 // A finished job's results never change, so a strong validator can be derived from what was
-// asked (path, query, Accept) and the job's identity and finish time, without rendering.
+// asked (path, query, Accept) and the job's identity and finish time, without rendering. The
+// build is part of it: another version renders the same job differently (a CSV header with
+// units, a plot), and a cache holding the old answer for a year must not validate it.
 std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& request) {
   std::uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
   const auto mix = [&h](std::string_view text) {
@@ -112,6 +115,8 @@ std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& r
     mix(value);
   }
   mix(request.header("Accept").value_or(""));
+  mix(software_version());
+  mix(software_commit());
   // Written in one go: `"\"" + std::string(...)` trips GCC 12's -Wrestrict false positive at -O3.
   char buffer[24];
   std::snprintf(buffer, sizeof buffer, "\"%016llx\"", static_cast<unsigned long long>(h));

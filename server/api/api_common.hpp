@@ -43,8 +43,8 @@ std::optional<std::int64_t> parse_cursor(const Request& request);
 /// ?format=json|csv, else csv when Accept asks for text/csv, else json; 400 for others.
 std::string csv_or_json(const Request& request);
 
-/// A strong validator of an immutable result: what was asked (path, query, Accept) and the
-/// identity and finish time of the runs it shows.
+/// A strong validator of an immutable result: what was asked (path, query, Accept), the
+/// identity and finish time of the runs it shows, and the build (version and commit) serving it.
 std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& request);
 /// The comma-separated pieces of a header or query value, empty ones included ("a,,b" has 3).
 std::vector<std::string> split_list(const std::string& text);

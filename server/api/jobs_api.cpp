@@ -13,6 +13,7 @@
 #include "api/problem.hpp"
 #include "api/report.hpp"
 #include "api/response_cache.hpp"
+#include "build_info.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
@@ -49,6 +50,14 @@ json links_json(const std::string& self) {
           {"report", self + "/report"}};
 }
 
+// What simulated the job: null until it ran; a commit unknown (null) for jobs stored before
+// schema 5.
+json software_json(const JobRecord& r) {
+  if (!r.software) return nullptr;
+  return {{"version", *r.software},
+          {"commit", r.software_commit ? json(*r.software_commit) : json(nullptr)}};
+}
+
 json job_json(const JobRecord& r, const JobRunner& runner) {
   const std::string self = "/v1/jobs/" + r.id;
   return {
@@ -65,6 +74,7 @@ json job_json(const JobRecord& r, const JobRunner& runner) {
       {"bounds", optional_json(r.bounds)},
       {"units", units_json()},
       {"error", optional_json(r.error)},
+      {"software", software_json(r)},
       {"links", links_json(self)}};
 }
 
@@ -363,6 +373,9 @@ void add_routes(Router& router, Services& s) {
   router.add("GET", "/v1/plots/compare.svg", [&s](const Request& r) { return get_compare(s, r); });
   router.add("POST", "/v1/bounds", [&s](const Request& r) { return post_bounds(s, r); });
   router.add("GET", "/v1/schemas/{name}", get_schema);
+  router.add("GET", "/v1/version", [](const Request&) {
+    return json_response(200, {{"version", software_version()}, {"commit", software_commit()}});
+  });
   router.add("GET", "/openapi.json", [](const Request&) {
     Response r;
     r.body = std::string(kOpenApiDocument);

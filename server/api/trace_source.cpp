@@ -9,6 +9,7 @@
 
 #include "api/api_common.hpp"
 #include "api/problem.hpp"
+#include "build_info.hpp"
 #include "jobs/desired_cache.hpp"
 #include "jobs/job_spec.hpp"
 #include "log.hpp"
@@ -151,15 +152,21 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
   }
   TraceProvenance& p = out.provenance;
   p.resimulated = true;
-  const std::string version = SMCSIM_VERSION;
-  if (job.software != version) {
-    p.software = job.software.value_or("unknown") + "; resimulated-by=" + version;
+  // "0.1.0 (<commit>)": another commit of the same version may simulate differently too.
+  const std::string version =
+      std::string(software_version()) + " (" + std::string(software_commit()) + ")";
+  const std::optional<std::string> stored_by =
+      job.software ? std::optional<std::string>(
+                         *job.software + (job.software_commit ? " (" + *job.software_commit + ")" : ""))
+                   : std::nullopt;
+  if (stored_by != version) {
+    p.software = stored_by.value_or("unknown") + "; resimulated-by=" + version;
   }
   p.checksum = trace_checksum(out.trace);
   p.differs = out.trace.size() != stored || p.checksum != info.header.checksum;
   if (p.differs) {
     log_line("job " + job.id + ": its evicted trace, simulated again by smcsim " + version +
-             ", differs from the one stored by " + job.software.value_or("an unknown version") +
+             ", differs from the one stored by " + stored_by.value_or("an unknown version") +
              " (" + std::to_string(out.trace.size()) + " samples, checksum " + hex16(p.checksum) +
              "; stored " + std::to_string(stored) + ", " + hex16(info.header.checksum) +
              "): served marked X-Trace-Differs");

@@ -22,8 +22,8 @@ class DesiredCache;
 /// point, which never had one), nothing to say.
 struct TraceProvenance {
   bool resimulated = false;
-  /// "<version that simulated the job, or unknown>; resimulated-by=<this version>", when the
-  /// two differ.
+  /// "<version (commit) that simulated the job, or unknown>; resimulated-by=<this version
+  /// (commit)>", when the two differ (the commit is left out for jobs stored before schema 5).
   std::optional<std::string> software;
   /// The re-simulation is not bit for bit the trace first stored (checksum or length differ).
   bool differs = false;

@@ -1,5 +1,7 @@
 #include "store/job_store.hpp"
 
+#include "build_info.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cstring>
@@ -123,11 +125,13 @@ CREATE TABLE trace_blocks (
 );
 ALTER TABLE jobs ADD COLUMN software TEXT;
 )sql",
-    // Version 5: reaching_time is the time from which ||s|| stays within the threshold (it was
-    // the first time it got there). What older releases stored under that name is kept as
+    // Version 5: `software_commit`, the git commit of the build that simulated a job beside its
+    // version (NULL for jobs from before this column). reaching_time is the time from which
+    // ||s|| stays within the threshold (it was the first time it got there). What older releases stored under that name is kept as
     // first_reach_time, and reaching_time is dropped: the metrics cannot say when a run settled.
     // A study point's per-sample metrics (`samples`) keep the old key.
     R"sql(
+ALTER TABLE jobs ADD COLUMN software_commit TEXT;
 UPDATE jobs SET metrics = json_remove(json_set(metrics, '$.first_reach_time',
                                                json_extract(metrics, '$.reaching_time')),
                                       '$.reaching_time')
@@ -151,7 +155,7 @@ static_assert(kMigrationCount == JobStore::kSchemaVersion);
 
 constexpr const char* kColumns =
     "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
-    "metrics, bounds, error, samples, software";
+    "metrics, bounds, error, samples, software, software_commit";
 
 JobRecord read_record(const Statement& s) {
   JobRecord r;
@@ -169,6 +173,7 @@ JobRecord read_record(const Statement& s) {
   r.error = s.column_optional_text(11);
   r.samples = s.column_int(12);
   r.software = s.column_optional_text(13);
+  r.software_commit = s.column_optional_text(14);
   return r;
 }
 
@@ -406,14 +411,15 @@ void JobStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
   Transaction tx(db_);
   Statement s(db_,
               "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
-              "samples = ?, software = ? WHERE id = ? RETURNING seq");
+              "samples = ?, software = ?, software_commit = ? WHERE id = ? RETURNING seq");
   s.bind(1, outcome.status).bind(2, outcome.finished_at);
   s.bind_optional(3, outcome.metrics);
   s.bind_optional(4, outcome.bounds);
   s.bind_optional(5, outcome.error);
   s.bind(6, outcome.trace ? outcome.trace->header.samples : std::int64_t{0});
-  s.bind(7, std::string_view(SMCSIM_VERSION));
-  s.bind(8, id);
+  s.bind(7, software_version());
+  s.bind(8, software_commit());
+  s.bind(9, id);
   if (!s.step()) throw StoreError("job " + id + " vanished before it could be finished");
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {

@@ -40,6 +40,8 @@ struct JobRecord {
   std::optional<std::string> error;    ///< problem JSON
   std::int64_t samples = 0;
   std::optional<std::string> software;  ///< smcsim version that ran it (NULL before schema 4)
+  /// git commit of the build that ran it (build_info.hpp; NULL before schema 5)
+  std::optional<std::string> software_commit;
 };
 
 /// What a finished run leaves behind; written in one transaction with the final status.

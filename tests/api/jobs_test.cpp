@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <regex>
 #include <sstream>
 #include <thread>
 #include <vector>
@@ -325,6 +326,28 @@ TEST_F(JobsApi, BoundsWithoutSimulating) {
   EXPECT_NEAR(b["tau0_min"].get<double>(), 138.5, 0.1);
   EXPECT_EQ(http(port(), "POST", "/v1/bounds", R"({"robot": {"m9": 1}})").status, 400);
   EXPECT_EQ(http(port(), "POST", "/v1/bounds", R"({"robot": {"l2": -1}})").status, 422);
+}
+
+TEST_F(JobsApi, VersionNamesTheBuildAndEveryJobTheBuildThatRanIt) {
+  const HttpResponse v = http(port(), "GET", "/v1/version");
+  ASSERT_EQ(v.status, 200);
+  const json version = body_json(v);
+  EXPECT_TRUE(std::regex_match(version["version"].get<std::string>(),
+                               std::regex(R"(\d+\.\d+\.\d+)")))
+      << version.dump();
+  // A git commit (dirty when built from a tree with uncommitted changes), or unknown outside
+  // a repository without SMCSIM_GIT_COMMIT.
+  EXPECT_TRUE(std::regex_match(version["commit"].get<std::string>(),
+                               std::regex("[0-9a-f]{40}(-dirty)?|unknown")))
+      << version.dump();
+  const json queued = body_json(post_job(port(), kQuickJob));
+  EXPECT_TRUE(queued["software"].is_null()) << queued.dump();  // nothing has run it yet
+  const json done = wait_for(port(), queued["id"]);
+  ASSERT_EQ(done["status"], "succeeded");
+  EXPECT_EQ(done["software"], version);
+  const json listed = body_json(http(port(), "GET", "/v1/jobs"))["jobs"][0];
+  EXPECT_EQ(listed["software"], version);
+  EXPECT_TRUE(body_json(http(port(), "GET", "/openapi.json"))["paths"].contains("/v1/version"));
 }
 
 TEST_F(JobsApi, MetricsOpenApiAndSchemasAreServed) {

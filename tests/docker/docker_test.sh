@@ -301,9 +301,12 @@ fi
 # Both at once: the server's compile takes the CPUs, nginx's apt-get mostly the network.
 say "building $IMAGE (compiles the server: several minutes) and $NGINX_IMAGE"
 # The whole output goes to LOG; the steps and the compiler's progress also to the terminal.
+# The context has no .git: the commit GET /v1/version reports is passed in.
+COMMIT=$(git rev-parse --verify HEAD 2>/dev/null || echo unknown)
 build() {  # build NAME DOCKERFILE TAG LOG
-  local t0=$SECONDS
-  "$DOCKER" build --network host --progress plain -f "$2" -t "$3" . 2>&1 | tee "$4" |
+  local t0=$SECONDS args=()
+  [ "$1" = server ] && args=(--build-arg SMCSIM_GIT_COMMIT="$COMMIT")
+  "$DOCKER" build --network host --progress plain "${args[@]}" -f "$2" -t "$3" . 2>&1 | tee "$4" |
     grep --line-buffered -E '^#[0-9]+ (\[[a-z0-9 /]+\] |[0-9.]+ \[[0-9]+/[0-9]+\] |DONE [1-9])|ERROR' |
     awk -v name="$1" '!seen[$0]++ { print "  [" name "] " substr($0, 1, 110); fflush() }'
   local rc=${PIPESTATUS[0]}
@@ -434,6 +437,9 @@ check "nginx refuses a 20 kB request line: $code (want 414)" test "$code" = 414
 code=$(raw_status "$nport" "b'POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n' + (b'10000\r\n' + b' ' * 65536 + b'\r\n') * 24 + b'0\r\n\r\n'")
 check "nginx refuses a 1.5 MiB chunked body: $code (want 413)" test "$code" = 413
 check "the server is still ready after the attacks" is_200 "$base/readyz"
+version=$(curl -s --max-time 10 "$base/v1/version")
+check "GET /v1/version names the commit the image was built from ($COMMIT): $version" \
+  grep -qF "\"commit\":\"$COMMIT\"" <<<"$version"
 
 # --- the volume across restarts and a draining stop --------------------------------------------
 if [ -n "$job" ]; then

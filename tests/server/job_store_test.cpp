@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "build_info.hpp"
 #include "temp_dir.hpp"
 
 #include <algorithm>
@@ -37,6 +38,7 @@ TEST_F(JobStoreTest, MigratesToTheCurrentSchemaVersionOnce) {
 TEST_F(JobStoreTest, MetricsOfSchema4KeepTheirFirstEntryTimeAsFirstReachTime) {
   // Until schema 4, reaching_time was the first time ||s|| got within the threshold: kept
   // under its new name, and no reaching_time (when the run settled is not in the metrics).
+  // Schema 4 as this store's tables less the column schema 5 adds.
   {
     JobStore store(db());
     add(store, "old");
@@ -52,6 +54,7 @@ INSERT INTO sweeps (id, mode, status, spec, total, created_at)
   VALUES ('sw', 'grid', 'succeeded', '{}', 1, 'c');
 INSERT INTO sweep_points (sweep_seq, n, vals, status, metrics)
   VALUES ((SELECT seq FROM sweeps WHERE id = 'sw'), 0, '[1]', 'succeeded', '{"reaching_time":0.5}');
+ALTER TABLE jobs DROP COLUMN software_commit;
 PRAGMA user_version = 4;)sql");
   }
   JobStore store(db());
@@ -59,6 +62,7 @@ PRAGMA user_version = 4;)sql");
   EXPECT_EQ(store.find("never")->metrics, R"({"rms_ee_error":2,"first_reach_time":null})");
   EXPECT_EQ(store.find("new")->metrics, R"({"first_reach_time":0,"reaching_time":null})");
   EXPECT_EQ(store.points("sw").at(0).metrics, R"({"first_reach_time":0.5})");
+  EXPECT_FALSE(store.find("old")->software_commit);  // unknown: not recorded then
 }
 
 TEST_F(JobStoreTest, RefusesADatabaseFromANewerVersion) {
@@ -163,6 +167,7 @@ TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
   EXPECT_EQ(info->bytes, static_cast<std::int64_t>(encoded.bytes()));
   EXPECT_EQ(store.find("paper")->samples, 5001);
   EXPECT_EQ(store.find("paper")->software, SMCSIM_VERSION);
+  EXPECT_EQ(store.find("paper")->software_commit, std::string(software_commit()));
   EXPECT_TRUE(read_trace(store, "paper", &scenario) == result.trace);  // bit for bit
 
   // 680 kB of samples, under 100 kB stored: the file stays under 200 kB (pages, schema).
@@ -257,6 +262,7 @@ TEST_F(JobStoreTest, ADatabaseOfSchema3UpgradesInPlaceAndKeepsEveryTraceBitForBi
     ASSERT_TRUE(job);
     EXPECT_EQ(job->metrics, "{\"rms_ee_error\":1}");
     EXPECT_FALSE(job->software);  // unknown: simulated before the column existed
+    EXPECT_FALSE(job->software_commit);
     const std::optional<TraceInfo> info = store.trace_info(id);
     ASSERT_TRUE(info);
     EXPECT_FALSE(info->header.replayed);  // self-contained: the migration reads no spec
