@@ -216,6 +216,21 @@ std::string controller_label(const json& controller) {
   return label;
 }
 
+std::optional<bool> results_complete(const JobRecord& run) {
+  if (run.status == kSucceeded) return true;
+  if ((run.status == kFailed || run.status == kCanceled) && run.samples > 0) return false;
+  return std::nullopt;
+}
+
+double last_sample_time(const json& spec, std::int64_t samples) {
+  const json& sim = spec.at("simulation");
+  const double duration = sim.at("duration").get<double>();
+  if (samples <= 0) return 0.0;
+  const double every = sim.at("record_every").get<double>();
+  const double ts = sim.at("control_period").get<double>();
+  return std::min(duration, static_cast<double>(samples - 1) * every * ts);
+}
+
 plots::PlotContext plot_context(const JobRecord& job) {
   const json spec_json = json::parse(job.spec);
   const JobSpec spec = parse_job_spec(spec_json);
@@ -225,6 +240,11 @@ plots::PlotContext plot_context(const JobRecord& job) {
   const json bounds = optional_json(job.bounds);
   const std::string type = spec_json["controller"]["type"];
   ctx.title = job.name ? *job.name : controller_label(spec_json["controller"]);
+  // A picture saved from a run that stopped early says so itself, not only in a header.
+  if (results_complete(job) == false) {
+    ctx.title += " (incomplete: " + job.status + " at t = " +
+                 short_number(last_sample_time(spec_json, job.samples)) + " s)";
+  }
   ctx.l1 = sc.robot.l1;
   ctx.l2 = sc.robot.l2;
   const Eigen::Vector2d c = sliding_gains(sc.controller);
@@ -340,8 +360,15 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                    "no plot '" + request.param("kind") + "'; plots are " +
                        list_of(plots::kPlotKinds) + " (as {kind}.svg)");
   }
-  if (job.status != kSucceeded) {
-    throw ApiError(409, "", job.id + " is " + job.status + ": plots exist only for succeeded runs");
+  const std::optional<bool> complete = results_complete(job);
+  if (!complete) {
+    ApiError e(409, "",
+               job.id + " is " + job.status +
+                   (job.status == kQueued || job.status == kRunning
+                        ? ": plots exist once it has finished"
+                        : ": it stopped before its first sample, there is nothing to plot"));
+    if (job.status == kQueued || job.status == kRunning) e.with_header("Retry-After", "1");
+    throw e;
   }
   const bool dashboard = kind == "dashboard";
   const int width =
@@ -359,6 +386,7 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
     const Trace trace = load(provenance);
     Response r = svg_response(
         plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log"), etag);
+    r.set_header("X-Trace-Complete", *complete ? "true" : "false");
     provenance.apply(r);
     return r;
   });

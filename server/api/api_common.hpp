@@ -67,7 +67,19 @@ Response serve_immutable(Services& s, const Request& request, const std::string&
 }
 
 std::string short_number(double v);
-/// The plot context (title, geometry, reference lines, key metrics) of a run.
+
+/// A run's results cover what it recorded: all of it when it succeeded (true), the samples up
+/// to where it stopped when it diverged or was canceled (false: a failed or canceled job with
+/// samples), none yet or at all otherwise (nullopt: queued, running, or stopped before its
+/// first sample). Trace, plots, report and metrics answer unless nullopt.
+std::optional<bool> results_complete(const JobRecord& run);
+/// s, the time of a run's last recorded sample, from its resolved spec and sample count
+/// (samples at t = k Ts record_every, the last at the duration): where an incomplete run
+/// stopped.
+double last_sample_time(const nlohmann::json& spec, std::int64_t samples);
+
+/// The plot context (title, geometry, reference lines, key metrics) of a run; the title of an
+/// incomplete one says so, and where it stopped.
 plots::PlotContext plot_context(const JobRecord& job);
 /// ?width= / ?height= within the plot size bounds.
 int size_param(const Request& request, const char* name, int fallback);
@@ -88,7 +100,8 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
 struct TraceProvenance;
 /// GET .../plots/{kind}.svg of a finished run: kind, width, height, scale checked; `load()`
 /// is called only when the answer is not cached, and says in its argument where the samples
-/// come from (the answer's X-Trace-* headers).
+/// come from (the answer's X-Trace-* headers). X-Trace-Complete says whether the run ran to
+/// its end (results_complete); 409 for a run with no results.
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                      const std::function<Trace(TraceProvenance&)>& load);
 

@@ -30,9 +30,14 @@ namespace {
 
 using nlohmann::json;
 
-double progress_of(const JobRecord& r, const JobRunner& runner) {
+// A run that stopped early (diverged, canceled) got as far as its last sample.
+double progress_of(const JobRecord& r, const json& spec, const JobRunner& runner) {
   if (r.status == kSucceeded) return 1.0;
   if (r.status == kRunning) return runner.progress(r.id).value_or(0.0);
+  if (results_complete(r) == false) {
+    const double duration = spec.at("simulation").at("duration").get<double>();
+    return std::clamp(last_sample_time(spec, r.samples) / duration, 0.0, 1.0);
+  }
   return 0.0;
 }
 
@@ -60,16 +65,20 @@ json software_json(const JobRecord& r) {
 
 json job_json(const JobRecord& r, const JobRunner& runner) {
   const std::string self = "/v1/jobs/" + r.id;
+  json spec = json::parse(r.spec);
+  const double progress = progress_of(r, spec, runner);
+  const std::optional<bool> complete = results_complete(r);
   return {
       {"id", r.id},
       {"name", r.name ? json(*r.name) : json(nullptr)},
       {"status", r.status},
-      {"spec", json::parse(r.spec)},
+      {"spec", std::move(spec)},
       {"created_at", r.created_at},
       {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
       {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
-      {"progress", progress_of(r, runner)},
+      {"progress", progress},
       {"samples", r.samples},
+      {"complete", complete ? json(*complete) : json(nullptr)},
       {"metrics", optional_json(r.metrics)},
       {"bounds", optional_json(r.bounds)},
       {"units", units_json()},
@@ -257,13 +266,22 @@ Response get_plot(Services& s, const Request& request) {
                      [&](TraceProvenance& provenance) { return load_trace(s, job, provenance); });
 }
 
+// 409 unless the run has results (results_complete): queued or running (Retry-After), or
+// stopped before its first sample.
+void require_results(const JobRecord& job, const std::string& what) {
+  if (results_complete(job)) return;
+  const bool waiting = job.status == kQueued || job.status == kRunning;
+  ApiError e(409, "",
+             "job " + job.id + " is " + job.status + ": " + what +
+                 (waiting ? " once it has finished"
+                          : " only for a run with samples, and it stopped before its first one"));
+  if (waiting) e.with_header("Retry-After", "1");
+  throw e;
+}
+
 Response get_report(Services& s, const Request& request) {
   const JobRecord job = find_job(s, request.param("id"));
-  if (job.status != kSucceeded) {
-    throw ApiError(
-        409, "",
-        "job " + job.id + " is " + job.status + ": a report exists only for succeeded jobs");
-  }
+  require_results(job, "a report exists");
   const std::string etag = etag_for({&job}, request);
   return serve_immutable(s, request, etag, [&] {
     Response r;
@@ -271,6 +289,7 @@ Response get_report(Services& s, const Request& request) {
     TraceProvenance provenance;
     r.body = render_report(job, load_trace(s, job, provenance), plot_context(job));
     immutable(r, etag);
+    r.set_header("X-Trace-Complete", *results_complete(job) ? "true" : "false");
     provenance.apply(r);
     return r;
   });
@@ -294,13 +313,11 @@ Response get_compare(Services& s, const Request& request) {
         {{"/jobs", "1 to 8 ids"}});
   }
   std::vector<JobRecord> jobs;
+  bool complete = true;
   for (const std::string& id : ids) {
     jobs.push_back(find_job(s, id));
-    if (jobs.back().status != kSucceeded) {
-      throw ApiError(
-          409, "",
-          "job " + id + " is " + jobs.back().status + ": only succeeded jobs can be compared");
-    }
+    require_results(jobs.back(), "it can be compared");
+    complete = complete && *results_complete(jobs.back());
   }
   const int width = size_param(request, "width", plots::kDefaultWidth);
   const int height = size_param(request, "height", plots::kDefaultHeight);
@@ -321,6 +338,7 @@ Response get_compare(Services& s, const Request& request) {
       items.push_back({&traces[i], plot_context(jobs[i])});
     }
     Response r = svg_response(plots::render_compare(kind, items, width, height), etag);
+    r.set_header("X-Trace-Complete", complete ? "true" : "false");  // false: one stopped early
     provenance.apply(r);
     return r;
   });

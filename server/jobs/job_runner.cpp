@@ -538,7 +538,11 @@ void JobRunner::run(const std::string& id, Running& running) {
       case Outcome::kDiverged:
         outcome.status = kFailed;
         outcome.error = problem_text(422, "Simulation diverged", result.message);
-        keep_trace(false);  // the samples up to the divergence: what a user debugs it with
+        // The samples up to the divergence, every one finite, and their metrics and bounds:
+        // what a user debugs it with (served marked incomplete).
+        outcome.metrics = to_json(result.metrics).dump();
+        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
+        keep_trace(false);
         break;
       case Outcome::kCanceled:
         if (running.requeue && !running.cancel) {
@@ -547,6 +551,8 @@ void JobRunner::run(const std::string& id, Running& running) {
           return;
         }
         outcome.status = kCanceled;
+        outcome.metrics = to_json(result.metrics).dump();  // of the samples up to the stop
+        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
         keep_trace(false);
         break;
     }

@@ -14,6 +14,12 @@ namespace smcsim::testing {
 inline const char* const kQuickJob =
     R"({"name": "quick", "trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}})";
 
+/// testing::diverging_scenario() (tests/common/scenarios.hpp) as a job: computed torque with
+/// gains far too high for Ts = 10 ms, which diverges within its 5 s.
+inline const char* const kDivergingJob = R"({"name": "diverges",
+    "controller": {"type": "computed_torque", "kp": [1e6, 1e6], "kd": [1e4, 1e4]},
+    "simulation": {"control_period": 0.01}})";
+
 /// Hours of work: 2e6 control periods x 100 RK4 substeps. Tests cancel it.
 inline const char* const kLongJob =
     R"({"name": "long", "simulation": {"duration": 2000, "substeps": 100, "record_every": 1000}})";

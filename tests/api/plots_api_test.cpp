@@ -1,6 +1,9 @@
 // Plot endpoints over HTTP: content, caching, errors, comparison.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "api_util.hpp"
 
 namespace smcsim::testing {
@@ -82,6 +85,53 @@ TEST_F(PlotsApi, UnknownKindBadSizeAndUnfinishedJobAreProblems) {
   wait_for(port(), long_id, {"running"});
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + long_id + "/plots/workspace.svg").status, 409);
   http(port(), "DELETE", "/v1/jobs/" + long_id);
+}
+
+TEST_F(PlotsApi, ADivergedJobShowsItsSamplesUpToTheDivergenceMarkedIncomplete) {
+  const std::string id = submit(port(), kDivergingJob);
+  const json job = wait_for(port(), id);
+  ASSERT_EQ(job["status"], "failed") << job.dump();
+  const std::int64_t samples = job["samples"].get<std::int64_t>();
+  ASSERT_GT(samples, 1);
+  ASSERT_LT(samples, 501);  // 5 s at 10 ms in full
+  EXPECT_EQ(job["complete"], false);
+  const json trace = body_json(http(port(), "GET", "/v1/jobs/" + id + "/trace"));
+  const json& t = trace["channels"]["t"];
+  const double stopped = t.back().get<double>();
+  // How far it got, not 0: the last sample's time over the duration (t_k = k Ts, so within
+  // rounding of the decimal).
+  EXPECT_NEAR(job["progress"].get<double>(), stopped / 5.0, 1e-12);
+  EXPECT_GT(job["progress"].get<double>(), 0.0);
+  // Its metrics, over the samples it has: every one a number, and the largest torque and the
+  // last tip error are those of the trace.
+  ASSERT_TRUE(job["metrics"].is_object()) << job.dump();
+  double max_tau = 0.0;
+  for (const char* c : {"tau1", "tau2"}) {
+    for (const json& v : trace["channels"][c]) max_tau = std::max(max_tau, std::abs(v.get<double>()));
+  }
+  EXPECT_EQ(job["metrics"]["max_abs_tau"].get<double>(), max_tau);
+  const auto last = [&](const char* c) { return trace["channels"][c].back().get<double>(); };
+  EXPECT_DOUBLE_EQ(job["metrics"]["final_ee_error"].get<double>(),
+                   std::hypot(last("xd") - last("x"), last("yd") - last("y")));
+  EXPECT_TRUE(job["bounds"].is_object());
+  // Every plot, the report and a comparison answer from those samples, marked incomplete.
+  for (const auto& [kind, href] : job["links"]["plots"].items()) {
+    const HttpResponse r = http(port(), "GET", href.get<std::string>());
+    ASSERT_EQ(r.status, 200) << kind << ": " << r.body.substr(0, 300);
+    EXPECT_EQ(r.header("x-trace-complete"), "false") << kind;
+    EXPECT_NE(r.body.find("(incomplete: failed at t = "), std::string::npos) << kind;
+  }
+  const HttpResponse report = http(port(), "GET", "/v1/jobs/" + id + "/report");
+  ASSERT_EQ(report.status, 200) << report.body.substr(0, 300);
+  EXPECT_EQ(report.header("x-trace-complete"), "false");
+  const std::string quick = submit(port(), kQuickJob);
+  ASSERT_EQ(wait_for(port(), quick)["status"], "succeeded");
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + quick + "/plots/joints.svg").header("x-trace-complete"),
+            "true");
+  const HttpResponse both =
+      http(port(), "GET", "/v1/plots/compare.svg?kind=errors&jobs=" + quick + "," + id);
+  ASSERT_EQ(both.status, 200) << both.body.substr(0, 300);
+  EXPECT_EQ(both.header("x-trace-complete"), "false");
 }
 
 TEST_F(PlotsApi, CompareOverlaysUpToEightJobs) {

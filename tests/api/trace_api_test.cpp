@@ -935,9 +935,7 @@ TEST_F(TraceApi, GzipIsServedFromTheCacheAndInflatesToTheIdentityBody) {
 
 TEST_F(TraceApi, ADivergedJobServesTheSamplesItHasMarkedIncomplete) {
   // Computed torque with these gains at Ts = 10 ms is unstable.
-  const std::string id = submit(port(), R"({"name": "diverges",
-      "controller": {"type": "computed_torque", "kp": [1e6, 1e6], "kd": [1e4, 1e4]},
-      "simulation": {"control_period": 0.01}})");
+  const std::string id = submit(port(), kDivergingJob);
   const json job = wait_for(port(), id);
   ASSERT_EQ(job["status"], "failed") << job.dump();
   EXPECT_NE(job.dump().find("diverged"), std::string::npos) << job.dump();
@@ -1002,6 +1000,17 @@ TEST_F(TraceApi, AnUnfinishedJobIs409AndACanceledOneServesItsSamplesIncomplete) 
   EXPECT_LT(samples, 100'001);
   const json trace = expect_incomplete(get(trace_of(running)), samples);
   EXPECT_EQ(trace["channels"]["t"].front(), 0.0);
+  // The job says how far it got and what it measured up to there, marked incomplete; the
+  // job canceled while queued has nothing of the kind.
+  EXPECT_EQ(job["complete"], false);
+  EXPECT_NEAR(job["progress"].get<double>(), trace["channels"]["t"].back().get<double>() / 100.0,
+              1e-12);
+  EXPECT_TRUE(job["metrics"].is_object()) << job.dump();
+  const json never = get_job(port(), queued);
+  EXPECT_TRUE(never["complete"].is_null());
+  EXPECT_EQ(never["progress"], 0.0);
+  EXPECT_TRUE(never["metrics"].is_null());
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + queued + "/plots/joints.svg").status, 409);
   const HttpResponse csv = get(trace_of(running, "?format=csv"));
   ASSERT_EQ(csv.status, 200);
   EXPECT_EQ(csv.header("x-trace-complete"), "false");
