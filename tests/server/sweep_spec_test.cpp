@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <initializer_list>
 
 #include "api/problem.hpp"
 
@@ -186,6 +187,22 @@ TEST(SweepSpec, ChatteringMeasuresAreMetricsAndTheCutoffAParameter) {
             std::make_pair(422, std::string("/vary/~1simulation~1chattering_cutoff")));
 }
 
+// Each of `parts` is in the message of a search that failed.
+void expect_says(const SearchStep& step, std::initializer_list<std::string> parts) {
+  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  for (const std::string& part : parts) {
+    EXPECT_NE(step.message.find(part), std::string::npos) << part << "\nnot in: " << step.message;
+  }
+}
+
+// What the message says of an evaluation of /controller/tau0.
+std::string end_of(const std::string& value, const std::string& metric, bool meets) {
+  return "/controller/tau0 = " + value + " gives rms_ee_error = " + metric +
+         (meets ? " (meets the target)" : " (does not meet it)");
+}
+
+const std::string kGrid = "mode \"grid\"";
+
 TEST(SweepSpec, SearchEvaluatesBothEndsBeforeRefusingARangeThatDoesNotBracketTheTarget) {
   const SweepSpec spec = parse_sweep_spec_text(
       R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
@@ -196,32 +213,13 @@ TEST(SweepSpec, SearchEvaluatesBothEndsBeforeRefusingARangeThatDoesNotBracketThe
   EXPECT_EQ(step.kind, SearchStep::Kind::kEvaluate);
   EXPECT_EQ(step.value, 10.0);
   std::vector<SearchEvaluation> low_meets = {{200.0, 0.001}, {10.0, 0.001}};
-  step = plan_search(spec, low_meets);
-  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_NE(step.message.find("both ends of the range meet the target"), std::string::npos)
-      << step.message;
-  EXPECT_NE(step.message.find("Lower lo"), std::string::npos) << step.message;
+  expect_says(plan_search(spec, low_meets),
+              {"both ends of the range meet the target", end_of("10", "0.001", true),
+               end_of("200", "0.001", true), "Lower lo"});
   // A failed point (no metric) does not meet the target, and is said to have failed.
   std::vector<SearchEvaluation> high_failed = {{200.0, std::nullopt}, {10.0, 0.7}, {44.7, 0.6}};
-  step = plan_search(spec, high_failed);
-  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_NE(step.message.find("= 200 gives rms_ee_error = nothing (the point failed) (does not "
-                              "meet it)"),
-            std::string::npos)
-      << step.message;
-}
-
-// The message names both ends with their values and whether each meets the target.
-void expect_both_ends(const std::string& message, const std::string& low, bool low_meets,
-                      const std::string& high, bool high_meets) {
-  const auto verdict = [](bool meets) { return meets ? " (meets the target)" : " (does not meet it)"; };
-  EXPECT_NE(message.find("/controller/tau0 = 10 gives rms_ee_error = " + low + verdict(low_meets)),
-            std::string::npos)
-      << message;
-  EXPECT_NE(
-      message.find("/controller/tau0 = 200 gives rms_ee_error = " + high + verdict(high_meets)),
-      std::string::npos)
-      << message;
+  expect_says(plan_search(spec, high_failed),
+              {end_of("200", "nothing (the point failed)", false), end_of("10", "0.7", false)});
 }
 
 TEST(SweepSpec, AFailedSearchAboveTheTargetAtBothEndsSaysWhatEachShowed) {
@@ -235,24 +233,15 @@ TEST(SweepSpec, AFailedSearchAboveTheTargetAtBothEndsSaysWhatEachShowed) {
   EXPECT_DOUBLE_EQ(probe.value, std::sqrt(2000.0));
   // Falling across the range, the middle in between: a larger hi may meet the target.
   std::vector<SearchEvaluation> falling = {{200.0, 0.02}, {10.0, 0.6}, {probe.value, 0.1}};
-  SearchStep step = plan_search(spec, falling);
-  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_NE(step.message.find("neither end of the range meets the target rms_ee_error <= 0.005"),
-            std::string::npos)
-      << step.message;
-  expect_both_ends(step.message, "0.6", false, "0.02", false);
-  EXPECT_NE(step.message.find("in the middle /controller/tau0 = 44.7214 gives rms_ee_error = 0.1 "
-                              "(does not meet it)"),
-            std::string::npos)
-      << step.message;
-  EXPECT_NE(step.message.find("raise hi"), std::string::npos) << step.message;
-  EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+  const SearchStep step = plan_search(spec, falling);
+  expect_says(step, {"neither end of the range meets the target rms_ee_error <= 0.005",
+                     end_of("10", "0.6", false), end_of("200", "0.02", false),
+                     "in the middle " + end_of("44.7214", "0.1", false), "raise hi", kGrid});
   // Rising across it: a larger hi will not help.
   std::vector<SearchEvaluation> rising = {{200.0, 0.6}, {10.0, 0.02}, {probe.value, 0.1}};
-  step = plan_search(spec, rising);
-  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_EQ(step.message.find("raise hi"), std::string::npos) << step.message;
-  EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+  const SearchStep up = plan_search(spec, rising);
+  expect_says(up, {end_of("10", "0.02", false), end_of("200", "0.6", false), kGrid});
+  EXPECT_EQ(up.message.find("raise hi"), std::string::npos) << up.message;
 }
 
 TEST(SweepSpec, AFailedSearchThatDipsInsideTheRangeSaysItIsNotMonotoneAndToLowerHi) {
@@ -265,17 +254,8 @@ TEST(SweepSpec, AFailedSearchThatDipsInsideTheRangeSaysItIsNotMonotoneAndToLower
   for (const double middle : {0.0012, 0.008}) {  // meets the target, or only dips toward it
     std::vector<SearchEvaluation> valley = {{500.0, 0.0138}, {5.0, 1.5}, {50.0, middle}};
     const SearchStep step = plan_search(spec, valley);
-    ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-    EXPECT_NE(step.message.find("/controller/tau0 = 5 gives rms_ee_error = 1.5 (does not meet it)"),
-              std::string::npos)
-        << step.message;
-    EXPECT_NE(
-        step.message.find("/controller/tau0 = 500 gives rms_ee_error = 0.0138 (does not meet it)"),
-        std::string::npos)
-        << step.message;
-    EXPECT_NE(step.message.find("not monotone"), std::string::npos) << step.message;
-    EXPECT_NE(step.message.find("Lower hi (to 50"), std::string::npos) << step.message;
-    EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+    expect_says(step, {end_of("5", "1.5", false), end_of("500", "0.0138", false), "not monotone",
+                       "Lower hi (to 50", kGrid});
     EXPECT_EQ(step.message.find("aise hi"), std::string::npos) << step.message;
   }
 }
@@ -289,10 +269,8 @@ TEST(SweepSpec, AFailedSearchWhoseMetricIsNotMonotoneSuggestsTheGrid) {
           "metric": "rms_ee_error", "target": 0.005})");
   std::vector<SearchEvaluation> rising = {{200.0, 0.009}, {10.0, 0.004}};
   const SearchStep step = plan_search(spec, rising);
-  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  expect_both_ends(step.message, "0.004", true, "0.009", false);
-  EXPECT_NE(step.message.find("not monotone"), std::string::npos) << step.message;
-  EXPECT_NE(step.message.find("mode \"grid\""), std::string::npos) << step.message;
+  expect_says(step, {end_of("10", "0.004", true), end_of("200", "0.009", false), "not monotone",
+                     kGrid});
   EXPECT_EQ(step.message.find("aise hi"), std::string::npos) << step.message;
 }
 
