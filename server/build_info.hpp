@@ -6,7 +6,9 @@
 namespace smcsim::server {
 
 /// The version of this build: CMake's project version ("0.1.0", SMCSIM_VERSION).
-constexpr std::string_view software_version() { return SMCSIM_VERSION; }
+constexpr std::string_view software_version() {
+  return SMCSIM_VERSION;
+}
 
 /// The git commit this binary was built from: 40 hex digits, with "-dirty" appended when
 /// tracked files had uncommitted changes; the SMCSIM_GIT_COMMIT given to CMake when set (the

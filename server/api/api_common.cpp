@@ -242,8 +242,8 @@ plots::PlotContext plot_context(const JobRecord& job) {
   ctx.title = job.name ? *job.name : controller_label(spec_json["controller"]);
   // A picture saved from a run that stopped early says so itself, not only in a header.
   if (results_complete(job) == false) {
-    ctx.title += " (incomplete: " + job.status + " at t = " +
-                 short_number(last_sample_time(spec_json, job.samples)) + " s)";
+    ctx.title += " (incomplete: " + job.status +
+                 " at t = " + short_number(last_sample_time(spec_json, job.samples)) + " s)";
   }
   ctx.l1 = sc.robot.l1;
   ctx.l2 = sc.robot.l2;

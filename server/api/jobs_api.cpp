@@ -9,10 +9,10 @@
 #include <nlohmann/json.hpp>
 
 #include "api/api_common.hpp"
-#include "api/trace_source.hpp"
 #include "api/problem.hpp"
 #include "api/report.hpp"
 #include "api/response_cache.hpp"
+#include "api/trace_source.hpp"
 #include "build_info.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
@@ -68,23 +68,22 @@ json job_json(const JobRecord& r, const JobRunner& runner) {
   json spec = json::parse(r.spec);
   const double progress = progress_of(r, spec, runner);
   const std::optional<bool> complete = results_complete(r);
-  return {
-      {"id", r.id},
-      {"name", r.name ? json(*r.name) : json(nullptr)},
-      {"status", r.status},
-      {"spec", std::move(spec)},
-      {"created_at", r.created_at},
-      {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
-      {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
-      {"progress", progress},
-      {"samples", r.samples},
-      {"complete", complete ? json(*complete) : json(nullptr)},
-      {"metrics", optional_json(r.metrics)},
-      {"bounds", optional_json(r.bounds)},
-      {"units", units_json()},
-      {"error", optional_json(r.error)},
-      {"software", software_json(r)},
-      {"links", links_json(self)}};
+  return {{"id", r.id},
+          {"name", r.name ? json(*r.name) : json(nullptr)},
+          {"status", r.status},
+          {"spec", std::move(spec)},
+          {"created_at", r.created_at},
+          {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
+          {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
+          {"progress", progress},
+          {"samples", r.samples},
+          {"complete", complete ? json(*complete) : json(nullptr)},
+          {"metrics", optional_json(r.metrics)},
+          {"bounds", optional_json(r.bounds)},
+          {"units", units_json()},
+          {"error", optional_json(r.error)},
+          {"software", software_json(r)},
+          {"links", links_json(self)}};
 }
 
 bool finished(const JobRecord& r) {

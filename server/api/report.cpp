@@ -132,9 +132,9 @@ std::string render_report(const JobRecord& job, const Trace& trace,
     out += "<p class=\"verdict\">" + xml_escape(line) + "</p>\n";
   }
 
-  out += "<div class=\"tables\">\n<section>\n<h2>Metrics</h2>\n" + table(metrics, kMetrics, units::kMetrics) +
-         "</section>\n<section>\n<h2>Bounds</h2>\n" + table(bounds, kBounds, units::kBounds) +
-         "</section>\n</div>\n";
+  out += "<div class=\"tables\">\n<section>\n<h2>Metrics</h2>\n" +
+         table(metrics, kMetrics, units::kMetrics) + "</section>\n<section>\n<h2>Bounds</h2>\n" +
+         table(bounds, kBounds, units::kBounds) + "</section>\n</div>\n";
 
   out += "<h2>Plots</h2>\n";
   for (const std::string_view kind : plots::kPlotKinds) {

@@ -117,8 +117,8 @@ void csv_row(std::string& out, const TraceQuery& q, const Sample& s) {
 }
 
 std::string json_prefix(const std::string& id, bool complete, const TraceQuery& q) {
-  std::string out = "{\"job\":\"" + id + "\",\"complete\":" + (complete ? "true" : "false") +
-                    ",\"units\":{";
+  std::string out =
+      "{\"job\":\"" + id + "\",\"complete\":" + (complete ? "true" : "false") + ",\"units\":{";
   for (std::size_t i = 0; i < q.channels.size(); ++i) {
     const units::Unit& u = units::kChannels[q.channels[i]];
     out += (i ? ",\"" : "\"") + std::string(u.name) + "\":\"" + std::string(u.unit) + "\"";

@@ -156,9 +156,10 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
   const std::string version =
       std::string(software_version()) + " (" + std::string(software_commit()) + ")";
   const std::optional<std::string> stored_by =
-      job.software ? std::optional<std::string>(
-                         *job.software + (job.software_commit ? " (" + *job.software_commit + ")" : ""))
-                   : std::nullopt;
+      job.software
+          ? std::optional<std::string>(
+                *job.software + (job.software_commit ? " (" + *job.software_commit + ")" : ""))
+          : std::nullopt;
   if (stored_by != version) {
     p.software = stored_by.value_or("unknown") + "; resimulated-by=" + version;
   }
@@ -166,8 +167,8 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
   p.differs = out.trace.size() != stored || p.checksum != info.header.checksum;
   if (p.differs) {
     log_line("job " + job.id + ": its evicted trace, simulated again by smcsim " + version +
-             ", differs from the one stored by " + stored_by.value_or("an unknown version") +
-             " (" + std::to_string(out.trace.size()) + " samples, checksum " + hex16(p.checksum) +
+             ", differs from the one stored by " + stored_by.value_or("an unknown version") + " (" +
+             std::to_string(out.trace.size()) + " samples, checksum " + hex16(p.checksum) +
              "; stored " + std::to_string(stored) + ", " + hex16(info.header.checksum) +
              "): served marked X-Trace-Differs");
   }

@@ -127,9 +127,10 @@ ALTER TABLE jobs ADD COLUMN software TEXT;
 )sql",
     // Version 5: `software_commit`, the git commit of the build that simulated a job beside its
     // version (NULL for jobs from before this column). reaching_time is the time from which
-    // ||s|| stays within the threshold (it was the first time it got there). What older releases stored under that name is kept as
-    // first_reach_time, and reaching_time is dropped: the metrics cannot say when a run settled.
-    // A study point's per-sample metrics (`samples`) keep the old key.
+    // ||s|| stays within the threshold (it was the first time it got there). What older releases
+    // stored under that name is kept as first_reach_time, and reaching_time is dropped: the metrics
+    // cannot say when a run settled. A study point's per-sample metrics (`samples`) keep the old
+    // key.
     R"sql(
 ALTER TABLE jobs ADD COLUMN software_commit TEXT;
 UPDATE jobs SET metrics = json_remove(json_set(metrics, '$.first_reach_time',

@@ -804,9 +804,10 @@ SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> 
             "the lower end of the range meets the target " + target +
                 " and the upper end does not" + ends + spec.metric + " does not fall as " + name +
                 " grows over the range (it is not monotone, or rises), so no bisection finds "
-                "where it crosses the target: " + grid +
-                "; a search needs an upper end that meets the target and a lower end that does "
-                "not"};
+                "where it crosses the target: " +
+                grid +
+                "; a search needs an upper end that meets the target and a lower one "
+                "that does not"};
   }
   const bool geometric = spec.lo > 0.0;
   const auto middle = [geometric](double a, double b) {
@@ -835,12 +836,13 @@ SearchStep plan_search(const SweepSpec& spec, std::span<const SearchEvaluation> 
                   ") and search again, or " + grid};
     }
     const bool falling = ends_known && *high.metric < *low.metric;
-    return {SearchStep::Kind::kOutOfRange, spec.hi, 0.0,
-            seen + (falling ? spec.metric + " falls from lo to hi: raise hi if it keeps falling, "
-                                            "or " + grid + " (it need not fall monotonically)"
-                            : spec.metric + " does not fall from lo to hi, so a larger hi is "
-                                            "unlikely to help (it rises with " + name +
-                                  ", or is not monotone): " + grid)};
+    const std::string advice =
+        falling
+            ? " falls from lo to hi: raise hi if it keeps falling, or " + grid +
+                  " (it need not fall monotonically)"
+            : " does not fall from lo to hi, so a larger hi is unlikely to help (it rises with " +
+                  name + ", or is not monotone): " + grid;
+    return {SearchStep::Kind::kOutOfRange, spec.hi, 0.0, seen + spec.metric + advice};
   }
   double a = spec.lo, b = spec.hi, metric_b = *evaluations[0].metric;
   for (std::size_t i = 2; i < evaluations.size(); ++i) {

@@ -103,9 +103,10 @@ TEST_F(JobsApi, TraceAsJsonAndCsvAgreeAndChannelsSelect) {
       http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=q1", "", {{"Accept", "text/csv"}});
   EXPECT_TRUE(accept.body.starts_with("q1_rad\n")) << accept.body.substr(0, 50);
   const HttpResponse all = http(port(), "GET", "/v1/jobs/" + id + "/trace?format=csv");
-  EXPECT_TRUE(all.body.starts_with("t_s,q1_rad,q2_rad,dq1_rad_per_s,dq2_rad_per_s,qd1_rad,qd2_rad,"
-                                   "dqd1_rad_per_s,dqd2_rad_per_s,s1_rad_per_s,s2_rad_per_s,"
-                                   "tau1_N_m,tau2_N_m,x_m,y_m,xd_m,yd_m\n"))
+  EXPECT_TRUE(
+      all.body.starts_with("t_s,q1_rad,q2_rad,dq1_rad_per_s,dq2_rad_per_s,qd1_rad,qd2_rad,"
+                           "dqd1_rad_per_s,dqd2_rad_per_s,s1_rad_per_s,s2_rad_per_s,"
+                           "tau1_N_m,tau2_N_m,x_m,y_m,xd_m,yd_m\n"))
       << all.body.substr(0, 200);
 
   const HttpResponse bad = http(port(), "GET", "/v1/jobs/" + id + "/trace?channels=t,bogus");
@@ -332,8 +333,8 @@ TEST_F(JobsApi, VersionNamesTheBuildAndEveryJobTheBuildThatRanIt) {
   const HttpResponse v = http(port(), "GET", "/v1/version");
   ASSERT_EQ(v.status, 200);
   const json version = body_json(v);
-  EXPECT_TRUE(std::regex_match(version["version"].get<std::string>(),
-                               std::regex(R"(\d+\.\d+\.\d+)")))
+  EXPECT_TRUE(
+      std::regex_match(version["version"].get<std::string>(), std::regex(R"(\d+\.\d+\.\d+)")))
       << version.dump();
   // A git commit (dirty when built from a tree with uncommitted changes), or unknown outside
   // a repository without SMCSIM_GIT_COMMIT.

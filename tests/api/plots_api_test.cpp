@@ -107,7 +107,8 @@ TEST_F(PlotsApi, ADivergedJobShowsItsSamplesUpToTheDivergenceMarkedIncomplete) {
   ASSERT_TRUE(job["metrics"].is_object()) << job.dump();
   double max_tau = 0.0;
   for (const char* c : {"tau1", "tau2"}) {
-    for (const json& v : trace["channels"][c]) max_tau = std::max(max_tau, std::abs(v.get<double>()));
+    for (const json& v : trace["channels"][c])
+      max_tau = std::max(max_tau, std::abs(v.get<double>()));
   }
   EXPECT_EQ(job["metrics"]["max_abs_tau"].get<double>(), max_tau);
   const auto last = [&](const char* c) { return trace["channels"][c].back().get<double>(); };
@@ -126,8 +127,9 @@ TEST_F(PlotsApi, ADivergedJobShowsItsSamplesUpToTheDivergenceMarkedIncomplete) {
   EXPECT_EQ(report.header("x-trace-complete"), "false");
   const std::string quick = submit(port(), kQuickJob);
   ASSERT_EQ(wait_for(port(), quick)["status"], "succeeded");
-  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + quick + "/plots/joints.svg").header("x-trace-complete"),
-            "true");
+  EXPECT_EQ(
+      http(port(), "GET", "/v1/jobs/" + quick + "/plots/joints.svg").header("x-trace-complete"),
+      "true");
   const HttpResponse both =
       http(port(), "GET", "/v1/plots/compare.svg?kind=errors&jobs=" + quick + "," + id);
   ASSERT_EQ(both.status, 200) << both.body.substr(0, 300);

@@ -183,8 +183,8 @@ TEST(TraceRetention, EvictedTracesAreSimulatedAgainAndServedAsTheyWereStored) {
 
   // Another version stored the first job (and an unknown one the 20 s job); the tampered job's
   // stored checksum stands for a core whose rounding changed since.
-  sql(db, "UPDATE jobs SET software = '0.0.1-test', software_commit = NULL WHERE id = '" + first +
-              "'");
+  sql(db,
+      "UPDATE jobs SET software = '0.0.1-test', software_commit = NULL WHERE id = '" + first + "'");
   sql(db, "UPDATE jobs SET software = NULL WHERE id = '" + streamed + "'");
   std::string header = trace_header(db, tampered);
   ASSERT_EQ(header.size(), 36u);

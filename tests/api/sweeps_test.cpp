@@ -57,7 +57,8 @@ TEST_F(SweepsApi, SearchFindsTheSmallestTau0ThatTracksAndItIsBelowTheBound) {
 // A number as the server's messages print it (smcsim::format_number: six significant digits).
 std::string six_digits(double v) {
   char buffer[32];
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, 6);
+  const auto [end, ec] =
+      std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, 6);
   return std::string(buffer, end);
 }
 
@@ -74,9 +75,10 @@ TEST_F(SweepsApi, SearchWithABadRangeFailsSayingWhatBothEndsGave) {
   const json points = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"))["points"];
   ASSERT_EQ(points.size(), 3u);
   for (const json& p : points) {
-    const std::string end = "/controller/tau0 = " + six_digits(p["values"]["/controller/tau0"].get<double>()) +
-                            " gives rms_ee_error = " + six_digits(p["metrics"]["rms_ee_error"].get<double>()) +
-                            " (does not meet it)";
+    const std::string end =
+        "/controller/tau0 = " + six_digits(p["values"]["/controller/tau0"].get<double>()) +
+        " gives rms_ee_error = " + six_digits(p["metrics"]["rms_ee_error"].get<double>()) +
+        " (does not meet it)";
     EXPECT_NE(detail.find(end), std::string::npos) << end << "\n" << detail;
   }
   EXPECT_NE(detail.find("grid"), std::string::npos);

@@ -79,8 +79,8 @@ Trace sliding_norms(const std::vector<double>& norms) {
 
 TEST(Metrics, ReachingTimeIsWhenSStaysWithinTheThresholdToTheEnd) {
   // In at t = 0.5, out at t = 1 and 1.5, in again from t = 2 on: reached for good at t = 2.
-  const Metrics m =
-      compute_metrics(sliding_norms({5.0, 0.05, 0.3, 0.2, 0.1, 0.0, 0.09}), {.reach_threshold = 0.1});
+  const Metrics m = compute_metrics(sliding_norms({5.0, 0.05, 0.3, 0.2, 0.1, 0.0, 0.09}),
+                                    {.reach_threshold = 0.1});
   ASSERT_TRUE(m.reaching_time.has_value());
   EXPECT_EQ(*m.reaching_time, 2.0);
   ASSERT_TRUE(m.first_reach_time.has_value());

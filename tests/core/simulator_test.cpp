@@ -76,7 +76,8 @@ void expect_reaching_metrics_as_defined(const Result& r, double threshold) {
     if (m.reaching_time) {
       ASSERT_LE(*m.first_reach_time, *m.reaching_time);
     }
-    first = static_cast<std::size_t>(std::find(t.begin(), t.end(), *m.first_reach_time) - t.begin());
+    first =
+        static_cast<std::size_t>(std::find(t.begin(), t.end(), *m.first_reach_time) - t.begin());
     ASSERT_LT(first, n);
     EXPECT_LE(sliding_norm(r, first), threshold);
   } else {

@@ -47,7 +47,8 @@ TEST_F(JobStoreTest, MetricsOfSchema4KeepTheirFirstEntryTimeAsFirstReachTime) {
   }
   {
     Database raw(db());
-    raw.exec(R"sql(UPDATE jobs SET metrics = '{"rms_ee_error":1,"reaching_time":0.25}' WHERE id = 'old';
+    raw.exec(
+        R"sql(UPDATE jobs SET metrics = '{"rms_ee_error":1,"reaching_time":0.25}' WHERE id = 'old';
 UPDATE jobs SET metrics = '{"rms_ee_error":2,"reaching_time":null}' WHERE id = 'never';
 UPDATE jobs SET metrics = '{"first_reach_time":0,"reaching_time":null}' WHERE id = 'new';
 INSERT INTO sweeps (id, mode, status, spec, total, created_at)

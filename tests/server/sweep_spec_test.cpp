@@ -269,8 +269,8 @@ TEST(SweepSpec, AFailedSearchWhoseMetricIsNotMonotoneSuggestsTheGrid) {
           "metric": "rms_ee_error", "target": 0.005})");
   std::vector<SearchEvaluation> rising = {{200.0, 0.009}, {10.0, 0.004}};
   const SearchStep step = plan_search(spec, rising);
-  expect_says(step, {end_of("10", "0.004", true), end_of("200", "0.009", false), "not monotone",
-                     kGrid});
+  expect_says(step,
+              {end_of("10", "0.004", true), end_of("200", "0.009", false), "not monotone", kGrid});
   EXPECT_EQ(step.message.find("aise hi"), std::string::npos) << step.message;
 }
 
