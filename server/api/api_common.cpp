@@ -12,6 +12,7 @@
 
 #include "api/problem.hpp"
 #include "api/trace_source.hpp"
+#include "build_info.hpp"
 #include "jobs/job_spec.hpp"
 #include "smcsim/controllers.hpp"
 
@@ -93,7 +94,9 @@ bool valid_job_id(const std::string& id) {
 // --- immutable results: ETag and caching ------------------------------------------------------
 
 // A finished job's results never change, so a strong validator can be derived from what was
-// asked (path, query, Accept) and the job's identity and finish time, without rendering.
+// asked (path, query, Accept) and the job's identity and finish time, without rendering. The
+// build is part of it: another version renders the same job differently (a CSV header with
+// units, a plot), and a cache holding the old answer for a year must not validate it.
 std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& request) {
   std::uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
   const auto mix = [&h](std::string_view text) {
@@ -114,6 +117,8 @@ std::string etag_for(const std::vector<const JobRecord*>& jobs, const Request& r
     mix(value);
   }
   mix(request.header("Accept").value_or(""));
+  mix(software_version());
+  mix(software_commit());
   // Written in one go: `"\"" + std::string(...)` trips GCC 12's -Wrestrict false positive at -O3.
   char buffer[24];
   std::snprintf(buffer, sizeof buffer, "\"%016llx\"", static_cast<unsigned long long>(h));
@@ -216,6 +221,21 @@ std::string controller_label(const json& controller) {
   return label;
 }
 
+std::optional<bool> results_complete(const JobRecord& run) {
+  if (run.status == kSucceeded) return true;
+  if ((run.status == kFailed || run.status == kCanceled) && run.samples > 0) return false;
+  return std::nullopt;
+}
+
+double last_sample_time(const json& spec, std::int64_t samples) {
+  const json& sim = spec.at("simulation");
+  const double duration = sim.at("duration").get<double>();
+  if (samples <= 0) return 0.0;
+  const double every = sim.at("record_every").get<double>();
+  const double ts = sim.at("control_period").get<double>();
+  return std::min(duration, static_cast<double>(samples - 1) * every * ts);
+}
+
 plots::PlotContext plot_context(const JobRecord& job) {
   const json spec_json = json::parse(job.spec);
   const JobSpec spec = parse_job_spec(spec_json);
@@ -225,6 +245,11 @@ plots::PlotContext plot_context(const JobRecord& job) {
   const json bounds = optional_json(job.bounds);
   const std::string type = spec_json["controller"]["type"];
   ctx.title = job.name ? *job.name : controller_label(spec_json["controller"]);
+  // A picture saved from a run that stopped early says so itself, not only in a header.
+  if (results_complete(job) == false) {
+    ctx.title += " (incomplete: " + job.status +
+                 " at t = " + short_number(last_sample_time(spec_json, job.samples)) + " s)";
+  }
   ctx.l1 = sc.robot.l1;
   ctx.l2 = sc.robot.l2;
   const Eigen::Vector2d c = sliding_gains(sc.controller);
@@ -366,8 +391,15 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                    "no plot '" + request.param("kind") + "'; plots are " +
                        list_of(plots::kPlotKinds) + " (as {kind}.svg)");
   }
-  if (job.status != kSucceeded) {
-    throw ApiError(409, "", job.id + " is " + job.status + ": plots exist only for succeeded runs");
+  const std::optional<bool> complete = results_complete(job);
+  if (!complete) {
+    ApiError e(409, "",
+               job.id + " is " + job.status +
+                   (job.status == kQueued || job.status == kRunning
+                        ? ": plots exist once it has finished"
+                        : ": it stopped before its first sample, there is nothing to plot"));
+    if (job.status == kQueued || job.status == kRunning) e.with_header("Retry-After", "1");
+    throw e;
   }
   // ?scale= on a plot without a log form is refused as an unknown parameter is, not ignored.
   if (std::find(plots::kLogScaleKinds.begin(), plots::kLogScaleKinds.end(), kind) ==
@@ -396,6 +428,7 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
     Response r = svg_response(
         plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log", window),
         etag);
+    r.set_header("X-Trace-Complete", *complete ? "true" : "false");
     provenance.apply(r);
     return r;
   });

@@ -9,10 +9,11 @@
 #include <nlohmann/json.hpp>
 
 #include "api/api_common.hpp"
-#include "api/trace_source.hpp"
 #include "api/problem.hpp"
 #include "api/report.hpp"
 #include "api/response_cache.hpp"
+#include "api/trace_source.hpp"
+#include "build_info.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
@@ -29,29 +30,60 @@ namespace {
 
 using nlohmann::json;
 
-double progress_of(const JobRecord& r, const JobRunner& runner) {
+// A run that stopped early (diverged, canceled) got as far as its last sample.
+double progress_of(const JobRecord& r, const json& spec, const JobRunner& runner) {
   if (r.status == kSucceeded) return 1.0;
   if (r.status == kRunning) return runner.progress(r.id).value_or(0.0);
+  if (results_complete(r) == false) {
+    const double duration = spec.at("simulation").at("duration").get<double>();
+    return std::clamp(last_sample_time(spec, r.samples) / duration, 0.0, 1.0);
+  }
   return 0.0;
+}
+
+// Where the job's results are: every plot kind and the report beside the trace. They answer
+// once the job has finished with samples (409 before).
+json links_json(const std::string& self) {
+  json plots = json::object();
+  for (const std::string_view kind : plots::kPlotKinds) {
+    plots[std::string(kind)] = self + "/plots/" + std::string(kind) + ".svg";
+  }
+  return {{"self", self},
+          {"trace", self + "/trace"},
+          {"trace_csv", self + "/trace?format=csv"},
+          {"plots", std::move(plots)},
+          {"report", self + "/report"}};
+}
+
+// What simulated the job: null until it ran; a commit unknown (null) for jobs stored before
+// schema 5.
+json software_json(const JobRecord& r) {
+  if (!r.software) return nullptr;
+  return {{"version", *r.software},
+          {"commit", r.software_commit ? json(*r.software_commit) : json(nullptr)}};
 }
 
 json job_json(const JobRecord& r, const JobRunner& runner) {
   const std::string self = "/v1/jobs/" + r.id;
-  return {
-      {"id", r.id},
-      {"name", r.name ? json(*r.name) : json(nullptr)},
-      {"status", r.status},
-      {"spec", json::parse(r.spec)},
-      {"created_at", r.created_at},
-      {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
-      {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
-      {"progress", progress_of(r, runner)},
-      {"samples", r.samples},
-      {"metrics", optional_json(r.metrics)},
-      {"bounds", optional_json(r.bounds)},
-      {"error", optional_json(r.error)},
-      {"links",
-       {{"self", self}, {"trace", self + "/trace"}, {"trace_csv", self + "/trace?format=csv"}}}};
+  json spec = json::parse(r.spec);
+  const double progress = progress_of(r, spec, runner);
+  const std::optional<bool> complete = results_complete(r);
+  return {{"id", r.id},
+          {"name", r.name ? json(*r.name) : json(nullptr)},
+          {"status", r.status},
+          {"spec", std::move(spec)},
+          {"created_at", r.created_at},
+          {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
+          {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
+          {"progress", progress},
+          {"samples", r.samples},
+          {"complete", complete ? json(*complete) : json(nullptr)},
+          {"metrics", optional_json(r.metrics)},
+          {"bounds", optional_json(r.bounds)},
+          {"units", units_json()},
+          {"error", optional_json(r.error)},
+          {"software", software_json(r)},
+          {"links", links_json(self)}};
 }
 
 bool finished(const JobRecord& r) {
@@ -233,13 +265,22 @@ Response get_plot(Services& s, const Request& request) {
                      [&](TraceProvenance& provenance) { return load_trace(s, job, provenance); });
 }
 
+// 409 unless the run has results (results_complete): queued or running (Retry-After), or
+// stopped before its first sample.
+void require_results(const JobRecord& job, const std::string& what) {
+  if (results_complete(job)) return;
+  const bool waiting = job.status == kQueued || job.status == kRunning;
+  ApiError e(409, "",
+             "job " + job.id + " is " + job.status + ": " + what +
+                 (waiting ? " once it has finished"
+                          : " only for a run with samples, and it stopped before its first one"));
+  if (waiting) e.with_header("Retry-After", "1");
+  throw e;
+}
+
 Response get_report(Services& s, const Request& request) {
   const JobRecord job = find_job(s, request.param("id"));
-  if (job.status != kSucceeded) {
-    throw ApiError(
-        409, "",
-        "job " + job.id + " is " + job.status + ": a report exists only for succeeded jobs");
-  }
+  require_results(job, "a report exists");
   const std::string etag = etag_for({&job}, request);
   return serve_immutable(s, request, etag, [&] {
     Response r;
@@ -247,6 +288,7 @@ Response get_report(Services& s, const Request& request) {
     TraceProvenance provenance;
     r.body = render_report(job, load_trace(s, job, provenance), plot_context(job));
     immutable(r, etag);
+    r.set_header("X-Trace-Complete", *results_complete(job) ? "true" : "false");
     provenance.apply(r);
     return r;
   });
@@ -270,13 +312,11 @@ Response get_compare(Services& s, const Request& request) {
         {{"/jobs", "1 to 8 ids"}});
   }
   std::vector<JobRecord> jobs;
+  bool complete = true;
   for (const std::string& id : ids) {
     jobs.push_back(find_job(s, id));
-    if (jobs.back().status != kSucceeded) {
-      throw ApiError(
-          409, "",
-          "job " + id + " is " + jobs.back().status + ": only succeeded jobs can be compared");
-    }
+    require_results(jobs.back(), "it can be compared");
+    complete = complete && *results_complete(jobs.back());
   }
   const int width = size_param(request, "width", plots::kDefaultWidth);
   const int height = size_param(request, "height", plots::kDefaultHeight);
@@ -311,6 +351,7 @@ Response get_compare(Services& s, const Request& request) {
     }
     Response r =
         svg_response(plots::render_compare(kind, items, width, height, joint, window), etag);
+    r.set_header("X-Trace-Complete", complete ? "true" : "false");  // false: one stopped early
     provenance.apply(r);
     return r;
   });
@@ -366,6 +407,9 @@ void add_routes(Router& router, Services& s) {
              {"jobs", "kind", "joint", "width", "height", "t0", "t1"});
   router.add("POST", "/v1/bounds", [&s](const Request& r) { return post_bounds(s, r); });
   router.add("GET", "/v1/schemas/{name}", get_schema);
+  router.add("GET", "/v1/version", [](const Request&) {
+    return json_response(200, {{"version", software_version()}, {"commit", software_commit()}});
+  });
   router.add("GET", "/openapi.json", [](const Request&) {
     Response r;
     r.body = std::string(kOpenApiDocument);

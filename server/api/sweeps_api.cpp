@@ -25,6 +25,9 @@
 namespace smcsim::server {
 namespace {
 
+using units::field_label;
+using units::metric_label;
+
 // The parameters of a metric's plot, a sweep's or a study's ({metric}.svg).
 const std::vector<std::string> kMetricPlotQuery = {"width", "height", "scale"};
 

@@ -36,8 +36,11 @@ std::optional<std::vector<SearchEvaluation>> search_evaluations(JobStore& store,
     SearchEvaluation e;
     e.value = json::parse(p.values).at(0).get<double>();
     if (p.status == kSucceeded && p.metrics) {
+      // A metric stored before it existed is missing: no value, like a failed point.
       const json m = json::parse(*p.metrics);
-      if (m.at(metric).is_number()) e.metric = m[metric].get<double>();
+      if (const auto it = m.find(metric); it != m.end() && it->is_number()) {
+        e.metric = it->get<double>();
+      }
     }
     done.push_back(e);
   }
@@ -535,7 +538,11 @@ void JobRunner::run(const std::string& id, Running& running) {
       case Outcome::kDiverged:
         outcome.status = kFailed;
         outcome.error = problem_text(422, "Simulation diverged", result.message);
-        keep_trace(false);  // the samples up to the divergence: what a user debugs it with
+        // The samples up to the divergence, every one finite, and their metrics and bounds:
+        // what a user debugs it with (served marked incomplete).
+        outcome.metrics = to_json(result.metrics).dump();
+        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
+        keep_trace(false);
         break;
       case Outcome::kCanceled:
         if (running.requeue && !running.cancel) {
@@ -544,6 +551,8 @@ void JobRunner::run(const std::string& id, Running& running) {
           return;
         }
         outcome.status = kCanceled;
+        outcome.metrics = to_json(result.metrics).dump();  // of the samples up to the stop
+        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
         keep_trace(false);
         break;
     }

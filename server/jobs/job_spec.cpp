@@ -3,10 +3,12 @@
 #include <cmath>
 #include <initializer_list>
 #include <limits>
+#include <span>
 #include <string_view>
 #include <vector>
 
 #include "api/problem.hpp"
+#include "jobs/units.hpp"
 #include "smcsim/errors.hpp"
 
 namespace smcsim::server {
@@ -443,6 +445,8 @@ json to_json(const smcsim::Metrics& m) {
           {"max_ee_error", m.max_ee_error},
           {"final_ee_error", m.final_ee_error},
           {"reaching_time", m.reaching_time ? json(*m.reaching_time) : json(nullptr)},
+          {"first_reach_time", m.first_reach_time ? json(*m.first_reach_time) : json(nullptr)},
+          {"on_manifold_fraction", m.on_manifold_fraction},
           {"max_abs_tau", m.max_abs_tau},
           {"control_energy", m.control_energy},
           {"torque_variation", m.torque_variation},
@@ -451,6 +455,18 @@ json to_json(const smcsim::Metrics& m) {
           {"chattering_frequency",
            m.chattering_frequency ? json(*m.chattering_frequency) : json(nullptr)},
           {"switching_rate", m.switching_rate}};
+}
+
+const json& units_json() {
+  static const json all = [] {
+    json out = json::object();
+    for (const auto& table : {std::span<const units::Unit>(units::kMetrics),
+                              std::span<const units::Unit>(units::kBounds)}) {
+      for (const units::Unit& u : table) out[std::string(u.name)] = std::string(u.unit);
+    }
+    return out;
+  }();
+  return all;
 }
 
 }  // namespace smcsim::server

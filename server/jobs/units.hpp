@@ -1,22 +1,118 @@
 #pragma once
-// Names and SI units of what a sweep varies (JSON Pointers into the job spec) and of the
-// metrics: the one table axis labels and the API's units take them from. Units as in
-// schemas/job.schema.json and core/include/smcsim/metrics.hpp. Header only: the plots library
-// uses it without linking the service.
+// The units of every number the API answers with, in one place: the job JSON's `units`
+// object, the trace's CSV header (`t_s,q1_rad,...`) and JSON `units`, and plot and sweep axis
+// labels (the name and unit of a varied field). Header only: the plots library uses it too.
+// SI throughout (model notes); "1" is a dimensionless ratio.
 
+#include <algorithm>
+#include <array>
+#include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 
-namespace smcsim::server {
+#include "smcsim/trace.hpp"
 
-struct NamedUnit {
-  std::string_view key;   ///< a JSON Pointer of the job spec, or a metric name
-  std::string_view name;  ///< what a reader calls it
-  std::string_view unit;  ///< SI unit, "" for a pure number or a choice
+namespace smcsim::server::units {
+
+/// A named quantity and its unit: `unit` as printed for people (UTF-8, "N·m"), `ascii` as the
+/// suffix of a CSV column ("N_m": letters, digits and '_' only).
+struct Unit {
+  std::string_view name;
+  std::string_view unit;
+  std::string_view ascii;
+};
+
+/// Trace channels, in Channel order (the names of kChannelNames).
+inline constexpr std::array<Unit, kChannelCount> kChannels = {{
+    {"t", "s", "s"},
+    {"q1", "rad", "rad"},
+    {"q2", "rad", "rad"},
+    {"dq1", "rad/s", "rad_per_s"},
+    {"dq2", "rad/s", "rad_per_s"},
+    {"qd1", "rad", "rad"},
+    {"qd2", "rad", "rad"},
+    {"dqd1", "rad/s", "rad_per_s"},
+    {"dqd2", "rad/s", "rad_per_s"},
+    {"s1", "rad/s", "rad_per_s"},
+    {"s2", "rad/s", "rad_per_s"},
+    {"tau1", "N·m", "N_m"},
+    {"tau2", "N·m", "N_m"},
+    {"x", "m", "m"},
+    {"y", "m", "m"},
+    {"xd", "m", "m"},
+    {"yd", "m", "m"},
+}};
+
+static_assert(
+    [] {
+      for (std::size_t c = 0; c < kChannelCount; ++c) {
+        if (kChannels[c].name != kChannelNames[c]) return false;
+      }
+      return true;
+    }(),
+    "units::kChannels follows kChannelNames");
+
+/// The keys of a job's `metrics` (smcsim::Metrics as jobs/job_spec.hpp's to_json writes it).
+inline constexpr std::array<Unit, 15> kMetrics = {{
+    {"rms_joint_error", "rad", "rad"},
+    {"max_joint_error", "rad", "rad"},
+    {"rms_ee_error", "m", "m"},
+    {"max_ee_error", "m", "m"},
+    {"final_ee_error", "m", "m"},
+    {"reaching_time", "s", "s"},
+    {"first_reach_time", "s", "s"},
+    {"on_manifold_fraction", "1", "1"},
+    {"max_abs_tau", "N·m", "N_m"},
+    {"control_energy", "N²·m²·s", "N2_m2_s"},
+    {"torque_variation", "N·m/s", "N_m_per_s"},
+    {"rms_torque_rate", "N·m/s", "N_m_per_s"},
+    {"chattering_power", "1", "1"},
+    {"chattering_frequency", "Hz", "Hz"},
+    {"switching_rate", "1/s", "per_s"},
+}};
+
+/// The keys of a job's `bounds` (smcsim::Bounds).
+inline constexpr std::array<Unit, 7> kBounds = {{
+    {"m_plus", "kg·m²", "kg_m2"},
+    {"m_minus", "kg·m²", "kg_m2"},
+    {"n_plus", "N·m", "N_m"},
+    {"a_plus", "rad/s²", "rad_per_s2"},
+    {"v_plus", "rad/s", "rad_per_s"},
+    {"xi", "N·m", "N_m"},
+    {"tau0_min", "N·m", "N_m"},
+}};
+
+/// The entry of `table` named `name`, if any.
+constexpr std::optional<Unit> find(std::span<const Unit> table, std::string_view name) {
+  const auto it =
+      std::find_if(table.begin(), table.end(), [name](const Unit& u) { return u.name == name; });
+  if (it == table.end()) return std::nullopt;
+  return *it;
+}
+
+/// The unit of a metric ("m" for rms_ee_error), or none for a name that is not a metric.
+constexpr std::optional<std::string_view> metric_unit(std::string_view metric) {
+  const std::optional<Unit> u = find(kMetrics, metric);
+  if (!u) return std::nullopt;
+  return u->unit;
+}
+
+/// The CSV column of trace channel `c` (index into kChannelNames): name and unit, "q1_rad".
+inline std::string csv_column(std::size_t c) {
+  return std::string(kChannels.at(c).name) + "_" + std::string(kChannels.at(c).ascii);
+}
+
+/// A field of the job spec that a sweep can vary (a JSON Pointer), with the name a reader calls
+/// it by and its unit ("" for a pure number or a choice).
+struct Field {
+  std::string_view pointer;
+  std::string_view name;
+  std::string_view unit;
 };
 
 /// Fields of the job spec. A pointer into an array (/controller/c/0) takes the array's row.
-inline constexpr NamedUnit kFieldUnits[] = {
+inline constexpr Field kFields[] = {
     {"/controller", "controller", ""},
     {"/controller/type", "controller type", ""},
     {"/controller/tau0", "tau0", "N·m"},
@@ -53,32 +149,7 @@ inline constexpr NamedUnit kFieldUnits[] = {
     {"/simulation/initial_state/dq", "q'(0)", "rad/s"},
 };
 
-/// The metrics of a run (GET /v1/jobs/{id} "metrics").
-inline constexpr NamedUnit kMetricUnits[] = {
-    {"rms_joint_error", "rms_joint_error", "rad"},
-    {"max_joint_error", "max_joint_error", "rad"},
-    {"rms_ee_error", "rms_ee_error", "m"},
-    {"max_ee_error", "max_ee_error", "m"},
-    {"final_ee_error", "final_ee_error", "m"},
-    {"reaching_time", "reaching_time", "s"},
-    {"max_abs_tau", "max_abs_tau", "N·m"},
-    {"control_energy", "control_energy", "N²·m²·s"},
-    {"torque_variation", "torque_variation", "N·m/s"},
-    {"rms_torque_rate", "rms_torque_rate", "N·m/s"},
-    {"chattering_power", "chattering_power", "1"},
-    {"chattering_frequency", "chattering_frequency", "Hz"},
-    {"switching_rate", "switching_rate", "1/s"},
-};
-
-template <std::size_t N>
-const NamedUnit* find_unit(const NamedUnit (&table)[N], std::string_view key) {
-  for (const NamedUnit& u : table) {
-    if (u.key == key) return &u;
-  }
-  return nullptr;
-}
-
-/// "name (unit)", or the name alone when it has no unit.
+/// "name (unit)", or the name alone when it has none (or is a ratio, "1").
 inline std::string with_unit(std::string_view name, std::string_view unit) {
   std::string out(name);
   if (!unit.empty() && unit != "1") out += " (" + std::string(unit) + ")";
@@ -88,22 +159,29 @@ inline std::string with_unit(std::string_view name, std::string_view unit) {
 /// An axis label for a varied field: "tau0 (N·m)"; "c, joint 1 (1/s)" for /controller/c/0;
 /// "centre x (m)" for /trajectory/center/0; the pointer itself when the table lacks it.
 inline std::string field_label(std::string_view pointer) {
-  if (const NamedUnit* u = find_unit(kFieldUnits, pointer)) return with_unit(u->name, u->unit);
+  const auto find_field = [](std::string_view key) -> const Field* {
+    for (const Field& f : kFields) {
+      if (f.pointer == key) return &f;
+    }
+    return nullptr;
+  };
+  if (const Field* f = find_field(pointer)) return with_unit(f->name, f->unit);
   const std::size_t slash = pointer.rfind('/');
+  if (slash == std::string_view::npos) return std::string(pointer);
   const std::string_view row = pointer.substr(0, slash), index = pointer.substr(slash + 1);
-  const NamedUnit* u = slash == std::string_view::npos ? nullptr : find_unit(kFieldUnits, row);
-  if (u == nullptr || (index != "0" && index != "1")) return std::string(pointer);
+  const Field* f = find_field(row);
+  if (f == nullptr || (index != "0" && index != "1")) return std::string(pointer);
   const bool point = row == "/trajectory/center" || row == "/trajectory/start" ||
                      row == "/trajectory/end";
   const std::string part = point ? (index == "0" ? " x" : " y")
                                  : (index == "0" ? ", joint 1" : ", joint 2");
-  return with_unit(std::string(u->name) + part, u->unit);
+  return with_unit(std::string(f->name) + part, f->unit);
 }
 
-/// An axis label for a metric: "rms_ee_error (m)"; the name itself when the table lacks it.
+/// An axis label for a metric: "rms_ee_error (m)"; the name itself when it is not a metric.
 inline std::string metric_label(std::string_view metric) {
-  const NamedUnit* u = find_unit(kMetricUnits, metric);
-  return u ? with_unit(u->name, u->unit) : std::string(metric);
+  const std::optional<std::string_view> unit = metric_unit(metric);
+  return unit ? with_unit(metric, *unit) : std::string(metric);
 }
 
-}  // namespace smcsim::server
+}  // namespace smcsim::server::units

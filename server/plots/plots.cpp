@@ -219,7 +219,7 @@ Chart sliding_chart(const View& tr, const PlotContext& ctx, double width, bool l
   const auto t = tr[C::kT];
   if (ctx.reaching_time && !t.empty() && *ctx.reaching_time >= t.front() &&
       *ctx.reaching_time <= t.back()) {
-    c.ref_lines.push_back({*ctx.reaching_time, "reached", true});
+    c.ref_lines.push_back({*ctx.reaching_time, "reaching time", true});
   }
   return c;
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <initializer_list>
 
 #include "api/problem.hpp"
 
@@ -186,21 +187,91 @@ TEST(SweepSpec, ChatteringMeasuresAreMetricsAndTheCutoffAParameter) {
             std::make_pair(422, std::string("/vary/~1simulation~1chattering_cutoff")));
 }
 
-TEST(SweepSpec, SearchRefusesARangeThatDoesNotBracketTheTarget) {
+// Each of `parts` is in the message of a search that failed.
+void expect_says(const SearchStep& step, std::initializer_list<std::string> parts) {
+  ASSERT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
+  for (const std::string& part : parts) {
+    EXPECT_NE(step.message.find(part), std::string::npos) << part << "\nnot in: " << step.message;
+  }
+}
+
+// What the message says of an evaluation of /controller/tau0.
+std::string end_of(const std::string& value, const std::string& metric, bool meets) {
+  return "/controller/tau0 = " + value + " gives rms_ee_error = " + metric +
+         (meets ? " (meets the target)" : " (does not meet it)");
+}
+
+const std::string kGrid = "mode \"grid\"";
+
+TEST(SweepSpec, SearchEvaluatesBothEndsBeforeRefusingARangeThatDoesNotBracketTheTarget) {
   const SweepSpec spec = parse_sweep_spec_text(
       R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
           "metric": "rms_ee_error", "target": 0.005})");
+  // hi misses: lo is evaluated too before the search gives up, so both ends can be reported.
   std::vector<SearchEvaluation> high_misses = {{200.0, 0.5}};
   SearchStep step = plan_search(spec, high_misses);
-  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_NE(step.message.find("upper end"), std::string::npos);
+  EXPECT_EQ(step.kind, SearchStep::Kind::kEvaluate);
+  EXPECT_EQ(step.value, 10.0);
   std::vector<SearchEvaluation> low_meets = {{200.0, 0.001}, {10.0, 0.001}};
-  step = plan_search(spec, low_meets);
-  EXPECT_EQ(step.kind, SearchStep::Kind::kOutOfRange);
-  EXPECT_NE(step.message.find("lower end"), std::string::npos);
-  // A failed point (no metric) does not meet the target.
-  std::vector<SearchEvaluation> high_failed = {{200.0, std::nullopt}};
-  EXPECT_EQ(plan_search(spec, high_failed).kind, SearchStep::Kind::kOutOfRange);
+  expect_says(plan_search(spec, low_meets),
+              {"both ends of the range meet the target", end_of("10", "0.001", true),
+               end_of("200", "0.001", true), "Lower lo"});
+  // A failed point (no metric) does not meet the target, and is said to have failed.
+  std::vector<SearchEvaluation> high_failed = {{200.0, std::nullopt}, {10.0, 0.7}, {44.7, 0.6}};
+  expect_says(plan_search(spec, high_failed),
+              {end_of("200", "nothing (the point failed)", false), end_of("10", "0.7", false)});
+}
+
+TEST(SweepSpec, AFailedSearchAboveTheTargetAtBothEndsSaysWhatEachShowed) {
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
+          "metric": "rms_ee_error", "target": 0.005})");
+  // Neither end meets it: the middle of the range (geometric, sqrt(10 · 200)) is tried first.
+  std::vector<SearchEvaluation> ends = {{200.0, 0.02}, {10.0, 0.6}};
+  const SearchStep probe = plan_search(spec, ends);
+  ASSERT_EQ(probe.kind, SearchStep::Kind::kEvaluate);
+  EXPECT_DOUBLE_EQ(probe.value, std::sqrt(2000.0));
+  // Falling across the range, the middle in between: a larger hi may meet the target.
+  std::vector<SearchEvaluation> falling = {{200.0, 0.02}, {10.0, 0.6}, {probe.value, 0.1}};
+  const SearchStep step = plan_search(spec, falling);
+  expect_says(step, {"neither end of the range meets the target rms_ee_error <= 0.005",
+                     end_of("10", "0.6", false), end_of("200", "0.02", false),
+                     "in the middle " + end_of("44.7214", "0.1", false), "raise hi", kGrid});
+  // Rising across it: a larger hi will not help.
+  std::vector<SearchEvaluation> rising = {{200.0, 0.6}, {10.0, 0.02}, {probe.value, 0.1}};
+  const SearchStep up = plan_search(spec, rising);
+  expect_says(up, {end_of("10", "0.02", false), end_of("200", "0.6", false), kGrid});
+  EXPECT_EQ(up.message.find("raise hi"), std::string::npos) << up.message;
+}
+
+TEST(SweepSpec, AFailedSearchThatDipsInsideTheRangeSaysItIsNotMonotoneAndToLowerHi) {
+  // The paper's error against tau0: too little tau0 does not track, too much chatters, and a
+  // 5 mm target is met in between only (README: a search on [5, 500]). Lower at hi than at lo,
+  // "raise hi" would be wrong; the middle shows the dip.
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [5, 500],
+          "metric": "rms_ee_error", "target": 0.005})");
+  for (const double middle : {0.0012, 0.008}) {  // meets the target, or only dips toward it
+    std::vector<SearchEvaluation> valley = {{500.0, 0.0138}, {5.0, 1.5}, {50.0, middle}};
+    const SearchStep step = plan_search(spec, valley);
+    expect_says(step, {end_of("5", "1.5", false), end_of("500", "0.0138", false), "not monotone",
+                       "Lower hi (to 50", kGrid});
+    EXPECT_EQ(step.message.find("aise hi"), std::string::npos) << step.message;
+  }
+}
+
+TEST(SweepSpec, AFailedSearchWhoseMetricIsNotMonotoneSuggestsTheGrid) {
+  // The lower end meets the target and the upper does not: the metric rises somewhere in the
+  // range, so no bisection applies. Both ends are reported; the advice is the grid, never
+  // "raise hi".
+  const SweepSpec spec = parse_sweep_spec_text(
+      R"({"mode": "search", "param": "/controller/tau0", "range": [10, 200],
+          "metric": "rms_ee_error", "target": 0.005})");
+  std::vector<SearchEvaluation> rising = {{200.0, 0.009}, {10.0, 0.004}};
+  const SearchStep step = plan_search(spec, rising);
+  expect_says(step,
+              {end_of("10", "0.004", true), end_of("200", "0.009", false), "not monotone", kGrid});
+  EXPECT_EQ(step.message.find("aise hi"), std::string::npos) << step.message;
 }
 
 TEST(SweepSpec, PointJobSetsTheValueAndKeepsDefaultsThatDependOnIt) {
