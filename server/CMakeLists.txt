@@ -29,7 +29,8 @@ set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/schemas.cpp PROPERTIES
   COMPILE_OPTIONS "-Wno-overlength-strings")
 
 # The SVG plots: core and the standard library only, so the benchmarks can link them alone.
-add_library(smcsim_plots STATIC plots/chart.cpp plots/plots.cpp plots/sweep_plots.cpp)
+add_library(smcsim_plots STATIC plots/chart.cpp plots/plots.cpp plots/sweep_plots.cpp
+  plots/ticks.cpp)
 add_library(smcsim::plots ALIAS smcsim_plots)
 target_include_directories(smcsim_plots PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smcsim_plots PUBLIC smcsim::core)

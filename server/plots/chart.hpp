@@ -11,57 +11,13 @@
 #include <string_view>
 #include <vector>
 
+#include "plots/ticks.hpp"
+
 namespace smcsim::plots {
 
 /// Okabe-Ito colours, distinguishable with the common colour-vision deficiencies.
 inline constexpr const char* kPalette[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7",
                                            "#E69F00", "#56B4E9", "#000000", "#F0E442"};
-
-/// Tick label text with as many decimals as `step` needs ("0.002" for a step of 0.001), or
-/// in short exponent form ("1.5e12", "5e-4") when |value| >= 1e5 or 0 < |value| < 1e-3.
-std::string tick_label(double value, double step);
-
-/// Width in px of `text` at font size `size`: an upper bound of its advance width in DejaVu
-/// Sans, Verdana and Arial (per character class: digits 0.64 em, '.' 0.37 em, '-' 0.44 em, ...),
-/// for laying out labels that must neither overlap nor be clipped.
-double text_width(std::string_view text, double size);
-
-/// What an axis needs of its ticks.
-struct TickRequest {
-  double lo = 0.0;          ///< data range to cover, in data units (lo == hi: widened)
-  double hi = 1.0;
-  double length = 100.0;    ///< px along the axis
-  bool horizontal = true;   ///< x axis: labels side by side; else stacked (y axis)
-  bool log = false;         ///< lo and hi > 0, ticks on decades (or 1-2-5 within them)
-  bool extend = false;      ///< widen the range to the outer ticks (decades on a log axis)
-  int min_ticks = 4;        ///< fewest labelled ticks wanted
-  double font = 11.0;       ///< preferred label size, px (smaller ones are tried if needed)
-  double before = 0.0;      ///< px available to labels before the start of the axis
-  double after = 0.0;       ///< px available to labels after its end
-  double max_label = 0.0;   ///< > 0: no label wider than this, px (a y axis' margin)
-};
-
-/// Round tick values and their labels. The labels fit: along the axis each one's extent (its
-/// width on x, its font size on y, centred on the tick) stays within [-before, length + after]
-/// (ticks whose labels would not are dropped) and leaves a gap to the next. Among the 1-2-5
-/// steps (decades, 1-3, 1-2-5 or 1..9 per decade, or linear steps, on a log axis) that give
-/// `min_ticks`, the finest with comfortable room (80 px on x, 38 px on y) is taken, else the
-/// coarsest that stretches an extended range at most 2.5 times. Failing that: smaller fonts
-/// (down to 8 px), labels relative to an offset, labels in units of a power of ten (the `note`
-/// says so), and last a tight axis extended to its outer ticks. With extension and `length` of
-/// at least 120 px on x (60 px on y; 40 px for 3 ticks) `min_ticks` is always met.
-struct AxisTicks {
-  double lo = 0.0;                  ///< the axis range (extended when asked)
-  double hi = 1.0;
-  bool log = false;
-  std::vector<double> values;       ///< increasing, within [lo, hi]
-  std::vector<std::string> labels;  ///< one per value
-  double font = 11.0;               ///< label size, px
-  std::string note;                 ///< ", relative to 1000" when labels are offsets from it
-  /// px along the axis of `v` from its start.
-  [[nodiscard]] double offset_of(double v, double length) const;
-};
-AxisTicks axis_ticks(const TickRequest& request);
 
 struct Point {
   double x;
@@ -102,9 +58,6 @@ struct Series {
   bool dots = false;     ///< a dot at every point (sweep results)
   bool line = true;      ///< false: dots only, no connecting line
   bool fit = true;       ///< the axes range over it (false: a guide such as a sliding line)
-  /// Drawn translucent and behind the others when it is dense (it reverses direction about
-  /// every pixel, a chattering torque), so that a series under it stays visible.
-  bool dense_aware = true;
 };
 
 /// A horizontal or vertical reference line with a label. The axes leave room around it (it
@@ -135,7 +88,9 @@ struct Chart {
 /// <g class="chart" data-size="w h"> holding <g class="xticks"> and <g class="yticks"> (the
 /// tick labels), <g class="legend"> and <text class="ref-label"> for the tests to find. The
 /// legend goes to the corner or edge of the plot area with no data under it, else below the
-/// plot.
+/// plot. A dense series (one that reverses about every pixel column: a chattering torque) is
+/// drawn before the others, the widest band first, and translucent when other series share the
+/// plot, so that none hides another.
 std::string render_chart(const Chart& chart, double x, double y, double width, double height);
 
 /// A complete SVG 1.1 document around `content`.

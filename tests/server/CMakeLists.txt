@@ -16,6 +16,7 @@ smcsim_add_suite(smcsim_server_tests
     study_test.cpp
     sweep_plots_test.cpp
     sweep_spec_test.cpp
+    ticks_test.cpp
     trace_codec_test.cpp
   LIBS smcsim::service)
 target_compile_definitions(smcsim_server_tests PRIVATE
