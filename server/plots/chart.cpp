@@ -180,21 +180,10 @@ AxisTicks category_ticks(const std::vector<std::string>& names, double length, d
   }
   const double room = std::max(12.0, slot * static_cast<double>(every) - 6.0);
   for (std::size_t i = 0; i < names.size(); i += every) {
-    std::string label = names[i];
     // Cut to the slot, and to what the ends of the axis leave.
     const double centre = (static_cast<double>(i) + 0.5) * slot;
     const double limit = std::min(room, 2.0 * std::min(centre + before, length + after - centre));
-    while (label.size() > 1 && text_width(label, t.font) > limit) {
-      do {
-        label.pop_back();
-      } while (!label.empty() && (static_cast<unsigned char>(label.back()) & 0xC0) == 0x80);
-      if (!label.empty() && static_cast<unsigned char>(label.back()) >= 0xC0) label.pop_back();
-      if (label.size() <= 1) break;
-      if (text_width(label + "…", t.font) <= limit) {
-        label += "…";
-        break;
-      }
-    }
+    const std::string label = shortened(names[i], limit, t.font);
     t.values.push_back(static_cast<double>(i));
     t.labels.push_back(label);
   }

@@ -126,19 +126,6 @@ std::size_t label_stride(const std::vector<std::string>& labels, double length, 
   return std::max<std::size_t>(1, labels.size());
 }
 
-// `label` shortened with "…" to at most `room` px at `font`.
-std::string cut(std::string label, double room, double font) {
-  if (text_width(label, font) <= room) return label;
-  while (label.size() > 1 && text_width(label + "…", font) > room) {
-    label.pop_back();
-    while (!label.empty() && (static_cast<unsigned char>(label.back()) & 0xC0) == 0x80) {
-      label.pop_back();
-    }
-    if (!label.empty() && static_cast<unsigned char>(label.back()) >= 0xC0) label.pop_back();
-  }
-  return label + "…";
-}
-
 std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y) {
   // Distinct values of each parameter in order of appearance (a grid lists them so).
   std::vector<std::string> xs, ys;
@@ -198,7 +185,7 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
     const double room = std::min(cw * static_cast<double>(step_x) - 6.0,
                                  2.0 * (left + (static_cast<double>(i) + 0.5) * cw) - 4.0);
     out += "<text x=\"" + num(left + (static_cast<double>(i) + 0.5) * cw) + "\" y=\"" +
-           num(top + ph + 14) + "\">" + xml_escape(cut(xs[i], room, tick_font)) + "</text>\n";
+           num(top + ph + 14) + "\">" + xml_escape(shortened(xs[i], room, tick_font)) + "</text>\n";
   }
   out += "</g>\n<g class=\"yticks categorical\" font-size=\"" + num(tick_font) +
          "\" fill=\"#333\" text-anchor=\"end\">\n";
@@ -206,7 +193,7 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
   for (std::size_t i = 0; i < ys.size(); i += step_y) {
     out += "<text x=\"" + num(left - 5) + "\" y=\"" +
            num(top + ph - (static_cast<double>(i) + 0.5) * ch + 3.5) + "\">" +
-           xml_escape(cut(ys[i], left - 28.0, tick_font)) + "</text>\n";
+           xml_escape(shortened(ys[i], left - 28.0, tick_font)) + "</text>\n";
   }
   out += "</g>\n</g>\n";
   out += "<text x=\"" + num(left + pw / 2) + "\" y=\"" + num(top + ph + 34) +
@@ -238,7 +225,7 @@ std::string heatmap(const SweepPlotInput& in, int width, int height, bool log_y)
   for (std::size_t k = 0; k < bar.values.size(); ++k) {
     const double y = top + ph - bar.offset_of(bar.values[k], ph);
     out += "<text x=\"" + num(bx + bw + 4) + "\" y=\"" + num(y + 0.35 * bar.font) + "\">" +
-           xml_escape(cut(bar.labels[k], right - bw - 18, bar.font)) + "</text>\n";
+           xml_escape(shortened(bar.labels[k], right - bw - 18, bar.font)) + "</text>\n";
   }
   out += "</g>\n</g>\n<text x=\"" + num(bx + bw) + "\" y=\"" + num(top - 6) +
          "\" text-anchor=\"end\" font-size=\"11\" fill=\"#222\">" +
@@ -539,7 +526,7 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
     out += "</g>\n</g>\n";
     out += "<text x=\"" + num(ax(a)) + "\" y=\"" + num(top + ph + 18 + (a % 2 == 0 ? 0.0 : 13.0)) +
            "\" text-anchor=\"middle\" font-size=\"11\" fill=\"#333\">" +
-           xml_escape(cut(axes[a] + ticks[a].note + (log_axes[a] ? " (log)" : ""), 2.0 * room, 11)) +
+           xml_escape(shortened(axes[a] + ticks[a].note + (log_axes[a] ? " (log)" : ""), 2.0 * room, 11)) +
            "</text>\n";
   }
   // The colour scale of the feasible designs, as a bar with its ends.

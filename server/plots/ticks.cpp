@@ -242,6 +242,17 @@ double text_width(std::string_view text, double size) {
   return em * size;
 }
 
+std::string shortened(std::string text, double room, double size) {
+  if (text_width(text, size) <= room) return text;
+  while (!text.empty() && text_width(text + "…", size) > room) {
+    while (!text.empty() && (static_cast<unsigned char>(text.back()) & 0xC0) == 0x80) {
+      text.pop_back();  // continuation bytes, then the character's first byte
+    }
+    if (!text.empty()) text.pop_back();
+  }
+  return text + "…";
+}
+
 std::string tick_label(double value, double step) {
   return exponent_form(std::max(std::abs(value), step)) ? exponent_label(value, step)
                                          : fixed_label(value, decimals_for(step));

@@ -36,6 +36,10 @@ std::string tick_label(double value, double step);
 /// for laying out labels that must neither overlap nor be clipped.
 double text_width(std::string_view text, double size);
 
+/// `text` cut at a character boundary and ended with "…" so that it is at most `room` px wide at
+/// `size` ("…" alone when nothing else fits); `text` itself when it fits.
+std::string shortened(std::string text, double room, double size);
+
 /// What an axis needs of its ticks.
 struct TickRequest {
   double lo = 0.0;          ///< data range to cover, in data units (lo == hi: widened)

@@ -144,5 +144,15 @@ TEST(Ticks, TextWidthIsAnUpperBoundOfDejaVuAndVerdana) {
   EXPECT_LE(text_width("0123456789", 10.0), 10 * 6.5);  // and not much more
 }
 
+TEST(Ticks, ShortenedTextFitsItsRoomAndEndsWithAnEllipsis) {
+  EXPECT_EQ(shortened("unit_vector", 200, 11), "unit_vector");
+  const std::string cut = shortened("unit_vector boundary_layer=0.1", 100, 11);
+  EXPECT_LE(text_width(cut, 11), 100.0);
+  EXPECT_TRUE(cut.ends_with("…")) << cut;
+  EXPECT_TRUE(cut.starts_with("unit_vec")) << cut;
+  EXPECT_EQ(shortened("τ0 = 50 N·m", 30, 10).find('\xCF'), 0u);  // whole characters only
+  EXPECT_EQ(shortened("abc", 1, 10), "…");
+}
+
 }  // namespace
 }  // namespace smcsim::plots
