@@ -6,6 +6,7 @@ binary=$(realpath "${1:?usage: make_images.sh path/to/smcsim}")
 cd "$(dirname "$0")"
 work=$(mktemp -d)
 trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
+trap 'exit 1' INT TERM  # so that the EXIT trap stops the server when the script is stopped
 "$binary" --host 127.0.0.1 --port 0 --db "$work/docs.db" > "$work/out.txt" 2> "$work/log.txt" &
 pid=$!
 for _ in $(seq 100); do grep -q listening "$work/out.txt" && break; sleep 0.1; done

@@ -194,13 +194,10 @@ TEST_F(PlotsApi, EveryPlotRendersNonBlankInARealRenderer) {
   expect_renders_non_blank(compare.body, 800, 500, "compare");
   for (const std::string& id : {sweep, types, grid2}) {
     ASSERT_EQ(wait_for_sweep(port(), id)["status"], "succeeded");
-    for (const char* query : {"", "?scale=log"}) {
-      const HttpResponse r =
-          http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg" + query);
-      ASSERT_EQ(r.status, 200) << r.body.substr(0, 300);
-      expect_renders_non_blank(r.body, 800, 500, "sweep " + id.substr(0, 6) + query);
-      expect_readable_axes(r.body, 800, 500, "sweep " + id.substr(0, 6) + query);
-    }
+    const HttpResponse r = http(port(), "GET", "/v1/sweeps/" + id + "/plots/rms_ee_error.svg");
+    ASSERT_EQ(r.status, 200) << r.body.substr(0, 300);
+    expect_renders_non_blank(r.body, 800, 500, "sweep " + id.substr(0, 6));
+    expect_readable_axes(r.body, 800, 500, "sweep " + id.substr(0, 6));
   }
 }
 

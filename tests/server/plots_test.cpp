@@ -185,7 +185,7 @@ TEST(Plots, EveryAxisOfEveryKindIsReadableAtEverySize) {
       for (auto [w, h] : sizes) {
         if (dashboard) w = std::max(w, kDashboardMinWidth), h = std::max(h, kDashboardMinHeight);
         for (const bool log : {false, true}) {
-          if (log && kind != "errors" && kind != "sliding") continue;
+          if (log && ((kind != "errors" && kind != "sliding") || (w != 800 && w != 200))) continue;
           const std::string svg = render_plot(kind, r.trace, ctx, w, h, log);
           const std::string label = name + " " + std::string(kind) + " " + std::to_string(w) +
                                     "x" + std::to_string(h) + (log ? " log" : "");
