@@ -263,8 +263,7 @@ int size_param(const Request& request, const char* name, int fallback, int min) 
   if (!text) return fallback;
   int v = 0;
   const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
-  if (ec != std::errc() || end != text->data() + text->size() || v < min ||
-      v > plots::kMaxSize) {
+  if (ec != std::errc() || end != text->data() + text->size() || v < min || v > plots::kMaxSize) {
     throw ApiError(400, "",
                    std::string(name) + " must be an integer in [" + std::to_string(min) + ", " +
                        std::to_string(plots::kMaxSize) + "] px, got '" + *text + "'",
@@ -282,8 +281,8 @@ std::optional<double> time_param(const Request& request, const char* name) {
   const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
   if (text->empty() || ec != std::errc() || end != text->data() + text->size() ||
       !std::isfinite(v)) {
-    throw ApiError(400, "", std::string(name) + " must be a finite number of seconds, got '" +
-                                *text + "'",
+    throw ApiError(400, "",
+                   std::string(name) + " must be a finite number of seconds, got '" + *text + "'",
                    {{std::string("/") + name, "not a finite number"}});
   }
   return v;
@@ -294,8 +293,7 @@ std::optional<double> time_param(const Request& request, const char* name) {
 plots::TimeWindow time_window(const Request& request) {
   plots::TimeWindow w{time_param(request, "t0"), time_param(request, "t1")};
   if (w.t0 && w.t1 && *w.t0 > *w.t1) {
-    throw ApiError(400, "", "t0 must not be after t1",
-                   {{"/t0", "after t1"}, {"/t1", "before t0"}});
+    throw ApiError(400, "", "t0 must not be after t1", {{"/t0", "after t1"}, {"/t1", "before t0"}});
   }
   return w;
 }

@@ -70,8 +70,7 @@ std::string short_number(double v);
 /// The plot context (title, geometry, reference lines, key metrics) of a run.
 plots::PlotContext plot_context(const JobRecord& job);
 /// ?width= / ?height= within the plot size bounds (at least `min` px).
-int size_param(const Request& request, const char* name, int fallback,
-               int min = plots::kMinSize);
+int size_param(const Request& request, const char* name, int fallback, int min = plots::kMinSize);
 /// ?t0= and ?t1= (s): finite numbers, t0 <= t1; 400 naming /t0 or /t1 otherwise.
 plots::TimeWindow time_window(const Request& request);
 std::string list_of(std::span<const std::string_view> names);

@@ -8,8 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include "api/api_common.hpp"
-#include "api/trace_source.hpp"
 #include "api/problem.hpp"
+#include "api/trace_source.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"

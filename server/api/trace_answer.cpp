@@ -54,10 +54,10 @@ TraceQuery parse_query(const Request& request) {
     std::int64_t v = 0;
     const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
     if (ec != std::errc() || end != text->data() + text->size() || v < 1 || v > kMaxEvery) {
-      throw ApiError(400, "",
-                     "every must be an integer in [1, " + std::to_string(kMaxEvery) + "], got '" +
-                         *text + "'",
-                     {{"/every", "out of range"}});
+      throw ApiError(
+          400, "",
+          "every must be an integer in [1, " + std::to_string(kMaxEvery) + "], got '" + *text + "'",
+          {{"/every", "out of range"}});
     }
     q.every = v;
   }

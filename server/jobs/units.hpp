@@ -93,10 +93,10 @@ inline std::string field_label(std::string_view pointer) {
   const std::string_view row = pointer.substr(0, slash), index = pointer.substr(slash + 1);
   const NamedUnit* u = slash == std::string_view::npos ? nullptr : find_unit(kFieldUnits, row);
   if (u == nullptr || (index != "0" && index != "1")) return std::string(pointer);
-  const bool point = row == "/trajectory/center" || row == "/trajectory/start" ||
-                     row == "/trajectory/end";
-  const std::string part = point ? (index == "0" ? " x" : " y")
-                                 : (index == "0" ? ", joint 1" : ", joint 2");
+  const bool point =
+      row == "/trajectory/center" || row == "/trajectory/start" || row == "/trajectory/end";
+  const std::string part =
+      point ? (index == "0" ? " x" : " y") : (index == "0" ? ", joint 1" : ", joint 2");
   return with_unit(std::string(u->name) + part, u->unit);
 }
 

@@ -497,7 +497,9 @@ std::vector<LegendEntry> legend_entries(const Chart& c, const std::vector<Placed
   return out;
 }
 
-double entry_width(const LegendEntry& e) { return 33.0 + text_width(e.name, kLegendFont) + 10.0; }
+double entry_width(const LegendEntry& e) {
+  return 33.0 + text_width(e.name, kLegendFont) + 10.0;
+}
 
 // Rows of a legend laid out below the plot within `room` px.
 int legend_rows(const std::vector<LegendEntry>& entries, double room) {
@@ -714,24 +716,24 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
     out += "<text x=\"" +
            num(centred(f.left + f.pw / 2, text_width(chart.title, f.title_font), width)) +
            "\" y=\"" + num(f.title_y) + "\" text-anchor=\"middle\" font-size=\"" +
-           num(f.title_font) + "\" font-weight=\"bold\" fill=\"#222\">" +
-           xml_escape(chart.title) + "</text>\n";
+           num(f.title_font) + "\" font-weight=\"bold\" fill=\"#222\">" + xml_escape(chart.title) +
+           "</text>\n";
   }
 
   // Grid and tick labels.
   out += "<g stroke=\"#e3e3e3\" stroke-width=\"1\">\n";
   for (const double t : f.xt.values) {
     const double px = f.ax.map(t);
-    out += "<line x1=\"" + num(px) + "\" y1=\"" + num(area.y0) + "\" x2=\"" + num(px) +
-           "\" y2=\"" + num(area.y1) + "\"/>\n";
+    out += "<line x1=\"" + num(px) + "\" y1=\"" + num(area.y0) + "\" x2=\"" + num(px) + "\" y2=\"" +
+           num(area.y1) + "\"/>\n";
   }
   for (const double t : f.yt.values) {
     const double py = f.ay.map(t);
     out += "<line x1=\"" + num(area.x0) + "\" y1=\"" + num(py) + "\" x2=\"" + num(area.x1) +
            "\" y2=\"" + num(py) + "\"/>\n";
   }
-  out += std::string("</g>\n<g class=\"xticks") + (chart.x_categories.empty() ? "" : " categorical") +
-         "\" font-size=\"" + num(f.xt.font) +
+  out += std::string("</g>\n<g class=\"xticks") +
+         (chart.x_categories.empty() ? "" : " categorical") + "\" font-size=\"" + num(f.xt.font) +
          "\" fill=\"#333\" text-anchor=\"middle\">\n";
   for (std::size_t i = 0; i < f.xt.values.size(); ++i) {
     out += "<text x=\"" + num(f.ax.map(f.xt.values[i])) + "\" y=\"" +
@@ -742,8 +744,8 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
          "\" fill=\"#333\" text-anchor=\"end\">\n";
   for (std::size_t i = 0; i < f.yt.values.size(); ++i) {
     out += "<text x=\"" + num(area.x0 - 5.0) + "\" y=\"" +
-           num(f.ay.map(f.yt.values[i]) + 0.35 * f.yt.font) + "\">" +
-           xml_escape(f.yt.labels[i]) + "</text>\n";
+           num(f.ay.map(f.yt.values[i]) + 0.35 * f.yt.font) + "\">" + xml_escape(f.yt.labels[i]) +
+           "</text>\n";
   }
   out += "</g>\n";
   const std::string x_title = chart.x_label + f.xt.note;
@@ -759,8 +761,8 @@ std::string render_chart(const Chart& chart, double x, double y, double width, d
     const double font = fitted_font(y_title, kAxisFont, height - 8.0);
     const double centre = centred(f.top + f.ph / 2, text_width(y_title, font), height);
     out += "<text transform=\"translate(" + num(6.0 + 0.8 * font) + "," + num(centre) +
-           ") rotate(-90)\" text-anchor=\"middle\" font-size=\"" + num(font) +
-           "\" fill=\"#222\">" + xml_escape(y_title) + "</text>\n";
+           ") rotate(-90)\" text-anchor=\"middle\" font-size=\"" + num(font) + "\" fill=\"#222\">" +
+           xml_escape(y_title) + "</text>\n";
   }
 
   for (const Series& s : chart.background) {

@@ -20,12 +20,11 @@ class View {
   View(const Trace& trace, const TimeWindow& window) : trace_(&trace), end_(trace.size()) {
     const auto t = trace[C::kT];
     if (window.t0) {
-      begin_ = static_cast<std::size_t>(std::lower_bound(t.begin(), t.end(), *window.t0) -
-                                        t.begin());
+      begin_ =
+          static_cast<std::size_t>(std::lower_bound(t.begin(), t.end(), *window.t0) - t.begin());
     }
     if (window.t1) {
-      end_ = static_cast<std::size_t>(std::upper_bound(t.begin(), t.end(), *window.t1) -
-                                      t.begin());
+      end_ = static_cast<std::size_t>(std::upper_bound(t.begin(), t.end(), *window.t1) - t.begin());
     }
     end_ = std::max(begin_, end_);
   }
@@ -341,8 +340,9 @@ std::string stack(const std::vector<Chart>& charts, double x, double y, double w
 
 // Two charts side by side when each gets 250 px, else one above the other.
 std::string pair(const Chart& a, const Chart& b, double width, double height) {
-  if (width >= 500.0) return render_chart(a, 0, 0, width / 2, height) +
-                             render_chart(b, width / 2, 0, width / 2, height);
+  if (width >= 500.0)
+    return render_chart(a, 0, 0, width / 2, height) +
+           render_chart(b, width / 2, 0, width / 2, height);
   return stack({a, b}, 0, 0, width, height);
 }
 

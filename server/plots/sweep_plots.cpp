@@ -28,9 +28,8 @@ std::string failed_note(std::size_t failed) {
 }
 
 const std::string& parameter_label(const SweepPlotInput& in, std::size_t i) {
-  return i < in.parameter_labels.size() && !in.parameter_labels[i].empty()
-             ? in.parameter_labels[i]
-             : in.parameters.at(i);
+  return i < in.parameter_labels.size() && !in.parameter_labels[i].empty() ? in.parameter_labels[i]
+                                                                           : in.parameters.at(i);
 }
 
 const std::string& metric_label(const SweepPlotInput& in) {
@@ -287,7 +286,8 @@ std::string search_plot(const SweepPlotInput& in, int width, int height) {
   chart.y_label = parameter_label(in, 0);
   chart.tight_x = false;
   Series met;
-  met.name = "meets " + metric_label(in) + " <= " + (in.target ? short_number(*in.target) : "target");
+  met.name =
+      "meets " + metric_label(in) + " <= " + (in.target ? short_number(*in.target) : "target");
   met.dots = true;
   met.line = false;
   met.colour = kPalette[2];
@@ -467,8 +467,12 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
   std::vector<AxisTicks> ticks;
   for (std::size_t a = 0; a < m; ++a) {
     const bool known = std::isfinite(lo[a]);
-    ticks.push_back(axis_ticks({.lo = !known ? 1.0 : log_axes[a] ? std::pow(10.0, lo[a]) : lo[a],
-                                .hi = !known ? 10.0 : log_axes[a] ? std::pow(10.0, hi[a]) : hi[a],
+    ticks.push_back(axis_ticks({.lo = !known        ? 1.0
+                                      : log_axes[a] ? std::pow(10.0, lo[a])
+                                                    : lo[a],
+                                .hi = !known        ? 10.0
+                                      : log_axes[a] ? std::pow(10.0, hi[a])
+                                                    : hi[a],
                                 .length = ph,
                                 .horizontal = false,
                                 .log = log_axes[a],
@@ -477,9 +481,7 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
                                 .before = 6,
                                 .after = 8}));
   }
-  const auto ay = [&](std::size_t a, double v) {
-    return top + ph - ticks[a].offset_of(v, ph);
-  };
+  const auto ay = [&](std::size_t a, double v) { return top + ph - ticks[a].offset_of(v, ph); };
   const ColourBins bins = colour_bins(designs);
   std::string out;
   out += "<text x=\"" + num(width / 2.0) +
@@ -516,17 +518,22 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
            "\" y2=\"" + num(top + ph) + "\" stroke=\"#444\" stroke-width=\"1\"/>\n";
     out += "<g class=\"chart\" data-size=\"" + num(width) + " " + num(height) +
            "\" transform=\"translate(0,0)\" data-axes=\"y\">\n<g class=\"yticks\" font-size=\"" +
-           num(ticks[a].font) + "\" fill=\"#333\" text-anchor=\"start\">\n";
+           num(ticks[a].font) +
+           // A white halo keeps the labels readable over the designs' lines.
+           "\" fill=\"#333\" stroke=\"#ffffff\" stroke-width=\"3\" paint-order=\"stroke\" "
+           "text-anchor=\"start\">\n";
     for (std::size_t k = 0; k < ticks[a].values.size(); ++k) {
       const double y = ay(a, ticks[a].values[k]);
       out += "<line x1=\"" + num(ax(a) - 3) + "\" y1=\"" + num(y) + "\" x2=\"" + num(ax(a) + 3) +
-             "\" y2=\"" + num(y) + "\" stroke=\"#444\"/><text x=\"" + num(ax(a) + 5) + "\" y=\"" +
-             num(y + 0.35 * ticks[a].font) + "\">" + xml_escape(ticks[a].labels[k]) + "</text>\n";
+             "\" y2=\"" + num(y) + "\" stroke=\"#444\" stroke-width=\"1\"/><text x=\"" +
+             num(ax(a) + 5) + "\" y=\"" + num(y + 0.35 * ticks[a].font) + "\">" +
+             xml_escape(ticks[a].labels[k]) + "</text>\n";
     }
     out += "</g>\n</g>\n";
     out += "<text x=\"" + num(ax(a)) + "\" y=\"" + num(top + ph + 18 + (a % 2 == 0 ? 0.0 : 13.0)) +
            "\" text-anchor=\"middle\" font-size=\"11\" fill=\"#333\">" +
-           xml_escape(shortened(axes[a] + ticks[a].note + (log_axes[a] ? " (log)" : ""), 2.0 * room, 11)) +
+           xml_escape(
+               shortened(axes[a] + ticks[a].note + (log_axes[a] ? " (log)" : ""), 2.0 * room, 11)) +
            "</text>\n";
   }
   // The colour scale of the feasible designs, as a bar with its ends.
@@ -535,14 +542,16 @@ std::string render_designs(const std::string& title, const std::vector<std::stri
   legend += designs.empty() ? "" : "best or front; grey: infeasible";
   if (std::any_of(designs.begin(), designs.end(),
                   [](const StudyPlotDesign& d) { return d.feasible; })) {
+    // The bar starts where the label ends.
+    const std::string low = colour_label + " " + short_number(bins.lo);
+    const double bar = left + text_width(low, 10) + 6.0;
     out += "<text x=\"" + num(left) + "\" y=\"" + num(ly) + "\" font-size=\"10\" fill=\"#333\">" +
-           xml_escape(colour_label) + " " + short_number(bins.lo) + "</text>\n";
+           xml_escape(low) + "</text>\n";
     for (std::size_t b = 0; b < ColourBins::kBins; ++b) {
-      out += "<rect x=\"" + num(left + 150 + 16.0 * static_cast<double>(b)) + "\" y=\"" +
-             num(ly - 9) + "\" width=\"16\" height=\"10\" fill=\"" + ColourBins::colour(b) +
-             "\"/>\n";
+      out += "<rect x=\"" + num(bar + 16.0 * static_cast<double>(b)) + "\" y=\"" + num(ly - 9) +
+             "\" width=\"16\" height=\"10\" fill=\"" + ColourBins::colour(b) + "\"/>\n";
     }
-    out += "<text x=\"" + num(left + 234) + "\" y=\"" + num(ly) +
+    out += "<text x=\"" + num(bar + 84.0) + "\" y=\"" + num(ly) +
            "\" font-size=\"10\" fill=\"#333\">" + short_number(bins.hi) + "</text>\n";
   } else {
     legend = "no feasible design yet; grey: infeasible";

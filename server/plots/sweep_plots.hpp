@@ -21,16 +21,16 @@ struct SweepPlotPoint {
 
 struct SweepPlotInput {
   std::string title;
-  std::string mode;                     ///< grid, random or search
-  std::string metric;                   ///< the metric plotted, e.g. rms_ee_error
-  std::vector<std::string> parameters;  ///< JSON Pointers
+  std::string mode;                           ///< grid, random or search
+  std::string metric;                         ///< the metric plotted, e.g. rms_ee_error
+  std::vector<std::string> parameters;        ///< JSON Pointers
   std::vector<std::string> parameter_labels;  ///< per parameter, its axis label with the unit
   std::string metric_label;                   ///< the metric's axis label with its unit
-  std::vector<bool> log_scale;          ///< per parameter: the grid was log-spaced
-  std::vector<SweepPlotPoint> points;   ///< in point order
-  std::optional<double> tau0_min;       ///< N·m: drawn when the parameter is /controller/tau0
-  std::optional<double> target;         ///< search: the metric's target
-  std::optional<double> found;          ///< search: the value found
+  std::vector<bool> log_scale;                ///< per parameter: the grid was log-spaced
+  std::vector<SweepPlotPoint> points;         ///< in point order
+  std::optional<double> tau0_min;  ///< N·m: drawn when the parameter is /controller/tau0
+  std::optional<double> target;    ///< search: the metric's target
+  std::optional<double> found;     ///< search: the value found
 };
 
 /// A complete SVG document. Grid with one parameter: the metric against it (log x when the
@@ -49,8 +49,8 @@ struct StudyPlotDesign {
   std::int64_t n = 0;                       ///< point number
   std::vector<std::optional<double>> axes;  ///< the plotted values (see each plot)
   bool feasible = false;
-  bool front = false;              ///< on the Pareto front (or the best design)
-  std::optional<double> colour;    ///< the value the colour encodes
+  bool front = false;            ///< on the Pareto front (or the best design)
+  std::optional<double> colour;  ///< the value the colour encodes
 };
 
 /// Best feasible objective (or hypervolume) against simulations: `points` are (simulations,

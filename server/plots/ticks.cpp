@@ -70,7 +70,9 @@ std::string exponent_label(double v, double step) {
   return mantissa + "e" + std::to_string(std::atoi(s.c_str() + at + 1));
 }
 
-bool exponent_form(double max_abs) { return max_abs >= 1e5 || (max_abs > 0.0 && max_abs < 1e-3); }
+bool exponent_form(double max_abs) {
+  return max_abs >= 1e5 || (max_abs > 0.0 && max_abs < 1e-3);
+}
 
 // Labels of ticks `step` apart, all in one form (decided by the largest).
 std::vector<std::string> linear_labels(const std::vector<double>& values, double step) {
@@ -80,7 +82,8 @@ std::vector<std::string> linear_labels(const std::vector<double>& values, double
   const int decimals = decimals_for(step);
   std::vector<std::string> out;
   out.reserve(values.size());
-  for (const double v : values) out.push_back(e ? exponent_label(v, step) : fixed_label(v, decimals));
+  for (const double v : values)
+    out.push_back(e ? exponent_label(v, step) : fixed_label(v, decimals));
   return out;
 }
 
@@ -94,9 +97,9 @@ std::string log_label(double v) {
 
 // One set of ticks the axis could take.
 struct Candidate {
-  double lo, hi;                // the axis range with these ticks
-  std::vector<double> values;   // increasing
-  double step = 0.0;            // linear step; 0: log labels
+  double lo, hi;               // the axis range with these ticks
+  std::vector<double> values;  // increasing
+  double step = 0.0;           // linear step; 0: log labels
 };
 
 // Multiples of `step` within [a, b], exact zero kept exact.
@@ -141,7 +144,8 @@ std::vector<Candidate> log_candidates(double lo, double hi, bool extend) {
   const double k0 = std::ceil(std::log10(lo) - 1e-9), k1 = std::floor(std::log10(hi) + 1e-9);
   const auto inside = [&](double v) { return v >= lo * (1 - 1e-9) && v <= hi * (1 + 1e-9); };
   std::vector<Candidate> out;
-  for (const double every : {100.0, 50.0, 25.0, 20.0, 10.0, 9.0, 8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0}) {
+  for (const double every :
+       {100.0, 50.0, 25.0, 20.0, 10.0, 9.0, 8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0}) {
     Candidate c{lo, hi, {}, 0.0};
     for (double k = std::ceil(k0 / every) * every; k <= k1; k += every) {
       c.values.push_back(std::clamp(std::pow(10.0, k), lo, hi));
@@ -255,7 +259,7 @@ std::string shortened(std::string text, double room, double size) {
 
 std::string tick_label(double value, double step) {
   return exponent_form(std::max(std::abs(value), step)) ? exponent_label(value, step)
-                                         : fixed_label(value, decimals_for(step));
+                                                        : fixed_label(value, decimals_for(step));
 }
 
 namespace {
@@ -313,9 +317,8 @@ std::string compact(std::string s) {
 }
 
 std::optional<AxisTicks> choose(const TickRequest& r, const Range& range) {
-  const std::vector<Candidate> candidates =
-      r.log ? log_candidates(range.lo, range.hi, r.extend)
-            : linear_candidates(range.lo, range.hi, r.extend);
+  const std::vector<Candidate> candidates = r.log ? log_candidates(range.lo, range.hi, r.extend)
+                                                  : linear_candidates(range.lo, range.hi, r.extend);
   const double comfort = r.horizontal ? 80.0 : 38.0;
   const double span = r.log ? std::log10(range.hi / range.lo) : range.hi - range.lo;
   // Labels as they are; relative to an offset (a narrow range far from zero); in units of a

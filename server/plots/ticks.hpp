@@ -42,17 +42,17 @@ std::string shortened(std::string text, double room, double size);
 
 /// What an axis needs of its ticks.
 struct TickRequest {
-  double lo = 0.0;          ///< data range to cover, in data units (lo == hi: widened)
+  double lo = 0.0;  ///< data range to cover, in data units (lo == hi: widened)
   double hi = 1.0;
-  double length = 100.0;    ///< px along the axis
-  bool horizontal = true;   ///< x axis: labels side by side; else stacked (y axis)
-  bool log = false;         ///< lo and hi > 0, ticks on decades (or 1-2-5 within them)
-  bool extend = false;      ///< widen the range to the outer ticks (decades on a log axis)
-  int min_ticks = 4;        ///< fewest labelled ticks wanted
-  double font = 11.0;       ///< preferred label size, px (smaller ones are tried if needed)
-  double before = 0.0;      ///< px available to labels before the start of the axis
-  double after = 0.0;       ///< px available to labels after its end
-  double max_label = 0.0;   ///< > 0: no label wider than this, px (a y axis' margin)
+  double length = 100.0;   ///< px along the axis
+  bool horizontal = true;  ///< x axis: labels side by side; else stacked (y axis)
+  bool log = false;        ///< lo and hi > 0, ticks on decades (or 1-2-5 within them)
+  bool extend = false;     ///< widen the range to the outer ticks (decades on a log axis)
+  int min_ticks = 4;       ///< fewest labelled ticks wanted
+  double font = 11.0;      ///< preferred label size, px (smaller ones are tried if needed)
+  double before = 0.0;     ///< px available to labels before the start of the axis
+  double after = 0.0;      ///< px available to labels after its end
+  double max_label = 0.0;  ///< > 0: no label wider than this, px (a y axis' margin)
 };
 
 /// Round tick values and their labels. The labels fit: along the axis each one's extent (its
@@ -65,7 +65,7 @@ struct TickRequest {
 /// says so), and last a tight axis extended to its outer ticks. With extension and `length` of
 /// at least 120 px on x (60 px on y; 40 px for 3 ticks) `min_ticks` is always met.
 struct AxisTicks {
-  double lo = 0.0;                  ///< the axis range (extended when asked)
+  double lo = 0.0;  ///< the axis range (extended when asked)
   double hi = 1.0;
   bool log = false;
   std::vector<double> values;       ///< increasing, within [lo, hi]

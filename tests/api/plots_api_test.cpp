@@ -115,8 +115,7 @@ TEST_F(PlotsApi, CompareOverlaysUpToEightJobs) {
             400);
 }
 
-
-const char* const kKinds[] = {"workspace", "joints", "errors", "torques",
+const char* const kKinds[] = {"workspace", "joints", "errors",   "torques",
                               "sliding",   "phase",  "spectrum", "dashboard"};
 
 // The document size of a plot answer (its viewBox), from the <svg> element.
@@ -141,7 +140,8 @@ TEST_F(PlotsApi, EveryAxisOfEveryPlotIsReadableAtEverySize) {
       for (const char* size : {"", "?width=200&height=200"}) {
         std::string query = size;
         if (dashboard && query == "?width=200&height=200") query = "?width=900&height=600";
-        const HttpResponse r = http(port(), "GET", "/v1/jobs/" + id + "/plots/" + kind + ".svg" + query);
+        const HttpResponse r =
+            http(port(), "GET", "/v1/jobs/" + id + "/plots/" + kind + ".svg" + query);
         ASSERT_EQ(r.status, 200) << kind << query << r.body.substr(0, 300);
         const auto [w, h] = svg_size(r.body);
         expect_readable_axes(r.body, w, h, id.substr(0, 6) + " " + kind + query);
@@ -154,17 +154,21 @@ TEST_F(PlotsApi, EveryAxisOfEveryPlotIsReadableAtEverySize) {
       parse_charts(http(port(), "GET", "/v1/jobs/" + paper + "/plots/errors.svg").body);
   ASSERT_EQ(errors.size(), 2u);
   EXPECT_GE(errors[0].y_ticks.size(), 4u) << "joint error axis";
-  const std::string torques = http(port(), "GET", "/v1/jobs/" + limited + "/plots/torques.svg").body;
+  const std::string torques =
+      http(port(), "GET", "/v1/jobs/" + limited + "/plots/torques.svg").body;
   const std::vector<ParsedChart> limits = parse_charts(torques);
   ASSERT_EQ(limits.size(), 2u);
   EXPECT_GE(limits[0].y_ticks.size(), 4u) << "torque axis of joint 1";
   // The ±limit lines carry their numbers.
-  for (const char* label : {"+limit = 30 N·m", "-limit = -30 N·m", "+limit = 10 N·m", "-limit = -10 N·m"}) {
+  for (const char* label :
+       {"+limit = 30 N·m", "-limit = -30 N·m", "+limit = 10 N·m", "-limit = -10 N·m"}) {
     EXPECT_NE(torques.find(label), std::string::npos) << label;
   }
   // The dashboard's six panels need 300 x 272 px each.
-  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?width=899").status, 400);
-  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?height=599").status, 400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?width=899").status,
+            400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + paper + "/plots/dashboard.svg?height=599").status,
+            400);
 }
 
 // Every plot of the paper job, a comparison and a sweep's plots, drawn by rsvg-convert: a PNG
@@ -212,7 +216,8 @@ TEST_F(PlotsApi, SweepPlotsHaveCategoricalAxesAndUnits) {
       "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},
       "vary": {"/controller/tau0": [20, 50, 100], "/controller/c/0": [5, 10]}})");
   ASSERT_EQ(wait_for_sweep(port(), types)["status"], "succeeded");
-  const std::string svg = http(port(), "GET", "/v1/sweeps/" + types + "/plots/rms_ee_error.svg").body;
+  const std::string svg =
+      http(port(), "GET", "/v1/sweeps/" + types + "/plots/rms_ee_error.svg").body;
   const std::vector<ParsedChart> charts = parse_charts(svg);
   ASSERT_EQ(charts.size(), 1u);
   EXPECT_TRUE(charts[0].categorical_x);
@@ -221,12 +226,15 @@ TEST_F(PlotsApi, SweepPlotsHaveCategoricalAxesAndUnits) {
   EXPECT_EQ(charts[0].x_ticks[1].text, "super_twisting");
   EXPECT_EQ(charts[0].x_ticks[2].text, "computed_torque");
   std::size_t dots = 0;
-  for (std::size_t at = svg.find("<circle"); at != std::string::npos; at = svg.find("<circle", at + 1)) ++dots;
+  for (std::size_t at = svg.find("<circle"); at != std::string::npos;
+       at = svg.find("<circle", at + 1))
+    ++dots;
   EXPECT_EQ(dots, 3u);
   EXPECT_NE(svg.find(">rms_ee_error (m)<"), std::string::npos);
   EXPECT_NE(svg.find(">controller<"), std::string::npos);
   ASSERT_EQ(wait_for_sweep(port(), tau0)["status"], "succeeded");
-  const std::string heat = http(port(), "GET", "/v1/sweeps/" + tau0 + "/plots/rms_ee_error.svg").body;
+  const std::string heat =
+      http(port(), "GET", "/v1/sweeps/" + tau0 + "/plots/rms_ee_error.svg").body;
   EXPECT_NE(heat.find(">tau0 (N·m)<"), std::string::npos);
   EXPECT_NE(heat.find(">c, joint 1 (1/s)<"), std::string::npos);
   EXPECT_EQ(heat.find(">/controller/tau0<"), std::string::npos);
@@ -235,7 +243,8 @@ TEST_F(PlotsApi, SweepPlotsHaveCategoricalAxesAndUnits) {
 
 TEST_F(PlotsApi, CompareTorquesShowsBothJointsOrTheOneAskedFor) {
   const std::string a = submit(port(), kQuickJob);
-  const std::string b = submit(port(), R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5},
+  const std::string b =
+      submit(port(), R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5},
       "controller": {"boundary_layer": 0.1}})");
   wait_for(port(), a);
   wait_for(port(), b);
@@ -283,8 +292,8 @@ TEST_F(PlotsApi, AWindowZoomsEveryPlotAndIsValidated) {
       }
     }
   }
-  const HttpResponse compare = http(
-      port(), "GET", "/v1/plots/compare.svg?kind=sliding&t0=0.2&t1=0.3&jobs=" + id);
+  const HttpResponse compare =
+      http(port(), "GET", "/v1/plots/compare.svg?kind=sliding&t0=0.2&t1=0.3&jobs=" + id);
   EXPECT_EQ(compare.status, 200);
   const std::string plot = "/v1/jobs/" + id + "/plots/torques.svg";
   for (const auto& [query, pointer] :

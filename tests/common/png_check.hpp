@@ -67,16 +67,24 @@ inline bool decode_png(const std::string& bytes, Image& image) {
                 c = i >= channels ? previous[i - channels] : 0;
       int predicted = 0;
       switch (filter) {
-        case 0: break;
-        case 1: predicted = a; break;
-        case 2: predicted = b; break;
-        case 3: predicted = (a + b) / 2; break;
+        case 0:
+          break;
+        case 1:
+          predicted = a;
+          break;
+        case 2:
+          predicted = b;
+          break;
+        case 3:
+          predicted = (a + b) / 2;
+          break;
         case 4: {
           const int pa = std::abs(b - c), pb = std::abs(a - c), pc = std::abs(a + b - 2 * c);
           predicted = pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
           break;
         }
-        default: return false;
+        default:
+          return false;
       }
       row[i] = static_cast<unsigned char>((in[i] + predicted) & 0xFF);
     }
@@ -92,15 +100,15 @@ inline bool decode_png(const std::string& bytes, Image& image) {
 
 /// rsvg-convert is there (Debian's librsvg2-bin, in the Makefile's test packages). Without it
 /// the test is skipped with a message, except under CI (the CI variable set), where it fails.
-#define SMCSIM_REQUIRE_RSVG()                                                                  \
-  do {                                                                                         \
-    if (std::system("command -v rsvg-convert > /dev/null 2>&1") != 0) {                        \
-      if (std::getenv("CI") != nullptr) {                                                      \
-        FAIL() << "rsvg-convert is missing under CI: `make test` installs librsvg2-bin";     \
-      }                                                                                        \
-      GTEST_SKIP() << "rsvg-convert is missing (Debian librsvg2-bin, installed by `make "     \
-                      "test`): plots not checked in a real renderer";                          \
-    }                                                                                          \
+#define SMCSIM_REQUIRE_RSVG()                                                             \
+  do {                                                                                    \
+    if (std::system("command -v rsvg-convert > /dev/null 2>&1") != 0) {                   \
+      if (std::getenv("CI") != nullptr) {                                                 \
+        FAIL() << "rsvg-convert is missing under CI: `make test` installs librsvg2-bin";  \
+      }                                                                                   \
+      GTEST_SKIP() << "rsvg-convert is missing (Debian librsvg2-bin, installed by `make " \
+                      "test`): plots not checked in a real renderer";                     \
+    }                                                                                     \
   } while (false)
 
 /// Renders `svg` with rsvg-convert and expects a decodable PNG of `width` x `height` px with at

@@ -81,9 +81,9 @@ struct ParsedChart {
   bool categorical_y = false;
   bool y_only = false;  // a lone vertical axis (a colour bar, an axis of parallel coordinates)
   std::vector<SvgText> x_ticks, y_ticks, ref_labels;
-  std::vector<Rect> legends;            // panel coordinates
-  std::vector<Polyline> traces;         // panel coordinates
-  std::vector<double> h_refs, v_refs;   // reference lines, panel coordinates
+  std::vector<Rect> legends;           // panel coordinates
+  std::vector<Polyline> traces;        // panel coordinates
+  std::vector<double> h_refs, v_refs;  // reference lines, panel coordinates
 };
 
 inline double attr(const std::string& tag, const std::string& name, double fallback = 0.0) {
@@ -100,9 +100,9 @@ inline std::string attr_text(const std::string& tag, const std::string& name) {
 }
 
 inline std::string unescape(std::string s) {
-  for (const auto& [from, to] : {std::pair{"&lt;", "<"}, std::pair{"&gt;", ">"},
-                                 std::pair{"&quot;", "\""}, std::pair{"&apos;", "'"},
-                                 std::pair{"&amp;", "&"}}) {
+  for (const auto& [from, to] :
+       {std::pair{"&lt;", "<"}, std::pair{"&gt;", ">"}, std::pair{"&quot;", "\""},
+        std::pair{"&apos;", "'"}, std::pair{"&amp;", "&"}}) {
     for (std::size_t at = s.find(from); at != std::string::npos; at = s.find(from, at)) {
       s.replace(at, std::string_view(from).size(), to);
       at += std::string_view(to).size();
@@ -114,8 +114,8 @@ inline std::string unescape(std::string s) {
 // Each element `<name ...>` of `body`: its attributes, and the text up to `</name>` when
 // `with_text`. A plain scan: std::regex recurses per character on long attributes.
 inline std::vector<std::pair<std::string, std::string>> elements(const std::string& body,
-                                                                  const std::string& name,
-                                                                  bool with_text) {
+                                                                 const std::string& name,
+                                                                 bool with_text) {
   std::vector<std::pair<std::string, std::string>> out;
   const std::string open = "<" + name + " ", close = "</" + name + ">";
   for (std::size_t at = body.find(open); at != std::string::npos; at = body.find(open, at + 1)) {
@@ -346,8 +346,8 @@ inline void expect_readable_axes(const std::string& svg, double document_w, doub
         for (std::size_t i = 1; i < sorted.size(); ++i) {
           EXPECT_LT(sorted[i - 1], sorted[i]) << where << ": labels out of order";
         }
-        EXPECT_TRUE(round_values(sorted)) << where << (x_axis ? ": x" : ": y")
-                                          << " values not round";
+        EXPECT_TRUE(round_values(sorted))
+            << where << (x_axis ? ": x" : ": y") << " values not round";
       }
       for (const SvgText& t : ticks) {
         const Rect r = t.digits();
@@ -363,9 +363,8 @@ inline void expect_readable_axes(const std::string& svg, double document_w, doub
                   r.y1 <= document_h + 0.5)
           << where << ": label '" << boxes[i].second << "' clipped by the viewBox";
       for (std::size_t j = i + 1; j < boxes.size(); ++j) {
-        EXPECT_FALSE(r.overlaps(boxes[j].first))
-            << where << ": labels '" << boxes[i].second << "' and '" << boxes[j].second
-            << "' overlap";
+        EXPECT_FALSE(r.overlaps(boxes[j].first)) << where << ": labels '" << boxes[i].second
+                                                 << "' and '" << boxes[j].second << "' overlap";
       }
     }
   }

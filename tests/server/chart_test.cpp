@@ -154,7 +154,8 @@ TEST(Chart, EveryChartOfAnySizeAndDataHasReadableAxes) {
     Series s;
     s.name = "series";
     for (std::size_t i = 0; i < samples; ++i) {
-      const double f = samples == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(samples - 1);
+      const double f =
+          samples == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(samples - 1);
       double x = x0 + f * (x1 - x0), y = y0 + (y1 - y0) * (0.5 + 0.5 * std::sin(9.0 * f));
       if (c.log_x) x = std::abs(x) + 1e-300;
       if (c.log_y) y = std::abs(y) + 1e-300;
@@ -206,7 +207,8 @@ TEST(Chart, ReferenceLinesGetHeadroomAndTheirLabelsAndTheLegendAvoidTheData) {
   sliding.title = "Sliding variable";
   Series norm;
   norm.name = "||s||";
-  for (int i = 0; i <= 2000; ++i) norm.points.push_back({i * 1e-3, 8.0 * std::abs(std::sin(i * 0.05))});
+  for (int i = 0; i <= 2000; ++i)
+    norm.points.push_back({i * 1e-3, 8.0 * std::abs(std::sin(i * 0.05))});
   sliding.series.push_back(norm);
   sliding.ref_lines.push_back({0.1, "reach threshold"});
   sliding.ref_lines.push_back({0.0, "reached", true});
@@ -258,7 +260,9 @@ TEST(Chart, ACategoricalAxisHasADotAndALabelPerCategory) {
   ASSERT_EQ(charts[0].x_ticks.size(), 3u);
   EXPECT_EQ(charts[0].x_ticks[1].text, "super_twisting");
   std::size_t dots = 0;
-  for (std::size_t at = svg.find("<circle"); at != std::string::npos; at = svg.find("<circle", at + 1)) ++dots;
+  for (std::size_t at = svg.find("<circle"); at != std::string::npos;
+       at = svg.find("<circle", at + 1))
+    ++dots;
   EXPECT_EQ(dots, 3u);
   smcsim::testing::expect_readable_axes(svg, 800, 500, "categorical");
   // Many long categories on a small plot: thinned and cut, never overlapping.

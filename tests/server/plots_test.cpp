@@ -187,8 +187,8 @@ TEST(Plots, EveryAxisOfEveryKindIsReadableAtEverySize) {
         for (const bool log : {false, true}) {
           if (log && ((kind != "errors" && kind != "sliding") || (w != 800 && w != 200))) continue;
           const std::string svg = render_plot(kind, r.trace, ctx, w, h, log);
-          const std::string label = name + " " + std::string(kind) + " " + std::to_string(w) +
-                                    "x" + std::to_string(h) + (log ? " log" : "");
+          const std::string label = name + " " + std::string(kind) + " " + std::to_string(w) + "x" +
+                                    std::to_string(h) + (log ? " log" : "");
           smcsim::testing::expect_readable_axes(svg, w, h, label);
           if (w == 800 || dashboard) smcsim::testing::expect_clear_annotations(svg, label);
         }
@@ -201,9 +201,10 @@ TEST(Plots, TorqueReferenceLinesCarryTheirValues) {
   Scenario limited;
   limited.torque_limit = Eigen::Vector2d(30.0, 10.0);
   const Result r = simulate(limited);
-  const std::string svg =
-      render_plot("torques", r.trace, limited_context(limited, r), kDefaultWidth, kDefaultHeight, false);
-  for (const char* label : {"+limit = 30 N·m", "-limit = -30 N·m", "+limit = 10 N·m", "-limit = -10 N·m"}) {
+  const std::string svg = render_plot("torques", r.trace, limited_context(limited, r),
+                                      kDefaultWidth, kDefaultHeight, false);
+  for (const char* label :
+       {"+limit = 30 N·m", "-limit = -30 N·m", "+limit = 10 N·m", "-limit = -10 N·m"}) {
     EXPECT_NE(svg.find(label), std::string::npos) << label;
   }
 }
@@ -212,12 +213,13 @@ TEST(Plots, TorqueReferenceLinesCarryTheirValues) {
 TEST(Plots, TheDashboardDrawsEachJointsTorqueInItsOwnPanel) {
   Scenario s;
   const Result r = simulate(s);
-  const std::string svg =
-      render_plot("dashboard", r.trace, context_for(s, r), kDashboardWidth, kDashboardHeight, false);
+  const std::string svg = render_plot("dashboard", r.trace, context_for(s, r), kDashboardWidth,
+                                      kDashboardHeight, false);
   ASSERT_EQ(smcsim::testing::parse_charts(svg).size(), 7u);  // six panels, torques split in two
   const auto count = [&](const std::string& needle) {
     int n = 0;
-    for (std::size_t at = svg.find(needle); at != std::string::npos; at = svg.find(needle, at + 1)) ++n;
+    for (std::size_t at = svg.find(needle); at != std::string::npos; at = svg.find(needle, at + 1))
+      ++n;
     return n;
   };
   const int tau1 = count(">tau1 (N·m)<"), tau2 = count(">tau2 (N·m)<");
@@ -257,7 +259,8 @@ TEST(Plots, CompareTorquesDrawsTheJointAskedForOrBoth) {
   Scenario ideal, layer;
   layer.controller = UnitVector{{10.0, 10.0}, 50.0, 0.1};
   const Result a = simulate(ideal), b = simulate(layer);
-  std::vector<CompareItem> items{{&a.trace, context_for(ideal, a)}, {&b.trace, context_for(layer, b)}};
+  std::vector<CompareItem> items{{&a.trace, context_for(ideal, a)},
+                                 {&b.trace, context_for(layer, b)}};
   items[0].context.title = "ideal";
   items[1].context.title = "phi 0.1";
   const std::string both = render_compare("torques", items, 800, 500);

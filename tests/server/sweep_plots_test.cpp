@@ -41,8 +41,8 @@ SweepPlotInput one_parameter(const std::string& mode) {
   in.log_scale = {mode == "grid"};
   for (int i = 0; i < 41; ++i) {
     const double tau0 = 5.0 * std::pow(100.0, i / 40.0);
-    in.points.push_back(point(tau0, std::to_string(tau0), i == 3 ? std::nullopt
-                                                                   : std::optional(1e-3 * (1 + std::abs(i - 20))),
+    in.points.push_back(point(tau0, std::to_string(tau0),
+                              i == 3 ? std::nullopt : std::optional(1e-3 * (1 + std::abs(i - 20))),
                               i == 3));
   }
   in.tau0_min = 137.5;
@@ -62,10 +62,9 @@ TEST(SweepPlots, EveryAxisIsReadableAndLabelledWithItsUnit) {
                              false});
     }
   }
-  for (const auto& [in, name] : {std::pair{one_parameter("grid"), "grid"},
-                                 std::pair{one_parameter("random"), "random"},
-                                 std::pair{one_parameter("search"), "search"},
-                                 std::pair{heat, "heatmap"}}) {
+  for (const auto& [in, name] :
+       {std::pair{one_parameter("grid"), "grid"}, std::pair{one_parameter("random"), "random"},
+        std::pair{one_parameter("search"), "search"}, std::pair{heat, "heatmap"}}) {
     for (const auto& [w, h] : {std::pair{800, 500}, std::pair{200, 200}, std::pair{1600, 300}}) {
       for (const bool log : {false, true}) {
         const std::string svg = render_sweep_plot(in, w, h, log);
@@ -95,7 +94,8 @@ TEST(SweepPlots, AGridOverControllerObjectsHasACategoricalAxis) {
   ASSERT_EQ(charts[0].x_ticks.size(), 3u);
   EXPECT_EQ(charts[0].x_ticks[2].text, "computed_torque");
   std::size_t dots = 0;
-  for (std::size_t at = svg.find("<circle"); at != std::string::npos; at = svg.find("<circle", at + 1)) {
+  for (std::size_t at = svg.find("<circle"); at != std::string::npos;
+       at = svg.find("<circle", at + 1)) {
     ++dots;
   }
   EXPECT_EQ(dots, 3u);  // two results and the failed point
@@ -107,8 +107,11 @@ std::vector<StudyPlotDesign> designs(std::size_t n, bool feasible) {
   std::vector<StudyPlotDesign> out;
   for (std::size_t i = 0; i < n; ++i) {
     const double x = static_cast<double>(i);
-    out.push_back({static_cast<std::int64_t>(i), {10.0 + x, 0.5 / (1.0 + x), 1e-3 * x}, feasible,
-                   i % 3 == 0, x});
+    out.push_back({static_cast<std::int64_t>(i),
+                   {10.0 + x, 0.5 / (1.0 + x), 1e-3 * x},
+                   feasible,
+                   i % 3 == 0,
+                   x});
   }
   return out;
 }
@@ -143,11 +146,12 @@ TEST(StudyPlots, RenderForOrdinaryAndDegenerateStudies) {
 }
 
 TEST(StudyPlots, TheFrontAndTheColourScaleAreDrawn) {
-  const std::string svg = render_pareto("t", "x", "y", "/controller/tau0", designs(10, true), 800, 500);
+  const std::string svg =
+      render_pareto("t", "x", "y", "/controller/tau0", designs(10, true), 800, 500);
   EXPECT_NE(svg.find("Pareto front"), std::string::npos);
   EXPECT_NE(svg.find("/controller/tau0 0-1.8"), std::string::npos);  // the first of five bins
-  const std::string none = render_designs("t", {"a", "b", "c"}, {false, false, false}, "m",
-                                          designs(4, false), 800, 500);
+  const std::string none =
+      render_designs("t", {"a", "b", "c"}, {false, false, false}, "m", designs(4, false), 800, 500);
   EXPECT_NE(none.find("no feasible design yet"), std::string::npos);
 }
 

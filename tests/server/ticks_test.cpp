@@ -50,11 +50,10 @@ TEST(Ticks, AxisTicksAreRoundReadableAndEnoughForAnyRangeAndLength) {
     r.before = r.horizontal ? 20.0 : 6.0;
     r.after = r.horizontal ? 12.0 : 6.0;
     const AxisTicks t = axis_ticks(r);
-    const std::string what = std::string(r.horizontal ? "x" : "y") + (r.log ? " log" : "") +
-                             " [" + num_text(r.lo) + ", " + num_text(r.hi) +
-                             "] (" + num_text(r.hi - r.lo) + ") over " +
-                             std::to_string(r.length) + " px, case " +
-                             std::to_string(n);
+    const std::string what = std::string(r.horizontal ? "x" : "y") + (r.log ? " log" : "") + " [" +
+                             num_text(r.lo) + ", " + num_text(r.hi) + "] (" +
+                             num_text(r.hi - r.lo) + ") over " + std::to_string(r.length) +
+                             " px, case " + std::to_string(n);
     ASSERT_GE(static_cast<int>(t.values.size()), r.min_ticks) << what;
     ASSERT_EQ(t.labels.size(), t.values.size()) << what;
     EXPECT_LE(t.lo, std::min(r.lo, r.hi) + 1e-9 * std::abs(r.lo)) << what;
@@ -87,16 +86,27 @@ TEST(Ticks, TicksOfTypicalAxes) {
             (std::vector<std::string>{"0", "1", "2", "3", "4", "5"}));
   // The joint error of the paper job (a few 1e-5 rad at most): round values, not one "0.000";
   // the range stretched least (a step of 2e-5 would widen it 1.6 times).
-  EXPECT_EQ(values({.lo = -2.3e-5, .hi = 4.1e-5, .length = 176, .horizontal = false,
-                    .extend = true, .before = 6, .after = 6}),
+  EXPECT_EQ(values({.lo = -2.3e-5,
+                    .hi = 4.1e-5,
+                    .length = 176,
+                    .horizontal = false,
+                    .extend = true,
+                    .before = 6,
+                    .after = 6}),
             (std::vector<std::string>{"-3e-5", "-2e-5", "-1e-5", "0", "1e-5", "2e-5", "3e-5",
                                       "4e-5", "5e-5"}));
   // Torques saturated at ±30 with headroom.
-  EXPECT_EQ(values({.lo = -33, .hi = 33, .length = 176, .horizontal = false, .extend = true,
-                    .before = 6, .after = 6}),
+  EXPECT_EQ(values({.lo = -33,
+                    .hi = 33,
+                    .length = 176,
+                    .horizontal = false,
+                    .extend = true,
+                    .before = 6,
+                    .after = 6}),
             (std::vector<std::string>{"-40", "-20", "0", "20", "40"}));
   // A narrow window late in a run: labels relative to an offset only when they must be.
-  const AxisTicks late = axis_ticks({.lo = 1000.0, .hi = 1000.001, .length = 120, .before = 20, .after = 12});
+  const AxisTicks late =
+      axis_ticks({.lo = 1000.0, .hi = 1000.001, .length = 120, .before = 20, .after = 12});
   EXPECT_GE(late.values.size(), 4u);
   EXPECT_EQ(late.note, ", relative to 1000");
   EXPECT_TRUE(axis_ticks({.lo = 5.0, .hi = 5.002, .length = 720, .before = 20}).note.empty());
@@ -104,15 +114,26 @@ TEST(Ticks, TicksOfTypicalAxes) {
   EXPECT_GE(axis_ticks({.lo = 2, .hi = 8, .length = 400, .log = true, .before = 20, .after = 12})
                 .values.size(),
             4u);
-  EXPECT_EQ(values({.lo = 1e-4, .hi = 1e2, .length = 300, .horizontal = false, .log = true,
-                    .extend = true, .before = 6, .after = 6}),
+  EXPECT_EQ(values({.lo = 1e-4,
+                    .hi = 1e2,
+                    .length = 300,
+                    .horizontal = false,
+                    .log = true,
+                    .extend = true,
+                    .before = 6,
+                    .after = 6}),
             (std::vector<std::string>{"1e-4", "0.001", "0.01", "0.1", "1", "10", "100"}));
 }
 
 TEST(Ticks, AConstantOrSingleValueGetsAWidenedRangeWithTicksAroundIt) {
   for (const double v : {0.0, 50.0, -3e-9, 7e11}) {
-    const AxisTicks t = axis_ticks({.lo = v, .hi = v, .length = 300, .horizontal = false,
-                                    .extend = true, .before = 6, .after = 6});
+    const AxisTicks t = axis_ticks({.lo = v,
+                                    .hi = v,
+                                    .length = 300,
+                                    .horizontal = false,
+                                    .extend = true,
+                                    .before = 6,
+                                    .after = 6});
     EXPECT_GE(t.values.size(), 4u) << v;
     EXPECT_LT(t.lo, v) << v;
     EXPECT_GT(t.hi, v) << v;
