@@ -86,8 +86,7 @@ double last_sample_time(const nlohmann::json& spec, std::int64_t samples);
 /// incomplete one says so, and where it stopped.
 plots::PlotContext plot_context(const JobRecord& job);
 /// ?width= / ?height= within the plot size bounds (at least `min` px).
-int size_param(const Request& request, const char* name, int fallback,
-               int min = plots::kMinSize);
+int size_param(const Request& request, const char* name, int fallback, int min = plots::kMinSize);
 /// ?t0= and ?t1= (s): finite numbers, t0 <= t1; 400 naming /t0 or /t1 otherwise.
 plots::TimeWindow time_window(const Request& request);
 std::string list_of(std::span<const std::string_view> names);

@@ -778,7 +778,7 @@ def exercise(run, local):
                  note="unknown query parameter", extras=[names_parameter(UNKNOWN_PARAMETER)])
 
     # Reads that need nothing finished.
-    for op_id in ("getOpenApi", "getMetrics", "livez", "readyz", "healthz"):
+    for op_id in ("getOpenApi", "getMetrics", "getVersion", "livez", "readyz", "healthz"):
         extras = [(served_document, True)] if op_id == "getOpenApi" else []
         run.call(op_id, extras=extras)
         run.call(op_id, headers=[("Accept-Encoding", "gzip")], note="gzip", extras=extras)
@@ -830,8 +830,13 @@ def exercise(run, local):
     run.call("getReport", jpath)
     run.query_cases("getReport", jpath)
     run.path_cases("getReport", jpath)
-    run.query_cases("comparePlot", None, {"jobs": job},
+    run.query_cases("comparePlot", None, {"jobs": job}, skip=("joint",),
                     bad={"jobs": ["", ",".join([job] * 9)]})
+    # ?joint= picks a torque panel: it applies to kind=torques only.
+    run.query_cases("comparePlot", None, {"jobs": job, "kind": "torques"}, only=("joint",),
+                    unknown=False)
+    run.call("comparePlot", query={"jobs": job, "kind": "workspace", "joint": "1"},
+             expect=frozenset({400}), note="inapplicable", extras=[names_parameter("joint")])
     run.call("comparePlot", query={"jobs": "0" * 32}, expect=frozenset({404}), note="unknown job")
 
     # --- sweeps and the study ------------------------------------------------------------------
