@@ -131,7 +131,7 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   const HttpResponse some = http(
       port(), "GET", "/v1/sweeps/" + id + "/points/" + n + "/trace?format=csv&channels=tau1,t");
   ASSERT_EQ(some.status, 200);
-  EXPECT_EQ(some.body.substr(0, some.body.find('\n')), "tau1,t");
+  EXPECT_EQ(some.body.substr(0, some.body.find('\n')), "tau1_N_m,t_s");  // with their units
   EXPECT_EQ(std::count(some.body.begin(), some.body.end(), '\n'), 502);  // header + 501 samples
   EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/points/99/trace").status, 404);
 
