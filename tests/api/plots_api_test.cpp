@@ -225,11 +225,7 @@ TEST_F(PlotsApi, SweepPlotsHaveCategoricalAxesAndUnits) {
   EXPECT_EQ(charts[0].x_ticks[0].text, "unit_vector");
   EXPECT_EQ(charts[0].x_ticks[1].text, "super_twisting");
   EXPECT_EQ(charts[0].x_ticks[2].text, "computed_torque");
-  std::size_t dots = 0;
-  for (std::size_t at = svg.find("<circle"); at != std::string::npos;
-       at = svg.find("<circle", at + 1))
-    ++dots;
-  EXPECT_EQ(dots, 3u);
+  EXPECT_EQ(smcsim::testing::occurrences(svg, "<circle"), 3u);
   EXPECT_NE(svg.find(">rms_ee_error (m)<"), std::string::npos);
   EXPECT_NE(svg.find(">controller<"), std::string::npos);
   ASSERT_EQ(wait_for_sweep(port(), tau0)["status"], "succeeded");

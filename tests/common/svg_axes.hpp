@@ -254,7 +254,17 @@ inline std::vector<ParsedChart> parse_charts(const std::string& svg) {
   return out;
 }
 
-// Does the segment a-b pass through r (Liang-Barsky)?
+/// How many times `needle` occurs in `svg` ("<circle": the dots of a plot).
+inline std::size_t occurrences(const std::string& svg, const std::string& needle) {
+  std::size_t n = 0;
+  for (std::size_t at = svg.find(needle); at != std::string::npos; at = svg.find(needle, at + 1)) {
+    ++n;
+  }
+  return n;
+}
+
+// Does the segment a-b pass through r (Liang-Barsky)? Written here on its own, not taken from
+// the chart's placement code it checks.
 inline bool segment_hits(std::pair<double, double> a, std::pair<double, double> b, const Rect& r) {
   double t0 = 0.0, t1 = 1.0;
   const double dx = b.first - a.first, dy = b.second - a.second;

@@ -259,11 +259,7 @@ TEST(Chart, ACategoricalAxisHasADotAndALabelPerCategory) {
   EXPECT_TRUE(charts[0].categorical_x);
   ASSERT_EQ(charts[0].x_ticks.size(), 3u);
   EXPECT_EQ(charts[0].x_ticks[1].text, "super_twisting");
-  std::size_t dots = 0;
-  for (std::size_t at = svg.find("<circle"); at != std::string::npos;
-       at = svg.find("<circle", at + 1))
-    ++dots;
-  EXPECT_EQ(dots, 3u);
+  EXPECT_EQ(smcsim::testing::occurrences(svg, "<circle"), 3u);
   smcsim::testing::expect_readable_axes(svg, 800, 500, "categorical");
   // Many long categories on a small plot: thinned and cut, never overlapping.
   c.x_categories.clear();

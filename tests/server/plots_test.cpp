@@ -216,15 +216,10 @@ TEST(Plots, TheDashboardDrawsEachJointsTorqueInItsOwnPanel) {
   const std::string svg = render_plot("dashboard", r.trace, context_for(s, r), kDashboardWidth,
                                       kDashboardHeight, false);
   ASSERT_EQ(smcsim::testing::parse_charts(svg).size(), 7u);  // six panels, torques split in two
-  const auto count = [&](const std::string& needle) {
-    int n = 0;
-    for (std::size_t at = svg.find(needle); at != std::string::npos; at = svg.find(needle, at + 1))
-      ++n;
-    return n;
-  };
-  const int tau1 = count(">tau1 (N·m)<"), tau2 = count(">tau2 (N·m)<");
-  EXPECT_EQ(tau1, 1);
-  EXPECT_EQ(tau2, 1);
+  const std::size_t tau1 = smcsim::testing::occurrences(svg, ">tau1 (N·m)<");
+  const std::size_t tau2 = smcsim::testing::occurrences(svg, ">tau2 (N·m)<");
+  EXPECT_EQ(tau1, 1u);
+  EXPECT_EQ(tau2, 1u);
 }
 
 TEST(Plots, AWindowShowsOnlyItsSamples) {

@@ -93,12 +93,7 @@ TEST(SweepPlots, AGridOverControllerObjectsHasACategoricalAxis) {
   EXPECT_TRUE(charts[0].categorical_x);
   ASSERT_EQ(charts[0].x_ticks.size(), 3u);
   EXPECT_EQ(charts[0].x_ticks[2].text, "computed_torque");
-  std::size_t dots = 0;
-  for (std::size_t at = svg.find("<circle"); at != std::string::npos;
-       at = svg.find("<circle", at + 1)) {
-    ++dots;
-  }
-  EXPECT_EQ(dots, 3u);  // two results and the failed point
+  EXPECT_EQ(smcsim::testing::occurrences(svg, "<circle"), 3u);  // two results and the failed point
   EXPECT_NE(svg.find("(1 failed)"), std::string::npos);
   expect_readable_axes(svg, 800, 500, "laws");
 }
