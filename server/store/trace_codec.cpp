@@ -144,7 +144,7 @@ bool encode_state_only(const Trace& trace, const Scenario& scenario, const Desir
   h.stored = kStateChannels;
   std::array<const double*, kChannelCount> column{};
   for (std::size_t c = 0; c < kChannelCount; ++c) column[c] = trace.column(c).data();
-  const double ts = scenario.simulation.control_period;
+  Predictor predict(&replay, scenario.simulation.control_period);
   std::uint64_t checksum = kFnvOffset;
   // Samples g and g - 1 as replayed, which the check makes equal to the trace's, alternating.
   std::array<Sample, 2> replayed{};
@@ -165,19 +165,14 @@ bool encode_state_only(const Trace& trace, const Scenario& scenario, const Desir
       for (std::size_t c = 0; c < kChannelCount; ++c) differs |= bits(sample[c]) ^ bits(column[c][g]);
       if (differs != 0) return false;
       checksum = checksum_sample(checksum, sample);
-      Eigen::Vector2d dq_predicted = Eigen::Vector2d::Zero();
-      Eigen::Vector2d q_predicted = Eigen::Vector2d::Zero();
-      if (g > 0) {
-        const auto k = static_cast<std::int64_t>(g);
-        const double dt = static_cast<double>(replay.step_of(k) - replay.step_of(k - 1)) * ts;
-        dq_predicted = replay.predict_dq(previous, dt);
-        q_predicted = TraceReplay::predict_q(previous, dq, dt);
-      }
+      // The decoder's predictions, from the same Predictor.
+      predict.start(static_cast<std::int64_t>(g), previous);
+      const Eigen::Vector2d q_predicted = predict.q(previous, dq);
       // Slots in channel order: q1, q2, dq1, dq2.
       put_residual(planes, 0, m, j, q[0], q_predicted[0]);
       put_residual(planes, 1, m, j, q[1], q_predicted[1]);
-      put_residual(planes, 2, m, j, dq[0], dq_predicted[0]);
-      put_residual(planes, 3, m, j, dq[1], dq_predicted[1]);
+      put_residual(planes, 2, m, j, dq[0], predict.dq(0));
+      put_residual(planes, 3, m, j, dq[1], predict.dq(1));
     }
     out.blocks.push_back(compress_block(planes));
   }
