@@ -402,7 +402,11 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
   // ?scale= on a plot without a log form is refused as an unknown parameter is, not ignored.
   if (std::find(plots::kLogScaleKinds.begin(), plots::kLogScaleKinds.end(), kind) ==
       plots::kLogScaleKinds.end()) {
-    static const std::vector<std::string> kLinearOnly = {"width", "height", "t0", "t1"};
+    static const std::vector<std::string> kLinearOnly = [] {
+      std::vector<std::string> names = kPlotQuery;
+      std::erase(names, "scale");
+      return names;
+    }();
     reject_unknown_query(request, kLinearOnly);
   }
   const bool dashboard = kind == "dashboard";
