@@ -383,7 +383,7 @@ walkthrough_ok() {
   (cd "$tmp/walkthrough" && timeout 120 bash walkthrough.sh) >"$out" 2>&1 ||
     { cat "$out" >&2; return 1; }
   grep -q '"status":"succeeded"' "$out" && grep -q tau0_min "$out" &&
-    [ "$(head -n 1 "$tmp/walkthrough/trace.csv")" = "t,q1,q2,tau1,tau2" ] &&
+    [ "$(head -n 1 "$tmp/walkthrough/trace.csv")" = "t_s,q1_rad,q2_rad,tau1_N_m,tau2_N_m" ] &&
     [ "$(($(wc -l <"$tmp/walkthrough/trace.csv") - 1))" = 5001 ] &&
     [ "$(head -n 1 "$tmp/walkthrough/dashboard.svg")" = '<?xml version="1.0" encoding="UTF-8"?>' ] ||
     { cat "$out" >&2; return 1; }
