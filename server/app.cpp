@@ -6,6 +6,7 @@
 #include "api/jobs_api.hpp"
 #include "api/sweeps_api.hpp"
 #include "api/response_cache.hpp"
+#include "api/trace_source.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
@@ -20,7 +21,7 @@ struct App::State {
       : config(c),
         store(prepare(c.db), c.max_db_mb << 20, retention_bytes(c)),
         runner(store, metrics, bounds, c.workers),
-        services{config, store, runner, metrics, bounds, responses, draining} {}
+        services{config, store, runner, metrics, bounds, responses, verdicts, draining} {}
 
   static std::optional<std::int64_t> retention_bytes(const Config& c) {
     if (!c.trace_retention_mb) return std::nullopt;
@@ -38,6 +39,7 @@ struct App::State {
   Metrics metrics;
   BoundsCache bounds;
   ResponseCache responses{ResponseCache::kDefaultBytes};
+  TraceVerdicts verdicts;
   JobStore store;
   JobRunner runner;
   Services services;

@@ -107,18 +107,27 @@ JobRecord find_job(Services& s, const std::string& id) {
 
 // --- traces ------------------------------------------------------------------------------------
 
-// An evicted trace simulated again, on the asking thread as a sweep point's is, sharing the
-// workers' desired paths.
+// A trace simulated again, on the asking thread as a sweep point's is, sharing the workers'
+// desired paths: evicted by --trace-retention, or stored by a build whose replay this one does
+// not reproduce.
 Resimulation resimulate_job(Services& s, const JobRecord& job, const TraceInfo& info) {
-  Resimulation again = resimulate(job, info, &s.runner.desired());
+  Resimulation again =
+      resimulate(job, info, &s.runner.desired(),
+                 info.evicted ? "was evicted (--trace-retention)" : "does not decode in this build");
   s.metrics.observe_resimulation(!again.provenance.differs);
   return again;
 }
 
+// The stored trace of a job is served from the store when it is held and decodes here.
+bool serve_stored(Services& s, const JobRecord& job, const TraceInfo& info) {
+  return !info.evicted && decodes_here(s.store, job, info, s.verdicts);
+}
+
 // The samples of a finished job, pass after pass: its stored trace, or, once --trace-retention
-// has evicted it, the job simulated again (on the first pass, shared by the passes of a
-// streamed answer). A trace evicted between two passes is not mixed with a re-simulation: the
-// later pass fails as on a deleted trace, and the transfer aborts.
+// has evicted it (or when it does not decode in this build), the job simulated again (on the
+// first pass, shared by the passes of a streamed answer). A trace evicted between two passes
+// is not mixed with a re-simulation: the later pass fails as on a deleted trace, and the
+// transfer aborts.
 TraceSourceFactory job_samples(Services& s, const JobRecord& job) {
   struct State {
     std::shared_ptr<const Resimulation> again;
@@ -129,7 +138,7 @@ TraceSourceFactory job_samples(Services& s, const JobRecord& job) {
     if (!state->again) {
       const std::optional<TraceInfo> info = s.store.trace_info(job.id);
       if (!info) return nullptr;
-      if (!info->evicted || state->stored) {
+      if (state->stored || serve_stored(s, job, *info)) {
         if (info->evicted) throw StoreError("the trace was evicted while it was read");
         state->stored = true;
         return stored_samples(s.store, job, *info);
@@ -143,11 +152,11 @@ TraceSourceFactory job_samples(Services& s, const JobRecord& job) {
 }
 
 // Every sample of a finished job's trace, for plots and the report: read from the store, or
-// simulated again when evicted (`provenance` says so).
+// simulated again when evicted or not decodable here (`provenance` says so).
 Trace load_trace(Services& s, const JobRecord& job, TraceProvenance& provenance) {
   const std::optional<TraceInfo> info = s.store.trace_info(job.id);
   if (!info) throw ApiError(404, "", "job " + job.id + " has no stored trace");
-  if (info->evicted) {
+  if (!serve_stored(s, job, *info)) {
     Resimulation again = resimulate_job(s, job, *info);
     provenance.merge(again.provenance);
     return std::move(again.trace);

@@ -14,6 +14,7 @@ class JobRunner;
 class Metrics;
 class BoundsCache;
 class ResponseCache;
+class TraceVerdicts;
 
 /// What the handlers work on. Owned by App; the handlers hold references.
 struct Services {
@@ -23,6 +24,7 @@ struct Services {
   Metrics& metrics;
   BoundsCache& bounds;
   ResponseCache& responses;  ///< rendered immutable results
+  TraceVerdicts& verdicts;   ///< which stored traces decode in this build
   const std::atomic<bool>& draining;
 };
 

@@ -112,7 +112,46 @@ std::unique_ptr<SampleSource> memory_samples(std::shared_ptr<const Trace> trace,
   return std::make_unique<MemorySamples>(std::move(trace), complete, std::move(provenance));
 }
 
-Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired) {
+std::optional<bool> TraceVerdicts::get(const std::string& job_id) const {
+  std::lock_guard lock(mutex_);
+  const auto it = decodes_.find(job_id);
+  if (it == decodes_.end()) return std::nullopt;
+  return it->second;
+}
+
+void TraceVerdicts::put(const std::string& job_id, bool decodes) {
+  std::lock_guard lock(mutex_);
+  if (decodes_.size() >= kMaxEntries) decodes_.clear();
+  decodes_[job_id] = decodes;
+}
+
+bool decodes_here(JobStore& store, const JobRecord& job, const TraceInfo& info,
+                  TraceVerdicts& verdicts) {
+  const std::string_view commit = software_commit();
+  const bool this_build = job.software == software_version() && job.software_commit &&
+                          *job.software_commit == commit && commit != "unknown" &&
+                          !commit.ends_with("-dirty");
+  if (this_build) return true;
+  if (const std::optional<bool> known = verdicts.get(job.id)) return *known;
+  bool decodes = true;
+  try {
+    const std::unique_ptr<SampleSource> source = stored_samples(store, job, info);
+    std::vector<Sample> block;
+    while (source->next(block)) {
+    }
+  } catch (const TraceCorrupt& e) {
+    decodes = false;
+    log_line("job " + job.id + ": its trace, stored by smcsim " + job.software.value_or("unknown") +
+             (job.software_commit ? " (" + *job.software_commit + ")" : "") +
+             ", does not decode in this build (" + e.what() + "): it is simulated again");
+  }
+  // A StoreError (the job deleted meanwhile) passes: the answer fails as on any deleted trace.
+  verdicts.put(job.id, decodes);
+  return decodes;
+}
+
+Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired,
+                        const std::string& why) {
   Resimulation out;
   out.complete = info.complete;
   Result result;
@@ -134,11 +173,11 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
     }
     result = simulate(spec.scenario, enough, path.get());
   } catch (const std::exception& e) {
-    log_line("job " + job.id + ": its evicted trace could not be simulated again: " + e.what());
+    log_line("job " + job.id + ": its trace " + why + " and could not be simulated again: " +
+             e.what());
     throw ApiError(500, "",
-                   "the trace of job " + job.id +
-                       " was evicted (--trace-retention) and this server could not simulate it "
-                       "again from its spec");
+                   "the trace of job " + job.id + " " + why +
+                       " and this server could not simulate it again from its spec");
   }
   const auto stored = static_cast<std::size_t>(info.header.samples);
   if (result.trace.size() > stored) {
@@ -166,7 +205,8 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
   p.checksum = trace_checksum(out.trace);
   p.differs = out.trace.size() != stored || p.checksum != info.header.checksum;
   if (p.differs) {
-    log_line("job " + job.id + ": its evicted trace, simulated again by smcsim " + version +
+    log_line("job " + job.id + ": its trace (which " + why + "), simulated again by smcsim " +
+             version +
              ", differs from the one stored by " + stored_by.value_or("an unknown version") + " (" +
              std::to_string(out.trace.size()) + " samples, checksum " + hex16(p.checksum) +
              "; stored " + std::to_string(stored) + ", " + hex16(info.header.checksum) +

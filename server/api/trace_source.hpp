@@ -4,8 +4,10 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "api/http_types.hpp"
@@ -69,17 +71,44 @@ std::unique_ptr<SampleSource> memory_samples(std::shared_ptr<const Trace> trace,
 /// Every sample of a source.
 Trace read_all(SampleSource& source);
 
-/// A job whose stored trace was evicted, simulated again.
+/// A job whose stored trace was evicted (or does not decode here), simulated again.
 struct Resimulation {
   Trace trace;  ///< as many samples as were stored (a canceled run's are a prefix of the run)
   bool complete = true;  ///< as stored
   TraceProvenance provenance;
 };
 
+/// Which stored traces decode in this build, as far as checked. A stored trace holds q and dq
+/// as differences to a prediction and recomputes the other channels (trace_replay.hpp): a
+/// build whose prediction, control law, desired path or kinematics round differently decodes
+/// another build's trace to other doubles, which its checksum catches only at the last block,
+/// after a streamed answer has begun. So a trace stored by another build (or an unknown or
+/// uncommitted one) is decoded once, whole, before it is served, and the verdict kept here.
+/// Thread-safe; bounded (forgets everything past kMaxEntries, and checks again).
+class TraceVerdicts {
+ public:
+  static constexpr std::size_t kMaxEntries = 100000;
+  [[nodiscard]] std::optional<bool> get(const std::string& job_id) const;
+  void put(const std::string& job_id, bool decodes);
+
+ private:
+  mutable std::mutex mutex_;
+  std::unordered_map<std::string, bool> decodes_;
+};
+
+/// Whether `job`'s stored trace (`info`, not evicted) decodes in this build to the samples it
+/// was stored with: true without a look when this very commit stored it (its encoder checked
+/// its own replay); otherwise decoded block by block (one block in memory) against its
+/// checksum, once per job (`verdicts`). A trace that does not is logged.
+bool decodes_here(JobStore& store, const JobRecord& job, const TraceInfo& info,
+                  TraceVerdicts& verdicts);
+
 /// Simulates `job` again from its spec (with the path of `desired` when given, as its first
 /// run did) and checks the samples against the checksum and length in `info`, the job's
-/// evicted trace; a difference is logged and marked in the provenance. Throws ApiError (500)
+/// stored trace; a difference is logged and marked in the provenance. `why` completes "the
+/// trace of job X ..." in messages ("was evicted (--trace-retention)"). Throws ApiError (500)
 /// when the spec no longer simulates.
-Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired);
+Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired,
+                        const std::string& why);
 
 }  // namespace smcsim::server

@@ -52,6 +52,17 @@ std::string trace_header(const std::string& path, const std::string& id) {
   return header;
 }
 
+// Flips a bit of the stored checksum of job `id`'s trace: what a core whose rounding changed
+// since the trace was stored sees.
+void alter_checksum(const std::string& path, const std::string& id) {
+  std::string header = trace_header(path, id);
+  ASSERT_EQ(header.size(), 36u);
+  header[28] = static_cast<char>(header[28] ^ 1);  // the checksum's low byte
+  sql(path,
+      "UPDATE traces SET header = ?1 WHERE job_seq = (SELECT seq FROM jobs WHERE id = '" + id + "')",
+      &header);
+}
+
 // The value of an unlabelled (or fully labelled) sample line of /metrics, or -1.
 double metric(int port, const std::string& name) {
   const std::string text = http(port, "GET", "/metrics").body;
@@ -186,12 +197,7 @@ TEST(TraceRetention, EvictedTracesAreSimulatedAgainAndServedAsTheyWereStored) {
   sql(db,
       "UPDATE jobs SET software = '0.0.1-test', software_commit = NULL WHERE id = '" + first + "'");
   sql(db, "UPDATE jobs SET software = NULL WHERE id = '" + streamed + "'");
-  std::string header = trace_header(db, tampered);
-  ASSERT_EQ(header.size(), 36u);
-  header[28] = static_cast<char>(header[28] ^ 1);  // the checksum's low byte
-  sql(db, "UPDATE traces SET header = ?1 WHERE job_seq = (SELECT seq FROM jobs WHERE id = '" +
-              tampered + "')",
-      &header);
+  alter_checksum(db, tampered);
 
   ServerProcess server({"--db", db, "--trace-retention", "1"});
   const int port = server.port();
@@ -223,6 +229,56 @@ TEST(TraceRetention, EvictedTracesAreSimulatedAgainAndServedAsTheyWereStored) {
       << differs.header("etag");
   EXPECT_NE(server.log().find("differs from the one stored"), std::string::npos) << server.log();
   EXPECT_EQ(metric(port, "smcsim_traces_resimulated_total{result=\"differs\"}"), 1);
+}
+
+// A stored trace keeps q and dq as differences to a prediction and recomputes the rest, so a
+// build whose replay rounds differently decodes an older build's trace to other doubles. Such a
+// trace (here: its checksum altered, as a changed replay would see it) is simulated again and
+// served marked, never as a 500 or a stream cut at its last block; a trace of another build that
+// decodes is served from the store as it is.
+TEST(TraceRetention, AStoredTraceThatDoesNotDecodeInThisBuildIsSimulatedAgain) {
+  TempDir dir;
+  const std::string db = dir.path() + "/smcsim.db";
+  std::string broken;
+  std::string intact;
+  std::string broken_json;
+  std::string intact_json;
+  {
+    ServerProcess server({"--db", db});
+    const int port = server.port();
+    broken = submit(port, R"({"name": "broken", "controller": {"boundary_layer": 0.05}})");
+    intact = submit(port, R"({"name": "intact"})");
+    ASSERT_EQ(wait_for(port, broken)["status"], "succeeded");
+    ASSERT_EQ(wait_for(port, intact)["status"], "succeeded");
+    broken_json = http(port, "GET", "/v1/jobs/" + broken + "/trace").body;
+    intact_json = http(port, "GET", "/v1/jobs/" + intact + "/trace").body;
+    EXPECT_EQ(server.stop(SIGTERM), 0);
+  }
+  sql(db, "UPDATE jobs SET software_commit = 'an-older-build' WHERE id IN ('" + broken + "', '" +
+              intact + "')");
+  alter_checksum(db, broken);
+
+  ServerProcess server({"--db", db});
+  const int port = server.port();
+  const HttpResponse again = http(port, "GET", "/v1/jobs/" + broken + "/trace");
+  ASSERT_EQ(again.status, 200) << again.body;
+  EXPECT_EQ(again.header("x-trace-resimulated"), "true");
+  // The samples are the run's (the core is deterministic), but nothing proves it against the
+  // altered checksum: marked as differing.
+  EXPECT_EQ(again.header("x-trace-differs"), "true");
+  EXPECT_TRUE(again.body == broken_json);
+  EXPECT_NE(server.log().find("does not decode in this build"), std::string::npos) << server.log();
+  for (const std::string path : {"/trace?format=csv&channels=t,tau1", "/plots/torques.svg"}) {
+    const HttpResponse r = http(port, "GET", "/v1/jobs/" + broken + path);
+    EXPECT_EQ(r.status, 200) << path << ": " << r.body.substr(0, 300);
+    EXPECT_EQ(r.header("x-trace-resimulated"), "true") << path;
+  }
+  const HttpResponse stored = http(port, "GET", "/v1/jobs/" + intact + "/trace");
+  ASSERT_EQ(stored.status, 200);
+  EXPECT_EQ(stored.header("x-trace-resimulated"), "");
+  EXPECT_TRUE(stored.body == intact_json);
+  // One re-simulation per answer: the JSON, the CSV and the plot.
+  EXPECT_EQ(metric(port, "smcsim_traces_resimulated_total{result=\"differs\"}"), 3);
 }
 
 TEST(TraceRetention, AFullDatabaseEvictsTheOldestTracesInsteadOfFailingJobs) {
