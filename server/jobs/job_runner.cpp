@@ -316,7 +316,13 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
   const std::shared_ptr<ActiveSweep> sweep = it->second;
   const bool search = sweep->spec->mode == SweepMode::kSearch;
   const bool study = sweep->spec->mode == SweepMode::kOptimize;
-  std::optional<PointRecord> point = store_.claim_point(id, now_rfc3339());
+  const auto claim = [&] {
+    std::optional<PointRecord> claimed =
+        store_.claim_point(id, sweep->started ? std::nullopt : std::optional(now_rfc3339()));
+    sweep->started = sweep->started || claimed.has_value();
+    return claimed;
+  };
+  std::optional<PointRecord> point = claim();
   if (!point && study) {
     // The generation's last designs are still running: the next one waits for them.
     if (sweep->in_flight > 0) return std::nullopt;
@@ -329,7 +335,7 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
                           problem_text(500, "Study planner failed", e.what()));
       return std::nullopt;
     }
-    if (!sweep->exhausted) point = store_.claim_point(id, now_rfc3339());
+    if (!sweep->exhausted) point = claim();
   }
   if (!point && search) {
     const std::optional<std::vector<SearchEvaluation>> done =

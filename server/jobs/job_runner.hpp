@@ -117,6 +117,7 @@ class JobRunner {
     std::shared_ptr<const SweepSpec> spec;
     int in_flight = 0;       ///< points running now
     bool exhausted = false;  ///< no point left to start
+    bool started = false;    ///< a point was claimed: the store marks the sweep running
     std::map<std::int64_t, std::shared_ptr<Running>> running;
     std::int64_t remaining = 0;  ///< simulations not yet finished (admission)
     // Optimize mode: the planner (kept between generations, rebuilt from the store after a

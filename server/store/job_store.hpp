@@ -168,9 +168,11 @@ class JobStore {
   std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key);
   /// Newest first, as list().
   std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq);
-  /// The lowest queued point of an active sweep -> running (the sweep -> running too).
+  /// The lowest queued point of an active sweep -> running. With `started_at`, a queued sweep
+  /// -> running too: a runner gives it until its first claim of the sweep succeeds, and
+  /// saves the statement (a write transaction of its own) on every later point.
   std::optional<PointRecord> claim_point(const std::string& sweep_id,
-                                         const std::string& started_at);
+                                         const std::optional<std::string>& started_at);
   /// Appends point `n` as running (search mode plans its points one at a time).
   void add_running_point(const std::string& sweep_id, std::int64_t n, const std::string& values,
                          const std::string& started_at);

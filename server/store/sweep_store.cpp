@@ -125,7 +125,7 @@ std::vector<SweepRecord> JobStore::list_sweeps(int limit, std::optional<std::int
 }
 
 std::optional<PointRecord> JobStore::claim_point(const std::string& sweep_id,
-                                                 const std::string& started_at) {
+                                                 const std::optional<std::string>& started_at) {
   std::lock_guard lock(mutex_);
   // One statement, so one implicit transaction and no BEGIN/COMMIT pair: a sweep runs this
   // and finish_point once a point, and every prepare and commit saved is a few per cent of a
@@ -145,11 +145,11 @@ std::optional<PointRecord> JobStore::claim_point(const std::string& sweep_id,
     while (s->step()) {
     }
   }
-  // A no-op once the sweep runs: the first claim marks it.
+  if (!started_at) return point;
   static constexpr const char* kStart =
       "UPDATE sweeps SET status = 'running', started_at = ? WHERE id = ? AND status = 'queued'";
   StatementCache::Lease start = statements_.get(kStart);
-  start->bind(1, started_at).bind(2, sweep_id);
+  start->bind(1, *started_at).bind(2, sweep_id);
   start->step();
   return point;
 }
