@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <string>
 
@@ -123,55 +124,83 @@ void Scenario::validate() const {
   check_reachable(robot, trajectory);
 }
 
-Result simulate(const Scenario& scenario, const ProgressHook& hook, const DesiredPath* desired) {
+Simulation::Simulation(const Scenario& scenario, const DesiredPath* desired)
+    : scenario_(scenario), desired_(desired), plant_(), steps_(0), disturbed_(false) {
   scenario.validate();
   if (desired != nullptr && !matches(*desired, scenario)) {
     throw std::invalid_argument(
         "simulate: the desired path was computed for another nominal robot, trajectory, "
         "control_period or duration than the scenario's");
   }
-  const SimulationOptions& o = scenario.simulation;
-  const ArmModel& nominal = scenario.robot;
-  const ArmModel plant = with_payload(nominal, scenario.payload);
-  const std::int64_t steps = scenario.control_steps();
-  const double ts = o.control_period;
-  const double h = ts / o.substeps;
-  const bool disturbed =
+  plant_ = with_payload(scenario.robot, scenario.payload);
+  steps_ = scenario.control_steps();
+  disturbed_ =
       scenario.disturbance.constant.squaredNorm() > 0.0 ||
       (scenario.disturbance.amplitude.squaredNorm() > 0.0 && scenario.disturbance.frequency > 0.0);
+  d_ = detail::first_desired(scenario, desired);
+  const SimulationOptions& o = scenario.simulation;
+  x_ << o.q0.value_or(d_.q), o.dq0.value_or(d_.dq);
+}
 
-  Result result;
-  result.trace.reserve(static_cast<std::size_t>(scenario.sample_count()));
+bool Simulation::advance(Trace& out, std::int64_t max_samples, const ProgressHook& hook) {
+  return run(out, max_samples, hook);
+}
 
-  DesiredState d = detail::first_desired(scenario, desired);
-  State x;
-  x << o.q0.value_or(d.q), o.dq0.value_or(d.dq);
-  ControllerState controller_state;
+bool Simulation::advance(std::vector<Sample>& out, std::int64_t max_samples,
+                         const ProgressHook& hook) {
+  return run(out, max_samples, hook);
+}
+
+template <class Out>
+bool Simulation::run(Out& out, std::int64_t max_samples, const ProgressHook& hook) {
+  if (ended_) return false;
+  const Scenario& scenario = scenario_;
+  const DesiredPath* const desired = desired_;
+  const SimulationOptions& o = scenario.simulation;
+  const ArmModel& nominal = scenario.robot;
+  const ArmModel& plant = plant_;
+  const std::int64_t steps = steps_;
+  const double ts = o.control_period;
+  const double h = ts / o.substeps;
+  const bool disturbed = disturbed_;
   const std::int64_t poll_every = std::max<std::int64_t>(1, kHookEveryRk4Steps / o.substeps);
-
-  for (std::int64_t k = 0;; ++k) {
+  // The loop's state in locals, stored back at a pause: members would be reloaded after every
+  // call the compiler cannot see through (recording a sample), in the step loop's chain.
+  DesiredState d = d_;
+  State x = x_;
+  ControllerState controller_state = controller_state_;
+  std::int64_t recorded = 0;
+  std::int64_t k = k_;
+  for (;; ++k) {
+    // A pause only here, before instant k is looked at: the state is that of t_k.
+    if (recorded == max_samples) break;
     const double t = detail::instant_time(k, ts);
     const Eigen::Vector2d q = x.head<2>();
     const Eigen::Vector2d dq = x.tail<2>();
     if (!x.allFinite() || dq.cwiseAbs().maxCoeff() > kMaxJointSpeed) {
-      result.outcome = Outcome::kDiverged;
-      result.message = "the simulation diverged at t = " + format_number(t) +
-                       " s: joint speed beyond " + format_number(kMaxJointSpeed) +
-                       " rad/s or a non-finite state (gains too high for control_period?)";
+      outcome_ = Outcome::kDiverged;
+      message_ = "the simulation diverged at t = " + format_number(t) +
+                 " s: joint speed beyond " + format_number(kMaxJointSpeed) +
+                 " rad/s or a non-finite state (gains too high for control_period?)";
+      ended_ = true;
       break;
     }
     if (k > 0) d = detail::next_desired(scenario, desired, k, d);
     const ControlOutput u = control(scenario.controller, nominal, controller_state, q, dq, d, ts);
     const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario.torque_limit);
     if (k % o.record_every == 0 || k == steps) {
-      result.trace.push_back(
-          detail::make_sample(t, q, dq, d, u, tau, forward_kinematics(plant, q)));
+      out.push_back(detail::make_sample(t, q, dq, d, u, tau, forward_kinematics(plant, q)));
+      ++recorded;
     }
-    if (k == steps) break;
+    if (k == steps) {
+      ended_ = true;
+      break;
+    }
     if (hook && k > 0 && k % poll_every == 0 &&
         !hook(static_cast<double>(k) / static_cast<double>(steps))) {
-      result.outcome = Outcome::kCanceled;
-      result.message = "canceled at t = " + format_number(t) + " s";
+      outcome_ = Outcome::kCanceled;
+      message_ = "canceled at t = " + format_number(t) + " s";
+      ended_ = true;
       break;
     }
     // The plant's state carries (cos q2, sin q2) beside q and dq and integrates it with them,
@@ -199,7 +228,22 @@ Result simulate(const Scenario& scenario, const ProgressHook& hook, const Desire
     for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
     x = p.head<4>();
   }
-  if (hook && result.outcome == Outcome::kSucceeded) hook(1.0);
+  d_ = d;
+  x_ = x;
+  controller_state_ = controller_state;
+  k_ = k;
+  if (ended_ && hook && outcome_ == Outcome::kSucceeded) hook(1.0);
+  return !ended_;
+}
+
+Result simulate(const Scenario& scenario, const ProgressHook& hook, const DesiredPath* desired) {
+  Simulation run(scenario, desired);
+  Result result;
+  result.trace.reserve(static_cast<std::size_t>(scenario.sample_count()));
+  run.advance(result.trace, std::numeric_limits<std::int64_t>::max(), hook);
+  result.outcome = run.outcome();
+  result.message = run.message();
+  const SimulationOptions& o = scenario.simulation;
   result.metrics = compute_metrics(result.trace, {o.reach_threshold, o.chattering_cutoff});
   return result;
 }

@@ -107,13 +107,16 @@ JobRecord find_job(Services& s, const std::string& id) {
 
 // --- traces ------------------------------------------------------------------------------------
 
+// Why a job's trace is simulated again rather than read: evicted by --trace-retention, or
+// stored by a build whose replay this one does not reproduce.
+std::string resimulation_reason(const TraceInfo& info) {
+  return info.evicted ? "was evicted (--trace-retention)" : "does not decode in this build";
+}
+
 // A trace simulated again, on the asking thread as a sweep point's is, sharing the workers'
-// desired paths: evicted by --trace-retention, or stored by a build whose replay this one does
-// not reproduce.
+// desired paths.
 Resimulation resimulate_job(Services& s, const JobRecord& job, const TraceInfo& info) {
-  Resimulation again =
-      resimulate(job, info, &s.runner.desired(),
-                 info.evicted ? "was evicted (--trace-retention)" : "does not decode in this build");
+  Resimulation again = resimulate(job, info, &s.runner.desired(), resimulation_reason(info));
   s.metrics.observe_resimulation(!again.provenance.differs);
   return again;
 }
@@ -124,17 +127,20 @@ bool serve_stored(Services& s, const JobRecord& job, const TraceInfo& info) {
 }
 
 // The samples of a finished job, pass after pass: its stored trace, or, once --trace-retention
-// has evicted it (or when it does not decode in this build), the job simulated again (on the
-// first pass, shared by the passes of a streamed answer). A trace evicted between two passes
-// is not mixed with a re-simulation: the later pass fails as on a deleted trace, and the
-// transfer aborts.
+// has evicted it (or when it does not decode in this build), the job simulated again: on the
+// first pass, and held for the passes of a streamed answer; a trace above
+// kHeldResimulationSamples is simulated again on every pass instead, never held. A trace
+// evicted between two passes is not mixed with a re-simulation: the later pass fails as on a
+// deleted trace, and the transfer aborts.
 TraceSourceFactory job_samples(Services& s, const JobRecord& job) {
   struct State {
     std::shared_ptr<const Resimulation> again;
+    std::shared_ptr<const StreamedResimulation> streamed;
     bool stored = false;
   };
   auto state = std::make_shared<State>();
   return [&s, job, state]() -> std::unique_ptr<SampleSource> {
+    if (state->streamed) return state->streamed->open();
     if (!state->again) {
       const std::optional<TraceInfo> info = s.store.trace_info(job.id);
       if (!info) return nullptr;
@@ -142,6 +148,12 @@ TraceSourceFactory job_samples(Services& s, const JobRecord& job) {
         if (info->evicted) throw StoreError("the trace was evicted while it was read");
         state->stored = true;
         return stored_samples(s.store, job, *info);
+      }
+      if (info->header.samples > kHeldResimulationSamples) {
+        state->streamed = std::make_shared<const StreamedResimulation>(resimulate_streamed(
+            job, *info, &s.runner.desired(), resimulation_reason(*info)));
+        s.metrics.observe_resimulation(!state->streamed->provenance.differs);
+        return state->streamed->open();
       }
       state->again = std::make_shared<const Resimulation>(resimulate_job(s, job, *info));
     }

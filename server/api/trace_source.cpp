@@ -150,46 +150,66 @@ bool decodes_here(JobStore& store, const JobRecord& job, const TraceInfo& info,
   return decodes;
 }
 
-Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired,
-                        const std::string& why) {
-  Resimulation out;
-  out.complete = info.complete;
-  Result result;
+struct RerunInput {
+  Scenario scenario;
+  std::shared_ptr<const DesiredPath> path;
+  std::int64_t wanted = 0;  // samples stored: a canceled run stored a prefix of the run
+};
+
+namespace {
+
+// The job's spec no longer parses or simulates here: logged, and a 500 for the answer.
+[[noreturn]] void rerun_failed(const JobRecord& job, const std::string& why,
+                               const std::exception& e) {
+  log_line("job " + job.id + ": its trace " + why + " and could not be simulated again: " +
+           e.what());
+  throw ApiError(500, "",
+                 "the trace of job " + job.id + " " + why +
+                     " and this server could not simulate it again from its spec");
+}
+
+// The job's scenario and path, parsed once; ApiError (500) when its spec no longer parses.
+std::shared_ptr<const RerunInput> rerun_input(const JobRecord& job, const TraceInfo& info,
+                                              DesiredCache* desired, const std::string& why) {
+  auto input = std::make_shared<RerunInput>();
   try {
-    const JobSpec spec = parse_job_spec(nlohmann::json::parse(job.spec));
-    const std::shared_ptr<const DesiredPath> path =
-        desired ? desired->get(spec.scenario) : nullptr;
-    // A run stopped early (canceled) stored a prefix: the run again stops once it has that
-    // many samples, not hours later at its end. The hook sees k / steps after step k's sample.
-    ProgressHook enough;
-    if (!info.complete) {
-      const std::int64_t steps = spec.scenario.control_steps();
-      const std::int64_t every = spec.scenario.simulation.record_every;
-      const std::int64_t wanted = info.header.samples;
-      enough = [steps, every, wanted](double done) {
-        const std::int64_t k = std::llround(done * static_cast<double>(steps));
-        return k / every + 1 < wanted;
-      };
-    }
-    result = simulate(spec.scenario, enough, path.get());
+    input->scenario = parse_job_spec(nlohmann::json::parse(job.spec)).scenario;
+    input->scenario.validate();
+    input->path = desired ? desired->get(input->scenario) : nullptr;
   } catch (const std::exception& e) {
-    log_line("job " + job.id + ": its trace " + why + " and could not be simulated again: " +
-             e.what());
-    throw ApiError(500, "",
-                   "the trace of job " + job.id + " " + why +
-                       " and this server could not simulate it again from its spec");
+    rerun_failed(job, why, e);
   }
-  const auto stored = static_cast<std::size_t>(info.header.samples);
-  if (result.trace.size() > stored) {
-    // A canceled run stored the samples up to its stop; the run again may pass them by a
-    // poll's worth of steps.
-    Trace cut(stored);
-    for (std::size_t j = 0; j < stored; ++j) cut.push_back(result.trace.sample(j));
-    out.trace = std::move(cut);
-  } else {
-    out.trace = std::move(result.trace);
+  input->wanted = info.header.samples;
+  return input;
+}
+
+// Runs `input` again, handing each block of samples to `take`, up to the stored count; the
+// number of samples it gave. ApiError (500) as rerun_input().
+template <class Take>
+std::int64_t run_again(const RerunInput& input, const JobRecord& job, const std::string& why,
+                       Take take) {
+  try {
+    Simulation run(input.scenario, input.path.get());
+    std::vector<Sample> block;
+    std::int64_t given = 0;
+    bool more = true;
+    while (more && given < input.wanted) {
+      block.clear();
+      more = run.advance(block, std::min(kTraceBlockSamples, input.wanted - given));
+      given += static_cast<std::int64_t>(block.size());
+      take(block);
+    }
+    return given;
+  } catch (const std::exception& e) {
+    rerun_failed(job, why, e);
   }
-  TraceProvenance& p = out.provenance;
+}
+
+// Where the samples come from, and whether they are the stored ones (`given` samples with
+// `checksum`); a difference is logged.
+TraceProvenance rerun_provenance(const JobRecord& job, const TraceInfo& info, const std::string& why,
+                                 std::int64_t given, std::uint64_t checksum) {
+  TraceProvenance p;
   p.resimulated = true;
   // "0.1.0 (<commit>)": another commit of the same version may simulate differently too.
   const std::string version =
@@ -202,17 +222,79 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
   if (stored_by != version) {
     p.software = stored_by.value_or("unknown") + "; resimulated-by=" + version;
   }
-  p.checksum = trace_checksum(out.trace);
-  p.differs = out.trace.size() != stored || p.checksum != info.header.checksum;
+  p.checksum = checksum;
+  p.differs = given != info.header.samples || checksum != info.header.checksum;
   if (p.differs) {
     log_line("job " + job.id + ": its trace (which " + why + "), simulated again by smcsim " +
-             version +
-             ", differs from the one stored by " + stored_by.value_or("an unknown version") + " (" +
-             std::to_string(out.trace.size()) + " samples, checksum " + hex16(p.checksum) +
-             "; stored " + std::to_string(stored) + ", " + hex16(info.header.checksum) +
+             version + ", differs from the one stored by " +
+             stored_by.value_or("an unknown version") + " (" + std::to_string(given) +
+             " samples, checksum " + hex16(checksum) + "; stored " +
+             std::to_string(info.header.samples) + ", " + hex16(info.header.checksum) +
              "): served marked X-Trace-Differs");
   }
+  return p;
+}
+
+// One pass of a StreamedResimulation: the run from the start, a block at a time.
+class RerunSamples final : public SampleSource {
+ public:
+  RerunSamples(std::shared_ptr<const RerunInput> input, std::int64_t samples, bool complete,
+               TraceProvenance provenance)
+      : input_(std::move(input)),
+        run_(input_->scenario, input_->path.get()),
+        samples_(samples),
+        complete_(complete),
+        provenance_(std::move(provenance)) {}
+  [[nodiscard]] std::int64_t samples() const override { return samples_; }
+  [[nodiscard]] bool complete() const override { return complete_; }
+  bool next(std::vector<Sample>& out) override {
+    out.clear();
+    if (given_ >= samples_) return false;
+    run_.advance(out, std::min(kTraceBlockSamples, samples_ - given_));
+    given_ += static_cast<std::int64_t>(out.size());
+    return !out.empty();
+  }
+  [[nodiscard]] const TraceProvenance& provenance() const override { return provenance_; }
+
+ private:
+  std::shared_ptr<const RerunInput> input_;  // before run_, which refers to its scenario
+  Simulation run_;
+  std::int64_t samples_;
+  bool complete_;
+  TraceProvenance provenance_;
+  std::int64_t given_ = 0;
+};
+
+}  // namespace
+
+Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired,
+                        const std::string& why) {
+  const std::shared_ptr<const RerunInput> input = rerun_input(job, info, desired, why);
+  Resimulation out;
+  out.complete = info.complete;
+  out.trace = Trace(static_cast<std::size_t>(input->wanted));
+  const std::int64_t given = run_again(*input, job, why, [&](const std::vector<Sample>& block) {
+    for (const Sample& sample : block) out.trace.push_back(sample);
+  });
+  out.provenance = rerun_provenance(job, info, why, given, trace_checksum(out.trace));
   return out;
+}
+
+StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& info,
+                                         DesiredCache* desired, const std::string& why) {
+  StreamedResimulation out;
+  out.input = rerun_input(job, info, desired, why);
+  out.complete = info.complete;
+  TraceChecksum checksum;
+  out.samples = run_again(*out.input, job, why, [&](const std::vector<Sample>& block) {
+    for (const Sample& sample : block) checksum.add(sample);
+  });
+  out.provenance = rerun_provenance(job, info, why, out.samples, checksum.value());
+  return out;
+}
+
+std::unique_ptr<SampleSource> StreamedResimulation::open() const {
+  return std::make_unique<RerunSamples>(input, samples, complete, provenance);
 }
 
 Trace read_all(SampleSource& source) {

@@ -71,13 +71,6 @@ std::unique_ptr<SampleSource> memory_samples(std::shared_ptr<const Trace> trace,
 /// Every sample of a source.
 Trace read_all(SampleSource& source);
 
-/// A job whose stored trace was evicted (or does not decode here), simulated again.
-struct Resimulation {
-  Trace trace;  ///< as many samples as were stored (a canceled run's are a prefix of the run)
-  bool complete = true;  ///< as stored
-  TraceProvenance provenance;
-};
-
 /// Which stored traces decode in this build, as far as checked. A stored trace holds q and dq
 /// as differences to a prediction and recomputes the other channels (trace_replay.hpp): a
 /// build whose prediction, control law, desired path or kinematics round differently decodes
@@ -103,6 +96,13 @@ class TraceVerdicts {
 bool decodes_here(JobStore& store, const JobRecord& job, const TraceInfo& info,
                   TraceVerdicts& verdicts);
 
+/// A job whose stored trace was evicted (or does not decode here), simulated again.
+struct Resimulation {
+  Trace trace;  ///< as many samples as were stored (a canceled run's are a prefix of the run)
+  bool complete = true;  ///< as stored
+  TraceProvenance provenance;
+};
+
 /// Simulates `job` again from its spec (with the path of `desired` when given, as its first
 /// run did) and checks the samples against the checksum and length in `info`, the job's
 /// stored trace; a difference is logged and marked in the provenance. `why` completes "the
@@ -110,5 +110,29 @@ bool decodes_here(JobStore& store, const JobRecord& job, const TraceInfo& info,
 /// when the spec no longer simulates.
 Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCache* desired,
                         const std::string& why);
+
+/// Above this many samples (about 2.7 MB in memory), a trace simulated again is not held whole
+/// but streamed as it runs (StreamedResimulation): sixteen answers in parallel stay within the
+/// bound of stored traces' streaming.
+inline constexpr std::int64_t kHeldResimulationSamples = 20000;
+
+struct RerunInput;
+
+/// A job simulated again without holding its trace: checked once, as resimulate() checks, in
+/// a first run that keeps only the checksum; then every pass (open()) runs the simulation
+/// from the start with one block in memory. Costs a run per pass: for traces above
+/// kHeldResimulationSamples, where holding them is the greater risk.
+struct StreamedResimulation {
+  std::shared_ptr<const RerunInput> input;
+  std::int64_t samples = 0;  ///< what the run gives, at most the stored count
+  bool complete = true;      ///< as stored
+  TraceProvenance provenance;
+  /// A new pass over the samples.
+  [[nodiscard]] std::unique_ptr<SampleSource> open() const;
+};
+
+/// resimulate() for StreamedResimulation; the same checks, messages and errors.
+StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& info,
+                                         DesiredCache* desired, const std::string& why);
 
 }  // namespace smcsim::server

@@ -282,11 +282,14 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
 }
 
 std::uint64_t trace_checksum(const Trace& trace) {
-  std::uint64_t checksum = kFnvOffset;
-  for (std::size_t j = 0; j < trace.size(); ++j) {
-    checksum = checksum_sample(checksum, trace.sample(j));
-  }
-  return checksum;
+  TraceChecksum checksum;
+  for (std::size_t j = 0; j < trace.size(); ++j) checksum.add(trace.sample(j));
+  return checksum.value();
+}
+
+void TraceChecksum::add(const Sample& sample) {
+  static_assert(kFnvOffset == 0xcbf29ce484222325ULL);
+  h_ = checksum_sample(h_, sample);
 }
 
 TraceDecoder::TraceDecoder(const TraceHeader& header, const Scenario* scenario)

@@ -67,6 +67,16 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
 /// trace is checked against (equal, with as many samples: bit for bit the trace stored).
 std::uint64_t trace_checksum(const Trace& trace);
 
+/// trace_checksum() accumulated a sample at a time, for samples never held together.
+class TraceChecksum {
+ public:
+  void add(const Sample& sample);
+  [[nodiscard]] std::uint64_t value() const { return h_; }
+
+ private:
+  std::uint64_t h_ = 0xcbf29ce484222325ULL;  // FNV-1a's offset basis
+};
+
 /// Decodes a stored trace block by block, in order.
 class TraceDecoder {
  public:

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <vector>
 
 #include "smcsim/errors.hpp"
 #include "smcsim/integrator.hpp"
@@ -14,6 +16,14 @@ namespace {
 Scenario paper(double tau0 = 50.0, double boundary_layer = 0.0) {
   Scenario s;  // defaults: Table 1 arm, Table 3 circle, c = (10, 10), Ts = 1 ms, 5 s
   s.controller = UnitVector{{10.0, 10.0}, tau0, boundary_layer};
+  return s;
+}
+
+// A stiff computed-torque loop sampled far too slowly: the discrete loop is unstable.
+Scenario diverging() {
+  Scenario s = paper();
+  s.controller = ComputedTorque{{1e6, 1e6}, {1e4, 1e4}};
+  s.simulation.control_period = 0.01;
   return s;
 }
 
@@ -199,6 +209,75 @@ TEST(Simulator, IsDeterministic) {
   EXPECT_TRUE(a.trace == b.trace);  // bit for bit
 }
 
+// Every sample of `run` advanced `block` samples at a time.
+std::vector<Sample> in_blocks(const Scenario& s, std::int64_t block) {
+  Simulation run(s);
+  std::vector<Sample> all;
+  std::vector<Sample> piece;
+  bool more = true;
+  while (more) {
+    piece.clear();
+    more = run.advance(piece, block);
+    EXPECT_LE(static_cast<std::int64_t>(piece.size()), block);
+    if (more) {
+      EXPECT_EQ(static_cast<std::int64_t>(piece.size()), block);
+    }
+    all.insert(all.end(), piece.begin(), piece.end());
+  }
+  EXPECT_TRUE(run.ended());
+  piece.clear();
+  EXPECT_FALSE(run.advance(piece, block));  // an ended run gives nothing more
+  EXPECT_TRUE(piece.empty());
+  return all;
+}
+
+// The same code continued, not a second implementation: equal bit for bit within one build,
+// for the discontinuous law too, and for super-twisting, whose integral state crosses pauses.
+TEST(Simulator, ARunAdvancedInBlocksGivesTheSamplesOfOneRun) {
+  std::vector<Scenario> scenarios{paper(), paper(50.0, 0.1)};
+  scenarios[1].simulation.record_every = 3;
+  scenarios.push_back(paper());
+  scenarios.back().controller = SuperTwisting{};
+  for (const Scenario& s : scenarios) {
+    const Result whole = simulate(s);
+    for (const std::int64_t block : {std::int64_t{1}, std::int64_t{7}, std::int64_t{8192}}) {
+      const std::vector<Sample> pieces = in_blocks(s, block);
+      ASSERT_EQ(pieces.size(), whole.trace.size()) << block;
+      for (std::size_t j = 0; j < pieces.size(); ++j) {
+        const Sample expected = whole.trace.sample(j);
+        ASSERT_EQ(std::memcmp(pieces[j].data(), expected.data(), sizeof(Sample)), 0)
+            << "sample " << j << ", blocks of " << block;
+      }
+    }
+  }
+}
+
+TEST(Simulator, ARunAdvancedInBlocksDivergesWhereTheWholeRunDoes) {
+  const Scenario s = diverging();
+  const Result whole = simulate(s);
+  ASSERT_EQ(whole.outcome, Outcome::kDiverged);
+  Simulation run(s);
+  std::vector<Sample> all;
+  while (run.advance(all, 3)) {
+  }
+  EXPECT_EQ(run.outcome(), Outcome::kDiverged);
+  EXPECT_EQ(run.message(), whole.message);
+  EXPECT_EQ(all.size(), whole.trace.size());
+}
+
+TEST(Simulator, ARunAdvancedInBlocksIsCanceledByItsHook) {
+  Scenario s = paper();
+  s.simulation.duration = 50.0;
+  Simulation run(s);
+  std::vector<Sample> block;
+  EXPECT_TRUE(run.advance(block, 100, [](double) { return true; }));
+  EXPECT_EQ(block.size(), 100u);
+  // The hook is polled every kHookEveryRk4Steps / substeps periods: refused at the first poll.
+  EXPECT_FALSE(run.advance(block, 1000000, [](double) { return false; }));
+  EXPECT_EQ(run.outcome(), Outcome::kCanceled);
+  EXPECT_LE(block.size(), 100u + static_cast<std::size_t>(kHookEveryRk4Steps / 4) + 1);
+}
+
 TEST(Simulator, RecordEveryThinsTheTraceAndKeepsTheLastInstant) {
   Scenario s = paper();
   s.simulation.record_every = 3;  // 5000 = 3 × 1666 + 2: samples 0, 3, ..., 4998, then 5000
@@ -287,11 +366,7 @@ TEST(Simulator, HookIsPolledOftenEnoughToCancelQuickly) {
 }
 
 TEST(Simulator, DivergenceEndsTheRunWithAMessageAndNoNonFiniteSample) {
-  // A stiff computed-torque loop sampled far too slowly: the discrete loop is unstable.
-  Scenario s = paper();
-  s.controller = ComputedTorque{{1e6, 1e6}, {1e4, 1e4}};
-  s.simulation.control_period = 0.01;
-  const Result r = simulate(s);
+  const Result r = simulate(diverging());
   EXPECT_EQ(r.outcome, Outcome::kDiverged);
   EXPECT_NE(r.message.find("diverged"), std::string::npos);
   for (std::size_t c = 0; c < kChannelCount; ++c) {

@@ -4,6 +4,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -95,5 +96,46 @@ class DesiredPath;
 /// nothing in the scenario is wrong), rather than silently running slower or on another path.
 Result simulate(const Scenario& scenario, const ProgressHook& hook = {},
                 const DesiredPath* desired = nullptr);
+
+/// simulate()'s run in pieces: paused after any recorded sample and resumed, for a caller that
+/// takes the samples a block at a time instead of holding the whole trace (a long run simulated
+/// again to be served as it runs). simulate() is this run advanced to its end, so the samples
+/// are the same, bit for bit. No metrics: they need the whole trace.
+///
+/// Owns its state; the scenario and the desired path must outlive it.
+class Simulation {
+ public:
+  /// Validates the scenario (throws InputError) and checks `desired` as simulate() does.
+  explicit Simulation(const Scenario& scenario, const DesiredPath* desired = nullptr);
+
+  /// Appends the next samples, at most `max_samples` (> 0), to `out`; false once the run has
+  /// ended (outcome() says how: diverged, canceled by `hook`, or at t = duration), after the
+  /// samples up to its end. `hook` as for simulate(), called with the fraction done.
+  bool advance(Trace& out, std::int64_t max_samples, const ProgressHook& hook = {});
+  bool advance(std::vector<Sample>& out, std::int64_t max_samples, const ProgressHook& hook = {});
+
+  [[nodiscard]] bool ended() const { return ended_; }
+  /// kSucceeded until the run ends otherwise.
+  [[nodiscard]] Outcome outcome() const { return outcome_; }
+  /// Why, when outcome() is not kSucceeded.
+  [[nodiscard]] const std::string& message() const { return message_; }
+
+ private:
+  template <class Out>
+  bool run(Out& out, std::int64_t max_samples, const ProgressHook& hook);
+
+  const Scenario& scenario_;
+  const DesiredPath* desired_;
+  ArmModel plant_;
+  std::int64_t steps_;
+  bool disturbed_;
+  DesiredState d_;
+  Eigen::Matrix<double, 4, 1> x_;
+  ControllerState controller_state_;
+  std::int64_t k_ = 0;
+  bool ended_ = false;
+  Outcome outcome_ = Outcome::kSucceeded;
+  std::string message_;
+};
 
 }  // namespace smcsim
