@@ -46,7 +46,7 @@ add_custom_target(smcsim_build_info
   VERBATIM)
 
 # The SVG plots: core and the standard library only, so the benchmarks can link them alone.
-add_library(smcsim_plots STATIC plots/chart.cpp plots/plots.cpp plots/sweep_plots.cpp
+add_library(smcsim_plots STATIC plots/animation.cpp plots/chart.cpp plots/plots.cpp plots/sweep_plots.cpp
   plots/ticks.cpp)
 add_library(smcsim::plots ALIAS smcsim_plots)
 target_include_directories(smcsim_plots PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

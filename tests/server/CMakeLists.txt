@@ -1,5 +1,6 @@
 smcsim_add_suite(smcsim_server_tests
   SOURCES
+    animation_test.cpp
     app_test.cpp
     backup_test.cpp
     bounds_cache_test.cpp
