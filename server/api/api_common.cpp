@@ -14,6 +14,7 @@
 #include "api/trace_source.hpp"
 #include "build_info.hpp"
 #include "jobs/job_spec.hpp"
+#include "plots/animation.hpp"
 #include "smcsim/controllers.hpp"
 
 namespace smcsim::server {
@@ -377,6 +378,40 @@ std::optional<std::int64_t> parse_cursor(const Request& request) {
   return before;
 }
 
+namespace {
+
+// Whether the run's results are complete; 409 when it has none to plot (Retry-After while it
+// may still get them).
+bool plottable(const JobRecord& job) {
+  const std::optional<bool> complete = results_complete(job);
+  if (complete) return *complete;
+  const bool waiting = job.status == kQueued || job.status == kRunning;
+  ApiError e(409, "",
+             job.id + " is " + job.status +
+                 (waiting ? ": plots exist once it has finished"
+                          : ": it stopped before its first sample, there is nothing to plot"));
+  if (waiting) e.with_header("Retry-After", "1");
+  throw e;
+}
+
+}  // namespace
+
+double speed_param(const Request& request) {
+  const std::optional<std::string> text = request.query_param("speed");
+  if (!text) return 1.0;
+  double v = 0.0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), v);
+  if (text->empty() || ec != std::errc() || end != text->data() + text->size() ||
+      !(v >= plots::kMinSpeed && v <= plots::kMaxSpeed)) {
+    throw ApiError(400, "",
+                   "speed must be a number in [" + short_number(plots::kMinSpeed) + ", " +
+                       short_number(plots::kMaxSpeed) +
+                       "] (simulated seconds per second; 1 is real time), got '" + *text + "'",
+                   {{"/speed", "out of range"}});
+  }
+  return v;
+}
+
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                      const std::function<Trace(TraceProvenance&)>& load) {
   const JobRecord& job = run;
@@ -387,18 +422,9 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                   plots::kPlotKinds.end()) {
     throw ApiError(404, "",
                    "no plot '" + request.param("kind") + "'; plots are " +
-                       list_of(plots::kPlotKinds) + " (as {kind}.svg)");
+                       list_of(plots::kPlotKinds) + " (as {kind}.svg), and animation.svg");
   }
-  const std::optional<bool> complete = results_complete(job);
-  if (!complete) {
-    ApiError e(409, "",
-               job.id + " is " + job.status +
-                   (job.status == kQueued || job.status == kRunning
-                        ? ": plots exist once it has finished"
-                        : ": it stopped before its first sample, there is nothing to plot"));
-    if (job.status == kQueued || job.status == kRunning) e.with_header("Retry-After", "1");
-    throw e;
-  }
+  const bool complete = plottable(job);
   // ?scale= on a plot without a log form is refused as an unknown parameter is, not ignored.
   if (std::find(plots::kLogScaleKinds.begin(), plots::kLogScaleKinds.end(), kind) ==
       plots::kLogScaleKinds.end()) {
@@ -430,7 +456,25 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
     Response r = svg_response(
         plots::render_plot(kind, trace, plot_context(job), width, height, scale == "log", window),
         etag);
-    r.set_header("X-Trace-Complete", *complete ? "true" : "false");
+    r.set_header("X-Trace-Complete", complete ? "true" : "false");
+    provenance.apply(r);
+    return r;
+  });
+}
+
+Response animation_answer(Services& s, const Request& request, const JobRecord& run,
+                          const std::function<Trace(TraceProvenance&)>& load) {
+  const bool complete = plottable(run);
+  const int width = size_param(request, "width", plots::kAnimationWidth);
+  const int height = size_param(request, "height", plots::kAnimationHeight);
+  const double speed = speed_param(request);
+  const std::string etag = etag_for({&run}, request);
+  return serve_immutable(s, request, etag, [&] {
+    TraceProvenance provenance;
+    const Trace trace = load(provenance);
+    Response r =
+        svg_response(plots::render_animation(trace, plot_context(run), width, height, speed), etag);
+    r.set_header("X-Trace-Complete", complete ? "true" : "false");
     provenance.apply(r);
     return r;
   });

@@ -42,6 +42,8 @@ int parse_limit(const Request& request);
 /// The query parameters of every trace route and every job plot route (Router::add).
 inline const std::vector<std::string> kTraceQuery = {"format", "channels", "t0", "t1", "every"};
 inline const std::vector<std::string> kPlotQuery = {"width", "height", "scale", "t0", "t1"};
+/// The query parameters of every animation route (.../plots/animation.svg).
+inline const std::vector<std::string> kAnimationQuery = {"width", "height", "speed"};
 /// ?cursor= of a list page (the seq handed out as next_cursor), 400 when not one.
 std::optional<std::int64_t> parse_cursor(const Request& request);
 /// ?format=json|csv, else csv when Accept asks for text/csv, else json; 400 for others.
@@ -87,6 +89,9 @@ double last_sample_time(const nlohmann::json& spec, std::int64_t samples);
 plots::PlotContext plot_context(const JobRecord& job);
 /// ?width= / ?height= within the plot size bounds (at least `min` px).
 int size_param(const Request& request, const char* name, int fallback, int min = plots::kMinSize);
+/// ?speed= of an animation: simulated seconds per second, in [plots::kMinSpeed,
+/// plots::kMaxSpeed], default 1 (real time); 400 naming /speed otherwise.
+double speed_param(const Request& request);
 /// ?t0= and ?t1= (s): finite numbers, t0 <= t1; 400 naming /t0 or /t1 otherwise.
 plots::TimeWindow time_window(const Request& request);
 std::string list_of(std::span<const std::string_view> names);
@@ -110,5 +115,9 @@ struct TraceProvenance;
 /// its end (results_complete); 409 for a run with no results.
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                      const std::function<Trace(TraceProvenance&)>& load);
+/// GET .../plots/animation.svg of a finished run (plots/animation.hpp): width, height and
+/// speed checked, then as plot_answer.
+Response animation_answer(Services& s, const Request& request, const JobRecord& run,
+                          const std::function<Trace(TraceProvenance&)>& load);
 
 }  // namespace smcsim::server

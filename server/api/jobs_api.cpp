@@ -41,13 +41,14 @@ double progress_of(const JobRecord& r, const json& spec, const JobRunner& runner
   return 0.0;
 }
 
-// Where the job's results are: every plot kind and the report beside the trace. They answer
-// once the job has finished with samples (409 before).
+// Where the job's results are: every plot kind, the animation and the report beside the
+// trace. They answer once the job has finished with samples (409 before).
 json links_json(const std::string& self) {
   json plots = json::object();
   for (const std::string_view kind : plots::kPlotKinds) {
     plots[std::string(kind)] = self + "/plots/" + std::string(kind) + ".svg";
   }
+  plots["animation"] = self + "/plots/animation.svg";
   return {{"self", self},
           {"trace", self + "/trace"},
           {"trace_csv", self + "/trace?format=csv"},
@@ -265,6 +266,12 @@ Response get_plot(Services& s, const Request& request) {
                      [&](TraceProvenance& provenance) { return load_trace(s, job, provenance); });
 }
 
+Response get_animation(Services& s, const Request& request) {
+  const JobRecord job = find_job(s, request.param("id"));
+  return animation_answer(
+      s, request, job, [&](TraceProvenance& provenance) { return load_trace(s, job, provenance); });
+}
+
 // 409 unless the run has results (results_complete): queued or running (Retry-After), or
 // stopped before its first sample.
 void require_results(const JobRecord& job, const std::string& what) {
@@ -400,6 +407,9 @@ void add_routes(Router& router, Services& s) {
   router.add("DELETE", "/v1/jobs/{id}", [&s](const Request& r) { return delete_job(s, r); });
   router.add("GET", "/v1/jobs/{id}/trace", [&s](const Request& r) { return get_trace(s, r); },
              kTraceQuery);
+  // Before {kind}: the first route that matches answers.
+  router.add("GET", "/v1/jobs/{id}/plots/animation.svg",
+             [&s](const Request& r) { return get_animation(s, r); }, kAnimationQuery);
   router.add("GET", "/v1/jobs/{id}/plots/{kind}",
              [&s](const Request& r) { return get_plot(s, r); }, kPlotQuery);
   router.add("GET", "/v1/jobs/{id}/report", [&s](const Request& r) { return get_report(s, r); });

@@ -111,6 +111,23 @@ json values_object(const SweepSpec& spec, const std::string& values_text) {
   return out;
 }
 
+// The unit of every metric and of every varied parameter (by its pointer; "" for a choice or
+// a pure number): the sweep's and its points' `units`.
+json sweep_units(const SweepSpec& spec) {
+  json out = units_json();
+  for (const SweepParameter& p : spec.parameters) out[p.pointer] = units::field_unit(p.pointer);
+  return out;
+}
+
+// Whether a point failed by diverging (not by an invalid spec or an internal error): its
+// trace, simulated again, has the samples up to there. A study's trace is that of the nominal
+// plant, which may not be the one that diverged: it is not linked.
+bool diverged(const PointRecord& p) {
+  if (p.status != kFailed || !p.error) return false;
+  const json error = json::parse(*p.error, nullptr, false);
+  return error.is_object() && error.value("title", "") == "Simulation diverged";
+}
+
 json point_json(const SweepSpec& spec, const std::string& sweep_id, const PointRecord& p) {
   const std::string self = "/v1/sweeps/" + sweep_id + "/points/" + std::to_string(p.n);
   json j = {{"n", p.n},
@@ -118,8 +135,10 @@ json point_json(const SweepSpec& spec, const std::string& sweep_id, const PointR
             {"status", p.status},
             {"metrics", optional_json(p.metrics)},
             {"error", optional_json(p.error)}};
-  if (p.status == kSucceeded) {
-    j["links"] = {{"trace", self + "/trace"}, {"dashboard", self + "/plots/dashboard.svg"}};
+  if (p.status == kSucceeded || (diverged(p) && !spec.robust)) {
+    j["links"] = {{"trace", self + "/trace"},
+                  {"dashboard", self + "/plots/dashboard.svg"},
+                  {"animation", self + "/plots/animation.svg"}};
   }
   if (spec.robust && (p.status == kSucceeded || p.status == kFailed)) {
     j["links"]["samples"] = self + "/samples";
@@ -170,6 +189,7 @@ json sweep_json(Services& s, const SweepRecord& r, const std::optional<std::stri
       {"started_at", r.started_at ? json(*r.started_at) : json(nullptr)},
       {"finished_at", r.finished_at ? json(*r.finished_at) : json(nullptr)},
       {"result", optional_json(r.result)},
+      {"units", sweep_units(spec)},
       {"error", optional_json(r.error)},
       {"links",
        {{"self", self},
@@ -322,7 +342,10 @@ Response get_points(Services& s, const Request& request) {
   const std::vector<PointRecord> points = s.store.points(r.id);
   Response response;
   if (format == "json") {
-    json body = {{"sweep", r.id}, {"status", r.status}, {"points", json::array()}};
+    json body = {{"sweep", r.id},
+                 {"status", r.status},
+                 {"units", sweep_units(spec)},
+                 {"points", json::array()}};
     for (const PointRecord& p : points) body["points"].push_back(point_json(spec, r.id, p));
     response = json_response(200, body);
   } else {
@@ -351,7 +374,9 @@ Response get_points(Services& s, const Request& request) {
       }
     }
     out += ",status";
-    for (const std::string& m : metric_names()) out += "," + m;
+    // Metric columns carry their units as a trace's do (rms_ee_error_m); a parameter column is
+    // the field's JSON Pointer, whose unit is the job schema's (and in the JSON's `units`).
+    for (const std::string& m : metric_names()) out += "," + units::metric_column(m);
     out += ",error\n";
     for (std::size_t row = 0; row < points.size(); ++row) {
       const PointRecord& p = points[row];
@@ -382,11 +407,14 @@ Response get_points(Services& s, const Request& request) {
   return response;
 }
 
-// A succeeded point as a run the trace and plot answers understand: its job spec, metrics and
-// bounds; the trace is simulated again on demand (the core is deterministic).
+// A point as a run the trace and plot answers understand: its job spec, metrics and bounds.
+// A succeeded point's trace is simulated again on demand (the core is deterministic); a
+// diverged one's at once, since how far it got is part of the record (its samples, its
+// metrics over them), as a diverged job's is.
 struct PointRun {
   JobRecord record;
   JobSpec job;
+  std::shared_ptr<const Trace> trace;  ///< the samples of a diverged point, else null
 };
 
 // The point {n} of the request's sweep; 404 when there is none.
@@ -405,21 +433,38 @@ PointRun point_run(Services& s, const Request& request) {
   const SweepRecord r = find_sweep(s, request.param("id"));
   const std::string& n_text = request.param("n");
   const std::optional<PointRecord> p = find_point(s, r, n_text);
-  if (p->status != kSucceeded) {
+  const std::string which = "point " + n_text + " of sweep " + r.id;
+  if (p->status != kSucceeded && !diverged(*p)) {
     ApiError e(409, "",
-               "point " + n_text + " of sweep " + r.id + " is " + p->status +
-                   ": traces and plots exist only for succeeded points");
+               which + " is " + p->status +
+                   ": traces and plots exist for succeeded points and for diverged ones (up to "
+                   "the divergence)");
     if (p->status == kQueued || p->status == kRunning) e.with_header("Retry-After", "1");
     throw e;
   }
   const SweepSpec spec = spec_of(r);
-  PointRun run{JobRecord{}, point_job(spec, json::parse(p->values))};
+  PointRun run{JobRecord{}, point_job(spec, json::parse(p->values)), nullptr};
   run.record.id = r.id + "-p" + n_text;
   run.record.status = kSucceeded;
   run.record.name = (r.name ? *r.name + " " : std::string()) + "point " + n_text;
   run.record.spec = to_json(run.job).dump();
   run.record.metrics = p->metrics;
-  run.record.finished_at = r.created_at;  // a point's result never changes once succeeded
+  run.record.finished_at = r.created_at;  // a point's result never changes once finished
+  if (p->status == kFailed) {
+    Result again = simulate(run.job.scenario);
+    if (again.outcome != Outcome::kDiverged || again.trace.empty()) {
+      throw ApiError(409, "",
+                     which + " failed, but its nominal plant " +
+                         (again.outcome == Outcome::kDiverged
+                              ? "diverged before its first sample"
+                              : "does not diverge (a robust sample did; see its error)") +
+                         ": there is no trace to show");
+    }
+    run.record.status = kFailed;
+    run.record.samples = static_cast<std::int64_t>(again.trace.size());
+    run.record.metrics = to_json(again.metrics).dump();  // over its samples, as a job's
+    run.trace = std::make_shared<const Trace>(std::move(again.trace));
+  }
   try {
     run.record.bounds =
         to_json(s.bounds.get(run.job.scenario.robot, run.job.scenario.trajectory)).dump();
@@ -437,20 +482,32 @@ Trace simulate_point(const JobSpec& job) {
   return std::move(result.trace);
 }
 
+// The point's samples: a diverged point's as point_run found them, a succeeded one's simulated
+// again.
+Trace point_trace(const PointRun& run) {
+  return run.trace ? *run.trace : simulate_point(run.job);
+}
+
 Response get_point_trace(Services& s, const Request& request) {
   const PointRun run = point_run(s, request);
   // Simulated once, on the first pass, and shared by the passes of a streamed answer.
-  auto trace = std::make_shared<std::shared_ptr<const Trace>>();
-  return trace_answer(s, request, run.record, [job = run.job, trace] {
+  auto trace = std::make_shared<std::shared_ptr<const Trace>>(run.trace);
+  const bool complete = !run.trace;
+  return trace_answer(s, request, run.record, [job = run.job, trace, complete] {
     if (!*trace) *trace = std::make_shared<const Trace>(simulate_point(job));
-    return memory_samples(*trace);
+    return memory_samples(*trace, complete);
   });
 }
 
 Response get_point_plot(Services& s, const Request& request) {
   const PointRun run = point_run(s, request);
-  return plot_answer(s, request, run.record,
-                     [&](TraceProvenance&) { return simulate_point(run.job); });
+  return plot_answer(s, request, run.record, [&](TraceProvenance&) { return point_trace(run); });
+}
+
+Response get_point_animation(Services& s, const Request& request) {
+  const PointRun run = point_run(s, request);
+  return animation_answer(s, request, run.record,
+                          [&](TraceProvenance&) { return point_trace(run); });
 }
 
 Response get_point_samples(Services& s, const Request& request) {
@@ -725,6 +782,9 @@ void add_sweep_routes(Router& router, Services& s) {
              [&s](const Request& r) { return get_point_trace(s, r); }, kTraceQuery);
   router.add("GET", "/v1/sweeps/{id}/points/{n}/samples",
              [&s](const Request& r) { return get_point_samples(s, r); });
+  // Before {kind}: the first route that matches answers.
+  router.add("GET", "/v1/sweeps/{id}/points/{n}/plots/animation.svg",
+             [&s](const Request& r) { return get_point_animation(s, r); }, kAnimationQuery);
   router.add("GET", "/v1/sweeps/{id}/points/{n}/plots/{kind}",
              [&s](const Request& r) { return get_point_plot(s, r); }, kPlotQuery);
   router.add("GET", "/v1/sweeps/{id}/plots/{metric}",

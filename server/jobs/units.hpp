@@ -156,26 +156,52 @@ inline std::string with_unit(std::string_view name, std::string_view unit) {
   return out;
 }
 
-/// An axis label for a varied field: "tau0 (N·m)"; "c, joint 1 (1/s)" for /controller/c/0;
-/// "centre x (m)" for /trajectory/center/0; the pointer itself when the table lacks it.
-inline std::string field_label(std::string_view pointer) {
-  const auto find_field = [](std::string_view key) -> const Field* {
+/// The entry of kFields a varied field falls under, and for a pointer into an array row
+/// (/controller/c/0) the part it names (", joint 1"; " x" of a point such as
+/// /trajectory/center/0); null when the table lacks it.
+struct FieldPart {
+  const Field* field = nullptr;
+  std::string part;
+};
+inline FieldPart find_field(std::string_view pointer) {
+  const auto exact = [](std::string_view key) -> const Field* {
     for (const Field& f : kFields) {
       if (f.pointer == key) return &f;
     }
     return nullptr;
   };
-  if (const Field* f = find_field(pointer)) return with_unit(f->name, f->unit);
+  if (const Field* f = exact(pointer)) return {f, ""};
   const std::size_t slash = pointer.rfind('/');
-  if (slash == std::string_view::npos) return std::string(pointer);
+  if (slash == std::string_view::npos) return {};
   const std::string_view row = pointer.substr(0, slash), index = pointer.substr(slash + 1);
-  const Field* f = find_field(row);
-  if (f == nullptr || (index != "0" && index != "1")) return std::string(pointer);
-  const bool point = row == "/trajectory/center" || row == "/trajectory/start" ||
-                     row == "/trajectory/end";
-  const std::string part = point ? (index == "0" ? " x" : " y")
-                                 : (index == "0" ? ", joint 1" : ", joint 2");
-  return with_unit(std::string(f->name) + part, f->unit);
+  const Field* f = exact(row);
+  if (f == nullptr || (index != "0" && index != "1")) return {};
+  const bool point =
+      row == "/trajectory/center" || row == "/trajectory/start" || row == "/trajectory/end";
+  return {f, point ? (index == "0" ? " x" : " y") : (index == "0" ? ", joint 1" : ", joint 2")};
+}
+
+/// An axis label for a varied field: "tau0 (N·m)"; "c, joint 1 (1/s)" for /controller/c/0;
+/// "centre x (m)" for /trajectory/center/0; the pointer itself when the table lacks it.
+inline std::string field_label(std::string_view pointer) {
+  const FieldPart f = find_field(pointer);
+  if (f.field == nullptr) return std::string(pointer);
+  return with_unit(std::string(f.field->name) + f.part, f.field->unit);
+}
+
+/// The unit of a varied field ("N·m" for /controller/tau0, "1/s" for /controller/c/0), ""
+/// for a pure number, a choice, or a field the table lacks.
+inline std::string_view field_unit(std::string_view pointer) {
+  const FieldPart f = find_field(pointer);
+  return f.field == nullptr ? std::string_view() : f.field->unit;
+}
+
+/// The CSV column of a metric, its name and unit as a trace column's: "rms_ee_error_m",
+/// "torque_variation_N_m_per_s"; a ratio (unit "1") by its name alone.
+inline std::string metric_column(std::string_view metric) {
+  const std::optional<Unit> u = find(kMetrics, metric);
+  if (!u || u->ascii == "1") return std::string(metric);
+  return std::string(metric) + "_" + std::string(u->ascii);
 }
 
 /// An axis label for a metric: "rms_ee_error (m)"; the name itself when it is not a metric.

@@ -89,6 +89,43 @@ TEST_F(PlotsApi, UnknownKindBadSizeAndUnfinishedJobAreProblems) {
   http(port(), "DELETE", "/v1/jobs/" + long_id);
 }
 
+TEST_F(PlotsApi, TheAnimationIsLinkedCachedAndTakesAValidatedSpeed) {
+  const std::string id = submit(port(), kQuickJob);
+  const json job = wait_for(port(), id);
+  ASSERT_EQ(job["status"], "succeeded");
+  const std::string target = "/v1/jobs/" + id + "/plots/animation.svg";
+  EXPECT_EQ(job["links"]["plots"]["animation"], target);
+  const HttpResponse r = http(port(), "GET", target);
+  ASSERT_EQ(r.status, 200) << r.body.substr(0, 300);
+  EXPECT_EQ(r.header("content-type"), "image/svg+xml");
+  EXPECT_EQ(r.header("x-trace-complete"), "true");
+  // Real time: the 0.5 s run plays in 0.5 s.
+  EXPECT_NE(r.body.find("dur=\"0.500s\""), std::string::npos);
+  EXPECT_EQ(http(port(), "GET", target, "", {{"If-None-Match", r.header("etag")}}).status, 304);
+  const HttpResponse slow = http(port(), "GET", target + "?speed=0.25&width=300&height=300");
+  ASSERT_EQ(slow.status, 200);
+  EXPECT_NE(slow.body.find("dur=\"2.000s\""), std::string::npos);
+  EXPECT_NE(slow.header("etag"), r.header("etag"));
+  for (const char* bad : {"0", "-1", "100.5", "fast", "nan", "inf", ""}) {
+    const HttpResponse e = http(port(), "GET", target + "?speed=" + bad);
+    EXPECT_EQ(e.status, 400) << bad;
+    EXPECT_EQ(body_json(e)["errors"][0]["path"], "/speed") << bad << ": " << e.body;
+  }
+  // The plots' own parameters are not the animation's: refused, not ignored.
+  const HttpResponse scale = http(port(), "GET", target + "?scale=log");
+  EXPECT_EQ(scale.status, 400);
+  EXPECT_EQ(body_json(scale)["errors"][0]["path"], "/scale");
+  // A sweep point has one too.
+  const std::string sweep = submit_sweep(port(), R"({"mode": "grid",
+      "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},
+      "vary": {"/controller/tau0": [50]}})");
+  ASSERT_EQ(wait_for_sweep(port(), sweep)["status"], "succeeded");
+  const HttpResponse point =
+      http(port(), "GET", "/v1/sweeps/" + sweep + "/points/0/plots/animation.svg");
+  ASSERT_EQ(point.status, 200) << point.body.substr(0, 300);
+  EXPECT_NE(point.body.find("<animate"), std::string::npos);
+}
+
 TEST_F(PlotsApi, ADivergedJobShowsItsSamplesUpToTheDivergenceMarkedIncomplete) {
   const std::string id = submit(port(), kDivergingJob);
   const json job = wait_for(port(), id);

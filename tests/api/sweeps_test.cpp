@@ -99,12 +99,21 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   ASSERT_EQ(csv.status, 200);
   EXPECT_EQ(csv.header("content-type"), "text/csv; charset=utf-8");
   const std::string header = csv.body.substr(0, csv.body.find('\n'));
+  // Metric columns name their units as the trace's do; a ratio goes by its name alone.
   EXPECT_EQ(header,
-            "n,/controller/tau0,/controller/c/0,/controller/c/1,status,chattering_frequency,"
-            "chattering_power,control_energy,final_ee_error,first_reach_time,max_abs_tau,"
-            "max_ee_error,max_joint_error,on_manifold_fraction,reaching_time,rms_ee_error,"
-            "rms_joint_error,rms_torque_rate,"
-            "switching_rate,torque_variation,error");
+            "n,/controller/tau0,/controller/c/0,/controller/c/1,status,chattering_frequency_Hz,"
+            "chattering_power,control_energy_N2_m2_s,final_ee_error_m,first_reach_time_s,"
+            "max_abs_tau_N_m,max_ee_error_m,max_joint_error_rad,on_manifold_fraction,"
+            "reaching_time_s,rms_ee_error_m,rms_joint_error_rad,rms_torque_rate_N_m_per_s,"
+            "switching_rate_per_s,torque_variation_N_m_per_s,error");
+  // And the JSON says the unit of every metric and parameter beside them.
+  const json listed = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"));
+  for (const json* units : {&listed["units"], &sweep["units"]}) {
+    EXPECT_EQ((*units)["rms_ee_error"], "m") << units->dump();
+    EXPECT_EQ((*units)["on_manifold_fraction"], "1");
+    EXPECT_EQ((*units)["/controller/tau0"], "N·m");
+    EXPECT_EQ((*units)["/controller/c"], "1/s");
+  }
   EXPECT_EQ(std::count(csv.body.begin(), csv.body.end(), '\n'), 9);  // header + 8 rows
   EXPECT_NE(csv.body.find("\n1,10,10,10,succeeded,"), std::string::npos) << csv.body;
 
@@ -142,6 +151,42 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   expect_valid_svg(heatmap.body, "heatmap");
   EXPECT_NE(heatmap.body.find("<rect"), std::string::npos);
   EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/plots/speed.svg").status, 404);
+}
+
+// A point that diverged shows what happened before, as a diverged job does: its trace, plots
+// and animation from its samples up to the divergence, marked incomplete (it used to be 409).
+TEST_F(SweepsApi, ADivergedPointShowsItsSamplesUpToTheDivergenceMarkedIncomplete) {
+  const std::string id = submit_sweep(port(), R"({"mode": "grid",
+      "base": {"simulation": {"control_period": 0.01}},
+      "vary": {"/controller": [
+        {"type": "computed_torque", "kp": [1e6, 1e6], "kd": [1e4, 1e4]},
+        {"type": "computed_torque"}]}})");
+  ASSERT_EQ(wait_for_sweep(port(), id)["status"], "succeeded");
+  const json points = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"))["points"];
+  ASSERT_EQ(points.size(), 2u);
+  ASSERT_EQ(points[0]["status"], "failed") << points[0].dump();
+  ASSERT_EQ(points[1]["status"], "succeeded") << points[1].dump();
+  ASSERT_TRUE(points[0]["links"].is_object()) << points[0].dump();
+  const std::string base = "/v1/sweeps/" + id + "/points/0";
+  const HttpResponse trace = http(port(), "GET", base + "/trace");
+  ASSERT_EQ(trace.status, 200) << trace.body.substr(0, 300);
+  EXPECT_EQ(trace.header("x-trace-complete"), "false");
+  const json t = body_json(trace)["channels"]["t"];
+  ASSERT_GT(t.size(), 1u);
+  EXPECT_LT(t.back().get<double>(), 5.0) << "it stopped before the end";
+  for (const char* link : {"dashboard", "animation"}) {
+    const HttpResponse r = http(port(), "GET", points[0]["links"][link].get<std::string>());
+    ASSERT_EQ(r.status, 200) << link << ": " << r.body.substr(0, 300);
+    EXPECT_EQ(r.header("x-trace-complete"), "false") << link;
+    EXPECT_NE(r.body.find("(incomplete: failed at t = "), std::string::npos) << link;
+  }
+  const HttpResponse plot = http(port(), "GET", base + "/plots/torques.svg");
+  ASSERT_EQ(plot.status, 200);
+  expect_valid_svg(plot.body, "diverged point torques");
+  // The succeeded one is whole.
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/points/1/plots/joints.svg")
+                .header("x-trace-complete"),
+            "true");
 }
 
 TEST_F(SweepsApi, OneParameterGridIsALinePlotWithTau0MinAndRandomModeAHistogram) {

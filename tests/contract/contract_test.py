@@ -827,6 +827,10 @@ def exercise(run, local):
     # Inapplicable: the workspace plot has no log form (only errors and sliding have).
     run.call("getPlot", {"id": job, "kind": "workspace"}, {"scale": "log"},
              expect=frozenset({400}), note="inapplicable", extras=[names_parameter("scale")])
+    run.call("getAnimation", jpath)
+    run.query_cases("getAnimation", jpath, values={"speed": ["0.5", "100"]},
+                    bad={"speed": ["0", "-1", "101", "inf"]})
+    run.path_cases("getAnimation", jpath)
     run.call("getReport", jpath)
     run.query_cases("getReport", jpath)
     run.path_cases("getReport", jpath)
@@ -861,6 +865,10 @@ def exercise(run, local):
         run.path_cases("getSweepPointPlot", {**ppath, "kind": "errors"})
         run.call("getSweepPointPlot", {**ppath, "kind": "workspace"}, {"scale": "log"},
                  expect=frozenset({400}), note="inapplicable", extras=[names_parameter("scale")])
+        run.call("getSweepPointAnimation", ppath)
+        run.query_cases("getSweepPointAnimation", ppath, values={"speed": ["2"]},
+                        bad={"speed": ["0"]})
+        run.path_cases("getSweepPointAnimation", ppath)
         run.call("getSweepPointSamples", ppath, expect=frozenset({404}), note="not robust")
         mpath = {"id": grid, "metric": "rms_ee_error"}
         run.call("getSweepPlot", mpath)
@@ -926,6 +934,7 @@ def exercise(run, local):
         not_yet = frozenset({409})
         run.call("getTrace", spath, expect=not_yet, note="not finished")
         run.call("getPlot", {**spath, "kind": "errors"}, expect=not_yet, note="not finished")
+        run.call("getAnimation", spath, expect=not_yet, note="not finished")
         run.call("getReport", spath, expect=not_yet, note="not finished")
         run.call("comparePlot", query={"jobs": f"{job},{slow}"}, expect=not_yet,
                  note="not finished")
@@ -938,6 +947,8 @@ def exercise(run, local):
                  note="not finished")
         run.call("getSweepPointPlot", {**sgpath, "n": 1, "kind": "errors"},
                  expect=frozenset({409}), note="not finished")
+        run.call("getSweepPointAnimation", {**sgpath, "n": 1}, expect=frozenset({409}),
+                 note="not finished")
         run.call("deleteSweep", sgpath, expect=frozenset({200, 202}), note="cancel")
     if slow:
         run.wait("getJob", slow, finished, "the slow job canceled")
