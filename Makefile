@@ -27,7 +27,7 @@ BUILD_PACKAGES := cmake g++ make ninja-build pkg-config \
                   libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev libpagmo-dev \
                   libzstd-dev zlib1g-dev
 TEST_PACKAGES  := libgtest-dev libgmock-dev python3 python3-jsonschema curl libxml2-utils librsvg2-bin \
-                  chromium nginx-light
+                  chromium poppler-utils nginx-light
 BENCH_PACKAGES := libbenchmark-dev
 FUZZ_PACKAGES  := clang libclang-rt-14-dev
 DOCKER_PACKAGES := docker.io debootstrap debian-archive-keyring gpgv python3 curl

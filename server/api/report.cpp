@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "jobs/units.hpp"
+#include "plots/animation.hpp"
 #include "plots/chart.hpp"
 
 namespace smcsim::server {
@@ -80,23 +81,50 @@ std::string inline_svg(std::string svg, const std::string& prefix) {
   return svg;
 }
 
+// The page uses the window's width: the plots flow in a grid of as many columns as fit (one on a
+// phone), the dashboard spans the grid. Printed (Chromium's print to PDF), two columns on A4 and
+// no figure split across pages: the whole report in a few pages.
 constexpr const char* kStyle = R"css(
-body { font-family: "DejaVu Sans", Verdana, Arial, sans-serif; color: #222; margin: 2em auto;
-       max-width: 1240px; padding: 0 1em; line-height: 1.4; }
-h1 { font-size: 1.6em; margin-bottom: 0.2em; }
-h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.6em; }
-.meta { color: #555; }
+body { font-family: "DejaVu Sans", Verdana, Arial, sans-serif; color: #222; margin: 1.5em;
+       line-height: 1.4; }
+h1 { font-size: 1.6em; margin: 0 0 0.2em; }
+h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; padding-bottom: 0.2em; margin-top: 1.4em; }
+.meta { color: #555; margin: 0.2em 0; }
 table { border-collapse: collapse; margin: 0.5em 0; }
-th, td { border: 1px solid #ddd; padding: 0.25em 0.6em; text-align: left; }
+th, td { border: 1px solid #ddd; padding: 0.2em 0.6em; text-align: left; }
 th { background: #f3f3f3; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
-.tables { display: flex; flex-wrap: wrap; gap: 2em; }
-figure { margin: 1em 0; }
-figure svg { max-width: 100%; height: auto; border: 1px solid #eee; }
+.tables { display: flex; flex-wrap: wrap; gap: 0 2em; }
+.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(min(100%, 460px), 1fr));
+        gap: 1em; align-items: start; }
+.wide { grid-column: 1 / -1; }
+figure { margin: 0; break-inside: avoid; }
+figure svg { display: block; width: 100%; height: auto; border: 1px solid #eee; }
+figure.animation svg { max-width: 640px; margin: 0 auto; }
 figcaption { color: #555; font-size: 0.9em; }
-pre { background: #f7f7f7; padding: 1em; overflow-x: auto; font-size: 0.85em; }
+pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.85em; }
 .verdict { font-weight: bold; }
+@page { size: A4; margin: 12mm; }
+@media print {
+  body { margin: 0; font-size: 9pt; }
+  h2 { margin-top: 0.8em; break-after: avoid; }
+  .grid { grid-template-columns: 1fr 1fr; gap: 0.6em; }
+  figure.animation svg { max-width: 100%; }
+  pre { white-space: pre-wrap; font-size: 7pt; overflow: visible; }
+  a { color: inherit; text-decoration: none; }
+  .tables section, table { break-inside: avoid; }
+}
 )css";
+
+std::string figure(const std::string& id, const std::string& cls, const std::string& svg,
+                   const std::string& caption) {
+  return "<figure id=\"" + id + "\"" + (cls.empty() ? "" : " class=\"" + cls + "\"") + ">\n" + svg +
+         "<figcaption>" + caption + "</figcaption>\n</figure>\n";
+}
+
+std::string link(const std::string& href, const std::string& text) {
+  return "<a href=\"" + href + "\">" + text + "</a>";
+}
 
 }  // namespace
 
@@ -115,6 +143,10 @@ std::string render_report(const JobRecord& job, const Trace& trace,
   out += "<p class=\"meta\">job <code>" + job.id + "</code> · " + job.status + " · created " +
          job.created_at + " · finished " + job.finished_at.value_or("—") + " · " +
          std::to_string(job.samples) + " samples</p>\n";
+  // What produced these numbers: with the spec below, all it takes to reproduce them.
+  out += "<p class=\"meta\" id=\"software\">simulated by smcsim " +
+         xml_escape(job.software.value_or("(unknown version)")) + ", commit <code>" +
+         xml_escape(job.software_commit.value_or("unknown")) + "</code></p>\n";
 
   // The paper's question: how conservative is the sufficient tau0?
   const json& controller = spec["controller"];
@@ -136,22 +168,37 @@ std::string render_report(const JobRecord& job, const Trace& trace,
          table(metrics, kMetrics, units::kMetrics) + "</section>\n<section>\n<h2>Bounds</h2>\n" +
          table(bounds, kBounds, units::kBounds) + "</section>\n</div>\n";
 
-  out += "<h2>Plots</h2>\n";
+  out += "<h2>Plots</h2>\n<div class=\"grid\">\n";
+  out += figure("plot-dashboard", "wide",
+                inline_svg(plots::render_plot("dashboard", trace, context, plots::kDashboardWidth,
+                                              plots::kDashboardHeight, false),
+                           "dashboard-"),
+                link(self + "/plots/dashboard.svg", "dashboard.svg"));
+  out += figure("plot-animation", "animation",
+                inline_svg(plots::render_animation(trace, context, plots::kAnimationWidth,
+                                                   plots::kAnimationHeight, 1.0, "anim-"),
+                           "anim-"),
+                link(self + "/plots/animation.svg", "animation.svg") +
+                    " (real time; ?speed= for another pace)");
   for (const std::string_view kind : plots::kPlotKinds) {
-    if (kind == "dashboard") continue;  // its panels are all here at full size
+    if (kind == "dashboard") continue;
     const std::string k(kind);
-    out += "<figure id=\"plot-" + k + "\">\n" +
-           inline_svg(plots::render_plot(kind, trace, context, plots::kDefaultWidth,
-                                         plots::kDefaultHeight, false),
-                      k + "-") +
-           "<figcaption><a href=\"" + self + "/plots/" + k + ".svg\">" + k +
-           ".svg</a></figcaption>\n</figure>\n";
+    out += figure("plot-" + k, "",
+                  inline_svg(plots::render_plot(kind, trace, context, plots::kDefaultWidth,
+                                                plots::kDefaultHeight, false),
+                             k + "-"),
+                  link(self + "/plots/" + k + ".svg", k + ".svg"));
   }
+  out += "</div>\n";
 
-  out += "<h2>Trace</h2>\n<p><a href=\"" + self + "/trace\">JSON</a> · <a href=\"" + self +
-         "/trace?format=csv\">CSV</a> (" + std::to_string(job.samples) +
+  out += "<h2>Trace</h2>\n<p>" + link(self + "/trace", "JSON") + " · " +
+         link(self + "/trace?format=csv", "CSV") + " (" + std::to_string(job.samples) +
          " samples, 17 channels)</p>\n";
-  out += "<h2>Resolved specification</h2>\n<pre>" + xml_escape(spec.dump(2)) + "</pre>\n";
+  out +=
+      "<h2>Resolved specification</h2>\n<p>Every field, defaults filled in: POST it to "
+      "<code>/v1/jobs</code> on the same version to run the job again (the core is "
+      "deterministic on one build).</p>\n<pre id=\"spec\">" +
+      xml_escape(spec.dump(2)) + "</pre>\n";
   out += "</body>\n</html>\n";
   return out;
 }
