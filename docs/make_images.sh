@@ -27,6 +27,7 @@ for job in "$ideal" "$layer" "$twist"; do wait_done "$job"; done
 
 curl -sf "$base$ideal/plots/dashboard.svg" -o paper-dashboard.svg
 curl -sf "$base$layer/plots/dashboard.svg" -o boundary-layer-dashboard.svg
+curl -sf "$base$ideal/plots/animation.svg" -o paper-animation.svg
 ids="${ideal##*/},${layer##*/},${twist##*/}"
 curl -sf "$base/v1/plots/compare.svg?kind=torques&jobs=$ids" -o compare-torques.svg
 curl -sf "$base/v1/plots/compare.svg?kind=sliding&jobs=$ids" -o compare-sliding.svg

@@ -63,7 +63,7 @@ TEST(Animation, PaperRunIsSelfContainedSmilUnder500kBInRealTime) {
   const Scenario s;
   const std::string svg =
       render_animation(paper_trace(), context_of(s), kAnimationWidth, kAnimationHeight);
-  // The bound for the paper job; today about 30 kB, far below it.
+  // The bound for the paper job; today about 45 kB, far below it.
   EXPECT_LT(svg.size(), 500'000u);
   EXPECT_EQ(svg.find("<script"), std::string::npos);
   EXPECT_EQ(svg.find("href"), std::string::npos) << "nothing fetched from elsewhere";
