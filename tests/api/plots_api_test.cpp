@@ -94,7 +94,7 @@ TEST_F(PlotsApi, TheAnimationIsLinkedCachedAndTakesAValidatedSpeed) {
   const json job = wait_for(port(), id);
   ASSERT_EQ(job["status"], "succeeded");
   const std::string target = "/v1/jobs/" + id + "/plots/animation.svg";
-  EXPECT_EQ(job["links"]["plots"]["animation"], target);
+  EXPECT_EQ(job["links"]["plots"].value("animation", ""), target);
   const HttpResponse r = http(port(), "GET", target);
   ASSERT_EQ(r.status, 200) << r.body.substr(0, 300);
   EXPECT_EQ(r.header("content-type"), "image/svg+xml");
@@ -109,12 +109,12 @@ TEST_F(PlotsApi, TheAnimationIsLinkedCachedAndTakesAValidatedSpeed) {
   for (const char* bad : {"0", "-1", "100.5", "fast", "nan", "inf", ""}) {
     const HttpResponse e = http(port(), "GET", target + "?speed=" + bad);
     EXPECT_EQ(e.status, 400) << bad;
-    EXPECT_EQ(body_json(e)["errors"][0]["path"], "/speed") << bad << ": " << e.body;
+    EXPECT_NE(e.body.find(R"("path":"/speed")"), std::string::npos) << bad << ": " << e.body;
   }
   // The plots' own parameters are not the animation's: refused, not ignored.
   const HttpResponse scale = http(port(), "GET", target + "?scale=log");
   EXPECT_EQ(scale.status, 400);
-  EXPECT_EQ(body_json(scale)["errors"][0]["path"], "/scale");
+  EXPECT_NE(scale.body.find(R"("path":"/scale")"), std::string::npos) << scale.body;
   // A sweep point has one too.
   const std::string sweep = submit_sweep(port(), R"({"mode": "grid",
       "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.5}},

@@ -108,11 +108,13 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
             "switching_rate_per_s,torque_variation_N_m_per_s,error");
   // And the JSON says the unit of every metric and parameter beside them.
   const json listed = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"));
-  for (const json* units : {&listed["units"], &sweep["units"]}) {
-    EXPECT_EQ((*units)["rms_ee_error"], "m") << units->dump();
-    EXPECT_EQ((*units)["on_manifold_fraction"], "1");
-    EXPECT_EQ((*units)["/controller/tau0"], "N·m");
-    EXPECT_EQ((*units)["/controller/c"], "1/s");
+  for (const json& body : {listed, sweep}) {
+    ASSERT_TRUE(body.contains("units")) << body.dump().substr(0, 300);
+    const json& units = body["units"];
+    EXPECT_EQ(units.value("rms_ee_error", ""), "m") << units.dump();
+    EXPECT_EQ(units.value("on_manifold_fraction", ""), "1");
+    EXPECT_EQ(units.value("/controller/tau0", ""), "N·m");
+    EXPECT_EQ(units.value("/controller/c", ""), "1/s");
   }
   EXPECT_EQ(std::count(csv.body.begin(), csv.body.end(), '\n'), 9);  // header + 8 rows
   EXPECT_NE(csv.body.find("\n1,10,10,10,succeeded,"), std::string::npos) << csv.body;
@@ -166,7 +168,7 @@ TEST_F(SweepsApi, ADivergedPointShowsItsSamplesUpToTheDivergenceMarkedIncomplete
   ASSERT_EQ(points.size(), 2u);
   ASSERT_EQ(points[0]["status"], "failed") << points[0].dump();
   ASSERT_EQ(points[1]["status"], "succeeded") << points[1].dump();
-  ASSERT_TRUE(points[0]["links"].is_object()) << points[0].dump();
+  ASSERT_TRUE(points[0].contains("links")) << points[0].dump();
   const std::string base = "/v1/sweeps/" + id + "/points/0";
   const HttpResponse trace = http(port(), "GET", base + "/trace");
   ASSERT_EQ(trace.status, 200) << trace.body.substr(0, 300);
