@@ -110,7 +110,7 @@ pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.85em; 
   h2 { margin-top: 0.8em; break-after: avoid; }
   .grid { grid-template-columns: 1fr 1fr; gap: 0.6em; }
   figure.animation svg { max-width: 100%; }
-  pre { white-space: pre-wrap; font-size: 7pt; overflow: visible; }
+  pre { white-space: pre-wrap; font-size: 7pt; overflow: visible; column-count: 3; }
   a { color: inherit; text-decoration: none; }
   .tables section, table { break-inside: avoid; }
 }
