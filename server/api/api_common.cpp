@@ -407,7 +407,8 @@ double speed_param(const Request& request) {
                    "speed must be a number in [" + short_number(plots::kMinSpeed) + ", " +
                        short_number(plots::kMaxSpeed) +
                        "] (simulated seconds per second; 1 is real time), got '" + *text + "'",
-                   {{"/speed", "out of range"}});
+                   {{"/speed", "not a number in [" + short_number(plots::kMinSpeed) + ", " +
+                                   short_number(plots::kMaxSpeed) + "]"}});
   }
   return v;
 }
