@@ -252,7 +252,11 @@ class RerunSamples final : public SampleSource {
     if (given_ >= samples_) return false;
     run_.advance(out, std::min(kTraceBlockSamples, samples_ - given_));
     given_ += static_cast<std::int64_t>(out.size());
-    return !out.empty();
+    if (out.empty() || (run_.ended() && given_ < samples_)) {
+      throw StoreError("the run simulated again ended after " + std::to_string(given_) +
+                       " samples, not the " + std::to_string(samples_) + " it gave before");
+    }
+    return true;
   }
   [[nodiscard]] const TraceProvenance& provenance() const override { return provenance_; }
 
@@ -290,6 +294,18 @@ StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& 
     for (const Sample& sample : block) checksum.add(sample);
   });
   out.provenance = rerun_provenance(job, info, why, out.samples, checksum.value());
+  return out;
+}
+
+StreamedResimulation streamed_run(const Scenario& scenario,
+                                  std::shared_ptr<const DesiredPath> path) {
+  auto input = std::make_shared<RerunInput>();
+  input->scenario = scenario;
+  input->path = std::move(path);
+  input->wanted = scenario.sample_count();
+  StreamedResimulation out;
+  out.input = std::move(input);
+  out.samples = out.input->wanted;
   return out;
 }
 

@@ -131,6 +131,13 @@ struct StreamedResimulation {
   [[nodiscard]] std::unique_ptr<SampleSource> open() const;
 };
 
+/// A run whose samples are its scenario's sample_count() (a succeeded sweep point), simulated
+/// again on every pass with one block in memory, nothing to check it against. A pass whose run
+/// ends early (it diverged, this time) throws StoreError: the answer aborts rather than end
+/// short of the count it declared.
+StreamedResimulation streamed_run(const Scenario& scenario,
+                                  std::shared_ptr<const DesiredPath> path);
+
 /// resimulate() for StreamedResimulation; the same checks, messages and errors.
 StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& info,
                                          DesiredCache* desired, const std::string& why);

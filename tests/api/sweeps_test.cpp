@@ -155,6 +155,38 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + id + "/plots/speed.svg").status, 404);
 }
 
+// A point with more samples than a re-simulation holds (kHeldResimulationSamples, 20,000) is
+// simulated again on every pass of its answer, a block at a time: the same bytes as the job
+// with the point's spec serves from the store, for the one-pass CSV and a JSON of a pass per
+// channel (four: every channel would be 17 runs, a minute under the sanitizers).
+TEST_F(SweepsApi, ALongPointsTraceIsStreamedAsItsJobStoresIt) {
+  // 21,001 samples. The initial state is given: a job stores its resolved spec, whose dq(0) is
+  // +0 where q_d'(0) is -0, and the two runs would differ in that sign of their first sample.
+  const std::string simulation =
+      R"("simulation": {"duration": 21, "initial_state": )"
+      R"({"q": [0.140170206618635, 0.895664793857865], "dq": [0, 0]}})";
+  const std::string id = submit_sweep(port(), R"({"mode": "grid", "base": {)" + simulation +
+                                                  R"(}, "vary": {"/controller/tau0": [60]}})");
+  ASSERT_EQ(wait_for_sweep(port(), id)["status"], "succeeded");
+  const std::string job = submit(port(), "{" + simulation + R"(, "controller": {"tau0": 60}})");
+  ASSERT_EQ(wait_for(port(), job)["status"], "succeeded");
+  for (const std::string query : {"?format=csv", "?channels=t,q2,tau1,x"}) {
+    const HttpResponse point = http(port(), "GET", "/v1/sweeps/" + id + "/points/0/trace" + query);
+    const HttpResponse stored = http(port(), "GET", "/v1/jobs/" + job + "/trace" + query);
+    ASSERT_EQ(point.status, 200) << query << ": " << point.body.substr(0, 300);
+    ASSERT_EQ(stored.status, 200) << query;
+    // Above 262,144 values an answer is streamed: every channel here, 4 of them not.
+    if (query == "?format=csv") {
+      EXPECT_EQ(point.header("transfer-encoding"), "chunked");
+    }
+    // A JSON answer names its run; the samples are what must agree.
+    const auto samples = [&](const std::string& body) {
+      return query == "?format=csv" ? body : body.substr(body.find("\"channels\""));
+    };
+    EXPECT_TRUE(samples(point.body) == samples(stored.body)) << query;
+  }
+}
+
 // A point that diverged shows what happened before, as a diverged job does: its trace, plots
 // and animation from its samples up to the divergence, marked incomplete (it used to be 409).
 TEST_F(SweepsApi, ADivergedPointShowsItsSamplesUpToTheDivergenceMarkedIncomplete) {
