@@ -7,6 +7,7 @@
 #include "api/sweeps_api.hpp"
 #include "api/response_cache.hpp"
 #include "jobs/bounds_cache.hpp"
+#include "jobs/change_feed.hpp"
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
@@ -20,7 +21,10 @@ struct App::State {
       : config(c),
         store(prepare(c.db), c.max_db_mb << 20, retention_bytes(c)),
         runner(store, metrics, bounds, c.workers),
-        services{config, store, runner, metrics, bounds, responses, draining} {}
+        waiters(c.max_waiters),
+        streams(c.max_event_streams),
+        services{config,   store,           runner,  metrics, bounds, responses,
+                 draining, runner.changes(), waiters, streams} {}
 
   static std::optional<std::int64_t> retention_bytes(const Config& c) {
     if (!c.trace_retention_mb) return std::nullopt;
@@ -40,6 +44,8 @@ struct App::State {
   ResponseCache responses{ResponseCache::kDefaultBytes};
   JobStore store;
   JobRunner runner;
+  Slots waiters;
+  Slots streams;
   Services services;
 };
 
@@ -59,6 +65,7 @@ App::~App() = default;
 
 void App::begin_drain() {
   state_->draining = true;
+  state_->runner.changes().close();  // waiting requests answer, event streams close
 }
 
 void App::finish_work() {

@@ -14,6 +14,8 @@ class JobRunner;
 class Metrics;
 class BoundsCache;
 class ResponseCache;
+class ChangeFeed;
+class Slots;
 
 /// What the handlers work on. Owned by App; the handlers hold references.
 struct Services {
@@ -24,6 +26,9 @@ struct Services {
   BoundsCache& bounds;
   ResponseCache& responses;  ///< rendered immutable results
   const std::atomic<bool>& draining;
+  ChangeFeed& changes;  ///< what ?wait= and /events sleep on (the runner's)
+  Slots& waiters;       ///< requests in ?wait= (--max-waiters)
+  Slots& streams;       ///< open /events streams (--max-event-streams)
 };
 
 /// Registers /v1/jobs..., /v1/bounds, /v1/schemas/{name}, /openapi.json, /metrics,

@@ -112,6 +112,11 @@ HttpServer::HttpServer(const Config& config, const Router& router)
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
   });
+  // A request in ?wait= or an event stream holds its thread while it waits: the pool has a
+  // thread for each one the bounds allow on top of httplib's default, which serves the rest.
+  const std::size_t threads =
+      std::size_t{CPPHTTPLIB_THREAD_POOL_COUNT} + config.max_waiters + config.max_event_streams;
+  s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   s.set_payload_max_length(config.max_body);
   s.set_read_timeout(10, 0);
   s.set_write_timeout(10, 0);
