@@ -675,6 +675,35 @@ def same_id(ident):
     return check
 
 
+def event_data(schema):
+    """The event stream of a finished job or sweep: `state` then `end`, each the resource as
+    components/schemas/`schema` describes it."""
+    def check(r, doc):
+        if r.status != 200:
+            return []
+        events = []
+        for block in r.body.decode("utf-8", "replace").split("\n\n"):
+            lines = block.split("\n")
+            name = next((ln[7:] for ln in lines if ln.startswith("event: ")), None)
+            data = "".join(ln[6:] for ln in lines if ln.startswith("data: "))
+            if name:
+                events.append((name, data))
+        if [name for name, _ in events] != ["state", "end"]:
+            return [f"the events of a finished {schema.lower()} are {[n for n, _ in events]}, "
+                    "not state then end"]
+        out = []
+        for name, data in events:
+            try:
+                body = json.loads(data)
+            except ValueError as e:
+                out.append(f"event {name}: data is not JSON: {shorten(e, 100)}")
+                continue
+            out += [f"event {name}: {e}" for e in
+                    doc.validate({"$ref": f"#/components/schemas/{schema}"}, body)[:3]]
+        return out
+    return check
+
+
 def served_document(r, doc):
     if r.status != 200:
         return []
@@ -827,6 +856,9 @@ def exercise(run, local):
     # Inapplicable: the workspace plot has no log form (only errors and sliding have).
     run.call("getPlot", {"id": job, "kind": "workspace"}, {"scale": "log"},
              expect=frozenset({400}), note="inapplicable", extras=[names_parameter("scale")])
+    run.call("getJobEvents", jpath, extras=[(event_data("Job"), True)])
+    run.path_cases("getJobEvents", jpath)
+    run.query_cases("getJobEvents", jpath)
     run.call("getReport", jpath)
     run.query_cases("getReport", jpath)
     run.path_cases("getReport", jpath)
@@ -846,6 +878,9 @@ def exercise(run, local):
         run.query_cases("getSweep", gpath, values={"best": ["rms_ee_error"]},
                         bad={"best": ["bogus"]})
         run.path_cases("getSweep", gpath)
+        run.call("getSweepEvents", gpath, extras=[(event_data("Sweep"), True)])
+        run.path_cases("getSweepEvents", gpath)
+        run.query_cases("getSweepEvents", gpath)
         run.call("getSweepPoints", gpath, headers=[("Accept", "text/csv")], note="Accept: text/csv")
         run.query_cases("getSweepPoints", gpath)
         run.path_cases("getSweepPoints", gpath)
