@@ -29,6 +29,12 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kSteadyJob =
     R"({"name": "steady", "simulation": {"duration": 20, "substeps": 40, "record_every": 100}})";
 
+// Holds a worker for minutes even in a Release build (2e8 RK4 steps), and stops within a
+// millisecond of a cancel: unlike kLongJob, its desired path (2e5 states) is computed at once,
+// and a cancel is seen every 4 control periods.
+constexpr const char* kBlockerJob =
+    R"({"name": "blocker", "simulation": {"duration": 200, "substeps": 1000, "record_every": 1000}})";
+
 // A request sent on its own connection whose answer is read later.
 class PendingRequest {
  public:
@@ -201,9 +207,9 @@ class LiveApi : public ::testing::Test {
   }
   int port() const { return server_->port(); }
 
-  // A long job, running: it holds the only worker until cancel().
+  // A job running that holds the only worker until cancel().
   std::string hold_the_worker() {
-    const std::string id = submit(port(), kLongJob);
+    const std::string id = submit(port(), kBlockerJob);
     EXPECT_EQ(wait_for(port(), id, {"running"})["status"], "running");
     return id;
   }
