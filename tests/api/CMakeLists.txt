@@ -31,6 +31,12 @@ add_test(NAME SchemaCorpus.JsonSchemaAgreesOnEveryCase
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/schema/check_corpus.py
           ${PROJECT_SOURCE_DIR}/schemas ${PROJECT_SOURCE_DIR}/tests/schema/corpus.json)
 
+# examples/python/smcsim_client.py without a server (tables with and without pandas, the event
+# parser, errors, the 503 retry); PythonClient.TheWorkedExampleRunsAgainstALiveServer runs it
+# against one.
+add_test(NAME PythonClient.UnitTests
+  COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/examples/python/test_smcsim_client.py)
+
 # The black-box contract test (tests/contract/contract_test.py, also `make api-test URL=...`):
 # every operation of schemas/openapi.json against the real binary, and the same exchanges
 # checked against tampered copies of the document, which must fail.
