@@ -49,6 +49,7 @@ struct HttpServer::Impl {
   const Router& router;
   httplib::Server server;
   int port = 0;
+  socket_t listen_socket = INVALID_SOCKET;  // the last socket httplib created to listen on
 
   Impl(const Config& c, const Router& r) : config(c), router(r) {}
 
@@ -107,10 +108,11 @@ HttpServer::HttpServer(const Config& config, const Router& router)
   // SO_REUSEADDR, so that a restart can rebind at once and a port in use is an error.
   // TCP_NODELAY (inherited by accepted sockets): httplib writes headers and body separately,
   // and Nagle plus delayed ACKs then stall each keep-alive response by ~40 ms.
-  s.set_socket_options([](socket_t sock) {
+  s.set_socket_options([this](socket_t sock) {
     int yes = 1;
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
+    impl_->listen_socket = sock;
   });
   // A request in ?wait= or an event stream holds its thread while it waits: the pool has a
   // thread for each one the bounds allow on top of httplib's default, which serves the rest.
@@ -156,6 +158,10 @@ int HttpServer::bind() {
     throw std::runtime_error("cannot listen on " + i.config.host + ":" +
                              std::to_string(i.config.port));
   }
+  // Debian's compiled httplib 0.11 listens with a backlog of 5: of a burst of connections
+  // (64 clients that wait, opened at once) the kernel drops the SYNs past it, and the clients
+  // retry them 1, 3, 7 s later. Listening again on the same socket only raises the backlog.
+  if (i.listen_socket != INVALID_SOCKET) ::listen(i.listen_socket, SOMAXCONN);
   return i.port;
 }
 
