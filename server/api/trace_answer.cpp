@@ -142,29 +142,19 @@ std::string whole_body(SampleSource& source, const TraceQuery& q, const std::str
   return out + "},\"samples\":" + std::to_string(kept) + "}";
 }
 
-// The body piece by piece: CSV in one pass, JSON in one pass per channel (each decodes the
-// trace again, so that no channel is ever held whole).
+// The body piece by piece. CSV takes one pass over the source. JSON takes one pass per
+// channel, since a channel's values all come before the next channel's; to spare passes (each
+// decodes or simulates the trace again) a pass also holds as many of the following channels as
+// fit in kWholeValues, and writes them out after its own. A 1e6-sample trace still takes one
+// pass per channel; 20,001 samples of 17 channels take two.
 class StreamedBody {
  public:
   StreamedBody(TraceSourceFactory open, TraceQuery q, std::string format, std::string id)
       : open_(std::move(open)), q_(std::move(q)), format_(std::move(format)), id_(std::move(id)) {}
 
   bool operator()(std::string& out) {
-    if (!source_) {
-      source_ = open_();
-      if (!source_) throw StoreError("the trace was deleted while it was read");
-      select_.emplace(q_);
-      if (format_ == "csv") {
-        out += csv_header(q_);
-      } else if (channel_ == 0) {
-        out += json_prefix(id_, source_->complete(), q_);
-        out += "\"" + std::string(kChannelNames[q_.channels[0]]) + "\":[";
-      } else {
-        out += ",\"" + std::string(kChannelNames[q_.channels[channel_]]) + "\":[";
-      }
-      first_value_ = true;
-      return true;
-    }
+    if (draining_) return drain(out);
+    if (!source_) return start_pass(out);
     if (at_ == block_.size()) {
       at_ = 0;
       if (!source_->next(block_)) return finish_pass(out);
@@ -178,21 +168,73 @@ class StreamedBody {
     }
     const std::size_t c = q_.channels[channel_];
     for (; at_ < block_.size(); ++at_) {
-      if (!select_->keep(block_[at_])) continue;
+      const Sample& s = block_[at_];
+      if (!select_->keep(s)) continue;
       if (!first_value_) out += ',';
       first_value_ = false;
-      out += format_double(block_[at_][c]);
-      if (channel_ == 0) ++kept_;
+      out += format_double(s[c]);
+      for (std::size_t j = 0; j < held_.size(); ++j) held_[j].push_back(s[q_.channels[channel_ + 1 + j]]);
+      if (first_pass_) ++kept_;
     }
     return true;
   }
 
  private:
+  bool start_pass(std::string& out) {
+    source_ = open_();
+    if (!source_) throw StoreError("the trace was deleted while it was read");
+    select_.emplace(q_);
+    if (format_ == "csv") {
+      out += csv_header(q_);
+      return true;
+    }
+    if (channel_ == 0) out += json_prefix(id_, source_->complete(), q_);
+    out += (channel_ == 0 ? "\"" : ",\"") + std::string(kChannelNames[q_.channels[channel_]]) + "\":[";
+    first_value_ = true;
+    // The first pass knows only the source's length, an upper bound of what the query keeps;
+    // later passes know the count itself.
+    const std::int64_t per_channel =
+        std::max<std::int64_t>(1, first_pass_ ? source_->samples() : kept_);
+    const auto fit = static_cast<std::size_t>(kWholeValues / per_channel);
+    held_.assign(std::min(fit, q_.channels.size() - channel_ - 1), {});
+    return true;
+  }
+
   bool finish_pass(std::string& out) {
     source_.reset();
     if (format_ == "csv") return false;
     out += ']';
-    if (++channel_ < q_.channels.size()) return true;
+    first_pass_ = false;
+    draining_ = !held_.empty();
+    drained_ = 0;
+    drain_at_ = 0;
+    return draining_ || next_channel(out, 1);
+  }
+
+  // Writes the held channels, one block's worth of values per call.
+  bool drain(std::string& out) {
+    const std::vector<double>& values = held_[drained_];
+    if (drain_at_ == 0) {
+      out += ",\"" + std::string(kChannelNames[q_.channels[channel_ + 1 + drained_]]) + "\":[";
+    }
+    const std::size_t end = std::min(values.size(), drain_at_ + static_cast<std::size_t>(kTraceBlockSamples));
+    for (; drain_at_ < end; ++drain_at_) {
+      if (drain_at_) out += ',';
+      out += format_double(values[drain_at_]);
+    }
+    if (drain_at_ < values.size()) return true;
+    out += ']';
+    drain_at_ = 0;
+    if (++drained_ < held_.size()) return true;
+    draining_ = false;
+    const std::size_t done = 1 + held_.size();
+    held_.clear();
+    return next_channel(out, done);
+  }
+
+  bool next_channel(std::string& out, std::size_t done) {
+    channel_ += done;
+    if (channel_ < q_.channels.size()) return true;
     out += "},\"samples\":" + std::to_string(kept_) + "}";
     return false;
   }
@@ -205,9 +247,14 @@ class StreamedBody {
   std::optional<Selection> select_;
   std::vector<Sample> block_;
   std::size_t at_ = 0;
-  std::size_t channel_ = 0;
+  std::size_t channel_ = 0;  // the channel this pass writes as it reads
   bool first_value_ = true;
+  bool first_pass_ = true;
   std::int64_t kept_ = 0;
+  std::vector<std::vector<double>> held_;  // the channels after channel_ this pass holds
+  bool draining_ = false;
+  std::size_t drained_ = 0;
+  std::size_t drain_at_ = 0;
 };
 
 }  // namespace

@@ -823,6 +823,40 @@ TEST_F(TraceApi, AWindowAndADecimationOfAStreamedTraceSelectTheSamplesAsked) {
   }
 }
 
+// A streamed JSON answer holds the channels that fit in 262,144 values beside the one it
+// writes, so 20,001 samples of 17 channels take two passes; whichever channels a pass held or
+// wrote, each is the CSV's column, value for value.
+TEST_F(TraceApi, AStreamedJsonAnswerIsTheCsvChannelByChannel) {
+  const std::string id = submit(port(), R"({"name": "20 s", "simulation": {"duration": 20}})");
+  const json job = wait_for(port(), id);
+  ASSERT_EQ(job["status"], "succeeded") << job.dump();
+  ASSERT_EQ(job["samples"], 20'001);
+  for (const std::string query : {"", "?every=3", "?t0=5&t1=6", "?channels=tau2,t,s1,q1"}) {
+    SCOPED_TRACE(query);
+    const std::string sep = query.empty() ? "?" : "&";
+    const HttpResponse text = get(trace_of(id, query + sep + "format=csv"));
+    ASSERT_EQ(text.status, 200);
+    const Csv csv = parse_csv(text.body);
+    ASSERT_FALSE(csv.rows.empty());
+    const HttpResponse r = get(trace_of(id, query));
+    ASSERT_EQ(r.status, 200);
+    if (query.empty()) {
+      EXPECT_EQ(r.header("transfer-encoding"), "chunked") << "340,017 values are streamed";
+    }
+    const json body = body_json(r);
+    ASSERT_TRUE(body.is_object()) << r.body.substr(0, 200);
+    EXPECT_EQ(body["samples"], csv.rows.size());
+    ASSERT_EQ(body["channels"].size(), csv.names.size());
+    for (std::size_t c = 0; c < csv.names.size(); ++c) {
+      const json& column = body["channels"][csv.names[c]];
+      ASSERT_EQ(column.size(), csv.rows.size()) << csv.names[c];
+      for (std::size_t k = 0; k < csv.rows.size(); ++k) {
+        ASSERT_EQ(column[k].get<double>(), csv.rows[k][c]) << csv.names[c] << " sample " << k;
+      }
+    }
+  }
+}
+
 TEST_F(TraceApi, AnInvalidWindowOrDecimationIs400NamingTheParameter) {
   const std::string id = paper_job();
   const std::vector<std::pair<std::string, std::string>> cases = {
