@@ -59,6 +59,7 @@ add_library(smcsim_service STATIC
   api/api_common.cpp
   api/compression.cpp
   api/jobs_api.cpp
+  api/live.cpp
   api/problem.cpp
   api/report.cpp
   api/response_cache.cpp
@@ -69,6 +70,7 @@ add_library(smcsim_service STATIC
   app.cpp
   config.cpp
   jobs/bounds_cache.cpp
+  jobs/change_feed.cpp
   jobs/desired_cache.cpp
   jobs/job_runner.cpp
   jobs/job_spec.cpp

@@ -8,6 +8,7 @@
 #include "api/response_cache.hpp"
 #include "api/trace_source.hpp"
 #include "jobs/bounds_cache.hpp"
+#include "jobs/change_feed.hpp"
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
@@ -21,7 +22,10 @@ struct App::State {
       : config(c),
         store(prepare(c.db), c.max_db_mb << 20, retention_bytes(c)),
         runner(store, metrics, bounds, c.workers),
-        services{config, store, runner, metrics, bounds, responses, verdicts, draining} {}
+        waiters(c.max_waiters),
+        streams(c.max_event_streams),
+        services{config,   store,           runner,  metrics, bounds, responses, verdicts,
+                 draining, runner.changes(), waiters, streams} {}
 
   static std::optional<std::int64_t> retention_bytes(const Config& c) {
     if (!c.trace_retention_mb) return std::nullopt;
@@ -42,6 +46,8 @@ struct App::State {
   TraceVerdicts verdicts;
   JobStore store;
   JobRunner runner;
+  Slots waiters;
+  Slots streams;
   Services services;
 };
 
@@ -61,6 +67,7 @@ App::~App() = default;
 
 void App::begin_drain() {
   state_->draining = true;
+  state_->runner.changes().close();  // waiting requests answer, event streams close
 }
 
 void App::finish_work() {

@@ -19,7 +19,8 @@ class App {
 
   [[nodiscard]] const Router& router() const { return router_; }
 
-  /// From now on /readyz answers 503 and no new job is accepted.
+  /// From now on /readyz answers 503 and no new job is accepted; requests in ?wait= answer and
+  /// event streams close.
   void begin_drain();
   /// Lets running jobs finish (re-queues those that cannot within kDrainGrace) and stops the
   /// workers. Queued jobs stay queued in the store for the next start.

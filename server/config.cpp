@@ -30,6 +30,12 @@ constexpr Option kOptions[] = {
      "simulations still to run across active sweeps before POST /v1/sweeps answers 503 "
      "(default 1000000)"},
     {"--max-body", "SMCSIM_MAX_BODY", "BYTES", "largest request body accepted (default 1048576)"},
+    {"--max-waiters", "SMCSIM_MAX_WAITERS", "N",
+     "GET /v1/jobs/{id}?wait= and /v1/sweeps/{id}?wait= requests waiting at once before 503, "
+     "1..1024; the HTTP pool gets N threads more for them (default 64)"},
+    {"--max-event-streams", "SMCSIM_MAX_EVENT_STREAMS", "N",
+     "open GET .../events streams (Server-Sent Events) before 503, 1..1024; the HTTP pool "
+     "gets N threads more for them (default 64)"},
     {"--token", "SMCSIM_TOKEN", "TOKEN",
      "require 'Authorization: Bearer TOKEN' on mutating requests"},
     {"--max-db-mb", "SMCSIM_MAX_DB_MB", "MIB",
@@ -96,6 +102,10 @@ void apply(Config& config, const std::string& flag, const std::string& name,
     config.max_queued_simulations = parse_integer(name, value, 1, 1'000'000'000);
   } else if (flag == "--max-body") {
     config.max_body = static_cast<std::size_t>(parse_integer(name, value, 1024, 64LL << 20));
+  } else if (flag == "--max-waiters") {
+    config.max_waiters = static_cast<std::size_t>(parse_integer(name, value, 1, 1024));
+  } else if (flag == "--max-event-streams") {
+    config.max_event_streams = static_cast<std::size_t>(parse_integer(name, value, 1, 1024));
   } else if (flag == "--token") {
     config.token = value;
   } else if (flag == "--max-db-mb") {

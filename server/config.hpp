@@ -20,6 +20,11 @@ struct Config {
   std::size_t max_active_sweeps = 8;           ///< sweeps queued or running before 503
   std::int64_t max_queued_simulations = 1'000'000;  ///< across active sweeps, before 503
   std::size_t max_body = 1024 * 1024;          ///< bytes
+  /// Requests blocked in GET ...?wait= at once, and open GET .../events streams, before 503.
+  /// Each holds an HTTP thread: the pool has this many threads more than the ones that serve
+  /// the other requests (http/http_server.cpp).
+  std::size_t max_waiters = 64;
+  std::size_t max_event_streams = 64;
   std::string token;                           ///< empty: no authentication
   std::uint64_t max_db_mb = 0;                 ///< database size cap, MiB; 0: none
   /// --trace-retention: the traces held in full take at most this many MiB, the oldest jobs'

@@ -53,7 +53,8 @@ void Metrics::observe_resimulation(bool identical) {
 }
 
 std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_status,
-                            std::size_t queue_depth, const TraceGauges& traces) const {
+                            std::size_t queue_depth, const TraceGauges& traces,
+                            const LiveGauges& live) const {
   std::lock_guard lock(mutex_);
   std::string out;
   out += "# HELP smcsim_jobs Jobs in the store by status.\n# TYPE smcsim_jobs gauge\n";
@@ -62,6 +63,19 @@ std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_s
   }
   out += "# HELP smcsim_queue_depth Jobs waiting for a worker.\n# TYPE smcsim_queue_depth gauge\n";
   out += "smcsim_queue_depth " + std::to_string(queue_depth) + "\n";
+  out +=
+      "# HELP smcsim_waiting_requests GET requests waiting in ?wait= for a job or sweep to "
+      "finish.\n# TYPE smcsim_waiting_requests gauge\n"
+      "smcsim_waiting_requests " + std::to_string(live.waiting) + "\n"
+      "# HELP smcsim_waiting_requests_limit --max-waiters.\n"
+      "# TYPE smcsim_waiting_requests_limit gauge\n"
+      "smcsim_waiting_requests_limit " + std::to_string(live.waiting_limit) + "\n"
+      "# HELP smcsim_event_streams Open Server-Sent Event streams (GET .../events).\n"
+      "# TYPE smcsim_event_streams gauge\n"
+      "smcsim_event_streams " + std::to_string(live.streams) + "\n"
+      "# HELP smcsim_event_streams_limit --max-event-streams.\n"
+      "# TYPE smcsim_event_streams_limit gauge\n"
+      "smcsim_event_streams_limit " + std::to_string(live.streams_limit) + "\n";
   out +=
       "# HELP smcsim_jobs_finished_total Runs finished by this process, by final status.\n"
       "# TYPE smcsim_jobs_finished_total counter\n";

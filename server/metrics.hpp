@@ -18,6 +18,14 @@ struct TraceGauges {
   std::optional<std::int64_t> retention_bytes;  ///< --trace-retention, bytes; nullopt: off
 };
 
+/// The requests that wait at scrape time (api/live.hpp) and their bounds.
+struct LiveGauges {
+  std::size_t waiting = 0;          ///< in GET ...?wait=
+  std::size_t waiting_limit = 0;    ///< --max-waiters
+  std::size_t streams = 0;          ///< open GET .../events streams
+  std::size_t streams_limit = 0;    ///< --max-event-streams
+};
+
 class Metrics {
  public:
   /// Upper bounds (s) of the job run time histogram buckets; +Inf is implicit.
@@ -31,10 +39,11 @@ class Metrics {
   /// stored one.
   void observe_resimulation(bool identical);
 
-  /// The exposition text; `jobs_by_status`, `queue_depth` and `traces` are read by the caller
-  /// at scrape time from the store and the runner.
+  /// The exposition text; `jobs_by_status`, `queue_depth`, `traces` and `live` are read by the
+  /// caller at scrape time from the store, the runner and the HTTP services.
   std::string render(const std::map<std::string, std::int64_t>& jobs_by_status,
-                     std::size_t queue_depth, const TraceGauges& traces = {}) const;
+                     std::size_t queue_depth, const TraceGauges& traces = {},
+                     const LiveGauges& live = {}) const;
 
  private:
   mutable std::mutex mutex_;

@@ -102,10 +102,14 @@ Response ResponseEncoder::encode(const std::optional<std::string>& accept_encodi
   };
   if (response.stream) {
     auto deflater = std::make_shared<Deflater>(kFastLevel);
-    response.stream = [inner = std::move(response.stream), deflater](std::string& out) {
+    // An event is due at the client when it is sent, not when zlib's buffer fills.
+    const int flush = lower(response.content_type).starts_with("text/event-stream")
+                          ? Z_SYNC_FLUSH
+                          : Z_NO_FLUSH;
+    response.stream = [inner = std::move(response.stream), deflater, flush](std::string& out) {
       std::string piece;
       const bool more = inner(piece);
-      deflater->run(piece, more ? Z_NO_FLUSH : Z_FINISH, out);
+      deflater->run(piece, more ? flush : Z_FINISH, out);
       return more;
     };
     mark(response);

@@ -9,12 +9,14 @@
 #include <nlohmann/json.hpp>
 
 #include "api/api_common.hpp"
+#include "api/live.hpp"
 #include "api/problem.hpp"
 #include "api/report.hpp"
 #include "api/response_cache.hpp"
 #include "api/trace_source.hpp"
 #include "build_info.hpp"
 #include "jobs/bounds_cache.hpp"
+#include "jobs/change_feed.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
 #include "log.hpp"
@@ -221,7 +223,18 @@ Response post_job(Services& s, const Request& request) {
 }
 
 Response get_job(Services& s, const Request& request) {
-  return job_response(200, find_job(s, request.param("id")), s.runner);
+  const std::string& id = request.param("id");
+  std::optional<JobRecord> job;
+  wait_for(s, request, id, [&] {
+    job = find_job(s, id);
+    return finished(*job);
+  });
+  return job_response(200, *job, s.runner);
+}
+
+Response job_events(Services& s, const Request& request) {
+  const std::string id = request.param("id");
+  return event_stream(s, id, [&s, id] { return job_json(find_job(s, id), s.runner); });
 }
 
 Response list_jobs(Services& s, const Request& request) {
@@ -255,6 +268,7 @@ Response delete_job(Services& s, const Request& request) {
       break;
   }
   if (!s.store.remove(id)) throw ApiError(404, "", "no job with id '" + id + "'");
+  s.changes.notify(id);  // its waiters answer 404, its streams close
   Response r;
   r.status = 204;
   r.content_type.clear();
@@ -424,7 +438,9 @@ void add_routes(Router& router, Services& s) {
   router.add("POST", "/v1/jobs", [&s](const Request& r) { return post_job(s, r); });
   router.add("GET", "/v1/jobs", [&s](const Request& r) { return list_jobs(s, r); },
              {"status", "limit", "cursor"});
-  router.add("GET", "/v1/jobs/{id}", [&s](const Request& r) { return get_job(s, r); });
+  router.add("GET", "/v1/jobs/{id}", [&s](const Request& r) { return get_job(s, r); },
+             {"wait"});
+  router.add("GET", "/v1/jobs/{id}/events", [&s](const Request& r) { return job_events(s, r); });
   router.add("DELETE", "/v1/jobs/{id}", [&s](const Request& r) { return delete_job(s, r); });
   router.add("GET", "/v1/jobs/{id}/trace", [&s](const Request& r) { return get_trace(s, r); },
              kTraceQuery);
@@ -451,7 +467,9 @@ void add_routes(Router& router, Services& s) {
     r.content_type = "text/plain; version=0.0.4; charset=utf-8";
     const TraceGauges traces{s.store.retained_trace_bytes(), s.store.traces_evicted(),
                              s.store.trace_retention()};
-    r.body = s.metrics.render(s.store.count_by_status(), s.runner.queue_depth(), traces);
+    const LiveGauges live{s.waiters.held(), s.waiters.limit(), s.streams.held(),
+                          s.streams.limit()};
+    r.body = s.metrics.render(s.store.count_by_status(), s.runner.queue_depth(), traces, live);
     return r;
   });
   router.add("GET", "/livez", [](const Request&) {

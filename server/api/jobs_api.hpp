@@ -15,6 +15,8 @@ class Metrics;
 class BoundsCache;
 class ResponseCache;
 class TraceVerdicts;
+class ChangeFeed;
+class Slots;
 
 /// What the handlers work on. Owned by App; the handlers hold references.
 struct Services {
@@ -26,6 +28,9 @@ struct Services {
   ResponseCache& responses;  ///< rendered immutable results
   TraceVerdicts& verdicts;   ///< which stored traces decode in this build
   const std::atomic<bool>& draining;
+  ChangeFeed& changes;  ///< what ?wait= and /events sleep on (the runner's)
+  Slots& waiters;       ///< requests in ?wait= (--max-waiters)
+  Slots& streams;       ///< open /events streams (--max-event-streams)
 };
 
 /// Registers /v1/jobs..., /v1/bounds, /v1/schemas/{name}, /openapi.json, /metrics,

@@ -8,11 +8,13 @@
 #include <nlohmann/json.hpp>
 
 #include "api/api_common.hpp"
+#include "api/live.hpp"
 #include "api/problem.hpp"
 #include "api/router.hpp"
 #include "api/trace_source.hpp"
 #include "jobs/bounds_cache.hpp"
 #include "jobs/desired_cache.hpp"
+#include "jobs/change_feed.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
 #include "jobs/units.hpp"
@@ -292,7 +294,19 @@ Response post_sweep(Services& s, const Request& request) {
 Response get_sweep(Services& s, const Request& request) {
   std::optional<std::string> best;
   if (request.query_param("best")) best = metric_param(request, "best");
-  return sweep_response(s, 200, find_sweep(s, request.param("id")), best);
+  const std::string& id = request.param("id");
+  std::optional<SweepRecord> sweep;
+  wait_for(s, request, id, [&] {
+    sweep = find_sweep(s, id);
+    return !active(*sweep);
+  });
+  return sweep_response(s, 200, *sweep, best);
+}
+
+Response sweep_events(Services& s, const Request& request) {
+  const std::string id = request.param("id");
+  return event_stream(s, id,
+                      [&s, id] { return sweep_json(s, find_sweep(s, id), std::nullopt); });
 }
 
 Response list_sweeps(Services& s, const Request& request) {
@@ -320,6 +334,7 @@ Response delete_sweep(Services& s, const Request& request) {
       break;
   }
   if (!s.store.remove_sweep(id)) throw ApiError(404, "", "no sweep with id '" + id + "'");
+  s.changes.notify(id);  // its waiters answer 404, its streams close
   Response r;
   r.status = 204;
   r.content_type.clear();
@@ -781,7 +796,9 @@ void add_sweep_routes(Router& router, Services& s) {
   router.add("GET", "/v1/sweeps", [&s](const Request& r) { return list_sweeps(s, r); },
              {"limit", "cursor"});
   router.add("GET", "/v1/sweeps/{id}", [&s](const Request& r) { return get_sweep(s, r); },
-             {"best"});
+             {"best", "wait"});
+  router.add("GET", "/v1/sweeps/{id}/events",
+             [&s](const Request& r) { return sweep_events(s, r); });
   router.add("DELETE", "/v1/sweeps/{id}", [&s](const Request& r) { return delete_sweep(s, r); });
   router.add("GET", "/v1/sweeps/{id}/points", [&s](const Request& r) { return get_points(s, r); },
              {"format"});

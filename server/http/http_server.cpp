@@ -3,7 +3,9 @@
 #include <httplib.h>
 #include <netinet/tcp.h>
 
+#include <memory>
 #include <regex>
+#include <semaphore>
 #include <stdexcept>
 
 #include "api/problem.hpp"
@@ -12,7 +14,9 @@
 namespace smcsim::server {
 namespace {
 
-void write_response(const Response& from, httplib::Response& to) {
+// `hold` lives as long as the answer is being sent: a streamed body keeps it until its end.
+void write_response(const Response& from, httplib::Response& to,
+                    std::shared_ptr<void> hold = nullptr) {
   to.status = from.status;
   for (const auto& [name, value] : from.headers) to.set_header(name.c_str(), value);
   if (from.stream) {
@@ -20,7 +24,9 @@ void write_response(const Response& from, httplib::Response& to) {
     // the memory held is one piece. A piece that fails aborts the connection: the client sees
     // a truncated transfer, never a body that looks complete.
     to.set_chunked_content_provider(
-        from.content_type, [stream = from.stream](std::size_t, httplib::DataSink& sink) mutable {
+        from.content_type,
+        [stream = from.stream, hold = std::move(hold)](std::size_t,
+                                                      httplib::DataSink& sink) mutable {
           std::string piece;
           bool more = false;
           try {
@@ -49,6 +55,17 @@ struct HttpServer::Impl {
   const Router& router;
   httplib::Server server;
   int port = 0;
+  socket_t listen_socket = INVALID_SOCKET;  // the last socket httplib created to listen on
+
+  // The pool has a thread for every ?wait= request and event stream the bounds allow, on top
+  // of httplib's default; the other requests still run at most that default at a time, as
+  // before the pool grew, so that the bounds of concurrent work (the memory of sixteen
+  // streamed traces, TraceApi) hold. A streamed answer keeps its permit until its end.
+  std::counting_semaphore<> permits{CPPHTTPLIB_THREAD_POOL_COUNT};
+  struct Permit {
+    std::counting_semaphore<>& permits;
+    ~Permit() { permits.release(); }
+  };
 
   Impl(const Config& c, const Router& r) : config(c), router(r) {}
 
@@ -95,7 +112,15 @@ struct HttpServer::Impl {
     // Content-Encoding says. It decides from the request's Accept-Encoding alone, so hide that
     // from it. httplib's Request is its own non-const object, handed to us by const reference.
     const_cast<httplib::Request&>(req).headers.erase("Accept-Encoding");
-    write_response(router.dispatch(std::move(request)), res);
+    // Waiting is what those threads are for (bounded by --max-waiters and
+    // --max-event-streams, api/live.cpp): no permit.
+    const bool waits = req.path.ends_with("/events") || req.has_param("wait");
+    std::shared_ptr<Permit> permit;
+    if (!waits) {
+      permits.acquire();
+      permit = std::make_shared<Permit>(Permit{permits});
+    }
+    write_response(router.dispatch(std::move(request)), res, std::move(permit));
   }
 };
 
@@ -107,11 +132,17 @@ HttpServer::HttpServer(const Config& config, const Router& router)
   // SO_REUSEADDR, so that a restart can rebind at once and a port in use is an error.
   // TCP_NODELAY (inherited by accepted sockets): httplib writes headers and body separately,
   // and Nagle plus delayed ACKs then stall each keep-alive response by ~40 ms.
-  s.set_socket_options([](socket_t sock) {
+  s.set_socket_options([this](socket_t sock) {
     int yes = 1;
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
+    impl_->listen_socket = sock;
   });
+  // A request in ?wait= or an event stream holds its thread while it waits: the pool has a
+  // thread for each one the bounds allow on top of httplib's default, which serves the rest.
+  const std::size_t threads =
+      std::size_t{CPPHTTPLIB_THREAD_POOL_COUNT} + config.max_waiters + config.max_event_streams;
+  s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   s.set_payload_max_length(config.max_body);
   s.set_read_timeout(10, 0);
   s.set_write_timeout(10, 0);
@@ -151,6 +182,10 @@ int HttpServer::bind() {
     throw std::runtime_error("cannot listen on " + i.config.host + ":" +
                              std::to_string(i.config.port));
   }
+  // Debian's compiled httplib 0.11 listens with a backlog of 5: of a burst of connections
+  // (64 clients that wait, opened at once) the kernel drops the SYNs past it, and the clients
+  // retry them 1, 3, 7 s later. Listening again on the same socket only raises the backlog.
+  if (i.listen_socket != INVALID_SOCKET) ::listen(i.listen_socket, SOMAXCONN);
   return i.port;
 }
 

@@ -112,6 +112,7 @@ JobRunner::CancelResult JobRunner::cancel(const std::string& id) {
   // Under the same lock as the workers' claim: a job is either claimed or canceled, never both.
   if (store_.cancel_queued(id, now_rfc3339())) {
     std::erase(queue_, id);
+    changes_.notify(id);
     return CancelResult::kCanceledQueued;
   }
   return CancelResult::kNotActive;
@@ -194,6 +195,7 @@ void JobRunner::submit_sweep(const std::string& id) {
 JobRunner::CancelResult JobRunner::cancel_sweep(const std::string& id) {
   std::lock_guard lock(mutex_);
   if (!store_.cancel_sweep(id, now_rfc3339())) return CancelResult::kNotActive;
+  changes_.notify(id);
   std::erase(ready_sweeps_, id);
   const auto it = sweeps_.find(id);
   if (it == sweeps_.end() || it->second->in_flight == 0) {
@@ -258,11 +260,13 @@ void JobRunner::work() {
       if (stopping_) break;
       if (!ready_sweeps_.empty() && (queue_.empty() || sweep_turn_)) {
         sweep_turn_ = false;
+        const std::string sweep_id = ready_sweeps_.front();
         try {
           point = next_point();
         } catch (const std::exception& e) {
           log_line(std::string("sweep point could not be claimed: ") + e.what());
         }
+        changes_.notify(sweep_id);  // a point claimed, or the sweep finished
         if (!point) continue;
       } else {
         sweep_turn_ = !ready_sweeps_.empty();
@@ -274,6 +278,7 @@ void JobRunner::work() {
           log_line("job " + id + ": could not be claimed: " + e.what());
           continue;
         }
+        changes_.notify(id);
         running = std::make_shared<Running>();
         running_[id] = running;
       }
@@ -298,10 +303,12 @@ void JobRunner::work() {
       } catch (const std::exception& e) {
         log_line("sweep " + sweep.id + ": could not be finished: " + e.what());
       }
+      changes_.notify(sweep.id);
     } else {
       run(id, *running);
       std::lock_guard lock(mutex_);
       running_.erase(id);
+      changes_.notify(id);
     }
     idle_.notify_all();
   }
@@ -522,10 +529,17 @@ void JobRunner::run(const std::string& id, Running& running) {
     // Shared with every job and sweep point on the same path; the trace codec's replay reads
     // it too, so storing the trace recomputes no desired state.
     const std::shared_ptr<const DesiredPath> desired = desired_.get(spec.scenario);
+    // Watchers hear of each percent: often enough for a progress bar, rarely enough to cost
+    // nothing measurable (a look-up when nobody watches).
+    int percent = 0;
     result = simulate(
         spec.scenario,
-        [&running](double done) {
+        [this, &id, &running, &percent](double done) {
           running.progress = done;
+          if (const int now = static_cast<int>(done * 100.0); now != percent) {
+            percent = now;
+            changes_.notify(id);
+          }
           return !running.cancel && !running.requeue;
         },
         desired.get());

@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "jobs/change_feed.hpp"
 #include "jobs/desired_cache.hpp"
 #include "store/job_store.hpp"
 
@@ -100,6 +101,9 @@ class JobRunner {
   /// The desired paths the workers share (thread-safe); a re-simulation of an evicted trace
   /// uses it too.
   [[nodiscard]] DesiredCache& desired() { return desired_; }
+  /// Told of every change of a job or sweep the runner makes (claimed, each percent of a job's
+  /// progress, a point claimed or finished, finished, canceled), after it is stored.
+  [[nodiscard]] ChangeFeed& changes() { return changes_; }
   [[nodiscard]] bool workers_alive() const;
 
   /// Stops taking jobs; waits up to `grace` for running ones to finish, then stops them and
@@ -150,6 +154,7 @@ class JobRunner {
   Metrics& metrics_;
   BoundsCache& bounds_;
   DesiredCache desired_;  ///< the desired path a sweep's points share
+  ChangeFeed changes_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;

@@ -14,13 +14,14 @@ smcsim_add_suite(smcsim_api_tests
   SOURCES health_test.cpp jobs_test.cpp lifecycle_test.cpp plots_api_test.cpp readme_test.cpp
           report_test.cpp hostile_test.cpp sweeps_test.cpp study_test.cpp disk_full_test.cpp
           nginx_test.cpp backup_cli_test.cpp retention_test.cpp trace_api_test.cpp
-          soak_test.cpp
+          soak_test.cpp live_test.cpp python_client_test.cpp
           schema_corpus_test.cpp
   LIBS smcsim_api_harness SQLite::SQLite3 ZLIB::ZLIB)
 add_dependencies(smcsim_api_tests smcsim)
 target_compile_definitions(smcsim_api_tests PRIVATE
   SMCSIM_SCHEMA_CORPUS="${PROJECT_SOURCE_DIR}/tests/schema/corpus.json"
   SMCSIM_README="${PROJECT_SOURCE_DIR}/README.md"
+  SMCSIM_PYTHON_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/python/worked_example.py"
   SMCSIM_NGINX_CONF="${PROJECT_SOURCE_DIR}/docker/nginx.conf")
 
 # The same corpus against the JSON Schemas, with Debian's python3-jsonschema (not a pyenv or
@@ -29,6 +30,12 @@ find_program(SMCSIM_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRE
 add_test(NAME SchemaCorpus.JsonSchemaAgreesOnEveryCase
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/schema/check_corpus.py
           ${PROJECT_SOURCE_DIR}/schemas ${PROJECT_SOURCE_DIR}/tests/schema/corpus.json)
+
+# examples/python/smcsim_client.py without a server (tables with and without pandas, the event
+# parser, errors, the 503 retry); PythonClient.TheWorkedExampleRunsAgainstALiveServer runs it
+# against one.
+add_test(NAME PythonClient.UnitTests
+  COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/examples/python/test_smcsim_client.py)
 
 # The black-box contract test (tests/contract/contract_test.py, also `make api-test URL=...`):
 # every operation of schemas/openapi.json against the real binary, and the same exchanges

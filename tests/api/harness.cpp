@@ -54,6 +54,8 @@ std::string exchange(int port, const std::string& bytes, std::chrono::millisecon
   return out;
 }
 
+}  // namespace
+
 HttpResponse parse_response(const std::string& raw) {
   HttpResponse r;
   const auto head_end = raw.find("\r\n\r\n");
@@ -89,8 +91,6 @@ HttpResponse parse_response(const std::string& raw) {
   r.body = body;
   return r;
 }
-
-}  // namespace
 
 int connect_loopback(int port) {
   const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);

@@ -29,6 +29,10 @@ HttpResponse http(int port, const std::string& method, const std::string& target
                   const std::string& body = "",
                   const std::map<std::string, std::string>& headers = {});
 
+/// An HTTP/1.1 response as read from the socket (status line, headers, body; a chunked body
+/// decoded). Throws when it is not one.
+HttpResponse parse_response(const std::string& raw);
+
 /// Sends raw bytes and returns everything the server answers until it closes (or the timeout).
 std::string http_raw(int port, const std::string& bytes,
                      std::chrono::milliseconds timeout = std::chrono::seconds(10));

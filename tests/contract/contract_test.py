@@ -18,9 +18,10 @@ Usage:
       a running server (the Docker image, one behind nginx: --proxy), TOKEN when it runs
       with --token (default: $SMCSIM_TOKEN)
   contract_test.py --binary PATH/smcsim
-      starts PATH on a free 127.0.0.1 port with a temporary --db (and --token, and
-      --max-queued-simulations 50 so that admission refuses a sweep), stops it after; also
-      checks the 503s of a draining server
+      starts PATH on a free 127.0.0.1 port with a temporary --db (and --token,
+      --max-queued-simulations 50 so that admission refuses a sweep, --max-waiters 1 and
+      --max-event-streams 1 so that a second waiter or stream is refused), stops it after;
+      also checks the 503s of a draining server
   contract_test.py --self-test (--binary PATH | --url URL ...)
       the checker must catch tampered copies of the document: exchanges with the server
       are made once, then checked against the document and against copies with a status
@@ -189,6 +190,20 @@ class Client:
             return self._read(conn.getresponse())
         finally:
             conn.close()
+
+    def open_pending(self, target):
+        """A GET sent on a socket of its own and left unread (the caller closes it)."""
+        import socket
+        sock = socket.create_connection((self.host, self.port), timeout=REQUEST_TIMEOUT)
+        sock.sendall(f"GET {self.prefix + target} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
+                     "Connection: close\r\n\r\n".encode())
+        return sock
+
+    def gauge(self, name):
+        """A gauge of GET /metrics, or None."""
+        r = self.send("GET", "/metrics", [], None)
+        m = re.search(rf"^{re.escape(name)} (\d+)$", r.body.decode("utf-8", "replace"), re.M)
+        return int(m.group(1)) if m else None
 
     def send_raw(self, method, target, header_lines, payload=b""):
         """A request written byte for byte (chunked bodies, no or huge Content-Length)."""
@@ -675,6 +690,35 @@ def same_id(ident):
     return check
 
 
+def event_data(schema):
+    """The event stream of a finished job or sweep: `state` then `end`, each the resource as
+    components/schemas/`schema` describes it."""
+    def check(r, doc):
+        if r.status != 200:
+            return []
+        events = []
+        for block in r.body.decode("utf-8", "replace").split("\n\n"):
+            lines = block.split("\n")
+            name = next((ln[7:] for ln in lines if ln.startswith("event: ")), None)
+            data = "".join(ln[6:] for ln in lines if ln.startswith("data: "))
+            if name:
+                events.append((name, data))
+        if [name for name, _ in events] != ["state", "end"]:
+            return [f"the events of a finished {schema.lower()} are {[n for n, _ in events]}, "
+                    "not state then end"]
+        out = []
+        for name, data in events:
+            try:
+                body = json.loads(data)
+            except ValueError as e:
+                out.append(f"event {name}: data is not JSON: {shorten(e, 100)}")
+                continue
+            out += [f"event {name}: {e}" for e in
+                    doc.validate({"$ref": f"#/components/schemas/{schema}"}, body)[:3]]
+        return out
+    return check
+
+
 def served_document(r, doc):
     if r.status != 200:
         return []
@@ -831,6 +875,9 @@ def exercise(run, local):
     run.query_cases("getAnimation", jpath, values={"speed": ["0.5", "100"]},
                     bad={"speed": ["0", "-1", "101", "inf"]})
     run.path_cases("getAnimation", jpath)
+    run.call("getJobEvents", jpath, extras=[(event_data("Job"), True)])
+    run.path_cases("getJobEvents", jpath)
+    run.query_cases("getJobEvents", jpath)
     run.call("getReport", jpath)
     run.query_cases("getReport", jpath)
     run.path_cases("getReport", jpath)
@@ -850,6 +897,9 @@ def exercise(run, local):
         run.query_cases("getSweep", gpath, values={"best": ["rms_ee_error"]},
                         bad={"best": ["bogus"]})
         run.path_cases("getSweep", gpath)
+        run.call("getSweepEvents", gpath, extras=[(event_data("Sweep"), True)])
+        run.path_cases("getSweepEvents", gpath)
+        run.query_cases("getSweepEvents", gpath)
         run.call("getSweepPoints", gpath, headers=[("Accept", "text/csv")], note="Accept: text/csv")
         run.query_cases("getSweepPoints", gpath)
         run.path_cases("getSweepPoints", gpath)
@@ -929,6 +979,8 @@ def exercise(run, local):
     if queued:
         run.call("deleteSweep", {"id": queued}, expect=frozenset({200, 202}),
                  note="cancel queued")
+    if local and slow and slow_grid:
+        waiting_is_bounded(run, local, slow, slow_grid)
     if slow:
         spath = {"id": slow}
         not_yet = frozenset({409})
@@ -955,6 +1007,32 @@ def exercise(run, local):
         run.call("getTrace", {"id": slow}, expect=frozenset({200, 409}), note="canceled")
     if slow_grid:
         run.wait("getSweep", slow_grid, finished, "the slow grid canceled")
+
+
+def waiting_is_bounded(run, local, job, sweep):
+    """The server started here takes one waiter and one event stream (LocalServer): with one
+    of each held open on the running job, the next ones on the job and on the sweep get 503."""
+    held = []
+    try:
+        for target in (f"/v1/jobs/{job}?wait=60", f"/v1/jobs/{job}/events"):
+            held.append(run.client.open_pending(target))
+        deadline = time.monotonic() + run.deadline_s
+        while run.client.gauge("smcsim_waiting_requests") != 1 or \
+                run.client.gauge("smcsim_event_streams") != 1:
+            if time.monotonic() > deadline:
+                run.fail("getJob", "GET ?wait=60", "setup: the held waiter and stream were not "
+                         "counted in /metrics")
+                return
+            time.sleep(0.02)
+        busy = frozenset({503})
+        run.call("getJob", {"id": job}, {"wait": "60"}, expect=busy, note="--max-waiters 1 held")
+        run.call("getSweep", {"id": sweep}, {"wait": "60"}, expect=busy,
+                 note="--max-waiters 1 held")
+        run.call("getJobEvents", {"id": job}, expect=busy, note="--max-event-streams 1 held")
+        run.call("getSweepEvents", {"id": sweep}, expect=busy, note="--max-event-streams 1 held")
+    finally:
+        for sock in held:
+            sock.close()
 
 
 def enum_of(run, op_id, name):
@@ -1057,7 +1135,8 @@ class LocalServer:
         out_path = pathlib.Path(self.dir.name) / "stdout"
         args = [binary, "--host", "127.0.0.1", "--port", "0", "--db",
                 str(pathlib.Path(self.dir.name) / "smcsim.db"), "--workers", "2",
-                "--token", self.token, "--max-queued-simulations", "50"]
+                "--token", self.token, "--max-queued-simulations", "50",
+                "--max-waiters", "1", "--max-event-streams", "1"]
         with open(out_path, "wb") as out, open(self.log_path, "wb") as log:
             self.proc = subprocess.Popen(args, stdout=out, stderr=log)
         deadline = time.monotonic() + timeout

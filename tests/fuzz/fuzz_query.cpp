@@ -1,5 +1,5 @@
 // The query strings (and path tails) of the GET routes that take them: traces, plots,
-// points, lists, comparisons, over an in-process App with one finished job and one finished
+// points, lists, comparisons, a job's and a sweep's ?wait=, over an in-process App with one finished job and one finished
 // sweep. Every request must be answered below 500.
 // Input: byte 0 picks the route, the rest is "k=v&k=v..." taken raw (no percent-decoding,
 // as httplib hands the handlers decoded text that can hold any byte).
@@ -73,6 +73,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       "/v1/sweeps/" + sweep_id + "/points/",
       "/v1/sweeps/" + sweep_id,
       "/v1/sweeps",
+      "/v1/jobs/" + job_id,  // ?wait= (finished: answered at once)
   };
   const std::string input(reinterpret_cast<const char*>(data) + 1, size - 1);
   const std::size_t route = data[0] % std::size(kRoutes);

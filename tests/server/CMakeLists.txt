@@ -4,6 +4,7 @@ smcsim_add_suite(smcsim_server_tests
     app_test.cpp
     backup_test.cpp
     bounds_cache_test.cpp
+    change_feed_test.cpp
     chart_test.cpp
     checkpointer_test.cpp
     config_test.cpp

@@ -24,7 +24,20 @@ TEST(Config, DefaultsMatchTheDocumentation) {
   EXPECT_EQ(c.workers, 2);
   EXPECT_EQ(c.queue_limit, 1000u);
   EXPECT_EQ(c.max_body, 1024u * 1024u);
+  EXPECT_EQ(c.max_waiters, 64u);
+  EXPECT_EQ(c.max_event_streams, 64u);
   EXPECT_TRUE(c.token.empty());
+}
+
+TEST(Config, WaiterAndStreamBoundsAreFrom1To1024) {
+  const Config c = parse_config({"--max-waiters", "1", "--max-event-streams=1024"}, env_of({}));
+  EXPECT_EQ(c.max_waiters, 1u);
+  EXPECT_EQ(c.max_event_streams, 1024u);
+  EXPECT_EQ(parse_config({}, env_of({{"SMCSIM_MAX_WAITERS", "7"}})).max_waiters, 7u);
+  for (const char* bad : {"0", "1025", "x"}) {
+    EXPECT_THROW(parse_config({"--max-waiters", bad}, env_of({})), ConfigError) << bad;
+    EXPECT_THROW(parse_config({"--max-event-streams", bad}, env_of({})), ConfigError) << bad;
+  }
 }
 
 TEST(Config, FlagsOverrideEnvironmentOverridesDefaults) {
@@ -160,7 +173,8 @@ TEST(Config, HelpListsEveryFlagAndVariable) {
   const std::string help = help_text();
   for (const char* word :
        {"--host", "--port", "--db", "--workers", "--queue-limit", "--max-body", "--token",
-        "--max-db-mb", "--trace-retention MIB|off", "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT",
+        "--max-db-mb", "--trace-retention MIB|off", "--max-waiters", "--max-event-streams",
+        "SMCSIM_MAX_WAITERS", "SMCSIM_MAX_EVENT_STREAMS", "--healthcheck", "SMCSIM_HOST", "SMCSIM_PORT",
         "SMCSIM_DB", "SMCSIM_WORKERS", "SMCSIM_QUEUE_LIMIT", "SMCSIM_MAX_BODY", "SMCSIM_TOKEN",
         "SMCSIM_MAX_DB_MB", "SMCSIM_TRACE_RETENTION", "smcsim backup"}) {
     EXPECT_NE(help.find(word), std::string::npos) << word;
