@@ -69,6 +69,7 @@ add_library(smcsim_service STATIC
   api/router.cpp
   app.cpp
   config.cpp
+  http/lifo_pool.cpp
   jobs/bounds_cache.cpp
   jobs/change_feed.cpp
   jobs/desired_cache.cpp

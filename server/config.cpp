@@ -32,10 +32,10 @@ constexpr Option kOptions[] = {
     {"--max-body", "SMCSIM_MAX_BODY", "BYTES", "largest request body accepted (default 1048576)"},
     {"--max-waiters", "SMCSIM_MAX_WAITERS", "N",
      "GET /v1/jobs/{id}?wait= and /v1/sweeps/{id}?wait= requests waiting at once before 503, "
-     "1..1024; the HTTP pool gets N threads more for them (default 64)"},
+     "1..1024; the HTTP pool may start N threads more for them (default 64)"},
     {"--max-event-streams", "SMCSIM_MAX_EVENT_STREAMS", "N",
      "open GET .../events streams (Server-Sent Events) before 503, 1..1024; the HTTP pool "
-     "gets N threads more for them (default 64)"},
+     "may start N threads more for them (default 64)"},
     {"--token", "SMCSIM_TOKEN", "TOKEN",
      "require 'Authorization: Bearer TOKEN' on mutating requests"},
     {"--max-db-mb", "SMCSIM_MAX_DB_MB", "MIB",

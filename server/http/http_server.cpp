@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "api/problem.hpp"
+#include "http/lifo_pool.hpp"
 #include "log.hpp"
 
 namespace smcsim::server {
@@ -43,6 +44,18 @@ void write_response(const Response& from, httplib::Response& to,
   }
   if (!from.content_type.empty()) to.set_content(from.body, from.content_type.c_str());
 }
+
+// httplib's connection queue, served by a LifoPool (http/lifo_pool.hpp) instead of its
+// ThreadPool, which wakes its idle threads in turn.
+class LifoTaskQueue : public httplib::TaskQueue {
+ public:
+  explicit LifoTaskQueue(std::size_t threads) : pool_(threads) {}
+  void enqueue(std::function<void()> fn) override { pool_.enqueue(std::move(fn)); }
+  void shutdown() override { pool_.shutdown(); }
+
+ private:
+  LifoPool pool_;
+};
 
 bool has_body_method(const std::string& method) {
   return method == "POST" || method == "PUT" || method == "PATCH";
@@ -138,11 +151,11 @@ HttpServer::HttpServer(const Config& config, const Router& router)
     setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
     impl_->listen_socket = sock;
   });
-  // A request in ?wait= or an event stream holds its thread while it waits: the pool has a
-  // thread for each one the bounds allow on top of httplib's default, which serves the rest.
+  // A request in ?wait= or an event stream holds its thread while it waits: the pool may start
+  // a thread for each one the bounds allow on top of httplib's default, which serves the rest.
   const std::size_t threads =
       std::size_t{CPPHTTPLIB_THREAD_POOL_COUNT} + config.max_waiters + config.max_event_streams;
-  s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+  s.new_task_queue = [threads] { return new LifoTaskQueue(threads); };
   s.set_payload_max_length(config.max_body);
   s.set_read_timeout(10, 0);
   s.set_write_timeout(10, 0);

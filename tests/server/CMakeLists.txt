@@ -12,6 +12,7 @@ smcsim_add_suite(smcsim_server_tests
     job_runner_test.cpp
     job_spec_test.cpp
     job_store_test.cpp
+    lifo_pool_test.cpp
     plots_test.cpp
     response_cache_test.cpp
     router_test.cpp

@@ -1,0 +1,121 @@
+#include "http/lifo_pool.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <future>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+namespace smcsim::server {
+namespace {
+
+// Polls with a deadline far beyond what a right answer needs (no test here waits that long).
+bool eventually(const std::function<bool()>& done) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    std::this_thread::yield();
+  }
+  return true;
+}
+
+TEST(LifoPool, TasksOneAfterAnotherRunOnOneThread) {
+  LifoPool pool(8);
+  std::atomic<int> ran{0};
+  for (int i = 0; i < 20; ++i) {
+    pool.enqueue([&] { ++ran; });
+    ASSERT_TRUE(eventually([&] { return ran == i + 1 && pool.idle_threads() == 1; }));
+  }
+  EXPECT_EQ(pool.threads(), 1u) << "a thread is started only when every started one is busy";
+}
+
+TEST(LifoPool, TheThreadThatWentIdleLastTakesTheNextTask) {
+  LifoPool pool(8);
+  std::vector<std::promise<void>> release(3);
+  std::vector<std::thread::id> ids(3);
+  for (int i = 0; i < 3; ++i) {
+    pool.enqueue([&, i, go = release[static_cast<std::size_t>(i)].get_future().share()] {
+      ids[static_cast<std::size_t>(i)] = std::this_thread::get_id();
+      go.wait();
+    });
+  }
+  ASSERT_TRUE(eventually([&] { return pool.threads() == 3; }));
+  // Released in the order 0, 2, 1: thread 1 goes idle last.
+  for (const std::size_t i : {0u, 2u, 1u}) {
+    release[i].set_value();
+    ASSERT_TRUE(eventually([&, n = pool.idle_threads()] { return pool.idle_threads() == n + 1; }));
+  }
+  std::promise<std::thread::id> next;
+  pool.enqueue([&] { next.set_value(std::this_thread::get_id()); });
+  EXPECT_EQ(next.get_future().get(), ids[1]);
+  EXPECT_EQ(pool.threads(), 3u);
+}
+
+TEST(LifoPool, WithEveryThreadBusyTasksWaitAndRunInTheirOrder) {
+  LifoPool pool(1);
+  std::promise<void> release;
+  pool.enqueue([go = release.get_future().share()] { go.wait(); });
+  std::mutex m;
+  std::vector<int> order;
+  for (int i = 0; i < 5; ++i) {
+    pool.enqueue([&, i] {
+      std::lock_guard lock(m);
+      order.push_back(i);
+    });
+  }
+  EXPECT_EQ(pool.threads(), 1u);
+  release.set_value();
+  ASSERT_TRUE(eventually([&] {
+    std::lock_guard lock(m);
+    return order.size() == 5;
+  }));
+  EXPECT_EQ(order, (std::vector<int>{0, 1, 2, 3, 4}));
+}
+
+TEST(LifoPool, ShutdownRunsTheTasksStillWaitingAndJoins) {
+  std::atomic<int> ran{0};
+  {
+    LifoPool pool(2);
+    std::promise<void> release;
+    std::shared_future<void> go = release.get_future().share();
+    for (int i = 0; i < 2; ++i) pool.enqueue([&ran, go] { go.wait(); ++ran; });
+    for (int i = 0; i < 6; ++i) pool.enqueue([&ran] { ++ran; });
+    release.set_value();
+    pool.shutdown();
+    EXPECT_EQ(ran, 8);
+    pool.shutdown();  // idempotent, and the destructor's a third time
+  }
+  EXPECT_EQ(ran, 8);
+}
+
+TEST(LifoPool, AThrowingTaskLeavesItsThreadServing) {
+  LifoPool pool(1);
+  std::atomic<int> ran{0};
+  pool.enqueue([] { throw std::runtime_error("from a test"); });
+  pool.enqueue([&] { ++ran; });
+  ASSERT_TRUE(eventually([&] { return ran == 1; }));
+  EXPECT_EQ(pool.threads(), 1u);
+}
+
+TEST(LifoPool, ManyProducersAtOnceRunEveryTaskOnAtMostTheBound) {
+  LifoPool pool(4);
+  std::atomic<int> ran{0};
+  std::vector<std::thread> producers;
+  for (int p = 0; p < 8; ++p) {
+    producers.emplace_back([&] {
+      for (int i = 0; i < 500; ++i) pool.enqueue([&] { ++ran; });
+    });
+  }
+  for (std::thread& t : producers) t.join();
+  pool.shutdown();
+  EXPECT_EQ(ran, 4000);
+  EXPECT_LE(pool.threads(), 4u);
+}
+
+}  // namespace
+}  // namespace smcsim::server
