@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "api/problem.hpp"
+#include "http/lifo_pool.hpp"
 #include "jobs/change_feed.hpp"
 #include "store/job_store.hpp"
 
@@ -51,10 +52,17 @@ class EventStream {
       return false;
     }
     while (true) {
-      // Pacing: changes within the gap are read together afterwards (the version has moved).
-      std::this_thread::sleep_until(sent_at_ + kEventGap);
-      if (s_.changes.closed()) return false;
-      if (!watch_.wait(seen_, Clock::now() + kHeartbeat)) {
+      bool changed = false;
+      {
+        // Between events the connection is no longer one of those the HTTP pool serves at a
+        // time (http/lifo_pool.hpp).
+        const LifoPool::Waiting waiting;
+        // Pacing: changes within the gap are read together afterwards (the version has moved).
+        std::this_thread::sleep_until(sent_at_ + kEventGap);
+        if (s_.changes.closed()) return false;
+        changed = watch_.wait(seen_, Clock::now() + kHeartbeat);
+      }
+      if (!changed) {
         out = ": keep-alive\n\n";
         return true;
       }
@@ -129,7 +137,11 @@ void wait_for(Services& s, const Request& request, const std::string& id,
                        " requests wait already (--max-waiters); retry, or poll without wait")
         .with_header("Retry-After", "1");
   }
-  while (!s.changes.closed() && watch.wait(seen, deadline)) {
+  const auto changed = [&] {
+    const LifoPool::Waiting waiting;  // lets the HTTP pool serve another connection meanwhile
+    return !s.changes.closed() && watch.wait(seen, deadline);
+  };
+  while (changed()) {
     seen = watch.version();
     if (poll()) return;
   }

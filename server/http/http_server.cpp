@@ -5,7 +5,6 @@
 
 #include <memory>
 #include <regex>
-#include <semaphore>
 #include <stdexcept>
 
 #include "api/problem.hpp"
@@ -15,9 +14,7 @@
 namespace smcsim::server {
 namespace {
 
-// `hold` lives as long as the answer is being sent: a streamed body keeps it until its end.
-void write_response(const Response& from, httplib::Response& to,
-                    std::shared_ptr<void> hold = nullptr) {
+void write_response(const Response& from, httplib::Response& to) {
   to.status = from.status;
   for (const auto& [name, value] : from.headers) to.set_header(name.c_str(), value);
   if (from.stream) {
@@ -26,8 +23,7 @@ void write_response(const Response& from, httplib::Response& to,
     // a truncated transfer, never a body that looks complete.
     to.set_chunked_content_provider(
         from.content_type,
-        [stream = from.stream, hold = std::move(hold)](std::size_t,
-                                                      httplib::DataSink& sink) mutable {
+        [stream = from.stream](std::size_t, httplib::DataSink& sink) mutable {
           std::string piece;
           bool more = false;
           try {
@@ -46,10 +42,11 @@ void write_response(const Response& from, httplib::Response& to,
 }
 
 // httplib's connection queue, served by a LifoPool (http/lifo_pool.hpp) instead of its
-// ThreadPool, which wakes its idle threads in turn.
+// ThreadPool: connections that wait (api/live.cpp) make room for others without more of them
+// running at once, and the threads woken are the warm ones.
 class LifoTaskQueue : public httplib::TaskQueue {
  public:
-  explicit LifoTaskQueue(std::size_t threads) : pool_(threads) {}
+  LifoTaskQueue(std::size_t active, std::size_t threads) : pool_(active, threads) {}
   void enqueue(std::function<void()> fn) override { pool_.enqueue(std::move(fn)); }
   void shutdown() override { pool_.shutdown(); }
 
@@ -69,16 +66,6 @@ struct HttpServer::Impl {
   httplib::Server server;
   int port = 0;
   socket_t listen_socket = INVALID_SOCKET;  // the last socket httplib created to listen on
-
-  // The pool has a thread for every ?wait= request and event stream the bounds allow, on top
-  // of httplib's default; the other requests still run at most that default at a time, as
-  // before the pool grew, so that the bounds of concurrent work (the memory of sixteen
-  // streamed traces, TraceApi) hold. A streamed answer keeps its permit until its end.
-  std::counting_semaphore<> permits{CPPHTTPLIB_THREAD_POOL_COUNT};
-  struct Permit {
-    std::counting_semaphore<>& permits;
-    ~Permit() { permits.release(); }
-  };
 
   Impl(const Config& c, const Router& r) : config(c), router(r) {}
 
@@ -125,15 +112,7 @@ struct HttpServer::Impl {
     // Content-Encoding says. It decides from the request's Accept-Encoding alone, so hide that
     // from it. httplib's Request is its own non-const object, handed to us by const reference.
     const_cast<httplib::Request&>(req).headers.erase("Accept-Encoding");
-    // Waiting is what those threads are for (bounded by --max-waiters and
-    // --max-event-streams, api/live.cpp): no permit.
-    const bool waits = req.path.ends_with("/events") || req.has_param("wait");
-    std::shared_ptr<Permit> permit;
-    if (!waits) {
-      permits.acquire();
-      permit = std::make_shared<Permit>(Permit{permits});
-    }
-    write_response(router.dispatch(std::move(request)), res, std::move(permit));
+    write_response(router.dispatch(std::move(request)), res);
   }
 };
 
@@ -151,11 +130,13 @@ HttpServer::HttpServer(const Config& config, const Router& router)
     setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
     impl_->listen_socket = sock;
   });
-  // A request in ?wait= or an event stream holds its thread while it waits: the pool may start
-  // a thread for each one the bounds allow on top of httplib's default, which serves the rest.
-  const std::size_t threads =
-      std::size_t{CPPHTTPLIB_THREAD_POOL_COUNT} + config.max_waiters + config.max_event_streams;
-  s.new_task_queue = [threads] { return new LifoTaskQueue(threads); };
+  // httplib's default number of connections are served at a time, as with its own pool. A
+  // request in ?wait= or an event stream holds its thread while it waits, but not one of
+  // those places (LifoPool::Waiting): the pool may start a thread for each one the bounds
+  // allow.
+  const std::size_t active = CPPHTTPLIB_THREAD_POOL_COUNT;
+  const std::size_t threads = active + config.max_waiters + config.max_event_streams;
+  s.new_task_queue = [active, threads] { return new LifoTaskQueue(active, threads); };
   s.set_payload_max_length(config.max_body);
   s.set_read_timeout(10, 0);
   s.set_write_timeout(10, 0);

@@ -9,8 +9,15 @@
 #include "log.hpp"
 
 namespace smcsim::server {
+namespace {
 
-LifoPool::LifoPool(std::size_t max_threads) : max_threads_(std::max<std::size_t>(1, max_threads)) {}
+thread_local LifoPool* current_pool = nullptr;  // the pool whose thread this is
+
+}  // namespace
+
+LifoPool::LifoPool(std::size_t max_active, std::size_t max_threads)
+    : max_active_(std::max<std::size_t>(1, max_active)),
+      max_threads_(std::max(max_active_, max_threads)) {}
 
 LifoPool::~LifoPool() {
   shutdown();
@@ -19,39 +26,49 @@ LifoPool::~LifoPool() {
 void LifoPool::enqueue(std::function<void()> task) {
   std::lock_guard lock(mutex_);
   assert(!stopping_ && "httplib stops accepting before it shuts its task queue down");
-  if (!idle_.empty()) {
-    Worker* worker = idle_.back();
-    idle_.pop_back();
-    worker->task = std::move(task);
-    worker->wake.notify_one();
-    return;
-  }
-  if (workers_.size() < max_threads_) {
+  queued_.push_back(std::move(task));
+  dispatch_locked();
+}
+
+void LifoPool::dispatch_locked() {
+  while (!queued_.empty() && active_ < max_active_) {
+    if (!idle_.empty()) {
+      Worker* worker = idle_.back();
+      idle_.pop_back();
+      worker->task = std::move(queued_.front());
+      queued_.pop_front();
+      ++active_;
+      worker->wake.notify_one();
+      continue;
+    }
+    if (workers_.size() == max_threads_) return;  // the first thread to finish takes it
     auto worker = std::make_unique<Worker>();
-    worker->task = std::move(task);
     Worker& w = *worker;
     try {
-      // The new thread blocks on mutex_ until this returns.
+      // The new thread blocks on mutex_ until the caller lets it go.
       w.thread = std::thread([this, &w] { run(w); });
-      workers_.push_back(std::move(worker));
-      return;
     } catch (const std::system_error& e) {
-      // Out of threads (ulimit -u, memory): the connection waits for a running thread instead.
-      if (workers_.empty()) throw;
+      // Out of threads (ulimit -u, memory): the task waits for a running thread instead.
       log_line(std::string("cannot start an HTTP thread (") + e.what() + "); " +
                std::to_string(workers_.size()) + " serve");
-      task = std::move(w.task);
+      if (workers_.empty()) throw;
+      return;
     }
+    w.task = std::move(queued_.front());
+    queued_.pop_front();
+    ++active_;
+    workers_.push_back(std::move(worker));
   }
-  waiting_.push_back(std::move(task));
 }
 
 void LifoPool::run(Worker& worker) {
+  current_pool = this;
   std::unique_lock lock(mutex_);
   for (;;) {
-    if (!worker.task && !waiting_.empty()) {
-      worker.task = std::move(waiting_.front());
-      waiting_.pop_front();
+    if (!worker.task && !queued_.empty() && (active_ < max_active_ || stopping_)) {
+      worker.task = std::move(queued_.front());
+      queued_.pop_front();
+      ++active_;
     }
     if (!worker.task) {
       if (stopping_) return;
@@ -72,6 +89,7 @@ void LifoPool::run(Worker& worker) {
     }
     task = nullptr;  // what it captured goes before the lock is taken again
     lock.lock();
+    --active_;
   }
 }
 
@@ -82,7 +100,8 @@ void LifoPool::shutdown() {
     stopping_ = true;
     for (const auto& w : workers_) w->wake.notify_one();
   }
-  // No enqueue() after stopping_, so workers_ no longer changes.
+  // No enqueue() after stopping_, and a Waiting scope starts no thread once stopping_ is set:
+  // workers_ no longer changes.
   for (const auto& w : workers_) {
     if (w->thread.joinable()) w->thread.join();
   }
@@ -98,6 +117,25 @@ std::size_t LifoPool::threads() const {
 std::size_t LifoPool::idle_threads() const {
   std::lock_guard lock(mutex_);
   return idle_.size();
+}
+
+std::size_t LifoPool::active() const {
+  std::lock_guard lock(mutex_);
+  return active_;
+}
+
+LifoPool::Waiting::Waiting() : pool_(current_pool) {
+  if (!pool_) return;
+  std::lock_guard lock(pool_->mutex_);
+  assert(pool_->active_ > 0);
+  --pool_->active_;
+  if (!pool_->stopping_) pool_->dispatch_locked();
+}
+
+LifoPool::Waiting::~Waiting() {
+  if (!pool_) return;
+  std::lock_guard lock(pool_->mutex_);
+  ++pool_->active_;
 }
 
 }  // namespace smcsim::server

@@ -1,6 +1,6 @@
 #pragma once
-// The HTTP server's connection threads: a pool that hands each connection to the thread that
-// went idle last, and starts a thread only when every started one is busy.
+// The HTTP server's connection threads: at most a few connections served at a time, each by
+// the thread that went idle last, and more threads only for connections that wait.
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
@@ -12,49 +12,69 @@
 
 namespace smcsim::server {
 
-/// A pool of at most `max_threads` threads, started on demand, that runs each task on the
-/// most recently idle thread (last in, first out).
+/// A pool that runs at most `max_active` tasks at a time, on at most `max_threads` threads
+/// started on demand, each task on the thread that went idle last (last in, first out). A
+/// task that blocks on something other than its own work (a long poll, an event stream between
+/// events) says so with a `Waiting` scope: while it waits it does not count against
+/// `max_active`, and the pool runs a queued task on another thread in its place (the way
+/// Java's ForkJoinPool compensates a managed blocker).
 ///
-/// The pool is sized for the long polls and event streams it may hold (--max-waiters,
-/// --max-event-streams: 136 threads by default), while a handful of requests at a time is the
-/// usual load. A pool whose idle threads share one condition variable wakes them in turn, so
-/// that a few concurrent trace downloads run on ever new threads and each of them keeps its
-/// own allocator caches: measured, 16 downloads grew the RSS by 69.6 MiB on 8 + 128 threads
-/// against the bound of 64. Handing work to the warmest thread keeps the others cold, and a
-/// thread that is never needed is never started.
+/// For httplib a task is a connection, `max_active` its default pool of 8 and `max_threads`
+/// that plus --max-waiters and --max-event-streams. Measured with 16 concurrent downloads of a
+/// 1e6-sample trace: on httplib's ThreadPool of 136 threads, where 16 connections ran on 16
+/// threads (8 of them waiting for a permit), the RSS grew by 70 MiB against the bound of 64,
+/// since every thread that has served a download keeps its own allocator caches; queued
+/// connections on warm threads keep it where 8 threads had it.
 class LifoPool {
  public:
-  explicit LifoPool(std::size_t max_threads);
+  LifoPool(std::size_t max_active, std::size_t max_threads);
   ~LifoPool();
   LifoPool(const LifoPool&) = delete;
   LifoPool& operator=(const LifoPool&) = delete;
 
-  /// Runs `task` on an idle thread, a new one, or, with `max_threads` busy, on the first thread
-  /// that finishes (tasks waiting are run first in, first out). A task must not throw; one that
-  /// does is logged and dropped.
+  /// Runs `task` on an idle thread or a new one, or, with `max_active` tasks running, after
+  /// the tasks queued before it (first in, first out). A task must not throw; one that does is
+  /// logged and dropped.
   void enqueue(std::function<void()> task);
 
-  /// Runs the tasks still waiting, then joins every thread. Idempotent.
+  /// Runs the queued tasks (without the bound of max_active), then joins every thread.
+  /// Idempotent.
   void shutdown();
 
-  /// Threads started so far (never more than max_threads).
-  [[nodiscard]] std::size_t threads() const;
-  /// Threads waiting for a task.
-  [[nodiscard]] std::size_t idle_threads() const;
+  [[nodiscard]] std::size_t threads() const;       ///< threads started so far
+  [[nodiscard]] std::size_t idle_threads() const;  ///< threads waiting for a task
+  [[nodiscard]] std::size_t active() const;        ///< tasks running, less those in Waiting
+
+  /// While alive, the task on this thread waits and does not count as active. Outside a pool
+  /// thread (a handler called by a test) it does nothing. On its end the task counts again,
+  /// even above max_active: it finishes what it has.
+  class Waiting {
+   public:
+    Waiting();
+    ~Waiting();
+    Waiting(const Waiting&) = delete;
+    Waiting& operator=(const Waiting&) = delete;
+
+   private:
+    LifoPool* pool_;
+  };
 
  private:
   struct Worker {
     std::condition_variable wake;
-    std::function<void()> task;  // handed over by enqueue() while the worker is idle
+    std::function<void()> task;  // handed over while the worker is idle
     std::thread thread;
   };
   void run(Worker& worker);
+  void dispatch_locked();  // hands queued tasks to threads while max_active allows
 
+  const std::size_t max_active_;
   const std::size_t max_threads_;
   mutable std::mutex mutex_;
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<Worker*> idle_;  // the most recently idle last
-  std::deque<std::function<void()>> waiting_;
+  std::deque<std::function<void()>> queued_;
+  std::size_t active_ = 0;
   bool stopping_ = false;
   bool joined_ = false;
 };

@@ -25,7 +25,7 @@ bool eventually(const std::function<bool()>& done) {
 }
 
 TEST(LifoPool, TasksOneAfterAnotherRunOnOneThread) {
-  LifoPool pool(8);
+  LifoPool pool(8, 8);
   std::atomic<int> ran{0};
   for (int i = 0; i < 20; ++i) {
     pool.enqueue([&] { ++ran; });
@@ -35,7 +35,7 @@ TEST(LifoPool, TasksOneAfterAnotherRunOnOneThread) {
 }
 
 TEST(LifoPool, TheThreadThatWentIdleLastTakesTheNextTask) {
-  LifoPool pool(8);
+  LifoPool pool(8, 8);
   std::vector<std::promise<void>> release(3);
   std::vector<std::thread::id> ids(3);
   for (int i = 0; i < 3; ++i) {
@@ -56,8 +56,8 @@ TEST(LifoPool, TheThreadThatWentIdleLastTakesTheNextTask) {
   EXPECT_EQ(pool.threads(), 3u);
 }
 
-TEST(LifoPool, WithEveryThreadBusyTasksWaitAndRunInTheirOrder) {
-  LifoPool pool(1);
+TEST(LifoPool, PastMaxActiveTasksQueueAndRunInTheirOrder) {
+  LifoPool pool(1, 4);
   std::promise<void> release;
   pool.enqueue([go = release.get_future().share()] { go.wait(); });
   std::mutex m;
@@ -68,19 +68,82 @@ TEST(LifoPool, WithEveryThreadBusyTasksWaitAndRunInTheirOrder) {
       order.push_back(i);
     });
   }
-  EXPECT_EQ(pool.threads(), 1u);
+  EXPECT_EQ(pool.threads(), 1u) << "no thread is started past max_active";
   release.set_value();
   ASSERT_TRUE(eventually([&] {
     std::lock_guard lock(m);
     return order.size() == 5;
   }));
   EXPECT_EQ(order, (std::vector<int>{0, 1, 2, 3, 4}));
+  EXPECT_EQ(pool.threads(), 1u);
+}
+
+TEST(LifoPool, AWaitingTaskLetsAQueuedOneRunOnAnotherThread) {
+  LifoPool pool(1, 3);
+  std::promise<void> release_a;
+  std::promise<void> release_b;
+  std::atomic<bool> a_done{false};
+  std::atomic<bool> b_ran{false};
+  std::atomic<bool> c_ran{false};
+  pool.enqueue([&, go = release_a.get_future().share()] {
+    {
+      const LifoPool::Waiting waiting;
+      go.wait();
+    }
+    a_done = true;
+  });
+  pool.enqueue([&, go = release_b.get_future().share()] {
+    b_ran = true;
+    go.wait();  // busy, not waiting: counts against max_active
+  });
+  ASSERT_TRUE(eventually([&] { return b_ran.load(); })) << "B runs while A waits";
+  pool.enqueue([&] { c_ran = true; });
+  EXPECT_EQ(pool.active(), 1u);
+  EXPECT_EQ(pool.threads(), 2u) << "C is queued behind B, on no new thread";
+  release_a.set_value();  // A counts again (2 active, above the bound) and finishes
+  ASSERT_TRUE(eventually([&] { return a_done && pool.active() <= 1; }));
+  // A's thread, now idle, may take C only once B is done: active is still 1 (B).
+  EXPECT_FALSE(c_ran);
+  release_b.set_value();
+  ASSERT_TRUE(eventually([&] { return c_ran.load(); }));
+  EXPECT_EQ(pool.threads(), 2u);
+}
+
+TEST(LifoPool, WaitingTasksTakeThreadsUpToMaxThreads) {
+  LifoPool pool(1, 2);
+  std::promise<void> release;
+  std::shared_future<void> go = release.get_future().share();
+  std::atomic<int> waiting{0};
+  std::atomic<bool> c_ran{false};
+  for (int i = 0; i < 2; ++i) {
+    pool.enqueue([&, go] {
+      const LifoPool::Waiting scope;
+      ++waiting;
+      go.wait();
+    });
+  }
+  ASSERT_TRUE(eventually([&] { return waiting == 2; }));
+  pool.enqueue([&] { c_ran = true; });
+  // Both threads are blocked in their waits: C has no thread to run on.
+  EXPECT_EQ(pool.threads(), 2u);
+  EXPECT_EQ(pool.active(), 0u);
+  EXPECT_FALSE(c_ran);
+  release.set_value();
+  ASSERT_TRUE(eventually([&] { return c_ran.load(); }));
+  EXPECT_EQ(pool.threads(), 2u);
+}
+
+TEST(LifoPool, WaitingOffAPoolThreadChangesNothing) {
+  LifoPool pool(1, 1);
+  { const LifoPool::Waiting waiting; }
+  EXPECT_EQ(pool.active(), 0u);
+  EXPECT_EQ(pool.threads(), 0u);
 }
 
 TEST(LifoPool, ShutdownRunsTheTasksStillWaitingAndJoins) {
   std::atomic<int> ran{0};
   {
-    LifoPool pool(2);
+    LifoPool pool(2, 2);
     std::promise<void> release;
     std::shared_future<void> go = release.get_future().share();
     for (int i = 0; i < 2; ++i) pool.enqueue([&ran, go] { go.wait(); ++ran; });
@@ -94,7 +157,7 @@ TEST(LifoPool, ShutdownRunsTheTasksStillWaitingAndJoins) {
 }
 
 TEST(LifoPool, AThrowingTaskLeavesItsThreadServing) {
-  LifoPool pool(1);
+  LifoPool pool(1, 1);
   std::atomic<int> ran{0};
   pool.enqueue([] { throw std::runtime_error("from a test"); });
   pool.enqueue([&] { ++ran; });
@@ -103,7 +166,7 @@ TEST(LifoPool, AThrowingTaskLeavesItsThreadServing) {
 }
 
 TEST(LifoPool, ManyProducersAtOnceRunEveryTaskOnAtMostTheBound) {
-  LifoPool pool(4);
+  LifoPool pool(4, 16);
   std::atomic<int> ran{0};
   std::vector<std::thread> producers;
   for (int p = 0; p < 8; ++p) {
