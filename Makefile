@@ -9,8 +9,9 @@
 #   make fuzz    libFuzzer targets (clang, ASan+UBSan), each for FUZZ_SECONDS from tests/fuzz/corpus
 #   make docker-test  build both Docker images with a real engine and run them (root; 10-15 min)
 #   make api-lint  schemas/openapi.json under two independent validators (npm, pinned versions)
-#   make api-test URL=http://host:port [TOKEN=...]  the black-box contract test against a running
-#                server (tests/contract/contract_test.py; `make test` runs it on its own server)
+#   make api-test URL=http://host:port [TOKEN=...] [PROXY=1]  the black-box contract test against a
+#                running server, PROXY=1 behind nginx (tests/contract/contract_test.py; `make test`
+#                runs it on its own server and through docker/nginx.conf)
 # Overrides: HOST, PORT, DB, WORKERS (make run); JOBS (parallel build jobs); BENCH_ARGS;
 # FUZZ_SECONDS (default 60).
 
@@ -37,7 +38,7 @@ CMAKE_GENERATOR := $(shell command -v ninja >/dev/null 2>&1 && echo Ninja || ech
 .PHONY: run test test-tsan bench fuzz docs-images build-release build-debug deps deps-test deps-bench deps-fuzz deps-node deps-node-debian api-lint api-test format clean help
 
 help:
-	@sed -n '1,15p' Makefile | sed 's/^# \{0,1\}//'
+	@awk '!/^#/ {exit} {print}' Makefile | sed 's/^# \{0,1\}//'
 
 # --- dependencies ------------------------------------------------------------------------------
 # Installs only what is missing, says what it installs, and stops with a clear message when it
@@ -156,12 +157,13 @@ api-lint: deps-node
 
 # Every operation of schemas/openapi.json against a running smcsim (the Docker image, one behind
 # nginx, ...); it deletes what it creates. TOKEN: the server's --token (default $SMCSIM_TOKEN),
-# handed over in the environment, never echoed.
+# handed over in the environment, never echoed. PROXY=1: a reverse proxy answers chunked and
+# oversized bodies itself (docker/nginx.conf), so only their status class is checked.
 api-test:
-	@if [ -z "$(URL)" ]; then echo "usage: make api-test URL=http://host:port [TOKEN=...]" >&2; exit 2; fi
+	@if [ -z "$(URL)" ]; then echo "usage: make api-test URL=http://host:port [TOKEN=...] [PROXY=1]" >&2; exit 2; fi
 	$(call install_missing,python3 python3-jsonschema)
-	@echo "tests/contract/contract_test.py --url $(URL)$(if $(TOKEN), (TOKEN from the command line))"
-	@$(if $(TOKEN),SMCSIM_TOKEN='$(TOKEN)') /usr/bin/python3 tests/contract/contract_test.py --url '$(URL)'
+	@echo "tests/contract/contract_test.py --url $(URL)$(if $(PROXY), --proxy)$(if $(TOKEN), (TOKEN from the command line))"
+	@$(if $(TOKEN),SMCSIM_TOKEN='$(TOKEN)') /usr/bin/python3 tests/contract/contract_test.py --url '$(URL)'$(if $(PROXY), --proxy)
 
 docker-test:
 	$(call install_missing,$(DOCKER_PACKAGES))

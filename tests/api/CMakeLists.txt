@@ -22,7 +22,8 @@ target_compile_definitions(smcsim_api_tests PRIVATE
   SMCSIM_SCHEMA_CORPUS="${PROJECT_SOURCE_DIR}/tests/schema/corpus.json"
   SMCSIM_README="${PROJECT_SOURCE_DIR}/README.md"
   SMCSIM_PYTHON_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/python/worked_example.py"
-  SMCSIM_NGINX_CONF="${PROJECT_SOURCE_DIR}/docker/nginx.conf")
+  SMCSIM_NGINX_CONF="${PROJECT_SOURCE_DIR}/docker/nginx.conf"
+  SMCSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The same corpus against the JSON Schemas, with Debian's python3-jsonschema (not a pyenv or
 # virtualenv python that may lack it).

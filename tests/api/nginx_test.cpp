@@ -10,8 +10,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 #include <thread>
 
@@ -129,6 +131,26 @@ TEST_F(Nginx, ProxiesJobsTracesAndSweeps) {
   const HttpResponse bad = post_job(port_, R"({"tau_0": 1})");
   EXPECT_EQ(bad.status, 400);
   EXPECT_EQ(bad.header("content-type"), "application/problem+json");
+}
+
+// Issue 14's "one reached through make api-test URL=...": the contract test, run the way the
+// README tells a user, against the server behind docker/nginx.conf.
+TEST_F(Nginx, MakeApiTestPassesThroughTheProxy) {
+  const std::string out = dir_.path() + "/api-test.txt";
+  const std::string command = "make --no-print-directory -C '" SMCSIM_SOURCE_DIR
+                              "' api-test URL=http://127.0.0.1:" +
+                              std::to_string(port_) + " PROXY=1 > '" + out + "' 2>&1";
+  const int status = std::system(command.c_str());
+  std::ifstream in(out);
+  std::stringstream text;
+  text << in.rdbuf();
+  ASSERT_TRUE(WIFEXITED(status)) << text.str();
+  EXPECT_EQ(WEXITSTATUS(status), 0) << text.str();
+  EXPECT_NE(text.str().find("--proxy"), std::string::npos) << text.str();
+  const std::size_t summary = text.str().find("contract: ");
+  ASSERT_NE(summary, std::string::npos) << text.str();
+  std::cout << "[ contract ] " << text.str().substr(summary) << std::flush;
+  EXPECT_EQ(http(port_, "GET", "/v1/jobs?limit=5").status, 200);
 }
 
 TEST_F(Nginx, OversizedLinesHeadersAndBodiesStopAtTheProxy) {
