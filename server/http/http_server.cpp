@@ -142,7 +142,12 @@ HttpServer::HttpServer(const Config& config, const Router& router)
   s.set_write_timeout(10, 0);
   s.set_keep_alive_timeout(5);
   s.set_keep_alive_max_count(100);
+  // A kept-alive connection between its requests is idle in the pool: 8 clients that keep their
+  // connections open must not hold every place for the keep-alive timeout. httplib calls the
+  // logger once an answer is sent, and the pre-routing handler once the next request is read.
+  s.set_logger([](const httplib::Request&, const httplib::Response&) { LifoPool::idle(); });
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    LifoPool::resumed();
     return impl_->pre_route(req, res);
   });
   // Backstop only: the router already turns every exception into a response. Never echo

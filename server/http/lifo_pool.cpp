@@ -12,6 +12,7 @@ namespace smcsim::server {
 namespace {
 
 thread_local LifoPool* current_pool = nullptr;  // the pool whose thread this is
+thread_local void* current_worker = nullptr;     // this thread's LifoPool::Worker
 
 }  // namespace
 
@@ -38,6 +39,7 @@ void LifoPool::dispatch_locked() {
       worker->task = std::move(queued_.front());
       queued_.pop_front();
       ++active_;
+      worker->counted = true;
       worker->wake.notify_one();
       continue;
     }
@@ -57,18 +59,21 @@ void LifoPool::dispatch_locked() {
     w.task = std::move(queued_.front());
     queued_.pop_front();
     ++active_;
+    w.counted = true;
     workers_.push_back(std::move(worker));
   }
 }
 
 void LifoPool::run(Worker& worker) {
   current_pool = this;
+  current_worker = &worker;
   std::unique_lock lock(mutex_);
   for (;;) {
     if (!worker.task && !queued_.empty() && (active_ < max_active_ || stopping_)) {
       worker.task = std::move(queued_.front());
       queued_.pop_front();
       ++active_;
+      worker.counted = true;
     }
     if (!worker.task) {
       if (stopping_) return;
@@ -89,7 +94,8 @@ void LifoPool::run(Worker& worker) {
     }
     task = nullptr;  // what it captured goes before the lock is taken again
     lock.lock();
-    --active_;
+    if (worker.counted) --active_;
+    worker.counted = false;
   }
 }
 
@@ -124,18 +130,41 @@ std::size_t LifoPool::active() const {
   return active_;
 }
 
-LifoPool::Waiting::Waiting() : pool_(current_pool) {
-  if (!pool_) return;
-  std::lock_guard lock(pool_->mutex_);
-  assert(pool_->active_ > 0);
-  --pool_->active_;
-  if (!pool_->stopping_) pool_->dispatch_locked();
+bool LifoPool::uncount() {
+  LifoPool* pool = current_pool;
+  if (!pool) return false;
+  auto& worker = *static_cast<Worker*>(current_worker);
+  std::lock_guard lock(pool->mutex_);
+  if (!worker.counted) return false;
+  worker.counted = false;
+  assert(pool->active_ > 0);
+  --pool->active_;
+  if (!pool->stopping_) pool->dispatch_locked();
+  return true;
 }
 
+void LifoPool::recount() {
+  LifoPool* pool = current_pool;
+  if (!pool) return;
+  auto& worker = *static_cast<Worker*>(current_worker);
+  std::lock_guard lock(pool->mutex_);
+  if (worker.counted) return;
+  worker.counted = true;
+  ++pool->active_;
+}
+
+void LifoPool::idle() {
+  uncount();
+}
+
+void LifoPool::resumed() {
+  recount();
+}
+
+LifoPool::Waiting::Waiting() : counted_(uncount()) {}
+
 LifoPool::Waiting::~Waiting() {
-  if (!pool_) return;
-  std::lock_guard lock(pool_->mutex_);
-  ++pool_->active_;
+  if (counted_) recount();
 }
 
 }  // namespace smcsim::server

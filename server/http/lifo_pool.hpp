@@ -20,7 +20,9 @@ namespace smcsim::server {
 /// Java's ForkJoinPool compensates a managed blocker).
 ///
 /// For httplib a task is a connection, `max_active` its default pool of 8 and `max_threads`
-/// that plus --max-waiters and --max-event-streams. Measured with 16 concurrent downloads of a
+/// that plus --max-waiters and --max-event-streams; a connection kept alive between requests
+/// is idle() and does not count either (8 idle keep-alive clients would otherwise hold every
+/// place for httplib's keep-alive timeout of 5 s). Measured with 16 concurrent downloads of a
 /// 1e6-sample trace: on httplib's ThreadPool of 136 threads, where 16 connections ran on 16
 /// threads (8 of them waiting for a permit), the RSS grew by 70 MiB against the bound of 64,
 /// since every thread that has served a download keeps its own allocator caches; queued
@@ -46,8 +48,8 @@ class LifoPool {
   [[nodiscard]] std::size_t active() const;        ///< tasks running, less those in Waiting
 
   /// While alive, the task on this thread waits and does not count as active. Outside a pool
-  /// thread (a handler called by a test) it does nothing. On its end the task counts again,
-  /// even above max_active: it finishes what it has.
+  /// thread (a handler called by a test), or in a task that is idle(), it does nothing. On its
+  /// end the task counts again, even above max_active: it finishes what it has.
   class Waiting {
    public:
     Waiting();
@@ -56,15 +58,27 @@ class LifoPool {
     Waiting& operator=(const Waiting&) = delete;
 
    private:
-    LifoPool* pool_;
+    bool counted_ = false;  // this scope took the task out of the count
   };
+
+  /// The task on this thread has done its work and waits for more, for as long as it likes:
+  /// for httplib, a keep-alive connection whose answer has been sent, until its next request.
+  /// It no longer counts as active. No-op off a pool thread or when already idle.
+  static void idle();
+  /// The task on this thread works again (a request arrived on its connection): it counts as
+  /// active, even above max_active. No-op off a pool thread or when not idle.
+  static void resumed();
 
  private:
   struct Worker {
     std::condition_variable wake;
     std::function<void()> task;  // handed over while the worker is idle
     std::thread thread;
+    bool counted = false;  // its task counts in active_ (not idle(), not in a Waiting scope)
   };
+  // Takes this thread's task out of active_ (false when it was not in) or puts it back.
+  static bool uncount();
+  static void recount();
   void run(Worker& worker);
   void dispatch_locked();  // hands queued tasks to threads while max_active allows
 

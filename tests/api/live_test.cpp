@@ -13,6 +13,7 @@
 #include <optional>
 #include <regex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "api_util.hpp"
@@ -83,6 +84,50 @@ class PendingRequest {
   int fd_;
   std::string raw_;
   bool closed_ = false;
+};
+
+// A client that keeps its connection open between requests (HTTP/1.1 keep-alive).
+class KeptAlive {
+ public:
+  explicit KeptAlive(int port) : port_(port), fd_(connect_loopback(port)) {}
+  ~KeptAlive() { ::close(fd_); }
+  KeptAlive(const KeptAlive&) = delete;
+  KeptAlive& operator=(const KeptAlive&) = delete;
+
+  /// Sends a GET and reads its answer (headers and Content-Length body); nullopt when the
+  /// server closed the connection or did not answer by `deadline`.
+  std::optional<HttpResponse> get(const std::string& target, Clock::time_point deadline) {
+    const std::string request = "GET " + target + " HTTP/1.1\r\nHost: 127.0.0.1:" +
+                                std::to_string(port_) + "\r\n\r\n";
+    if (::send(fd_, request.data(), request.size(), MSG_NOSIGNAL) !=
+        static_cast<ssize_t>(request.size())) {
+      return std::nullopt;
+    }
+    std::string raw;
+    char buffer[16384];
+    while (true) {
+      const std::size_t end = raw.find("\r\n\r\n");
+      if (end != std::string::npos) {
+        const HttpResponse head = parse_response(raw.substr(0, end + 4));
+        const std::string length = head.header("content-length");
+        if (!length.empty() && raw.size() >= end + 4 + std::stoul(length)) {
+          return parse_response(raw);
+        }
+      }
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+      if (left.count() <= 0) return std::nullopt;
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) return std::nullopt;
+      const ssize_t n = ::recv(fd_, buffer, sizeof buffer, 0);
+      if (n <= 0) return std::nullopt;  // closed by the server
+      raw.append(buffer, static_cast<std::size_t>(n));
+    }
+  }
+
+ private:
+  int port_;
+  int fd_;
 };
 
 struct Event {
@@ -424,6 +469,53 @@ TEST_F(LiveApi, SixtyFourWaitersAndStreamsDoNotStarveOtherRequests) {
     return gauge(port(), "smcsim_waiting_requests") == 0 &&
            gauge(port(), "smcsim_event_streams") == 0;
   }));
+}
+
+// Clients that keep their connections open after their answers (64 waiters answered at once,
+// then idle for the 5 s keep-alive timeout) do not hold the 8 connections the server works on
+// at a time: a new client is answered while every one of them is still open. Were it queued
+// behind them, it would be answered only once the server had closed one of them (5 s after
+// its last answer), and the last loop would find that connection closed.
+TEST_F(LiveApi, KeptAliveConnectionsDoNotHoldTheServersPlaces) {
+  const std::string blocker = hold_the_worker();
+  const std::string target = "/v1/jobs/" + blocker;
+  std::vector<std::unique_ptr<KeptAlive>> clients;
+  for (int i = 0; i < 16; ++i) {
+    clients.push_back(std::make_unique<KeptAlive>(port()));
+    const std::optional<HttpResponse> r = clients.back()->get("/healthz", in(std::chrono::seconds(4)));
+    ASSERT_TRUE(r) << "client " << i;
+    EXPECT_EQ(r->status, 200);
+  }
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=5").status, 200);
+  for (auto& c : clients) {
+    const std::optional<HttpResponse> r = c->get("/healthz", in(std::chrono::seconds(4)));
+    ASSERT_TRUE(r) << "a kept-alive connection was closed: the new client waited for it";
+    EXPECT_EQ(r->status, 200);
+  }
+  // The same after a wait: 16 ?wait= on the running job, answered together by its cancel.
+  std::vector<std::unique_ptr<PendingRequest>> waiting;
+  for (int i = 0; i < 16; ++i) {
+    waiting.push_back(std::make_unique<PendingRequest>(port(), target + "?wait=60"));
+  }
+  ASSERT_TRUE(wait_until([&] { return gauge(port(), "smcsim_waiting_requests") == 16; }));
+  std::vector<std::optional<HttpResponse>> answers(clients.size());
+  std::vector<std::thread> askers;
+  for (std::size_t i = 0; i < clients.size(); ++i) {
+    askers.emplace_back([&, i] { answers[i] = clients[i]->get(target + "?wait=60", in(std::chrono::seconds(60))); });
+  }
+  ASSERT_TRUE(wait_until([&] { return gauge(port(), "smcsim_waiting_requests") == 32; }));
+  cancel(blocker);
+  for (std::thread& t : askers) t.join();
+  for (const auto& a : answers) {
+    ASSERT_TRUE(a);
+    EXPECT_EQ(body_json(*a)["status"], "canceled");
+  }
+  for (const auto& w : waiting) EXPECT_TRUE(w->finish(in(std::chrono::seconds(30))));
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=5").status, 200);
+  for (auto& c : clients) {
+    const std::optional<HttpResponse> r = c->get("/healthz", in(std::chrono::seconds(4)));
+    ASSERT_TRUE(r) << "a kept-alive connection was closed: the new client waited for it";
+  }
 }
 
 TEST_F(LiveApi, ADrainingServerAnswersItsWaitersAndClosesItsStreams) {

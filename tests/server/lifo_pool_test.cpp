@@ -133,9 +133,46 @@ TEST(LifoPool, WaitingTasksTakeThreadsUpToMaxThreads) {
   EXPECT_EQ(pool.threads(), 2u);
 }
 
+TEST(LifoPool, AnIdleTaskMakesRoomUntilItResumes) {
+  LifoPool pool(1, 2);
+  std::promise<void> wake_a;
+  std::promise<void> release_a;
+  std::atomic<int> stage{0};
+  std::atomic<bool> b_ran{false};
+  pool.enqueue([&, wake = wake_a.get_future().share(), go = release_a.get_future().share()] {
+    LifoPool::idle();  // a kept-alive connection between two requests
+    LifoPool::idle();  // twice: no-op
+    stage = 1;
+    wake.wait();
+    LifoPool::resumed();
+    LifoPool::resumed();
+    stage = 2;
+    go.wait();
+  });
+  ASSERT_TRUE(eventually([&] { return stage == 1; }));
+  EXPECT_EQ(pool.active(), 0u);
+  pool.enqueue([&] { b_ran = true; });
+  ASSERT_TRUE(eventually([&] { return b_ran && pool.idle_threads() == 1; }))
+      << "B runs while A is idle";
+  wake_a.set_value();
+  ASSERT_TRUE(eventually([&] { return stage == 2; }));
+  EXPECT_EQ(pool.active(), 1u) << "A counts again, once";
+  {
+    // Waiting inside a resumed task takes it out and puts it back.
+    std::atomic<bool> c_ran{false};
+    pool.enqueue([&] { c_ran = true; });  // queued: A is active
+    EXPECT_FALSE(c_ran);
+    release_a.set_value();  // A ends: C runs
+    ASSERT_TRUE(eventually([&] { return c_ran.load() && pool.active() == 0; }));
+  }
+  EXPECT_EQ(pool.threads(), 2u);
+}
+
 TEST(LifoPool, WaitingOffAPoolThreadChangesNothing) {
   LifoPool pool(1, 1);
   { const LifoPool::Waiting waiting; }
+  LifoPool::idle();
+  LifoPool::resumed();
   EXPECT_EQ(pool.active(), 0u);
   EXPECT_EQ(pool.threads(), 0u);
 }
@@ -146,7 +183,11 @@ TEST(LifoPool, ShutdownRunsTheTasksStillWaitingAndJoins) {
     LifoPool pool(2, 2);
     std::promise<void> release;
     std::shared_future<void> go = release.get_future().share();
-    for (int i = 0; i < 2; ++i) pool.enqueue([&ran, go] { go.wait(); ++ran; });
+    for (int i = 0; i < 2; ++i)
+      pool.enqueue([&ran, go] {
+        go.wait();
+        ++ran;
+      });
     for (int i = 0; i < 6; ++i) pool.enqueue([&ran] { ++ran; });
     release.set_value();
     pool.shutdown();
