@@ -80,9 +80,10 @@ add_library(smcsim_service STATIC
   metrics.cpp
   store/backup.cpp
   store/checkpointer.cpp
-  store/job_store.cpp
+  store/sqlite_store.cpp
+  store/sqlite_sweep_store.cpp
+  store/store.cpp
   store/sqlite.cpp
-  store/sweep_store.cpp
   store/trace_codec.cpp
   sweeps/study.cpp
   sweeps/sweep_spec.cpp

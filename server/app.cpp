@@ -12,7 +12,7 @@
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 
 namespace smcsim::server {
 
@@ -20,11 +20,11 @@ namespace smcsim::server {
 struct App::State {
   explicit State(const Config& c)
       : config(c),
-        store(prepare(c.db), c.max_db_mb << 20, retention_bytes(c)),
-        runner(store, metrics, bounds, c.workers),
+        store(open_store(prepare(c.db), {c.max_db_mb << 20, retention_bytes(c)})),
+        runner(*store, metrics, bounds, c.workers),
         waiters(c.max_waiters),
         streams(c.max_event_streams),
-        services{config,   store,           runner,  metrics, bounds, responses, verdicts,
+        services{config,   *store,          runner,  metrics, bounds, responses, verdicts,
                  draining, runner.changes(), waiters, streams} {}
 
   static std::optional<std::int64_t> retention_bytes(const Config& c) {
@@ -44,7 +44,7 @@ struct App::State {
   BoundsCache bounds;
   ResponseCache responses{ResponseCache::kDefaultBytes};
   TraceVerdicts verdicts;
-  JobStore store;
+  std::unique_ptr<Store> store;
   JobRunner runner;
   Slots waiters;
   Slots streams;

@@ -11,7 +11,7 @@
 
 namespace smcsim::server {
 
-/// The store's traces at scrape time (JobStore::retained_trace_bytes, traces_evicted).
+/// The store's traces at scrape time (Store::retained_trace_bytes, traces_evicted).
 struct TraceGauges {
   std::int64_t bytes = 0;          ///< held in full (not evicted), bytes as stored
   std::int64_t evicted_total = 0;  ///< traces evicted by this process

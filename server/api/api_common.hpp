@@ -19,7 +19,7 @@
 #include "api/response_cache.hpp"
 #include "plots/plots.hpp"
 #include "smcsim/trace.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 
 namespace smcsim::server {
 

@@ -25,7 +25,7 @@
 #include "schemas.hpp"
 #include "smcsim/bounds.hpp"
 #include "smcsim/controllers.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 
 namespace smcsim::server {
 namespace {

@@ -9,7 +9,7 @@
 
 namespace smcsim::server {
 
-class JobStore;
+class Store;
 class JobRunner;
 class Metrics;
 class BoundsCache;
@@ -21,7 +21,7 @@ class Slots;
 /// What the handlers work on. Owned by App; the handlers hold references.
 struct Services {
   const Config& config;
-  JobStore& store;
+  Store& store;
   JobRunner& runner;
   Metrics& metrics;
   BoundsCache& bounds;

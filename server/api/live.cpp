@@ -8,7 +8,7 @@
 #include "api/problem.hpp"
 #include "http/lifo_pool.hpp"
 #include "jobs/change_feed.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 
 namespace smcsim::server {
 namespace {

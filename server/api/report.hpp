@@ -4,7 +4,7 @@
 #include <string>
 
 #include "plots/plots.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 
 namespace smcsim::server {
 

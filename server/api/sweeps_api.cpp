@@ -21,7 +21,7 @@
 #include "log.hpp"
 #include "plots/sweep_plots.hpp"
 #include "smcsim/bounds.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 #include "sweeps/study.hpp"
 #include "sweeps/sweep_spec.hpp"
 

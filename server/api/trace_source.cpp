@@ -20,7 +20,7 @@ namespace {
 
 class StoredSamples final : public SampleSource {
  public:
-  StoredSamples(JobStore& store, const TraceInfo& info, std::optional<Scenario> scenario)
+  StoredSamples(Store& store, const TraceInfo& info, std::optional<Scenario> scenario)
       : store_(store),
         info_(info),
         scenario_(std::move(scenario)),
@@ -40,7 +40,7 @@ class StoredSamples final : public SampleSource {
   }
 
  private:
-  JobStore& store_;
+  Store& store_;
   TraceInfo info_;
   // Owned and never moved after construction: the decoder keeps a pointer to it.
   std::optional<Scenario> scenario_;
@@ -98,7 +98,7 @@ void TraceProvenance::apply(Response& r) const {
   }
 }
 
-std::unique_ptr<SampleSource> stored_samples(JobStore& store, const JobRecord& job,
+std::unique_ptr<SampleSource> stored_samples(Store& store, const JobRecord& job,
                                              const TraceInfo& info) {
   std::optional<Scenario> scenario;
   if (info.header.replayed) {
@@ -125,7 +125,7 @@ void TraceVerdicts::put(const std::string& job_id, bool decodes) {
   decodes_[job_id] = decodes;
 }
 
-bool decodes_here(JobStore& store, const JobRecord& job, const TraceInfo& info,
+bool decodes_here(Store& store, const JobRecord& job, const TraceInfo& info,
                   TraceVerdicts& verdicts) {
   const std::string_view commit = software_commit();
   const bool this_build = job.software == software_version() && job.software_commit &&

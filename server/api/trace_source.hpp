@@ -13,7 +13,7 @@
 #include "api/http_types.hpp"
 #include "smcsim/simulator.hpp"
 #include "smcsim/trace.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 
 namespace smcsim::server {
 
@@ -57,9 +57,9 @@ class SampleSource {
   }
 };
 
-/// The stored trace of `job`, described by `info` (JobStore::trace_info, not evicted), whose
+/// The stored trace of `job`, described by `info` (Store::trace_info, not evicted), whose
 /// spec gives the scenario its channels are recomputed with.
-std::unique_ptr<SampleSource> stored_samples(JobStore& store, const JobRecord& job,
+std::unique_ptr<SampleSource> stored_samples(Store& store, const JobRecord& job,
                                              const TraceInfo& info);
 
 /// A trace in memory (a sweep point or an evicted trace simulated again), in blocks of
@@ -93,7 +93,7 @@ class TraceVerdicts {
 /// was stored with: true without a look when this very commit stored it (its encoder checked
 /// its own replay); otherwise decoded block by block (one block in memory) against its
 /// checksum, once per job (`verdicts`). A trace that does not is logged.
-bool decodes_here(JobStore& store, const JobRecord& job, const TraceInfo& info,
+bool decodes_here(Store& store, const JobRecord& job, const TraceInfo& info,
                   TraceVerdicts& verdicts);
 
 /// A job whose stored trace was evicted (or does not decode here), simulated again.

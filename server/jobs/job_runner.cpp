@@ -27,7 +27,7 @@ std::string problem_text(int status, const std::string& title, const std::string
 
 // The evaluations of a search so far, in order; nullopt once a point was canceled (the sweep
 // was canceled).
-std::optional<std::vector<SearchEvaluation>> search_evaluations(JobStore& store,
+std::optional<std::vector<SearchEvaluation>> search_evaluations(Store& store,
                                                                 const std::string& sweep_id,
                                                                 const std::string& metric) {
   std::vector<SearchEvaluation> done;
@@ -49,7 +49,7 @@ std::optional<std::vector<SearchEvaluation>> search_evaluations(JobStore& store,
 
 // A study's evaluations from point `from` on, in order, while they are all finished; nullopt
 // once a point was canceled (the study was canceled).
-std::optional<std::vector<DesignEvaluation>> study_evaluations(JobStore& store,
+std::optional<std::vector<DesignEvaluation>> study_evaluations(Store& store,
                                                                const std::string& sweep_id,
                                                                std::int64_t from) {
   std::vector<DesignEvaluation> done;
@@ -63,7 +63,7 @@ std::optional<std::vector<DesignEvaluation>> study_evaluations(JobStore& store,
 
 }  // namespace
 
-JobRunner::JobRunner(JobStore& store, Metrics& metrics, BoundsCache& bounds, int workers)
+JobRunner::JobRunner(Store& store, Metrics& metrics, BoundsCache& bounds, int workers)
     : store_(store), metrics_(metrics), bounds_(bounds) {
   const std::vector<std::string> pending = store_.recover();
   queue_.assign(pending.begin(), pending.end());

@@ -19,7 +19,7 @@
 
 #include "jobs/change_feed.hpp"
 #include "jobs/desired_cache.hpp"
-#include "store/job_store.hpp"
+#include "store/store.hpp"
 
 namespace smcsim::server {
 
@@ -31,7 +31,7 @@ class StudyPlanner;
 class JobRunner {
  public:
   /// Re-queues what a previous process left queued or running, then starts the threads.
-  JobRunner(JobStore& store, Metrics& metrics, BoundsCache& bounds, int workers);
+  JobRunner(Store& store, Metrics& metrics, BoundsCache& bounds, int workers);
   ~JobRunner();  ///< stop(std::chrono::seconds(0))
   JobRunner(const JobRunner&) = delete;
   JobRunner& operator=(const JobRunner&) = delete;
@@ -150,7 +150,7 @@ class JobRunner {
   void make_ready(const std::string& id);
   [[nodiscard]] bool idle() const;  // under mutex_
 
-  JobStore& store_;
+  Store& store_;
   Metrics& metrics_;
   BoundsCache& bounds_;
   DesiredCache desired_;  ///< the desired path a sweep's points share

@@ -8,22 +8,12 @@
 #include <string>
 #include <string_view>
 
+#include "store/store.hpp"  // StoreError
+
 struct sqlite3;
 struct sqlite3_stmt;
 
 namespace smcsim::server {
-
-/// A SQLite call failed; the message carries SQLite's own text.
-class StoreError : public std::runtime_error {
- public:
-  explicit StoreError(const std::string& message, bool full = false)
-      : std::runtime_error(message), full_(full) {}
-  /// SQLITE_FULL: the disk, or the size limit (--max-db-mb), has no room left.
-  [[nodiscard]] bool full() const noexcept { return full_; }
-
- private:
-  bool full_;
-};
 
 /// Owning handle of one SQLite connection (WAL, busy_timeout, foreign keys on).
 class Database {

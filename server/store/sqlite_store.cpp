@@ -1,4 +1,4 @@
-#include "store/job_store.hpp"
+#include "store/sqlite_store.hpp"
 
 #include "build_info.hpp"
 
@@ -152,7 +152,7 @@ constexpr std::int64_t kEvictBatch = 64;
 // What a full database frees beyond the bytes a write needs: the pages of a B-tree cell and
 // of the job row change too.
 constexpr std::int64_t kRoomSlack = 64 * 1024;
-static_assert(kMigrationCount == JobStore::kSchemaVersion);
+static_assert(kMigrationCount == SqliteStore::kSchemaVersion);
 
 constexpr const char* kColumns =
     "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
@@ -252,7 +252,7 @@ void convert_schema3_traces(Database& db) {
 
 }  // namespace
 
-JobStore::JobStore(const std::string& path, std::uint64_t max_bytes,
+SqliteStore::SqliteStore(const std::string& path, std::uint64_t max_bytes,
                    std::optional<std::int64_t> trace_retention_bytes)
     : db_(path), read_db_(path), retention_(trace_retention_bytes), checkpointer_(path, db_) {
   migrate();
@@ -275,7 +275,7 @@ JobStore::JobStore(const std::string& path, std::uint64_t max_bytes,
   }
 }
 
-void JobStore::migrate() {
+void SqliteStore::migrate() {
   std::lock_guard lock(mutex_);
   // Its own scope: a statement left open keeps the tables locked for the migrations.
   const int current = [this] {
@@ -307,7 +307,7 @@ void JobStore::migrate() {
   db_.exec("PRAGMA foreign_keys=ON");
 }
 
-JobRecord JobStore::insert(const std::string& id, const std::optional<std::string>& name,
+JobRecord SqliteStore::insert(const std::string& id, const std::optional<std::string>& name,
                            const std::string& spec,
                            const std::optional<std::string>& idempotency_key,
                            const std::string& created_at) {
@@ -323,7 +323,7 @@ JobRecord JobStore::insert(const std::string& id, const std::optional<std::strin
   return insert_locked(id, name, spec, idempotency_key, created_at);
 }
 
-JobRecord JobStore::insert_locked(const std::string& id, const std::optional<std::string>& name,
+JobRecord SqliteStore::insert_locked(const std::string& id, const std::optional<std::string>& name,
                                   const std::string& spec,
                                   const std::optional<std::string>& idempotency_key,
                                   const std::string& created_at) {
@@ -353,7 +353,7 @@ JobRecord JobStore::insert_locked(const std::string& id, const std::optional<std
   return record;
 }
 
-std::optional<JobRecord> JobStore::find(const std::string& id) {
+std::optional<JobRecord> SqliteStore::find(const std::string& id) {
   std::lock_guard lock(read_mutex_);
   StatementCache::Lease s = read_statements_.get(kSelectById.c_str());
   s->bind(1, id);
@@ -361,7 +361,7 @@ std::optional<JobRecord> JobStore::find(const std::string& id) {
   return read_record(*s);
 }
 
-std::optional<JobRecord> JobStore::find_by_key(const std::string& idempotency_key) {
+std::optional<JobRecord> SqliteStore::find_by_key(const std::string& idempotency_key) {
   std::lock_guard lock(read_mutex_);
   StatementCache::Lease s = read_statements_.get(kSelectByKey.c_str());
   s->bind(1, idempotency_key);
@@ -369,7 +369,7 @@ std::optional<JobRecord> JobStore::find_by_key(const std::string& idempotency_ke
   return read_record(*s);
 }
 
-std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, int limit,
+std::vector<JobRecord> SqliteStore::list(const std::optional<std::string>& status, int limit,
                                       std::optional<std::int64_t> before_seq) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, std::string("SELECT ") + kColumns +
@@ -383,7 +383,7 @@ std::vector<JobRecord> JobStore::list(const std::optional<std::string>& status, 
   return out;
 }
 
-bool JobStore::claim(const std::string& id, const std::string& started_at) {
+bool SqliteStore::claim(const std::string& id, const std::string& started_at) {
   std::lock_guard lock(mutex_);
   StatementCache::Lease s = statements_.get(kClaimJob);
   s->bind(1, started_at).bind(2, id);
@@ -391,7 +391,7 @@ bool JobStore::claim(const std::string& id, const std::string& started_at) {
   return db_.changes() == 1;
 }
 
-bool JobStore::cancel_queued(const std::string& id, const std::string& finished_at) {
+bool SqliteStore::cancel_queued(const std::string& id, const std::string& finished_at) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
               "UPDATE jobs SET status = 'canceled', finished_at = ? "
@@ -401,7 +401,7 @@ bool JobStore::cancel_queued(const std::string& id, const std::string& finished_
   return db_.changes() == 1;
 }
 
-void JobStore::requeue(const std::string& id) {
+void SqliteStore::requeue(const std::string& id) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
               "UPDATE jobs SET status = 'queued', started_at = NULL "
@@ -410,7 +410,7 @@ void JobStore::requeue(const std::string& id) {
   s.step();
 }
 
-void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
+void SqliteStore::finish(const std::string& id, const JobOutcome& outcome) {
   std::lock_guard lock(mutex_);
   try {
     finish_locked(id, outcome);
@@ -430,7 +430,7 @@ void JobStore::finish(const std::string& id, const JobOutcome& outcome) {
   }
 }
 
-void JobStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
+void SqliteStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
   Transaction tx(db_);
   StatementCache::Lease lease = statements_.get(kFinishJob);
   Statement& s = *lease;
@@ -461,12 +461,12 @@ void JobStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
   retained_bytes_ += added;
 }
 
-std::int64_t JobStore::evict_traces_over(std::int64_t cap_bytes) {
+std::int64_t SqliteStore::evict_traces_over(std::int64_t cap_bytes) {
   std::lock_guard lock(mutex_);
   return evict_locked(cap_bytes);
 }
 
-std::int64_t JobStore::evict_locked(std::int64_t target_bytes) {
+std::int64_t SqliteStore::evict_locked(std::int64_t target_bytes) {
   std::int64_t total = 0;
   while (retained_bytes_ > target_bytes) {
     std::vector<std::pair<std::int64_t, std::int64_t>> oldest;  // job_seq, bytes
@@ -507,12 +507,12 @@ std::int64_t JobStore::evict_locked(std::int64_t target_bytes) {
   return total;
 }
 
-bool JobStore::make_room_locked(std::int64_t bytes) {
+bool SqliteStore::make_room_locked(std::int64_t bytes) {
   if (!retention_) return false;
   return evict_locked(std::max<std::int64_t>(0, retained_bytes_ - bytes)) > 0;
 }
 
-bool JobStore::remove(const std::string& id) {
+bool SqliteStore::remove(const std::string& id) {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
   std::int64_t held = 0;
@@ -533,7 +533,7 @@ bool JobStore::remove(const std::string& id) {
   return removed;
 }
 
-std::vector<std::string> JobStore::recover() {
+std::vector<std::string> SqliteStore::recover() {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
   db_.exec("UPDATE jobs SET status = 'queued', started_at = NULL WHERE status = 'running'");
@@ -544,7 +544,7 @@ std::vector<std::string> JobStore::recover() {
   return ids;
 }
 
-std::map<std::string, std::int64_t> JobStore::count_by_status() {
+std::map<std::string, std::int64_t> SqliteStore::count_by_status() {
   std::lock_guard lock(read_mutex_);
   std::map<std::string, std::int64_t> counts{
       {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
@@ -553,7 +553,7 @@ std::map<std::string, std::int64_t> JobStore::count_by_status() {
   return counts;
 }
 
-std::optional<TraceInfo> JobStore::trace_info(const std::string& id) {
+std::optional<TraceInfo> SqliteStore::trace_info(const std::string& id) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_,
               "SELECT t.job_seq, t.header, t.complete, t.bytes, t.evicted FROM traces t "
@@ -569,7 +569,7 @@ std::optional<TraceInfo> JobStore::trace_info(const std::string& id) {
   return info;
 }
 
-std::optional<std::string> JobStore::trace_block(std::int64_t job_seq, std::int64_t block) {
+std::optional<std::string> SqliteStore::trace_block(std::int64_t job_seq, std::int64_t block) {
   std::lock_guard lock(read_mutex_);
   StatementCache::Lease s = read_statements_.get(kSelectTraceBlock);
   s->bind(1, job_seq).bind(2, block);
@@ -577,7 +577,7 @@ std::optional<std::string> JobStore::trace_block(std::int64_t job_seq, std::int6
   return std::string(s->column_blob(0));
 }
 
-bool JobStore::healthy() {
+bool SqliteStore::healthy() {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, "SELECT 1");
   return s.step() && s.column_int(0) == 1;

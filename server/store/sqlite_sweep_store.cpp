@@ -1,5 +1,5 @@
-// The sweep half of JobStore: the sweeps and sweep_points tables (schema version 2).
-#include "store/job_store.hpp"
+// The sweep half of SqliteStore: the sweeps and sweep_points tables (schema version 2).
+#include "store/sqlite_store.hpp"
 
 namespace smcsim::server {
 namespace {
@@ -69,7 +69,7 @@ void insert_points(Database& db, std::int64_t seq, std::int64_t first,
 
 }  // namespace
 
-SweepRecord JobStore::insert_sweep(const SweepRecord& sweep,
+SweepRecord SqliteStore::insert_sweep(const SweepRecord& sweep,
                                    const std::vector<std::string>& values) {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
@@ -97,7 +97,7 @@ SweepRecord JobStore::insert_sweep(const SweepRecord& sweep,
   return record;
 }
 
-std::optional<SweepRecord> JobStore::find_sweep(const std::string& id) {
+std::optional<SweepRecord> SqliteStore::find_sweep(const std::string& id) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = ?");
   s.bind(1, id);
@@ -105,7 +105,7 @@ std::optional<SweepRecord> JobStore::find_sweep(const std::string& id) {
   return read_sweep(s);
 }
 
-std::optional<SweepRecord> JobStore::find_sweep_by_key(const std::string& idempotency_key) {
+std::optional<SweepRecord> SqliteStore::find_sweep_by_key(const std::string& idempotency_key) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_,
               std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE idempotency_key = ?");
@@ -114,7 +114,7 @@ std::optional<SweepRecord> JobStore::find_sweep_by_key(const std::string& idempo
   return read_sweep(s);
 }
 
-std::vector<SweepRecord> JobStore::list_sweeps(int limit, std::optional<std::int64_t> before_seq) {
+std::vector<SweepRecord> SqliteStore::list_sweeps(int limit, std::optional<std::int64_t> before_seq) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, std::string("SELECT ") + kSweepColumns +
                             " FROM sweeps WHERE seq < ? ORDER BY seq DESC LIMIT ?");
@@ -124,7 +124,7 @@ std::vector<SweepRecord> JobStore::list_sweeps(int limit, std::optional<std::int
   return out;
 }
 
-std::optional<PointRecord> JobStore::claim_point(const std::string& sweep_id,
+std::optional<PointRecord> SqliteStore::claim_point(const std::string& sweep_id,
                                                  const std::optional<std::string>& started_at) {
   std::lock_guard lock(mutex_);
   // One statement, so one implicit transaction and no BEGIN/COMMIT pair: a sweep runs this
@@ -154,7 +154,7 @@ std::optional<PointRecord> JobStore::claim_point(const std::string& sweep_id,
   return point;
 }
 
-void JobStore::add_running_point(const std::string& sweep_id, std::int64_t n,
+void SqliteStore::add_running_point(const std::string& sweep_id, std::int64_t n,
                                  const std::string& values, const std::string& started_at) {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
@@ -168,7 +168,7 @@ void JobStore::add_running_point(const std::string& sweep_id, std::int64_t n,
   tx.commit();
 }
 
-void JobStore::add_points(const std::string& sweep_id, std::int64_t first,
+void SqliteStore::add_points(const std::string& sweep_id, std::int64_t first,
                           const std::vector<std::string>& values) {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
@@ -178,7 +178,7 @@ void JobStore::add_points(const std::string& sweep_id, std::int64_t first,
   tx.commit();
 }
 
-void JobStore::finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
+void SqliteStore::finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
                             const std::optional<std::string>& metrics,
                             const std::optional<std::string>& error,
                             const std::optional<std::string>& samples) {
@@ -192,7 +192,7 @@ void JobStore::finish_point(const std::string& sweep_id, std::int64_t n, const s
   s->step();
 }
 
-void JobStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
+void SqliteStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
               "UPDATE sweep_points SET status = 'queued' "
@@ -202,7 +202,7 @@ void JobStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
   s.step();
 }
 
-bool JobStore::finish_sweep(const std::string& sweep_id, const std::string& status,
+bool SqliteStore::finish_sweep(const std::string& sweep_id, const std::string& status,
                             const std::string& finished_at,
                             const std::optional<std::string>& result,
                             const std::optional<std::string>& error) {
@@ -217,7 +217,7 @@ bool JobStore::finish_sweep(const std::string& sweep_id, const std::string& stat
   return db_.changes() == 1;
 }
 
-bool JobStore::cancel_sweep(const std::string& sweep_id, const std::string& finished_at) {
+bool SqliteStore::cancel_sweep(const std::string& sweep_id, const std::string& finished_at) {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
   Statement s(db_,
@@ -235,7 +235,7 @@ bool JobStore::cancel_sweep(const std::string& sweep_id, const std::string& fini
   return true;
 }
 
-bool JobStore::remove_sweep(const std::string& sweep_id) {
+bool SqliteStore::remove_sweep(const std::string& sweep_id) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
               "DELETE FROM sweeps WHERE id = ? AND status IN ('succeeded', 'failed', 'canceled')");
@@ -244,7 +244,7 @@ bool JobStore::remove_sweep(const std::string& sweep_id) {
   return db_.changes() == 1;
 }
 
-std::vector<PointRecord> JobStore::points(const std::string& sweep_id, std::int64_t from,
+std::vector<PointRecord> SqliteStore::points(const std::string& sweep_id, std::int64_t from,
                                           std::int64_t limit) {
   std::lock_guard lock(read_mutex_);
   Statement s(read_db_, std::string("SELECT ") + kPointColumns +
@@ -256,13 +256,13 @@ std::vector<PointRecord> JobStore::points(const std::string& sweep_id, std::int6
   return out;
 }
 
-std::optional<PointRecord> JobStore::point(const std::string& sweep_id, std::int64_t n) {
+std::optional<PointRecord> SqliteStore::point(const std::string& sweep_id, std::int64_t n) {
   std::vector<PointRecord> one = points(sweep_id, n, 1);
   if (one.empty() || one.front().n != n) return std::nullopt;
   return one.front();
 }
 
-std::map<std::string, std::int64_t> JobStore::point_counts(const std::string& sweep_id) {
+std::map<std::string, std::int64_t> SqliteStore::point_counts(const std::string& sweep_id) {
   std::lock_guard lock(read_mutex_);
   std::map<std::string, std::int64_t> counts{
       {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
@@ -274,7 +274,7 @@ std::map<std::string, std::int64_t> JobStore::point_counts(const std::string& sw
   return counts;
 }
 
-std::vector<std::string> JobStore::recover_sweeps() {
+std::vector<std::string> SqliteStore::recover_sweeps() {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
   db_.exec(

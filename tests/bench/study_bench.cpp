@@ -16,7 +16,7 @@
 #include "metrics.hpp"
 #include "smcsim/desired_path.hpp"
 #include "smcsim/simulator.hpp"
-#include "store/job_store.hpp"
+#include "store/sqlite_store.hpp"
 #include "sweeps/sweep_spec.hpp"
 
 namespace {
@@ -41,7 +41,7 @@ void BM_Study(benchmark::State& state) {
   for (auto _ : state) {
     state.PauseTiming();
     std::filesystem::remove(dir + "/bench.db");
-    JobStore store(dir + "/bench.db");
+    SqliteStore store(dir + "/bench.db");
     Metrics metrics;
     BoundsCache bounds;
     SweepRecord record;

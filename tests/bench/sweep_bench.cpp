@@ -13,7 +13,7 @@
 #include "jobs/job_runner.hpp"
 #include "log.hpp"
 #include "metrics.hpp"
-#include "store/job_store.hpp"
+#include "store/sqlite_store.hpp"
 #include "smcsim/simulator.hpp"
 #include "sweeps/sweep_spec.hpp"
 
@@ -48,7 +48,7 @@ void BM_SweepPoints(benchmark::State& state) {
   for (auto _ : state) {
     state.PauseTiming();
     std::filesystem::remove(dir + "/bench.db");
-    JobStore store(dir + "/bench.db");
+    SqliteStore store(dir + "/bench.db");
     Metrics metrics;
     BoundsCache bounds;
     SweepRecord record;
@@ -101,7 +101,7 @@ void BM_StoreJobWithTrace(benchmark::State& state) {
   char pattern[] = "/tmp/smcsim_bench_XXXXXX";
   const std::string dir = mkdtemp(pattern);
   {
-    JobStore store(dir + "/bench.db");
+    SqliteStore store(dir + "/bench.db");
     std::int64_t n = 0;
     for (auto _ : state) {
       char id[33];

@@ -11,6 +11,7 @@
 
 #include "jobs/bounds_cache.hpp"
 #include "metrics.hpp"
+#include "store/sqlite_store.hpp"
 
 namespace smcsim::server {
 namespace {
@@ -26,7 +27,7 @@ class JobRunnerQueueTest : public ::testing::Test {
   testing::TempDir dir_;
   Metrics metrics_;
   BoundsCache bounds_;
-  std::optional<JobStore> store_;
+  std::optional<SqliteStore> store_;
   std::optional<JobRunner> runner_;
 };
 

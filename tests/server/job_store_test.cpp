@@ -1,4 +1,4 @@
-#include "store/job_store.hpp"
+#include "store/sqlite_store.hpp"
 
 #include <gtest/gtest.h>
 
@@ -18,7 +18,7 @@ class JobStoreTest : public ::testing::Test {
  protected:
   std::string db() const { return dir_.file("jobs.db"); }
 
-  static JobRecord add(JobStore& store, const std::string& id,
+  static JobRecord add(SqliteStore& store, const std::string& id,
                        std::optional<std::string> key = std::nullopt) {
     return store.insert(id, "name-" + id, "{\"spec\":\"" + id + "\"}", key, "2026-12-13T00:00:00Z");
   }
@@ -27,12 +27,12 @@ class JobStoreTest : public ::testing::Test {
 };
 
 TEST_F(JobStoreTest, MigratesToTheCurrentSchemaVersionOnce) {
-  { JobStore store(db()); }
-  JobStore reopened(db());  // a second open must not re-run the migration
+  { SqliteStore store(db()); }
+  SqliteStore reopened(db());  // a second open must not re-run the migration
   Database raw(db());
   Statement v(raw, "PRAGMA user_version");
   ASSERT_TRUE(v.step());
-  EXPECT_EQ(v.column_int(0), JobStore::kSchemaVersion);
+  EXPECT_EQ(v.column_int(0), SqliteStore::kSchemaVersion);
 }
 
 TEST_F(JobStoreTest, MetricsOfSchema4KeepTheirFirstEntryTimeAsFirstReachTime) {
@@ -40,7 +40,7 @@ TEST_F(JobStoreTest, MetricsOfSchema4KeepTheirFirstEntryTimeAsFirstReachTime) {
   // under its new name, and no reaching_time (when the run settled is not in the metrics).
   // Schema 4 as this store's tables less the column schema 5 adds.
   {
-    JobStore store(db());
+    SqliteStore store(db());
     add(store, "old");
     add(store, "never");
     add(store, "new");
@@ -58,7 +58,7 @@ INSERT INTO sweep_points (sweep_seq, n, vals, status, metrics)
 ALTER TABLE jobs DROP COLUMN software_commit;
 PRAGMA user_version = 4;)sql");
   }
-  JobStore store(db());
+  SqliteStore store(db());
   EXPECT_EQ(store.find("old")->metrics, R"({"rms_ee_error":1,"first_reach_time":0.25})");
   EXPECT_EQ(store.find("never")->metrics, R"({"rms_ee_error":2,"first_reach_time":null})");
   EXPECT_EQ(store.find("new")->metrics, R"({"first_reach_time":0,"reaching_time":null})");
@@ -67,16 +67,16 @@ PRAGMA user_version = 4;)sql");
 }
 
 TEST_F(JobStoreTest, RefusesADatabaseFromANewerVersion) {
-  { JobStore store(db()); }
+  { SqliteStore store(db()); }
   {
     Database raw(db());
     raw.exec("PRAGMA user_version = 99");
   }
-  EXPECT_THROW(JobStore{db()}, StoreError);
+  EXPECT_THROW(SqliteStore{db()}, StoreError);
 }
 
 TEST_F(JobStoreTest, InsertThenFindGivesTheQueuedJob) {
-  JobStore store(db());
+  SqliteStore store(db());
   const JobRecord r = add(store, "a");
   EXPECT_EQ(r.status, kQueued);
   const auto found = store.find("a");
@@ -87,7 +87,7 @@ TEST_F(JobStoreTest, InsertThenFindGivesTheQueuedJob) {
 }
 
 TEST_F(JobStoreTest, AnIdempotencyKeyReturnsTheJobThatHoldsIt) {
-  JobStore store(db());
+  SqliteStore store(db());
   add(store, "first", "key-1");
   const JobRecord again = add(store, "second", "key-1");
   EXPECT_EQ(again.id, "first");
@@ -96,7 +96,7 @@ TEST_F(JobStoreTest, AnIdempotencyKeyReturnsTheJobThatHoldsIt) {
 }
 
 TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByStatus) {
-  JobStore store(db());
+  SqliteStore store(db());
   for (int i = 0; i < 7; ++i) add(store, "j" + std::to_string(i));
   ASSERT_TRUE(store.claim("j3", "t"));
   std::vector<std::string> seen;
@@ -114,7 +114,7 @@ TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByStatus) {
 }
 
 TEST_F(JobStoreTest, AJobIsClaimedOrCanceledNeverBoth) {
-  JobStore store(db());
+  SqliteStore store(db());
   add(store, "a");
   add(store, "b");
   EXPECT_TRUE(store.claim("a", "t"));
@@ -127,21 +127,21 @@ TEST_F(JobStoreTest, AJobIsClaimedOrCanceledNeverBoth) {
 
 TEST_F(JobStoreTest, RecoverRequeuesRunningJobsInSubmissionOrder) {
   {
-    JobStore store(db());
+    SqliteStore store(db());
     add(store, "a");
     add(store, "b");
     add(store, "c");
     store.claim("b", "t");
     store.finish("c", JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, nullptr});
   }
-  JobStore after_crash(db());
+  SqliteStore after_crash(db());
   EXPECT_EQ(after_crash.recover(), (std::vector<std::string>{"a", "b"}));
   EXPECT_EQ(after_crash.find("b")->status, kQueued);
   EXPECT_FALSE(after_crash.find("b")->started_at);
 }
 
 // Reads every block of a stored trace and decodes it.
-Trace read_trace(JobStore& store, const std::string& id, const Scenario* scenario) {
+Trace read_trace(SqliteStore& store, const std::string& id, const Scenario* scenario) {
   const std::optional<TraceInfo> info = store.trace_info(id);
   if (!info) return {};
   std::vector<std::string> blocks;
@@ -152,7 +152,7 @@ Trace read_trace(JobStore& store, const std::string& id, const Scenario* scenari
 }
 
 TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
-  JobStore store(db());
+  SqliteStore store(db());
   add(store, "paper");
   store.claim("paper", "t");
   const Scenario scenario;
@@ -186,7 +186,7 @@ TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
 }
 
 TEST_F(JobStoreTest, AnIncompleteTraceIsMarked) {
-  JobStore store(db());
+  SqliteStore store(db());
   add(store, "stopped");
   store.claim("stopped", "t");
   Scenario s;
@@ -256,7 +256,7 @@ TEST_F(JobStoreTest, ADatabaseOfSchema3UpgradesInPlaceAndKeepsEveryTraceBitForBi
     old.exec("INSERT INTO sweeps (id, mode, status, spec, total, created_at) "
              "VALUES ('sw', 'grid', 'succeeded', '{}', 1, 'c')");
   }
-  JobStore store(db());
+  SqliteStore store(db());
   for (std::size_t j = 0; j < traces.size(); ++j) {
     const std::string id = "old" + std::to_string(j);
     const std::optional<JobRecord> job = store.find(id);
@@ -294,7 +294,7 @@ std::int64_t blocks_of(const std::string& path, std::int64_t job_seq) {
 }
 
 // Inserts, claims and finishes job `id` with `trace`.
-void finish_with(JobStore& store, const std::string& id, const EncodedTrace& trace) {
+void finish_with(SqliteStore& store, const std::string& id, const EncodedTrace& trace) {
   store.insert(id, std::nullopt, "{}", std::nullopt, "c");
   ASSERT_TRUE(store.claim(id, "t"));
   store.finish(id, JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &trace});
@@ -306,7 +306,7 @@ TEST_F(JobStoreTest, RetentionEvictsTheOldestTracesKeepingTheirHeadersAndARunnin
   const EncodedTrace encoded = encode_trace(result.trace, &scenario);
   const auto b = static_cast<std::int64_t>(encoded.bytes());
   // Room for two and a half paper traces: two are held after each finish.
-  JobStore store(db(), 0, b * 5 / 2);
+  SqliteStore store(db(), 0, b * 5 / 2);
   EXPECT_EQ(store.trace_retention(), b * 5 / 2);
   // j1 is inserted before j0 but finishes after it: eviction goes by seq, not finish order.
   store.insert("j1", std::nullopt, "{}", std::nullopt, "c");
@@ -356,17 +356,17 @@ TEST_F(JobStoreTest, TheRunningTotalIsSummedAtOpenAndALowerRetentionEvictsThere)
   const EncodedTrace encoded = encode_trace(simulate(scenario).trace, &scenario);
   const auto b = static_cast<std::int64_t>(encoded.bytes());
   {
-    JobStore store(db());  // retention off: every trace kept
+    SqliteStore store(db());  // retention off: every trace kept
     for (int i = 0; i < 4; ++i) finish_with(store, "k" + std::to_string(i), encoded);
     EXPECT_EQ(store.retained_trace_bytes(), 4 * b);
     EXPECT_EQ(store.evict_traces_over(3 * b), 1);  // callable without a retention too
   }
   {
-    JobStore reopened(db());
+    SqliteStore reopened(db());
     EXPECT_EQ(reopened.retained_trace_bytes(), 3 * b);
     EXPECT_FALSE(reopened.trace_retention());
   }
-  JobStore capped(db(), 0, b + b / 2);
+  SqliteStore capped(db(), 0, b + b / 2);
   EXPECT_EQ(capped.retained_trace_bytes(), b);
   EXPECT_EQ(capped.traces_evicted(), 2);
   EXPECT_TRUE(capped.trace_info("k2")->evicted);
@@ -381,7 +381,7 @@ TEST_F(JobStoreTest, AFullDatabaseEvictsTheOldestTracesAndRetriesOnceWithARetent
   // Without a retention the database fills and a write fails with full().
   int fitted = 0;
   {
-    JobStore store(dir_.file("plain.db"), kCap);
+    SqliteStore store(dir_.file("plain.db"), kCap);
     for (; fitted < 100; ++fitted) {
       try {
         finish_with(store, "p" + std::to_string(fitted), encoded);
@@ -395,7 +395,7 @@ TEST_F(JobStoreTest, AFullDatabaseEvictsTheOldestTracesAndRetriesOnceWithARetent
   }
   // With a retention far above the cap, only the full database evicts: three times as many
   // jobs all store, the oldest traces make room, the newest reads back bit for bit.
-  JobStore store(db(), kCap, std::int64_t{1} << 30);
+  SqliteStore store(db(), kCap, std::int64_t{1} << 30);
   for (int i = 0; i < 3 * fitted; ++i) {
     ASSERT_NO_THROW(finish_with(store, "r" + std::to_string(i), encoded)) << i;
     EXPECT_EQ(store.find("r" + std::to_string(i))->status, kSucceeded);
@@ -419,7 +419,7 @@ TEST_F(JobStoreTest, AFullDatabaseEvictsTheOldestTracesAndRetriesOnceWithARetent
 }
 
 TEST_F(JobStoreTest, UnfinishedJobsCannotBeRemoved) {
-  JobStore store(db());
+  SqliteStore store(db());
   add(store, "a");
   EXPECT_FALSE(store.remove("a"));
   store.claim("a", "t");
@@ -428,7 +428,7 @@ TEST_F(JobStoreTest, UnfinishedJobsCannotBeRemoved) {
 }
 
 TEST_F(JobStoreTest, CountsEveryStatus) {
-  JobStore store(db());
+  SqliteStore store(db());
   add(store, "a");
   add(store, "b");
   store.claim("b", "t");

@@ -11,7 +11,7 @@
 #include "controller_params.hpp"
 #include "scenarios.hpp"
 #include "jobs/job_spec.hpp"
-#include "store/job_store.hpp"
+#include "store/sqlite_store.hpp"
 #include "temp_dir.hpp"
 #include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
@@ -103,7 +103,7 @@ TEST(TraceCodec, RoundTripsADivergedRunAndAnEmptyTrace) {
 
 TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpusThroughTheStore) {
   testing::TempDir dir;
-  JobStore store(dir.file("corpus.db"));
+  SqliteStore store(dir.file("corpus.db"));
   std::ifstream in(SMCSIM_SCHEMA_CORPUS);
   ASSERT_TRUE(in);
   const nlohmann::json corpus = nlohmann::json::parse(in);
