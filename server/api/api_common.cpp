@@ -425,7 +425,6 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                    "no plot '" + request.param("kind") + "'; plots are " +
                        list_of(plots::kPlotKinds) + " (as {kind}.svg), and animation.svg");
   }
-  const bool complete = plottable(job);
   // ?scale= on a plot without a log form is refused as an unknown parameter is, not ignored.
   if (std::find(plots::kLogScaleKinds.begin(), plots::kLogScaleKinds.end(), kind) ==
       plots::kLogScaleKinds.end()) {
@@ -450,6 +449,8 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
     throw ApiError(400, "", "scale must be linear or log, got '" + scale + "'",
                    {{"/scale", "must be linear or log"}});
   }
+  // After the query's checks: a bad parameter is 400 whether or not the run has finished.
+  const bool complete = plottable(job);
   const std::string etag = etag_for({&job}, request);
   return serve_immutable(s, request, etag, [&] {
     TraceProvenance provenance;

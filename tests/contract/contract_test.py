@@ -600,6 +600,19 @@ class Run:
             self.call(op_id, path, body=valid, auth="Bearer not-" + self.token,
                       expect=frozenset({401}), note="wrong token", extras=[www_authenticate])
 
+    def transport_cases(self, op_id):
+        """An operation without a body still refuses bad transport from the headers alone:
+        chunked (411), a Content-Encoding (415), a Content-Length above any --max-body (413).
+        Behind a proxy only the status class is checked, and not the chunked request: nginx
+        reads it and forwards its empty body with a length, which is then a valid request."""
+        if not self.args.proxy:
+            self.raw(op_id, ["Transfer-Encoding: chunked"], b"0\r\n\r\n",
+                     expect=frozenset({411}), note="chunked")
+        self.raw(op_id, ["Content-Encoding: gzip", "Content-Length: 0"], expect=frozenset({415}),
+                 note="Content-Encoding gzip")
+        self.raw(op_id, [f"Content-Length: {ABOVE_ANY_MAX_BODY}"], expect=frozenset({413}),
+                 note="Content-Length above any --max-body")
+
     def header_cases(self, op_id, body, path=None):
         """Header parameters with a length range: one shorter and one longer (400)."""
         op = self.doc.operations[op_id]
@@ -820,6 +833,10 @@ def exercise(run, local):
     for op_id, body in (("createJob", quick), ("postSweep", grid_sweep(QUICK_BASE, "contract"))):
         run.call(op_id, query={UNKNOWN_PARAMETER: "1"}, body=body, expect=frozenset({400}),
                  note="unknown query parameter", extras=[names_parameter(UNKNOWN_PARAMETER)])
+
+    # Transport refused on reads as on writes (411, 413 and 415 are declared on every operation).
+    for op_id in ("listJobs", "listSweeps", "healthz"):
+        run.transport_cases(op_id)
 
     # Reads that need nothing finished.
     for op_id in ("getOpenApi", "getMetrics", "getVersion", "livez", "readyz", "healthz"):

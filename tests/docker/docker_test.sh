@@ -15,9 +15,10 @@
 #   (SMCSIM_DOCKER_TMPFS=0 keeps it on disk).
 # - Checks: both images build (small build contexts), the container turns healthy through its
 #   HEALTHCHECK and runs as the non-root user, the README's walk-through runs against it, a job
-#   posted through the nginx image succeeds and nginx refuses two of tests/api/nginx_test.cpp's
-#   attacks, jobs survive `docker restart` and `docker stop` (volume /data), `docker stop`
-#   drains within Docker's 10 s with exit code 0. Reports image sizes and timings.
+#   posted through the nginx image succeeds, `make api-test` passes against both, nginx refuses
+#   two of tests/api/nginx_test.cpp's attacks, jobs survive `docker restart` and `docker stop`
+#   (volume /data), `docker stop` drains within Docker's 10 s with exit code 0. Reports image
+#   sizes and timings.
 #
 # Needs root (dockerd, debootstrap) and the Debian archive. The last line says
 # "docker-test: N passed, M failed"; the exit status is non-zero on any failure.
@@ -437,6 +438,16 @@ check "nginx refuses a 20 kB request line: $code (want 414)" test "$code" = 414
 code=$(raw_status "$nport" "b'POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n' + (b'10000\r\n' + b' ' * 65536 + b'\r\n') * 24 + b'0\r\n\r\n'")
 check "nginx refuses a 1.5 MiB chunked body: $code (want 413)" test "$code" = 413
 check "the server is still ready after the attacks" is_200 "$base/readyz"
+# The black-box contract test, as the README tells a user to run it: against the container
+# directly and through the nginx container (issue 14's "make api-test URL=...").
+api_test() {
+  local out=$tmp/api-test-$1.txt
+  shift
+  make --no-print-directory api-test "$@" >"$out" 2>&1 || { tail -n 30 "$out" >&2; return 1; }
+  grep -q ', 0 failures' "$out"
+}
+check "make api-test URL=$base passes against the container" api_test direct URL="$base"
+check "make api-test URL=$nbase PROXY=1 passes through nginx" api_test nginx URL="$nbase" PROXY=1
 version=$(curl -s --max-time 10 "$base/v1/version")
 check "GET /v1/version names the commit the image was built from ($COMMIT): $version" \
   grep -qF "\"commit\":\"$COMMIT\"" <<<"$version"

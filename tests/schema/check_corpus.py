@@ -14,15 +14,18 @@ import jsonschema
 
 def main() -> int:
     schema_dir, corpus_path = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
-    schemas = {p.name.removesuffix(".schema.json"): json.loads(p.read_text())
-               for p in schema_dir.glob("*.schema.json")}
-    store = {s["$id"]: s for s in schemas.values()}
+    paths = {p.name.removesuffix(".schema.json"): p.resolve()
+             for p in schema_dir.glob("*.schema.json")}
+    schemas = {name: json.loads(p.read_text()) for name, p in paths.items()}
+    # Offline, from the repository's files alone: each schema's relative $id and $refs resolve
+    # against its file URI, as for any tool given the file.
+    store = {paths[name].as_uri(): s for name, s in schemas.items()}
     failures = 0
     cases = json.loads(corpus_path.read_text())
     for case in cases:
         schema = schemas[case["target"]]
         jsonschema.Draft202012Validator.check_schema(schema)
-        resolver = jsonschema.RefResolver.from_schema(schema, store=store)
+        resolver = jsonschema.RefResolver(paths[case["target"]].as_uri(), schema, store=store)
         validator = jsonschema.Draft202012Validator(schema, resolver=resolver)
         errors = list(validator.iter_errors(case["body"]))
         if (not errors) != case["valid"]:
