@@ -53,8 +53,10 @@ set_tests_properties(Contract.EveryOperationAnswersAsTheDocumentDeclares
 # The 1e6-sample streaming test decodes the trace about twenty times: in the Debug sanitizer
 # build each decode takes 15-25 s of a core, so it needs more than the suites' 300 s when the
 # two cores are shared. Read after the discovered tests (TEST_INCLUDE_FILES runs in order).
-set(SMCSIM_TRACE_STREAMING_TEST TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded)
+# The 150,001-sample window test shares the cores with it when ctest runs both at once.
+set(SMCSIM_TRACE_STREAMING_TESTS TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded
+  TraceApi.AWindowAndADecimationOfAStreamedTraceSelectTheSamplesAsked)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake
-  "set_tests_properties(${SMCSIM_TRACE_STREAMING_TEST} PROPERTIES TIMEOUT 900)\n")
+  "set_tests_properties(${SMCSIM_TRACE_STREAMING_TESTS} PROPERTIES TIMEOUT 900)\n")
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES
   ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake)

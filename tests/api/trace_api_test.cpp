@@ -772,7 +772,11 @@ TEST_F(TraceApi, AWindowAndADecimationSelectTheSamplesAsked) {
 TEST_F(TraceApi, AWindowAndADecimationOfAStreamedTraceSelectTheSamplesAsked) {
   const std::string id =
       submit(port(), R"({"name": "150 s", "simulation": {"duration": 150, "substeps": 1}})");
-  const json job = wait_for(port(), id);
+  // 150,001 samples take 15-30 s of a core in the Debug sanitizer build; beside the 1e6-sample
+  // test's downloads the worker (nice 10) gets a small share of the two cores, and the default
+  // 120 s was not enough (a deadline, not a pause; its ctest TIMEOUT is 900 s).
+  const json job =
+      wait_for(port(), id, {"succeeded", "failed", "canceled"}, std::chrono::seconds(300));
   ASSERT_EQ(job["status"], "succeeded") << job.dump();
   ASSERT_EQ(job["samples"], 150'001);
   // 150,001 x 2 values: streamed.
