@@ -47,8 +47,9 @@ TEST(LifoPool, TheThreadThatWentIdleLastTakesTheNextTask) {
   ASSERT_TRUE(eventually([&] { return pool.threads() == 3; }));
   // Released in the order 0, 2, 1: thread 1 goes idle last.
   for (const std::size_t i : {0u, 2u, 1u}) {
+    const std::size_t before = pool.idle_threads();  // read before the release, not after
     release[i].set_value();
-    ASSERT_TRUE(eventually([&, n = pool.idle_threads()] { return pool.idle_threads() == n + 1; }));
+    ASSERT_TRUE(eventually([&] { return pool.idle_threads() == before + 1; }));
   }
   std::promise<std::thread::id> next;
   pool.enqueue([&] { next.set_value(std::this_thread::get_id()); });
