@@ -413,6 +413,20 @@ double speed_param(const Request& request) {
   return v;
 }
 
+std::vector<std::string> plot_query(const Request& request) {
+  std::string kind = request.param("kind");
+  const bool svg = kind.ends_with(".svg");
+  if (svg) kind.resize(kind.size() - 4);
+  const auto has = [&](const auto& kinds) {
+    return std::find(kinds.begin(), kinds.end(), kind) != kinds.end();
+  };
+  // An unknown plot takes the whole list: it is answered 404 whatever its query.
+  if (!svg || !has(plots::kPlotKinds) || has(plots::kLogScaleKinds)) return kPlotQuery;
+  std::vector<std::string> names = kPlotQuery;
+  std::erase(names, "scale");
+  return names;
+}
+
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                      const std::function<Trace(TraceProvenance&)>& load) {
   const JobRecord& job = run;
@@ -424,16 +438,6 @@ Response plot_answer(Services& s, const Request& request, const JobRecord& run,
     throw ApiError(404, "",
                    "no plot '" + request.param("kind") + "'; plots are " +
                        list_of(plots::kPlotKinds) + " (as {kind}.svg), and animation.svg");
-  }
-  // ?scale= on a plot without a log form is refused as an unknown parameter is, not ignored.
-  if (std::find(plots::kLogScaleKinds.begin(), plots::kLogScaleKinds.end(), kind) ==
-      plots::kLogScaleKinds.end()) {
-    static const std::vector<std::string> kLinearOnly = [] {
-      std::vector<std::string> names = kPlotQuery;
-      std::erase(names, "scale");
-      return names;
-    }();
-    reject_unknown_query(request, kLinearOnly);
   }
   const bool dashboard = kind == "dashboard";
   // The dashboard's six panels need room: each at least 300 x 272 px.

@@ -42,6 +42,9 @@ int parse_limit(const Request& request);
 /// The query parameters of every trace route and every job plot route (Router::add).
 inline const std::vector<std::string> kTraceQuery = {"format", "channels", "t0", "t1", "every"};
 inline const std::vector<std::string> kPlotQuery = {"width", "height", "scale", "t0", "t1"};
+/// What GET .../plots/{kind} takes: kPlotQuery, less `scale` for a kind without a log form (so
+/// that ?scale= there is refused, and not listed as accepted, like any unknown parameter).
+std::vector<std::string> plot_query(const Request& request);
 /// The query parameters of every animation route (.../plots/animation.svg).
 inline const std::vector<std::string> kAnimationQuery = {"width", "height", "speed"};
 /// ?cursor= of a list page (the seq handed out as next_cursor), 400 when not one.

@@ -448,7 +448,7 @@ void add_routes(Router& router, Services& s) {
   router.add("GET", "/v1/jobs/{id}/plots/animation.svg",
              [&s](const Request& r) { return get_animation(s, r); }, kAnimationQuery);
   router.add("GET", "/v1/jobs/{id}/plots/{kind}",
-             [&s](const Request& r) { return get_plot(s, r); }, kPlotQuery);
+             [&s](const Request& r) { return get_plot(s, r); }, Router::QueryOf(plot_query));
   router.add("GET", "/v1/jobs/{id}/report", [&s](const Request& r) { return get_report(s, r); });
   router.add("GET", "/v1/plots/compare.svg", [&s](const Request& r) { return get_compare(s, r); },
              {"jobs", "kind", "joint", "width", "height", "t0", "t1"});

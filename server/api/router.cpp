@@ -69,7 +69,13 @@ void Router::add(std::string method, std::string pattern, Handler handler,
                  std::vector<std::string> query) {
   std::vector<std::string> segments = split_path(pattern);
   routes_.push_back({std::move(method), std::move(pattern), std::move(segments),
-                     std::move(handler), std::move(query)});
+                     std::move(handler), std::move(query), nullptr});
+}
+
+void Router::add(std::string method, std::string pattern, Handler handler, QueryOf query_of) {
+  std::vector<std::string> segments = split_path(pattern);
+  routes_.push_back({std::move(method), std::move(pattern), std::move(segments),
+                     std::move(handler), {}, std::move(query_of)});
 }
 
 std::string Router::route_of(const std::string& path) const {
@@ -103,7 +109,7 @@ Response Router::dispatch_unobserved(Request request) const {
         continue;
       }
       request.path_params = std::move(*params);
-      reject_unknown_query(request, r.query);
+      reject_unknown_query(request, r.query_of ? r.query_of(request) : r.query);
       return r.handler(request);
     }
     if (!allowed.empty()) {

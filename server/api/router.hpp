@@ -32,6 +32,10 @@ class Router {
   /// not be silently ignored, as an unknown body field is not).
   void add(std::string method, std::string pattern, Handler handler,
            std::vector<std::string> query = {});
+  /// The query parameters a route takes when they depend on its path (a plot kind without a
+  /// log form takes no `scale`): `query_of` is called with the path parameters set.
+  using QueryOf = std::function<std::vector<std::string>(const Request&)>;
+  void add(std::string method, std::string pattern, Handler handler, QueryOf query_of);
   [[nodiscard]] Response dispatch(Request request) const;
   void set_logger(Logger log) { log_ = std::move(log); }
   void set_observer(Observer observer) { observer_ = std::move(observer); }
@@ -50,6 +54,7 @@ class Router {
     std::vector<std::string> segments;
     Handler handler;
     std::vector<std::string> query;
+    QueryOf query_of;  // when set, instead of query
   };
   [[nodiscard]] Response dispatch_unobserved(Request request) const;
   std::vector<Route> routes_;

@@ -810,7 +810,8 @@ void add_sweep_routes(Router& router, Services& s) {
   router.add("GET", "/v1/sweeps/{id}/points/{n}/plots/animation.svg",
              [&s](const Request& r) { return get_point_animation(s, r); }, kAnimationQuery);
   router.add("GET", "/v1/sweeps/{id}/points/{n}/plots/{kind}",
-             [&s](const Request& r) { return get_point_plot(s, r); }, kPlotQuery);
+             [&s](const Request& r) { return get_point_plot(s, r); },
+             Router::QueryOf(plot_query));
   router.add("GET", "/v1/sweeps/{id}/plots/{metric}",
              [&s](const Request& r) { return get_sweep_plot(s, r); },
              {"width", "height", "scale", "x", "y", "color"});

@@ -82,10 +82,21 @@ TEST_F(PlotsApi, UnknownKindBadSizeAndUnfinishedJobAreProblems) {
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.svg?width=5").status, 400);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.svg?width=1e9").status, 400);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/errors.svg?scale=db").status, 400);
+  // A kind without a log form takes no scale, and does not list it as accepted.
+  const HttpResponse widht = http(port(), "GET", "/v1/jobs/" + id + "/plots/workspace.svg?widht=5");
+  EXPECT_EQ(widht.status, 400);
+  EXPECT_NE(widht.body.find("accepted: width, height, t0, t1"), std::string::npos) << widht.body;
+  const HttpResponse log = http(port(), "GET", "/v1/jobs/" + id + "/plots/errors.svg?widht=5");
+  EXPECT_NE(log.body.find("accepted: width, height, scale, t0, t1"), std::string::npos) << log.body;
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + id + "/plots/bode.svg?scale=log").status, 404);
 
   const std::string long_id = submit(port(), kLongJob);
   wait_for(port(), long_id, {"running"});
   EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + long_id + "/plots/workspace.svg").status, 409);
+  // A bad query is 400 before the run has finished, not 409.
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + long_id + "/plots/workspace.svg?scale=log").status,
+            400);
+  EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + long_id + "/plots/errors.svg?width=5").status, 400);
   http(port(), "DELETE", "/v1/jobs/" + long_id);
 }
 
