@@ -1231,6 +1231,24 @@ TEST_F(TraceApi, StreamingAMillionSampleTraceKeepsTheServersMemoryBounded) {
   for (const Download& d : sixteen) expect_whole(d);
   report("sixteen", c, sixteen.size());
   EXPECT_LT(c.growth(), 64 * kMiB) << "sixteen downloads grew the RSS by " << mib(c.growth());
+
+  // (d) The same trace evicted (--trace-retention 1 evicts it at open): a download simulates
+  // the job again, a block at a time, and computes the desired states as it runs rather than
+  // caching the run's 64 MB path (measured in Release: +64 MiB for one download before, +3
+  // after).
+  start({"--trace-retention", "1"}, measurable_env());
+  const pid_t pid = server_->pid();
+  ASSERT_TRUE(reset_peak(pid));
+  const long idle = status_kib(pid, "VmRSS");
+  std::vector<Download> again{{"?format=csv&channels=t,tau1", true, 2}};
+  const Phase d = download_all(*server_, id, again, idle);
+  expect_whole(again[0]);
+  report("resimulated", d, 1);
+  const std::string metrics = get("/metrics").body;
+  EXPECT_NE(metrics.find("smcsim_traces_resimulated_total{result=\"identical\"} 1"),
+            std::string::npos)
+      << "the download was not simulated again, or differs";
+  EXPECT_LT(d.growth(), 32 * kMiB) << "a re-simulated download grew the RSS by " << mib(d.growth());
 }
 
 }  // namespace
