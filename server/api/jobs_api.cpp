@@ -153,11 +153,8 @@ TraceSourceFactory job_samples(Services& s, const JobRecord& job) {
         return stored_samples(s.store, job, *info);
       }
       if (info->header.samples > kHeldResimulationSamples) {
-        // Without the DesiredCache: its desired states are computed as it runs (bit for bit
-        // the same), since the path of a 1e6-sample run is 64 MB and, cached, it was all but
-        // 8 MiB of what serving the run again cost (measured: +64 MiB for one download).
         state->streamed = std::make_shared<const StreamedResimulation>(
-            resimulate_streamed(job, *info, nullptr, resimulation_reason(*info)));
+            resimulate_streamed(job, *info, resimulation_reason(*info)));
         s.metrics.observe_resimulation(!state->streamed->provenance.differs);
         return state->streamed->open();
       }

@@ -13,7 +13,6 @@
 #include "api/router.hpp"
 #include "api/trace_source.hpp"
 #include "jobs/bounds_cache.hpp"
-#include "jobs/desired_cache.hpp"
 #include "jobs/change_feed.hpp"
 #include "jobs/job_runner.hpp"
 #include "jobs/job_spec.hpp"
@@ -507,10 +506,8 @@ Trace point_trace(const PointRun& run) {
 Response get_point_trace(Services& s, const Request& request) {
   const PointRun run = point_run(s, request);
   if (!run.trace && run.job.scenario.sample_count() > kHeldResimulationSamples) {
-    // Too long to hold: simulated again on every pass of the answer, a block at a time, and
-    // without the DesiredCache (a long run's path is most of its memory; see job_samples).
-    auto streamed =
-        std::make_shared<const StreamedResimulation>(streamed_run(run.job.scenario, nullptr));
+    // Too long to hold: simulated again on every pass of the answer, a block at a time.
+    auto streamed = std::make_shared<const StreamedResimulation>(streamed_run(run.job.scenario));
     return trace_answer(s, request, run.record, [streamed] { return streamed->open(); });
   }
   // Simulated once, on the first pass, and shared by the passes of a streamed answer.

@@ -285,9 +285,9 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
 }
 
 StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& info,
-                                         DesiredCache* desired, const std::string& why) {
+                                         const std::string& why) {
   StreamedResimulation out;
-  out.input = rerun_input(job, info, desired, why);
+  out.input = rerun_input(job, info, nullptr, why);
   out.complete = info.complete;
   TraceChecksum checksum;
   out.samples = run_again(*out.input, job, why, [&](const std::vector<Sample>& block) {
@@ -297,11 +297,9 @@ StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& 
   return out;
 }
 
-StreamedResimulation streamed_run(const Scenario& scenario,
-                                  std::shared_ptr<const DesiredPath> path) {
+StreamedResimulation streamed_run(const Scenario& scenario) {
   auto input = std::make_shared<RerunInput>();
   input->scenario = scenario;
-  input->path = std::move(path);
   input->wanted = scenario.sample_count();
   StreamedResimulation out;
   out.input = std::move(input);

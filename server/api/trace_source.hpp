@@ -121,7 +121,10 @@ struct RerunInput;
 /// A job simulated again without holding its trace: checked once, as resimulate() checks, in
 /// a first run that keeps only the checksum; then every pass (open()) runs the simulation
 /// from the start with one block in memory. Costs a run per pass: for traces above
-/// kHeldResimulationSamples, where holding them is the greater risk.
+/// kHeldResimulationSamples, where holding them is the greater risk. Its runs compute their
+/// desired states as they go (bit for bit those of a DesiredPath) rather than share one
+/// through the DesiredCache: the path of a 1e6-sample run is 64 MB, and cached it was all but
+/// 8 MiB of what serving such a run again cost (measured: +64 MiB for one download, +3 now).
 struct StreamedResimulation {
   std::shared_ptr<const RerunInput> input;
   std::int64_t samples = 0;  ///< what the run gives, at most the stored count
@@ -135,11 +138,10 @@ struct StreamedResimulation {
 /// again on every pass with one block in memory, nothing to check it against. A pass whose run
 /// ends early (it diverged, this time) throws StoreError: the answer aborts rather than end
 /// short of the count it declared.
-StreamedResimulation streamed_run(const Scenario& scenario,
-                                  std::shared_ptr<const DesiredPath> path);
+StreamedResimulation streamed_run(const Scenario& scenario);
 
 /// resimulate() for StreamedResimulation; the same checks, messages and errors.
 StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& info,
-                                         DesiredCache* desired, const std::string& why);
+                                         const std::string& why);
 
 }  // namespace smcsim::server
