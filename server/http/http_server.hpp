@@ -11,8 +11,9 @@ namespace smcsim::server {
 /// The HTTP transport: the only code that sees cpp-httplib. Every request is converted to a
 /// plain Request, given to the Router, and its Response written back. Before a body is read it
 /// refuses chunked or length-less bodies (411), bodies above --max-body (413) and compressed
-/// request bodies (415). Its thread pool has --max-waiters + --max-event-streams threads more
-/// than httplib's default, for the requests that wait (api/live.hpp).
+/// request bodies (415). Its connections are served by a LifoPool (http/lifo_pool.hpp): httplib's
+/// default number at work at a time, and up to --max-waiters + --max-event-streams threads more
+/// for the requests that wait (api/live.hpp).
 class HttpServer {
  public:
   HttpServer(const Config& config, const Router& router);

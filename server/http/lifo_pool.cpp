@@ -9,12 +9,8 @@
 #include "log.hpp"
 
 namespace smcsim::server {
-namespace {
-
-thread_local LifoPool* current_pool = nullptr;  // the pool whose thread this is
-thread_local void* current_worker = nullptr;     // this thread's LifoPool::Worker
-
-}  // namespace
+thread_local LifoPool* LifoPool::current_pool_ = nullptr;
+thread_local LifoPool::Worker* LifoPool::current_worker_ = nullptr;
 
 LifoPool::LifoPool(std::size_t max_active, std::size_t max_threads)
     : max_active_(std::max<std::size_t>(1, max_active)),
@@ -36,10 +32,7 @@ void LifoPool::dispatch_locked() {
     if (!idle_.empty()) {
       Worker* worker = idle_.back();
       idle_.pop_back();
-      worker->task = std::move(queued_.front());
-      queued_.pop_front();
-      ++active_;
-      worker->counted = true;
+      take_queued_locked(*worker);
       worker->wake.notify_one();
       continue;
     }
@@ -56,24 +49,25 @@ void LifoPool::dispatch_locked() {
       if (workers_.empty()) throw;
       return;
     }
-    w.task = std::move(queued_.front());
-    queued_.pop_front();
-    ++active_;
-    w.counted = true;
+    take_queued_locked(w);
     workers_.push_back(std::move(worker));
   }
 }
 
+void LifoPool::take_queued_locked(Worker& worker) {
+  worker.task = std::move(queued_.front());
+  queued_.pop_front();
+  ++active_;
+  worker.counted = true;
+}
+
 void LifoPool::run(Worker& worker) {
-  current_pool = this;
-  current_worker = &worker;
+  current_pool_ = this;
+  current_worker_ = &worker;
   std::unique_lock lock(mutex_);
   for (;;) {
     if (!worker.task && !queued_.empty() && (active_ < max_active_ || stopping_)) {
-      worker.task = std::move(queued_.front());
-      queued_.pop_front();
-      ++active_;
-      worker.counted = true;
+      take_queued_locked(worker);
     }
     if (!worker.task) {
       if (stopping_) return;
@@ -131,9 +125,9 @@ std::size_t LifoPool::active() const {
 }
 
 bool LifoPool::uncount() {
-  LifoPool* pool = current_pool;
+  LifoPool* pool = current_pool_;
   if (!pool) return false;
-  auto& worker = *static_cast<Worker*>(current_worker);
+  Worker& worker = *current_worker_;
   std::lock_guard lock(pool->mutex_);
   if (!worker.counted) return false;
   worker.counted = false;
@@ -144,9 +138,9 @@ bool LifoPool::uncount() {
 }
 
 void LifoPool::recount() {
-  LifoPool* pool = current_pool;
+  LifoPool* pool = current_pool_;
   if (!pool) return;
-  auto& worker = *static_cast<Worker*>(current_worker);
+  Worker& worker = *current_worker_;
   std::lock_guard lock(pool->mutex_);
   if (worker.counted) return;
   worker.counted = true;

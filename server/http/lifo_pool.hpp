@@ -80,6 +80,10 @@ class LifoPool {
   static bool uncount();
   static void recount();
   void run(Worker& worker);
+  // Under mutex_: the first queued task becomes `worker`'s, counted as active.
+  void take_queued_locked(Worker& worker);
+  static thread_local LifoPool* current_pool_;  // the pool whose thread this is
+  static thread_local Worker* current_worker_;  // this thread's worker
   void dispatch_locked();  // hands queued tasks to threads while max_active allows
 
   const std::size_t max_active_;
