@@ -413,32 +413,47 @@ double speed_param(const Request& request) {
   return v;
 }
 
-std::vector<std::string> plot_query(const Request& request) {
+namespace {
+
+// The plot a {kind} path parameter names ("errors.svg" -> "errors"), or nullopt for none.
+std::optional<std::string> plot_kind(const Request& request) {
   std::string kind = request.param("kind");
-  const bool svg = kind.ends_with(".svg");
-  if (svg) kind.resize(kind.size() - 4);
-  const auto has = [&](const auto& kinds) {
-    return std::find(kinds.begin(), kinds.end(), kind) != kinds.end();
-  };
+  if (kind.size() <= 4 || !kind.ends_with(".svg")) return std::nullopt;
+  kind.resize(kind.size() - 4);
+  if (std::find(plots::kPlotKinds.begin(), plots::kPlotKinds.end(), kind) ==
+      plots::kPlotKinds.end()) {
+    return std::nullopt;
+  }
+  return kind;
+}
+
+}  // namespace
+
+std::span<const std::string> plot_query(const Request& request) {
+  static const std::vector<std::string> kLinearOnly = [] {
+    std::vector<std::string> names = kPlotQuery;
+    std::erase(names, "scale");
+    return names;
+  }();
+  const std::optional<std::string> kind = plot_kind(request);
   // An unknown plot takes the whole list: it is answered 404 whatever its query.
-  if (!svg || !has(plots::kPlotKinds) || has(plots::kLogScaleKinds)) return kPlotQuery;
-  std::vector<std::string> names = kPlotQuery;
-  std::erase(names, "scale");
-  return names;
+  if (!kind || std::find(plots::kLogScaleKinds.begin(), plots::kLogScaleKinds.end(), *kind) !=
+                   plots::kLogScaleKinds.end()) {
+    return kPlotQuery;
+  }
+  return kLinearOnly;
 }
 
 Response plot_answer(Services& s, const Request& request, const JobRecord& run,
                      const std::function<Trace(TraceProvenance&)>& load) {
   const JobRecord& job = run;
-  std::string kind = request.param("kind");
-  const bool svg = kind.size() > 4 && kind.ends_with(".svg");
-  if (svg) kind.resize(kind.size() - 4);
-  if (!svg || std::find(plots::kPlotKinds.begin(), plots::kPlotKinds.end(), kind) ==
-                  plots::kPlotKinds.end()) {
+  const std::optional<std::string> found = plot_kind(request);
+  if (!found) {
     throw ApiError(404, "",
                    "no plot '" + request.param("kind") + "'; plots are " +
                        list_of(plots::kPlotKinds) + " (as {kind}.svg), and animation.svg");
   }
+  const std::string& kind = *found;
   const bool dashboard = kind == "dashboard";
   // The dashboard's six panels need room: each at least 300 x 272 px.
   const int width =

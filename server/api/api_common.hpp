@@ -44,7 +44,7 @@ inline const std::vector<std::string> kTraceQuery = {"format", "channels", "t0",
 inline const std::vector<std::string> kPlotQuery = {"width", "height", "scale", "t0", "t1"};
 /// What GET .../plots/{kind} takes: kPlotQuery, less `scale` for a kind without a log form (so
 /// that ?scale= there is refused, and not listed as accepted, like any unknown parameter).
-std::vector<std::string> plot_query(const Request& request);
+std::span<const std::string> plot_query(const Request& request);
 /// The query parameters of every animation route (.../plots/animation.svg).
 inline const std::vector<std::string> kAnimationQuery = {"width", "height", "speed"};
 /// ?cursor= of a list page (the seq handed out as next_cursor), 400 when not one.

@@ -67,15 +67,17 @@ void reject_unknown_query(const Request& request, std::span<const std::string> a
 
 void Router::add(std::string method, std::string pattern, Handler handler,
                  std::vector<std::string> query) {
-  std::vector<std::string> segments = split_path(pattern);
-  routes_.push_back({std::move(method), std::move(pattern), std::move(segments),
-                     std::move(handler), std::move(query), nullptr});
+  add_route({std::move(method), std::move(pattern), {}, std::move(handler), std::move(query), {}});
 }
 
 void Router::add(std::string method, std::string pattern, Handler handler, QueryOf query_of) {
-  std::vector<std::string> segments = split_path(pattern);
-  routes_.push_back({std::move(method), std::move(pattern), std::move(segments),
-                     std::move(handler), {}, std::move(query_of)});
+  add_route(
+      {std::move(method), std::move(pattern), {}, std::move(handler), {}, std::move(query_of)});
+}
+
+void Router::add_route(Route route) {
+  route.segments = split_path(route.pattern);
+  routes_.push_back(std::move(route));
 }
 
 std::string Router::route_of(const std::string& path) const {
@@ -109,7 +111,8 @@ Response Router::dispatch_unobserved(Request request) const {
         continue;
       }
       request.path_params = std::move(*params);
-      reject_unknown_query(request, r.query_of ? r.query_of(request) : r.query);
+      reject_unknown_query(request, r.query_of ? r.query_of(request)
+                                               : std::span<const std::string>(r.query));
       return r.handler(request);
     }
     if (!allowed.empty()) {

@@ -33,8 +33,9 @@ class Router {
   void add(std::string method, std::string pattern, Handler handler,
            std::vector<std::string> query = {});
   /// The query parameters a route takes when they depend on its path (a plot kind without a
-  /// log form takes no `scale`): `query_of` is called with the path parameters set.
-  using QueryOf = std::function<std::vector<std::string>(const Request&)>;
+  /// log form takes no `scale`): `query_of` is called with the path parameters set, and the
+  /// list it returns must outlive the call (a static one).
+  using QueryOf = std::function<std::span<const std::string>(const Request&)>;
   void add(std::string method, std::string pattern, Handler handler, QueryOf query_of);
   [[nodiscard]] Response dispatch(Request request) const;
   void set_logger(Logger log) { log_ = std::move(log); }
@@ -56,6 +57,7 @@ class Router {
     std::vector<std::string> query;
     QueryOf query_of;  // when set, instead of query
   };
+  void add_route(Route route);  // fills in its segments
   [[nodiscard]] Response dispatch_unobserved(Request request) const;
   std::vector<Route> routes_;
   Logger log_;
