@@ -173,7 +173,8 @@ class StreamedBody {
       if (!first_value_) out += ',';
       first_value_ = false;
       out += format_double(s[c]);
-      for (std::size_t j = 0; j < held_.size(); ++j) held_[j].push_back(s[q_.channels[channel_ + 1 + j]]);
+      for (std::size_t j = 0; j < held_.size(); ++j)
+        held_[j].push_back(s[q_.channels[channel_ + 1 + j]]);
       if (first_pass_) ++kept_;
     }
     return true;
@@ -189,7 +190,8 @@ class StreamedBody {
       return true;
     }
     if (channel_ == 0) out += json_prefix(id_, source_->complete(), q_);
-    out += (channel_ == 0 ? "\"" : ",\"") + std::string(kChannelNames[q_.channels[channel_]]) + "\":[";
+    out +=
+        (channel_ == 0 ? "\"" : ",\"") + std::string(kChannelNames[q_.channels[channel_]]) + "\":[";
     first_value_ = true;
     // The first pass knows only the source's length, an upper bound of what the query keeps;
     // later passes know the count itself.
@@ -217,7 +219,8 @@ class StreamedBody {
     if (drain_at_ == 0) {
       out += ",\"" + std::string(kChannelNames[q_.channels[channel_ + 1 + drained_]]) + "\":[";
     }
-    const std::size_t end = std::min(values.size(), drain_at_ + static_cast<std::size_t>(kTraceBlockSamples));
+    const std::size_t end =
+        std::min(values.size(), drain_at_ + static_cast<std::size_t>(kTraceBlockSamples));
     for (; drain_at_ < end; ++drain_at_) {
       if (drain_at_) out += ',';
       out += format_double(values[drain_at_]);

@@ -482,7 +482,8 @@ TEST_F(LiveApi, KeptAliveConnectionsDoNotHoldTheServersPlaces) {
   std::vector<std::unique_ptr<KeptAlive>> clients;
   for (int i = 0; i < 16; ++i) {
     clients.push_back(std::make_unique<KeptAlive>(port()));
-    const std::optional<HttpResponse> r = clients.back()->get("/healthz", in(std::chrono::seconds(4)));
+    const std::optional<HttpResponse> r =
+        clients.back()->get("/healthz", in(std::chrono::seconds(4)));
     ASSERT_TRUE(r) << "client " << i;
     EXPECT_EQ(r->status, 200);
   }
@@ -501,7 +502,9 @@ TEST_F(LiveApi, KeptAliveConnectionsDoNotHoldTheServersPlaces) {
   std::vector<std::optional<HttpResponse>> answers(clients.size());
   std::vector<std::thread> askers;
   for (std::size_t i = 0; i < clients.size(); ++i) {
-    askers.emplace_back([&, i] { answers[i] = clients[i]->get(target + "?wait=60", in(std::chrono::seconds(60))); });
+    askers.emplace_back([&, i] {
+      answers[i] = clients[i]->get(target + "?wait=60", in(std::chrono::seconds(60)));
+    });
   }
   ASSERT_TRUE(wait_until([&] { return gauge(port(), "smcsim_waiting_requests") == 32; }));
   cancel(blocker);
