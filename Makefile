@@ -26,9 +26,9 @@ FUZZ_TARGETS := job_spec sweep_spec query trace_decode
 
 BUILD_PACKAGES := cmake g++ make ninja-build pkg-config \
                   libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev libpagmo-dev \
-                  libzstd-dev zlib1g-dev
+                  libzstd-dev zlib1g-dev libpq-dev
 TEST_PACKAGES  := libgtest-dev libgmock-dev python3 python3-jsonschema curl libxml2-utils librsvg2-bin \
-                  chromium poppler-utils nginx-light
+                  chromium poppler-utils nginx-light postgresql-15
 BENCH_PACKAGES := libbenchmark-dev
 FUZZ_PACKAGES  := clang libclang-rt-14-dev
 DOCKER_PACKAGES := docker.io debootstrap debian-archive-keyring gpgv python3 curl

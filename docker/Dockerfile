@@ -10,6 +10,7 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       cmake g++ make ninja-build pkg-config \
       libcpp-httplib-dev nlohmann-json3-dev libeigen3-dev libsqlite3-dev libpagmo-dev libzstd-dev zlib1g-dev \
+      libpq-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY CMakeLists.txt ./
@@ -30,7 +31,7 @@ FROM debian:bookworm-slim AS runtime
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       libstdc++6 libgcc-s1 libc6 libsqlite3-0 libcpp-httplib0.11 libssl3 zlib1g libbrotli1 \
-      libpagmo8 libboost-serialization1.74.0 libtbb12 libzstd1 \
+      libpagmo8 libboost-serialization1.74.0 libtbb12 libzstd1 libpq5 \
  && rm -rf /var/lib/apt/lists/* \
  && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin smcsim \
  && mkdir -p /data && chown smcsim:smcsim /data

@@ -10,6 +10,8 @@ find_package(Pagmo REQUIRED)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 # gzip'd responses (api/compression.cpp).
 find_package(ZLIB REQUIRED)
+# The PostgreSQL store (--db postgresql://...): libpq, Debian's libpq-dev.
+find_package(PostgreSQL REQUIRED)
 
 # The JSON documents under schemas/ are compiled in, so /openapi.json and /v1/schemas/{name}
 # serve exactly what the repository holds; editing one reconfigures.
@@ -80,6 +82,9 @@ add_library(smcsim_service STATIC
   metrics.cpp
   store/backup.cpp
   store/checkpointer.cpp
+  store/pg.cpp
+  store/pg_store.cpp
+  store/pg_sweep_store.cpp
   store/sqlite_store.cpp
   store/sqlite_sweep_store.cpp
   store/store.cpp
@@ -96,7 +101,8 @@ add_library(smcsim::service ALIAS smcsim_service)
 target_include_directories(smcsim_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smcsim_service PUBLIC smcsim::core smcsim::plots nlohmann_json::nlohmann_json
                                             SQLite::SQLite3 Threads::Threads)
-target_link_libraries(smcsim_service PRIVATE Pagmo::pagmo PkgConfig::ZSTD ZLIB::ZLIB)
+target_link_libraries(smcsim_service PRIVATE Pagmo::pagmo PkgConfig::ZSTD ZLIB::ZLIB
+                                             PostgreSQL::PostgreSQL)
 # pagmo's algorithms hold dynamic Eigen matrices that libpagmo allocates and our inline code
 # frees. Under AddressSanitizer Eigen would switch to its own aligned allocator, which cannot
 # free what libpagmo's plain malloc gave (glibc's and ASan's malloc align to 16 bytes, all

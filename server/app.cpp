@@ -33,6 +33,7 @@ struct App::State {
   }
 
   static const std::string& prepare(const std::string& db) {
+    if (is_postgres_url(db)) return db;
     const std::filesystem::path path(db);
     if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
     return db;

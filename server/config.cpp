@@ -4,6 +4,8 @@
 #include <charconv>
 #include <limits>
 
+#include "store/store.hpp"
+
 namespace smcsim::server {
 namespace {
 
@@ -18,8 +20,9 @@ struct Option {
 constexpr Option kOptions[] = {
     {"--host", "SMCSIM_HOST", "ADDR", "address to listen on (default 127.0.0.1)"},
     {"--port", "SMCSIM_PORT", "N", "TCP port, 0 for any free one (default 8080)"},
-    {"--db", "SMCSIM_DB", "PATH",
-     "SQLite database file, created if missing (default ./data/smcsim.db); not a URL"},
+    {"--db", "SMCSIM_DB", "PATH|URL",
+     "SQLite database file, created if missing (default ./data/smcsim.db), or a PostgreSQL "
+     "database as a libpq URI, postgresql://user@host:port/dbname"},
     {"--workers", "SMCSIM_WORKERS", "N", "simulation worker threads (nice 10), 1..64 (default 2)"},
     {"--queue-limit", "SMCSIM_QUEUE_LIMIT", "N",
      "queued jobs before POST answers 503 (default 1000)"},
@@ -71,16 +74,25 @@ bool is_url(const std::string& value) {
   return true;
 }
 
-std::string check_db_path(const std::string& name, const std::string& value) {
+std::string check_db(const std::string& name, const std::string& value) {
   if (value.empty()) throw ConfigError(name + ": must not be empty");
-  if (is_url(value)) {
+  if (is_url(value) && !is_postgres_url(value)) {
     // Only the scheme is echoed: the rest of a connection URL may hold a password.
-    throw ConfigError(name + ": URLs are not supported yet (got a " +
-                      value.substr(0, value.find("://")) +
-                      ":// URL; PostgreSQL support is planned); give the path of a SQLite "
-                      "database file, e.g. ./data/smcsim.db");
+    throw ConfigError(name + ": a " + value.substr(0, value.find("://")) +
+                      ":// URL is not a database smcsim can use; give a postgresql:// URL or "
+                      "the path of a SQLite database file, e.g. ./data/smcsim.db");
   }
   return value;
+}
+
+// The backup subcommand copies a SQLite file; PostgreSQL has its own tools for that.
+std::string check_db_path(const std::string& name, const std::string& value) {
+  const std::string db = check_db(name, value);
+  if (is_postgres_url(db)) {
+    throw ConfigError(name + ": backup copies a SQLite database file; back up a PostgreSQL "
+                             "database with pg_dump or pg_basebackup");
+  }
+  return db;
 }
 
 void apply(Config& config, const std::string& flag, const std::string& name,
@@ -91,7 +103,7 @@ void apply(Config& config, const std::string& flag, const std::string& name,
   } else if (flag == "--port") {
     config.port = static_cast<int>(parse_integer(name, value, 0, 65535));
   } else if (flag == "--db") {
-    config.db = check_db_path(name, value);
+    config.db = check_db(name, value);
   } else if (flag == "--workers") {
     config.workers = static_cast<int>(parse_integer(name, value, 1, 64));
   } else if (flag == "--queue-limit") {
@@ -173,6 +185,10 @@ Config parse_config(const std::vector<std::string>& args, const EnvLookup& env) 
     }
     if (!known) throw ConfigError("unknown argument '" + arg + "' (see --help)");
   }
+  if (is_postgres_url(config.db) && config.max_db_mb > 0) {
+    throw ConfigError("--max-db-mb: caps a SQLite database file only; a PostgreSQL database's "
+                      "room is its server's to manage");
+  }
   return config;
 }
 
@@ -183,7 +199,7 @@ std::string help_text() {
       "       smcsim backup [--db PATH] [--force] DEST   (see smcsim backup --help)\n\n"
       "Sliding-mode control simulation server for a planar two-link arm. Jobs are POSTed to\n"
       "/v1/jobs and parameter sweeps to /v1/sweeps; both run on a pool of worker threads and\n"
-      "are stored in SQLite.\n\n"
+      "are stored in SQLite (a file) or PostgreSQL.\n\n"
       "Options (each flag falls back to the environment variable shown):\n";
   for (const Option& o : kOptions) {
     std::string left = std::string("  ") + o.flag + " " + o.value_name;

@@ -15,6 +15,7 @@
 #include "http/http_server.hpp"
 #include "log.hpp"
 #include "store/backup.hpp"
+#include "store/store.hpp"
 
 namespace {
 
@@ -105,7 +106,7 @@ int main(int argc, char** argv) {
     HttpServer http(config, app.router());
     const int port = http.bind();
     std::printf("smcsim listening on http://%s:%d (db %s, %d workers)\n", config.host.c_str(), port,
-                config.db.c_str(), config.workers);
+                redact_db_url(config.db).c_str(), config.workers);
     std::fflush(stdout);
 
     std::thread signal_thread([&] {

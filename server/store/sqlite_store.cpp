@@ -546,8 +546,7 @@ std::vector<std::string> SqliteStore::recover() {
 
 std::map<std::string, std::int64_t> SqliteStore::count_by_status() {
   std::lock_guard lock(read_mutex_);
-  std::map<std::string, std::int64_t> counts{
-      {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
+  std::map<std::string, std::int64_t> counts = zero_status_counts();
   Statement s(read_db_, "SELECT status, COUNT(*) FROM jobs GROUP BY status");
   while (s.step()) counts[s.column_text(0)] = s.column_int(1);
   return counts;

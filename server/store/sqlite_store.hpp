@@ -78,7 +78,6 @@ class SqliteStore final : public Store {
   bool remove_sweep(const std::string& sweep_id) override;
   std::vector<PointRecord> points(const std::string& sweep_id, std::int64_t from = 0,
                                   std::int64_t limit = INT64_MAX) override;
-  std::optional<PointRecord> point(const std::string& sweep_id, std::int64_t n) override;
   std::map<std::string, std::int64_t> point_counts(const std::string& sweep_id) override;
   std::vector<std::string> recover_sweeps() override;
   bool healthy() override;

@@ -256,16 +256,9 @@ std::vector<PointRecord> SqliteStore::points(const std::string& sweep_id, std::i
   return out;
 }
 
-std::optional<PointRecord> SqliteStore::point(const std::string& sweep_id, std::int64_t n) {
-  std::vector<PointRecord> one = points(sweep_id, n, 1);
-  if (one.empty() || one.front().n != n) return std::nullopt;
-  return one.front();
-}
-
 std::map<std::string, std::int64_t> SqliteStore::point_counts(const std::string& sweep_id) {
   std::lock_guard lock(read_mutex_);
-  std::map<std::string, std::int64_t> counts{
-      {kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
+  std::map<std::string, std::int64_t> counts = zero_status_counts();
   Statement s(read_db_,
               "SELECT p.status, COUNT(*) FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
               "WHERE w.id = ? GROUP BY p.status");

@@ -34,6 +34,9 @@ inline constexpr const char* kSucceeded = "succeeded";
 inline constexpr const char* kFailed = "failed";
 inline constexpr const char* kCanceled = "canceled";
 
+/// A count of 0 for every status, for the counts a backend then fills in.
+std::map<std::string, std::int64_t> zero_status_counts();
+
 /// One row of the jobs table. JSON columns are kept as text.
 struct JobRecord {
   std::int64_t seq = 0;  ///< insertion order, the pagination cursor
@@ -203,7 +206,8 @@ class Store {
   /// Points in order; `from`/`limit` page them.
   virtual std::vector<PointRecord> points(const std::string& sweep_id, std::int64_t from = 0,
                                           std::int64_t limit = INT64_MAX) = 0;
-  virtual std::optional<PointRecord> point(const std::string& sweep_id, std::int64_t n) = 0;
+  /// Point `n`, or nullopt (through points(): one query on every backend).
+  std::optional<PointRecord> point(const std::string& sweep_id, std::int64_t n);
   virtual std::map<std::string, std::int64_t> point_counts(const std::string& sweep_id) = 0;
   /// At start: points left running go back to queued; returns the active sweeps, oldest first.
   virtual std::vector<std::string> recover_sweeps() = 0;
@@ -214,15 +218,22 @@ class Store {
 
 /// How a store is opened (Config: --max-db-mb, --trace-retention).
 struct StoreOptions {
-  /// > 0: the database file stops growing past it (SQLite's max_page_count).
+  /// > 0: the database file stops growing past it (SQLite's max_page_count; SQLite only).
   std::uint64_t max_bytes = 0;
   /// The traces held in full take at most that many bytes (TraceInfo::bytes): past it the
   /// oldest jobs' traces are evicted, at open and after each finish().
   std::optional<std::int64_t> trace_retention_bytes;
 };
 
-/// Opens (creating if needed) and migrates the store at `db`: a file path, SQLite. Throws
-/// StoreError when it cannot.
+/// `db` names a PostgreSQL database: a postgresql:// or postgres:// URI (libpq's).
+bool is_postgres_url(const std::string& db);
+
+/// `db` with any password replaced by "***" (user:password@ and password= parameters), for logs.
+std::string redact_db_url(const std::string& db);
+
+/// Opens (creating if needed) and migrates the store at `db`: a postgresql:// URI selects
+/// PostgreSQL (PgStore, the database must exist), anything else is the path of a SQLite file
+/// (SqliteStore). Throws StoreError when it cannot.
 std::unique_ptr<Store> open_store(const std::string& db, const StoreOptions& options = {});
 
 }  // namespace smcsim::server

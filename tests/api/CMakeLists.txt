@@ -7,7 +7,8 @@ target_include_directories(smcsim_api_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
   ${PROJECT_SOURCE_DIR}/tests/common)
 target_compile_definitions(smcsim_api_harness PUBLIC SMCSIM_BINARY="$<TARGET_FILE:smcsim>")
 target_compile_features(smcsim_api_harness PUBLIC cxx_std_20)
-target_link_libraries(smcsim_api_harness PUBLIC GTest::gtest nlohmann_json::nlohmann_json)
+target_link_libraries(smcsim_api_harness PUBLIC GTest::gtest nlohmann_json::nlohmann_json
+  PRIVATE SQLite::SQLite3)
 smcsim_target_warnings(smcsim_api_harness)
 
 smcsim_add_suite(smcsim_api_tests
@@ -24,6 +25,38 @@ target_compile_definitions(smcsim_api_tests PRIVATE
   SMCSIM_PYTHON_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/python/worked_example.py"
   SMCSIM_NGINX_CONF="${PROJECT_SOURCE_DIR}/docker/nginx.conf"
   SMCSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# --- the same API suite against PostgreSQL (Pg.*) ----------------------------------------------
+# The fixture smcsim_pg: a throw-away cluster on a Unix socket in SMCSIM_PG_DIR (one per build
+# tree: build/debug and build/tsan never share one), started before the first Pg.* test and
+# removed after the last. SMCSIM_TEST_PG makes the harness (test_db() in harness.cpp) and the
+# contract test turn every --db path into a database of that cluster.
+string(SHA1 smcsim_build_hash "${CMAKE_BINARY_DIR}")
+string(SUBSTRING "${smcsim_build_hash}" 0 8 smcsim_build_hash)
+set(SMCSIM_PG_DIR /tmp/smcsim-pg-${smcsim_build_hash})
+set(SMCSIM_PG_PORT 5432)
+set(SMCSIM_PG_SCRIPT ${PROJECT_SOURCE_DIR}/tests/pg/pg_cluster.sh)
+add_test(NAME PgCluster.Start COMMAND ${SMCSIM_PG_SCRIPT} start ${SMCSIM_PG_DIR} ${SMCSIM_PG_PORT})
+add_test(NAME PgCluster.Stop COMMAND ${SMCSIM_PG_SCRIPT} stop ${SMCSIM_PG_DIR})
+set_tests_properties(PgCluster.Start PROPERTIES FIXTURES_SETUP smcsim_pg TIMEOUT 120)
+set_tests_properties(PgCluster.Stop PROPERTIES FIXTURES_CLEANUP smcsim_pg TIMEOUT 120)
+set(SMCSIM_PG_PROPERTIES ENVIRONMENT "SMCSIM_TEST_PG=${SMCSIM_PG_DIR}:${SMCSIM_PG_PORT}"
+  FIXTURES_REQUIRED smcsim_pg)
+
+# Left out of Pg.*, being about SQLite itself:
+#   BackupCli.*  `smcsim backup` is SQLite's online backup API;
+#   DiskFull.*, TraceRetention.AFullDatabaseEvicts...  --max-db-mb is SQLite's max_page_count;
+#   TraceRetention.{EvictedTraces...,AStoredTraceThatDoesNotDecode...}  edit the database file
+#     with the sqlite3 API (so all of TraceRetention is out);
+#   Health.CreatesTheDatabaseDirectory  checks that the SQLite file was created.
+set(SMCSIM_PG_EXCLUDED BackupCli.* DiskFull.* TraceRetention.* Health.CreatesTheDatabaseDirectory)
+list(JOIN SMCSIM_PG_EXCLUDED ":" smcsim_pg_filter)
+# A second discovery of the same target: GoogleTest.cmake (3.25) numbers each call's files
+# (smcsim_api_tests[2]_tests.cmake), so both sets of tests are registered. Before the
+# TEST_INCLUDE_FILES entry below, which sets properties of Pg.* tests too.
+gtest_discover_tests(smcsim_api_tests TEST_PREFIX Pg. TEST_FILTER "-${smcsim_pg_filter}"
+  TEST_LIST smcsim_api_tests_PG_TESTS DISCOVERY_TIMEOUT 60
+  PROPERTIES ${SMCSIM_PG_PROPERTIES} TIMEOUT 300)
 
 # The same corpus against the JSON Schemas, with Debian's python3-jsonschema (not a pyenv or
 # virtualenv python that may lack it).
@@ -47,8 +80,14 @@ add_test(NAME Contract.EveryOperationAnswersAsTheDocumentDeclares
 add_test(NAME Contract.ATamperedDocumentIsCaught
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
           --self-test --binary $<TARGET_FILE:smcsim>)
+# On PostgreSQL: with SMCSIM_TEST_PG the contract test creates a database in the cluster.
+add_test(NAME Pg.Contract.EveryOperationAnswersAsTheDocumentDeclares
+  COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
+          --binary $<TARGET_FILE:smcsim>)
 set_tests_properties(Contract.EveryOperationAnswersAsTheDocumentDeclares
   Contract.ATamperedDocumentIsCaught PROPERTIES TIMEOUT 300)
+set_tests_properties(Pg.Contract.EveryOperationAnswersAsTheDocumentDeclares
+  PROPERTIES ${SMCSIM_PG_PROPERTIES} TIMEOUT 300)
 
 # The 1e6-sample streaming test decodes the trace about twenty times: in the Debug sanitizer
 # build each decode takes 15-25 s of a core, so it needs more than the suites' 300 s when the
@@ -56,6 +95,8 @@ set_tests_properties(Contract.EveryOperationAnswersAsTheDocumentDeclares
 # The 150,001-sample window test shares the cores with it when ctest runs both at once.
 set(SMCSIM_TRACE_STREAMING_TESTS TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded
   TraceApi.AWindowAndADecimationOfAStreamedTraceSelectTheSamplesAsked)
+list(TRANSFORM SMCSIM_TRACE_STREAMING_TESTS PREPEND Pg. OUTPUT_VARIABLE smcsim_pg_streaming)
+list(APPEND SMCSIM_TRACE_STREAMING_TESTS ${smcsim_pg_streaming})
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake
   "set_tests_properties(${SMCSIM_TRACE_STREAMING_TESTS} PROPERTIES TIMEOUT 900)\n")
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES

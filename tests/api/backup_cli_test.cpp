@@ -29,6 +29,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 /// The paper scenario: 5,001 samples, a 680 kB trace. From the second copy on the database
 /// holds more than 1,024 pages (12 such jobs), so a backup takes several steps and commits
@@ -306,21 +307,26 @@ TEST(BackupCli, UsageErrorsExitTwoAndHelpDocumentsTheSubcommand) {
   EXPECT_TRUE(fs::is_empty(dir.path()));
 }
 
-TEST(BackupCli, ADbUrlIsRefusedAndNoFolderNamedAfterItsSchemeAppears) {
+TEST(BackupCli, AForeignUrlOrAPostgresqlBackupIsRefusedAndNoFolderNamedAfterItsSchemeAppears) {
   TempDir dir;
-  for (const std::vector<std::string>& args :
-       {std::vector<std::string>{"--port", "0", "--db", "postgresql://smcsim@db.example/smcsim"},
-        std::vector<std::string>{"--port", "0", "--db=sqlite://data/x.db"},
-        std::vector<std::string>{"backup", "--db", "postgresql://h/db", "out.db"}}) {
+  for (const auto& [args, says] :
+       {std::pair{std::vector<std::string>{"--port", "0", "--db=sqlite://data/x.db"},
+                  "is not a database smcsim can use"},
+        std::pair{std::vector<std::string>{"backup", "--db", "postgresql://h/db", "out.db"},
+                  "with pg_dump"}}) {
     const RunResult r = run_smcsim(args, dir.path());
     EXPECT_EQ(r.exit_code, 2) << ::testing::PrintToString(args);
-    EXPECT_THAT(r.err, HasSubstr("URLs are not supported yet"));
-    EXPECT_THAT(r.err, HasSubstr("PostgreSQL support is planned"));
+    EXPECT_THAT(r.err, HasSubstr(says));
   }
-  const RunResult from_env =
-      run_smcsim({"--port", "0"}, dir.path(), {{"SMCSIM_DB", "postgresql://h/db"}});
-  EXPECT_EQ(from_env.exit_code, 2);
-  EXPECT_THAT(from_env.err, HasSubstr("SMCSIM_DB: URLs are not supported yet"));
+  // A PostgreSQL database that does not answer (nothing listens on loopback port 1): the
+  // server says so and exits, leaving no folder named after the scheme.
+  const RunResult unreachable = run_smcsim(
+      {"--port", "0"}, dir.path(),
+      {{"SMCSIM_DB", "postgresql://smcsim:hunter2@127.0.0.1:1/smcsim?connect_timeout=5"}});
+  EXPECT_EQ(unreachable.exit_code, 1);
+  EXPECT_THAT(unreachable.err, HasSubstr("PostgreSQL: cannot connect to "
+                                         "postgresql://smcsim:***@127.0.0.1:1/smcsim"));
+  EXPECT_THAT(unreachable.err, Not(HasSubstr("hunter2")));
   EXPECT_TRUE(fs::is_empty(dir.path()));
 }
 

@@ -55,7 +55,7 @@ TEST(Health, ASecondServerOnAPortInUseFailsInsteadOfSharingIt) {
   // timeout: were the port shared, the second server would keep running.
   const std::string command = "timeout 10 " + std::string(SMCSIM_BINARY) +
                               " --host 127.0.0.1 --port " + std::to_string(first.port()) +
-                              " --db " + dir.path() + "/b.db > /dev/null 2>&1";
+                              " --db '" + test_db(dir.path() + "/b.db") + "' > /dev/null 2>&1";
   EXPECT_NE(std::system(command.c_str()), 0);
   EXPECT_EQ(http(first.port(), "GET", "/healthz").status, 200);
 }

@@ -1,6 +1,5 @@
 // Durability and lifecycle: kill -9, SIGTERM drain, many concurrent clients.
 #include <gtest/gtest.h>
-#include <sqlite3.h>
 
 #include <atomic>
 #include <csignal>
@@ -18,24 +17,6 @@ using nlohmann::json;
 /// About 2 s of work under sanitizers (2e4 control periods), well under 1 s in Release.
 const char* const kMediumJob =
     R"({"name": "medium", "trajectory": {"period": 20}, "simulation": {"duration": 20}})";
-
-std::string integrity_check(const std::string& db) {
-  sqlite3* handle = nullptr;
-  if (sqlite3_open_v2(db.c_str(), &handle, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
-    sqlite3_close(handle);
-    return "cannot open";
-  }
-  std::string result;
-  sqlite3_exec(
-      handle, "PRAGMA integrity_check",
-      [](void* out, int, char** values, char**) {
-        *static_cast<std::string*>(out) += values[0] ? values[0] : "";
-        return 0;
-      },
-      &result, nullptr);
-  sqlite3_close(handle);
-  return result;
-}
 
 TEST(Lifecycle, KillDashNineLosesNoAcceptedJob) {
   TempDir dir;

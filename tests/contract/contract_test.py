@@ -17,11 +17,15 @@ Usage:
   contract_test.py --url http://host:port [--token TOKEN] [--proxy] [--max-body BYTES]
       a running server (the Docker image, one behind nginx: --proxy), TOKEN when it runs
       with --token (default: $SMCSIM_TOKEN)
-  contract_test.py --binary PATH/smcsim
+  contract_test.py --binary PATH/smcsim [--db DB]
       starts PATH on a free 127.0.0.1 port with a temporary --db (and --token,
       --max-queued-simulations 50 so that admission refuses a sweep, --max-waiters 1 and
       --max-event-streams 1 so that a second waiter or stream is refused), stops it after;
-      also checks the 503s of a draining server
+      also checks the 503s of a draining server. --db DB (a path or a database URL such as
+      postgresql:///NAME?host=...) is passed instead of the temporary one. Without --db and
+      with SMCSIM_TEST_PG=<socketdir>:<port> set (ctest's Pg.* runs), a fresh PostgreSQL
+      database is created there with psql and used, with the URL format of
+      tests/api/harness.cpp's test_db()
   contract_test.py --self-test (--binary PATH | --url URL ...)
       the checker must catch tampered copies of the document: exchanges with the server
       are made once, then checked against the document and against copies with a status
@@ -1144,14 +1148,33 @@ def unexercised(doc, exchanges):
 
 # --- a server of our own -----------------------------------------------------------------------
 
+def test_pg_db():
+    """With SMCSIM_TEST_PG=<socketdir>:<port>: a new database there and its URL (the format of
+    test_db() in tests/api/harness.cpp); otherwise None."""
+    spec = os.environ.get("SMCSIM_TEST_PG")
+    if not spec:
+        return None
+    host, sep, port = spec.rpartition(":")
+    if not sep:
+        raise SystemExit(f"contract_test: SMCSIM_TEST_PG must be <socketdir>:<port>, not {spec!r}")
+    name = "t_contract_" + secrets.token_hex(8)
+    psql = ["/usr/bin/psql", "-X", "-q", "-h", host, "-p", port, "-U", "postgres", "-d", "postgres",
+            "-c", f"CREATE DATABASE {name}"]
+    done = subprocess.run(psql, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"contract_test: cannot create the test database: {' '.join(psql)}: "
+                         f"{done.stdout}{done.stderr}")
+    return f"postgresql:///{name}?host={host}&port={port}&user=postgres"
+
+
 class LocalServer:
-    def __init__(self, binary, timeout):
+    def __init__(self, binary, timeout, db=None):
         self.dir = tempfile.TemporaryDirectory(prefix="smcsim-contract-")
         self.token = secrets.token_hex(16)
         self.log_path = pathlib.Path(self.dir.name) / "server.log"
         out_path = pathlib.Path(self.dir.name) / "stdout"
-        args = [binary, "--host", "127.0.0.1", "--port", "0", "--db",
-                str(pathlib.Path(self.dir.name) / "smcsim.db"), "--workers", "2",
+        db = db or test_pg_db() or str(pathlib.Path(self.dir.name) / "smcsim.db")
+        args = [binary, "--host", "127.0.0.1", "--port", "0", "--db", db, "--workers", "2",
                 "--token", self.token, "--max-queued-simulations", "50",
                 "--max-waiters", "1", "--max-event-streams", "1"]
         with open(out_path, "wb") as out, open(self.log_path, "wb") as log:
@@ -1273,6 +1296,8 @@ def main():
     where.add_argument("--binary", help="an smcsim executable to start on a free port")
     parser.add_argument("--token", default=os.environ.get("SMCSIM_TOKEN") or None,
                         help="the server's --token (default $SMCSIM_TOKEN)")
+    parser.add_argument("--db", help="with --binary: the server's --db, a path or a database "
+                                     "URL (default: a temporary file, or see SMCSIM_TEST_PG)")
     parser.add_argument("--openapi", default=str(DEFAULT_DOCUMENT),
                         help="the document (default: schemas/openapi.json of this checkout)")
     parser.add_argument("--proxy", action="store_true",
@@ -1285,12 +1310,14 @@ def main():
     parser.add_argument("--self-test", action="store_true",
                         help="check that tampered copies of the document are caught")
     args = parser.parse_args()
+    if args.db and not args.binary:
+        parser.error("--db needs --binary (it is the --db of the server started here)")
 
     doc = Document(args.openapi)
     started = time.monotonic()
     local = None
     if args.binary:
-        local = LocalServer(args.binary, 60)
+        local = LocalServer(args.binary, 60, args.db)
         args.token = local.token
         if args.max_body is None:
             args.max_body = DEFAULT_MAX_BODY

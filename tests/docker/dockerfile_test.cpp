@@ -304,6 +304,24 @@ TEST(Dockerfile, EveryInstalledPackageExistsInDebian) {
 }
 
 TEST(Dockerfile, RuntimeStageProvidesEverySharedLibraryOfTheBinary) {
+  // The libraries the binary itself needs (DT_NEEDED) must come from packages the stage
+  // lists; what those libraries need in turn (libpq's Kerberos and LDAP, ...) comes with their
+  // packages' own Debian dependencies, which apt installs.
+  const CommandResult needed = run(std::string("readelf -d '") + SMCSIM_BINARY + "'");
+  ASSERT_EQ(needed.exit_code, 0) << needed.output;
+  std::set<std::string> direct;
+  {
+    std::istringstream entries(needed.output);
+    std::string entry;
+    while (std::getline(entries, entry)) {
+      const auto open = entry.find("(NEEDED)");
+      const auto lib = entry.find('[');
+      if (open != std::string::npos && lib != std::string::npos) {
+        direct.insert(entry.substr(lib + 1, entry.find(']', lib) - lib - 1));
+      }
+    }
+  }
+  ASSERT_GE(direct.size(), 4U) << needed.output;
   const CommandResult ldd = run(std::string("ldd '") + SMCSIM_BINARY + "'");
   ASSERT_EQ(ldd.exit_code, 0) << ldd.output;
   std::istringstream lines(ldd.output);
@@ -313,6 +331,9 @@ TEST(Dockerfile, RuntimeStageProvidesEverySharedLibraryOfTheBinary) {
     const auto arrow = line.find("=> ");
     std::string path;
     if (arrow != std::string::npos) {
+      const auto start = line.find_first_not_of(" \t");
+      const std::string soname = line.substr(start, line.find(' ', start) - start);
+      if (!direct.count(soname)) continue;
       path = line.substr(arrow + 3, line.find(" (", arrow) - arrow - 3);
     } else if (line.find_first_not_of(" \t") != std::string::npos &&
                line[line.find_first_not_of(" \t")] == '/') {

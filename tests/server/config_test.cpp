@@ -1,4 +1,5 @@
 #include "config.hpp"
+#include "store/store.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -106,30 +107,49 @@ TEST(Config, BadTraceRetentionValuesNameTheFlag) {
   EXPECT_THAT(config_error({"--trace-retention"}), HasSubstr("--trace-retention: missing value"));
 }
 
-TEST(Config, ADbUrlIsRefusedNotTakenAsAPath) {
+TEST(Config, APostgresqlUrlSelectsPostgresqlAndAnyOtherUrlIsRefusedNotTakenAsAPath) {
   using ::testing::HasSubstr;
   using ::testing::Not;
+  for (const std::string url : {"postgresql://u@h/db", "postgres://u:secret@h:5432/db",
+                                "postgresql:///db?host=/var/run/postgresql"}) {
+    EXPECT_EQ(parse_config({"--db", url}, env_of({})).db, url);
+    EXPECT_EQ(parse_config({}, env_of({{"SMCSIM_DB", url}})).db, url);
+  }
   for (const std::string url :
-       {"postgresql://u@h/db", "postgres://u:secret@h:5432/db", "file://x", "sqlite://x",
-        "sqlite:///abs/path.db", "mysql+pymysql://h/db", "s3://bucket/key"}) {
+       {"file://x", "sqlite://x", "sqlite:///abs/path.db", "mysql+pymysql://u:secret@h/db",
+        "s3://bucket/key", "postgresqlx://h/db"}) {
     for (const bool from_env : {false, true}) {
       const std::string message = from_env ? config_error({}, {{"SMCSIM_DB", url}})
                                            : config_error({"--db", url});
       SCOPED_TRACE(url);
       EXPECT_THAT(message, HasSubstr(from_env ? "SMCSIM_DB" : "--db"));
-      EXPECT_THAT(message, HasSubstr("URLs are not supported yet"));
-      EXPECT_THAT(message, HasSubstr("PostgreSQL support is planned"));
-      EXPECT_THAT(message, HasSubstr("path of a SQLite database file"));
+      EXPECT_THAT(message, HasSubstr("is not a database smcsim can use"));
+      EXPECT_THAT(message, HasSubstr("give a postgresql:// URL or the path of a SQLite database"));
       // The rest of a URL may hold a password: only the scheme is echoed.
       EXPECT_THAT(message, Not(HasSubstr("secret")));
     }
   }
-  EXPECT_THAT(config_error({"--db=postgresql://u@h/db"}), HasSubstr("postgresql:// URL"));
+  EXPECT_THAT(config_error({"--db=sqlite://x"}), HasSubstr("a sqlite:// URL"));
+  // A size cap is SQLite's max_page_count: refused rather than silently ignored.
+  EXPECT_THAT(config_error({"--db", "postgresql://h/db", "--max-db-mb", "10"}),
+              HasSubstr("--max-db-mb: caps a SQLite database file only"));
+  EXPECT_EQ(parse_config({"--db", "postgresql://h/db", "--max-db-mb", "0"}, env_of({})).max_db_mb,
+            0U);
   // Paths that merely contain a colon or "://" later on are still paths.
   for (const std::string path : {"data/smcsim.db", "./a:b.db", "/tmp/x://y.db", "file:x.db",
                                  "://x", "1http://x"}) {
     EXPECT_EQ(parse_config({"--db", path}, env_of({})).db, path);
   }
+}
+
+TEST(Config, ADbUrlIsLoggedWithoutItsPassword) {
+  EXPECT_EQ(redact_db_url("postgresql://smcsim:s3cr%40t@db:5432/smcsim?sslmode=require"),
+            "postgresql://smcsim:***@db:5432/smcsim?sslmode=require");
+  EXPECT_EQ(redact_db_url("postgresql:///db?host=/run/pg&password=hunter2&user=u"),
+            "postgresql:///db?host=/run/pg&password=***&user=u");
+  EXPECT_EQ(redact_db_url("host=db password=hunter2 dbname=x"), "host=db password=*** dbname=x");
+  EXPECT_EQ(redact_db_url("postgresql://smcsim@db/smcsim"), "postgresql://smcsim@db/smcsim");
+  EXPECT_EQ(redact_db_url("./data/smcsim.db"), "./data/smcsim.db");
 }
 
 TEST(Config, BackupTakesDbForceAndOneDestination) {
@@ -163,8 +183,10 @@ TEST(Config, BackupUsageErrorsSayWhatIsWrong) {
   EXPECT_THAT(error({"a.db", "b.db"}), HasSubstr("one DEST expected"));
   EXPECT_THAT(error({"--db"}), HasSubstr("--db: missing value"));
   EXPECT_THAT(error({"--bogus", "a.db"}), HasSubstr("unknown argument '--bogus'"));
-  EXPECT_THAT(error({"--db", "postgresql://h/db", "a.db"}), HasSubstr("URLs are not supported"));
+  EXPECT_THAT(error({"--db", "postgresql://h/db", "a.db"}), HasSubstr("back up a PostgreSQL "
+                                                                     "database with pg_dump"));
   EXPECT_THAT(error({"a.db"}, {{"SMCSIM_DB", "sqlite://x"}}), HasSubstr("SMCSIM_DB"));
+  EXPECT_THAT(error({"a.db"}, {{"SMCSIM_DB", "postgres://h/db"}}), HasSubstr("SMCSIM_DB: backup"));
   // The subcommand goes first; after server flags it is an error that says so.
   EXPECT_THAT(config_error({"--db", "x.db", "backup"}), HasSubstr("must be the first argument"));
 }

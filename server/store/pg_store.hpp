@@ -1,0 +1,99 @@
+#pragma once
+// The PostgreSQL store: jobs, sweeps and traces in one PostgreSQL database (--db
+// postgresql://...), through libpq. Thread-safe: a pool of connections, one per caller at a
+// time. Its SQL is in pg_store.cpp and pg_sweep_store.cpp.
+
+#include <atomic>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "store/pg.hpp"
+#include "store/store.hpp"
+
+namespace smcsim::server {
+
+class PgStore final : public Store {
+ public:
+  /// Connects to `url` (a libpq URI or connection string) and migrates its schema to the
+  /// current version, under an advisory lock so that nodes starting together migrate once.
+  /// With `trace_retention_bytes` the traces held in full take at most that many bytes, as on
+  /// SQLite. Throws StoreError when the database cannot be reached or is newer than this build.
+  explicit PgStore(const std::string& url,
+                   std::optional<std::int64_t> trace_retention_bytes = std::nullopt);
+  ~PgStore() override;
+
+  /// Current version of the schema (table smcsim_schema).
+  static constexpr int kSchemaVersion = 1;
+  /// Connections one node opens at most: its workers', its HTTP threads' and its own.
+  static constexpr int kMaxConnections = 12;
+
+  // Store
+  JobRecord insert(const std::string& id, const std::optional<std::string>& name,
+                   const std::string& spec, const std::optional<std::string>& idempotency_key,
+                   const std::string& created_at) override;
+  std::optional<JobRecord> find(const std::string& id) override;
+  std::optional<JobRecord> find_by_key(const std::string& idempotency_key) override;
+  std::vector<JobRecord> list(const std::optional<std::string>& status, int limit,
+                              std::optional<std::int64_t> before_seq) override;
+  bool claim(const std::string& id, const std::string& started_at) override;
+  bool cancel_queued(const std::string& id, const std::string& finished_at) override;
+  void requeue(const std::string& id) override;
+  void finish(const std::string& id, const JobOutcome& outcome) override;
+  bool remove(const std::string& id) override;
+  [[nodiscard]] std::int64_t retained_trace_bytes() const override {
+    return retained_bytes_.load();
+  }
+  [[nodiscard]] std::int64_t traces_evicted() const override { return evicted_count_.load(); }
+  [[nodiscard]] std::optional<std::int64_t> trace_retention() const override { return retention_; }
+  std::int64_t evict_traces_over(std::int64_t cap_bytes) override;
+  std::vector<std::string> recover() override;
+  std::map<std::string, std::int64_t> count_by_status() override;
+  std::optional<TraceInfo> trace_info(const std::string& id) override;
+  std::optional<std::string> trace_block(std::int64_t job_seq, std::int64_t block) override;
+  SweepRecord insert_sweep(const SweepRecord& sweep,
+                           const std::vector<std::string>& values) override;
+  std::optional<SweepRecord> find_sweep(const std::string& id) override;
+  std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key) override;
+  std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq) override;
+  std::optional<PointRecord> claim_point(const std::string& sweep_id,
+                                         const std::optional<std::string>& started_at) override;
+  void add_running_point(const std::string& sweep_id, std::int64_t n, const std::string& values,
+                         const std::string& started_at) override;
+  void add_points(const std::string& sweep_id, std::int64_t first,
+                  const std::vector<std::string>& values) override;
+  void finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
+                    const std::optional<std::string>& metrics,
+                    const std::optional<std::string>& error,
+                    const std::optional<std::string>& samples = std::nullopt) override;
+  void requeue_point(const std::string& sweep_id, std::int64_t n) override;
+  bool finish_sweep(const std::string& sweep_id, const std::string& status,
+                    const std::string& finished_at, const std::optional<std::string>& result,
+                    const std::optional<std::string>& error) override;
+  bool cancel_sweep(const std::string& sweep_id, const std::string& finished_at) override;
+  bool remove_sweep(const std::string& sweep_id) override;
+  std::vector<PointRecord> points(const std::string& sweep_id, std::int64_t from = 0,
+                                  std::int64_t limit = INT64_MAX) override;
+  std::map<std::string, std::int64_t> point_counts(const std::string& sweep_id) override;
+  std::vector<std::string> recover_sweeps() override;
+  bool healthy() override;
+
+ private:
+  void migrate(PgConnection& c);
+  // Evicts the oldest traces until at most `target_bytes` are held; the total is read from
+  // the database first, since another node may have stored or evicted traces meanwhile.
+  std::int64_t evict(std::int64_t target_bytes);
+  PgPool pool_;
+  // Holds the node's session advisory lock (one node per database until the cluster's leases
+  // land): a second node on the same database is refused at start instead of re-queueing the
+  // first one's running jobs.
+  std::unique_ptr<PgConnection> owner_;
+  const std::optional<std::int64_t> retention_;
+  std::atomic<std::int64_t> retained_bytes_{0};
+  std::atomic<std::int64_t> evicted_count_{0};
+};
+
+}  // namespace smcsim::server
