@@ -106,11 +106,12 @@ test: build-debug
 	  ctest --test-dir build/debug --output-on-failure -j $(JOBS)
 
 # The server, worker pool and API suites under ThreadSanitizer (tests/tsan.supp: httplib's
-# uninstrumented library only).
+# uninstrumented library only). Only their executables are built: the core's suites do not run
+# under TSan.
 test-tsan: deps-test
 	cmake -S . -B build/tsan -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=Debug \
 	  -DSMCSIM_BUILD_TESTS=ON -DSMCSIM_SANITIZE=thread
-	cmake --build build/tsan -j $(JOBS)
+	cmake --build build/tsan -j $(JOBS) --target smcsim smcsim_server_tests smcsim_api_tests
 	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
 	  ctest --test-dir build/tsan --output-on-failure -j $(JOBS) \
 	  -R '^(AppTest|ChangeFeed|Slots|LifoPool|LiveApi|DesiredCacheTest|JobStoreTest|WalCheckpointerTest|JobRunnerQueueTest|Health|JobsApi|JobsApiOneWorker|JobsApiWithToken|Lifecycle|PlotsApi|Report|SchemaCorpus|Readme|SweepsApi|SweepsApiRestart|SweepsApiWithToken|StudiesApi|StudiesAdmission|DiskFull|TraceRetention)\.'

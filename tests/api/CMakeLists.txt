@@ -97,7 +97,29 @@ set(SMCSIM_TRACE_STREAMING_TESTS TraceApi.StreamingAMillionSampleTraceKeepsTheSe
   TraceApi.AWindowAndADecimationOfAStreamedTraceSelectTheSamplesAsked)
 list(TRANSFORM SMCSIM_TRACE_STREAMING_TESTS PREPEND Pg. OUTPUT_VARIABLE smcsim_pg_streaming)
 list(APPEND SMCSIM_TRACE_STREAMING_TESTS ${smcsim_pg_streaming})
+# The longest tests start first (ctest runs the highest COST first): a fresh clone has no
+# CTestTimeCost data, and one 5-minute test started last would run alone at the end. Seconds
+# as measured in the ASan build (build/debug/Testing/Temporary/CTestCostData.txt).
+set(smcsim_costs "")
+foreach(entry TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded=280
+    Soak.TenThousandJobsLevelOffInMemoryAndLeakNothing=95
+    CrashLoop.TwentyKillsDuringTwoHundredPostsLoseAndDuplicateNothing=65
+    Hostile.MalformedHttpIsAnsweredOrClosedNeverFatal=36
+    StudiesDeterminism.OneAndTwoWorkersAndAKill9ResumeGiveTheSameStudy=26
+    TraceApi.AWindowAndADecimationOfAStreamedTraceSelectTheSamplesAsked=18)
+  string(REPLACE "=" ";" pair "${entry}")
+  list(GET pair 0 name)
+  list(GET pair 1 cost)
+  string(APPEND smcsim_costs "set_tests_properties(${name} Pg.${name} PROPERTIES COST ${cost})\n")
+endforeach()
+foreach(entry BackupCli.CopiesTakenUnderLoadOpenPassTheCheckAndServeEveryJobTheyHold=61
+    TraceRetention.EvictedTracesAreSimulatedAgainAndServedAsTheyWereStored=45)
+  string(REPLACE "=" ";" pair "${entry}")
+  list(GET pair 0 name)
+  list(GET pair 1 cost)
+  string(APPEND smcsim_costs "set_tests_properties(${name} PROPERTIES COST ${cost})\n")
+endforeach()
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake
-  "set_tests_properties(${SMCSIM_TRACE_STREAMING_TESTS} PROPERTIES TIMEOUT 900)\n")
+  "set_tests_properties(${SMCSIM_TRACE_STREAMING_TESTS} PROPERTIES TIMEOUT 900)\n${smcsim_costs}")
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES
   ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake)
