@@ -83,10 +83,13 @@ CREATE INDEX sweep_points_by_status ON sweep_points (sweep_seq, status, n);
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 static_assert(kMigrationCount == PgStore::kSchemaVersion);
 
-// Advisory lock keys (any 64-bit numbers, "smcsim" in ASCII and a counter): the migration's,
-// held for its transaction; the serving node's, held for its session.
+// Advisory lock keys (any 64-bit numbers, "smcsim" in ASCII and a counter, one per use: a
+// session holding one key would wait forever for itself on a transaction lock of the same key):
+// the migration's and an eviction's, held for their transaction; the serving node's, held for
+// its session.
 constexpr std::int64_t kMigrationLock = 0x736d6373696d0001;
 constexpr std::int64_t kNodeLock = 0x736d6373696d0002;
+constexpr std::int64_t kEvictionLock = 0x736d6373696d0003;
 // How long a node waits for the previous one's session to end (a server killed and started
 // again: PostgreSQL ends the dead client's session once it sees the socket close).
 constexpr auto kNodeLockWait = std::chrono::seconds(15);
@@ -298,7 +301,7 @@ std::int64_t PgStore::evict(std::int64_t target_bytes) {
     PgTransaction tx(*c);
     // One evicting transaction at a time across nodes, so two do not both evict for the same
     // excess; the sum is then the database's, not this node's view of it.
-    c->exec("SELECT pg_advisory_xact_lock($1::bigint)", {kMigrationLock + 1});
+    c->exec("SELECT pg_advisory_xact_lock($1::bigint)", {kEvictionLock});
     const std::int64_t held =
         c->exec("SELECT COALESCE(SUM(bytes), 0) FROM traces WHERE NOT evicted").int64(0, 0);
     retained_bytes_ = held;

@@ -8,7 +8,7 @@ target_include_directories(smcsim_api_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
 target_compile_definitions(smcsim_api_harness PUBLIC SMCSIM_BINARY="$<TARGET_FILE:smcsim>")
 target_compile_features(smcsim_api_harness PUBLIC cxx_std_20)
 target_link_libraries(smcsim_api_harness PUBLIC GTest::gtest nlohmann_json::nlohmann_json
-  PRIVATE SQLite::SQLite3)
+  smcsim_test_db)
 smcsim_target_warnings(smcsim_api_harness)
 
 smcsim_add_suite(smcsim_api_tests
@@ -27,22 +27,7 @@ target_compile_definitions(smcsim_api_tests PRIVATE
   SMCSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # --- the same API suite against PostgreSQL (Pg.*) ----------------------------------------------
-# The fixture smcsim_pg: a throw-away cluster on a Unix socket in SMCSIM_PG_DIR (one per build
-# tree: build/debug and build/tsan never share one), started before the first Pg.* test and
-# removed after the last. SMCSIM_TEST_PG makes the harness (test_db() in harness.cpp) and the
-# contract test turn every --db path into a database of that cluster.
-string(SHA1 smcsim_build_hash "${CMAKE_BINARY_DIR}")
-string(SUBSTRING "${smcsim_build_hash}" 0 8 smcsim_build_hash)
-set(SMCSIM_PG_DIR /tmp/smcsim-pg-${smcsim_build_hash})
-set(SMCSIM_PG_PORT 5432)
-set(SMCSIM_PG_SCRIPT ${PROJECT_SOURCE_DIR}/tests/pg/pg_cluster.sh)
-add_test(NAME PgCluster.Start COMMAND ${SMCSIM_PG_SCRIPT} start ${SMCSIM_PG_DIR} ${SMCSIM_PG_PORT})
-add_test(NAME PgCluster.Stop COMMAND ${SMCSIM_PG_SCRIPT} stop ${SMCSIM_PG_DIR})
-set_tests_properties(PgCluster.Start PROPERTIES FIXTURES_SETUP smcsim_pg TIMEOUT 120)
-set_tests_properties(PgCluster.Stop PROPERTIES FIXTURES_CLEANUP smcsim_pg TIMEOUT 120)
-set(SMCSIM_PG_PROPERTIES ENVIRONMENT "SMCSIM_TEST_PG=${SMCSIM_PG_DIR}:${SMCSIM_PG_PORT}"
-  FIXTURES_REQUIRED smcsim_pg)
-
+# The fixture smcsim_pg and SMCSIM_PG_PROPERTIES: tests/CMakeLists.txt.
 # Left out of Pg.*, being about SQLite itself:
 #   BackupCli.*  `smcsim backup` is SQLite's online backup API;
 #   DiskFull.*, TraceRetention.AFullDatabaseEvicts...  --max-db-mb is SQLite's max_page_count;
@@ -119,7 +104,12 @@ foreach(entry BackupCli.CopiesTakenUnderLoadOpenPassTheCheckAndServeEveryJobThey
   list(GET pair 1 cost)
   string(APPEND smcsim_costs "set_tests_properties(${name} PROPERTIES COST ${cost})\n")
 endforeach()
+# The two 1e6-sample streaming tests (SQLite's and PostgreSQL's) one at a time: run together on
+# two cores, each took 640-680 s instead of 280 and the PostgreSQL one's downloads timed out.
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake
-  "set_tests_properties(${SMCSIM_TRACE_STREAMING_TESTS} PROPERTIES TIMEOUT 900)\n${smcsim_costs}")
+  "set_tests_properties(${SMCSIM_TRACE_STREAMING_TESTS} PROPERTIES TIMEOUT 900)\n${smcsim_costs}"
+  "set_tests_properties(TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded "
+  "Pg.TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded PROPERTIES "
+  "RESOURCE_LOCK smcsim_million_sample_trace)\n")
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES
   ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake)

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "temp_dir.hpp"
+#include "test_db.hpp"
 
 namespace smcsim::testing {
 
@@ -36,19 +37,6 @@ HttpResponse parse_response(const std::string& raw);
 /// Sends raw bytes and returns everything the server answers until it closes (or the timeout).
 std::string http_raw(int port, const std::string& bytes,
                      std::chrono::milliseconds timeout = std::chrono::seconds(10));
-
-/// The `--db` value for the database file `path`. Normally `path` itself; when
-/// SMCSIM_TEST_PG=<socketdir>:<port> is set (the Pg.* runs), the libpq URL
-/// `postgresql:///t_<FNV-1a of the absolute path>?host=<socketdir>&port=<port>&user=postgres`,
-/// the database created first if missing: the same path always names the same database, so a
-/// restarted server keeps its data. A value with "://" is returned as is. ServerProcess applies
-/// it to every `--db` argument and to SMCSIM_DB; call it when starting smcsim another way.
-std::string test_db(const std::string& path);
-
-/// "ok" when the database `path` (test_db's) is sound, else what is wrong: SQLite's PRAGMA
-/// integrity_check on a file; on PostgreSQL, amcheck's bt_index_check of every B-tree index of
-/// the schema (heap and index agree, the index is ordered).
-std::string integrity_check(const std::string& path);
 
 /// The smcsim executable started with `--host 127.0.0.1 --port 0` plus `args` (every `--db`
 /// through test_db); the constructor returns once the server has printed the port it listens on.

@@ -18,9 +18,15 @@ smcsim_add_suite(smcsim_server_tests
     router_test.cpp
     study_test.cpp
     sweep_plots_test.cpp
+    store_contract_test.cpp
     sweep_spec_test.cpp
     ticks_test.cpp
     trace_codec_test.cpp
-  LIBS smcsim::service)
+  LIBS smcsim::service smcsim_test_db)
 target_compile_definitions(smcsim_server_tests PRIVATE
   SMCSIM_SCHEMA_CORPUS="${PROJECT_SOURCE_DIR}/tests/schema/corpus.json")
+
+# The store's contract once more on PostgreSQL (the fixture smcsim_pg, tests/CMakeLists.txt).
+gtest_discover_tests(smcsim_server_tests TEST_PREFIX Pg. TEST_FILTER "StoreContract.*"
+  TEST_LIST smcsim_server_tests_PG_TESTS DISCOVERY_TIMEOUT 60
+  PROPERTIES ${SMCSIM_PG_PROPERTIES} TIMEOUT 300)
