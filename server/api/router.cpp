@@ -135,6 +135,10 @@ Response Router::dispatch_unobserved(Request request) const {
                               "the database is full (disk or --max-db-mb): delete finished jobs "
                               "or sweeps, or make room, and try again");
     }
+    if (e.unreachable()) {
+      return problem_response(503, "", "the database does not answer (restarting?); try again")
+          .set_header("Retry-After", "1");
+    }
   } catch (const std::exception& e) {
     if (log_) log_("internal error on " + request.method + " " + request.path + ": " + e.what());
   } catch (...) {

@@ -250,6 +250,8 @@ bool JobRunner::idle() const {
 
 void JobRunner::work() {
   lower_to_background_priority("simulation worker");
+  // A claim or a result is retried through a database restart rather than dropped.
+  wait_out_outages_on_this_thread();
   while (true) {
     std::string id;
     std::shared_ptr<Running> running;

@@ -70,7 +70,8 @@ PgConnection::PgConnection(const std::string& conninfo) : conn_(PQconnectdb(conn
     const std::string message = trimmed(PQerrorMessage(conn_));
     PQfinish(conn_);
     conn_ = nullptr;
-    throw StoreError("PostgreSQL: cannot connect to " + redact_db_url(conninfo) + ": " + message);
+    throw StoreError("PostgreSQL: cannot connect to " + redact_db_url(conninfo) + ": " + message,
+                     false, true);
   }
   // Timestamps are kept as RFC 3339 text, as on SQLite; the session's own settings must not
   // change what a statement means.
@@ -90,11 +91,16 @@ static void check(PGresult* r, pg_conn* conn) {
   if (status == PGRES_COMMAND_OK || status == PGRES_TUPLES_OK) return;
   const char* state = r != nullptr ? PQresultErrorField(r, PG_DIAG_SQLSTATE) : nullptr;
   const bool full = state != nullptr && std::strcmp(state, kDiskFull) == 0;
+  // A lost connection, class 08 (connection exception) or 57P0x (the server shutting down or
+  // restarting): the statement did not run, or committed without our hearing of it.
+  const bool unreachable =
+      PQstatus(conn) != CONNECTION_OK ||
+      (state != nullptr && (std::strncmp(state, "08", 2) == 0 || std::strncmp(state, "57P0", 4) == 0));
   std::string message =
       trimmed(r != nullptr ? PQresultErrorMessage(r) : PQerrorMessage(conn));
   if (message.empty()) message = trimmed(PQerrorMessage(conn));
   if (r != nullptr) PQclear(r);
-  throw StoreError("PostgreSQL: " + message, full);
+  throw StoreError("PostgreSQL: " + message, full, unreachable);
 }
 
 void PgConnection::script(const std::string& sql) {

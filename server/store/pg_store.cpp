@@ -79,6 +79,12 @@ CREATE TABLE sweep_points (
 );
 CREATE INDEX sweep_points_by_status ON sweep_points (sweep_seq, status, n);
 )sql",
+    // Version 2: a point's claim token (PgStore::claim_point), so that a claim retried after
+    // a lost connection finds the point it took.
+    R"sql(
+ALTER TABLE sweep_points ADD COLUMN claim TEXT;
+CREATE INDEX sweep_points_by_claim ON sweep_points (claim) WHERE status = 'running';
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 static_assert(kMigrationCount == PgStore::kSchemaVersion);
@@ -184,76 +190,84 @@ JobRecord PgStore::insert(const std::string& id, const std::optional<std::string
                           const std::string& spec,
                           const std::optional<std::string>& idempotency_key,
                           const std::string& created_at) {
-  PgPool::Lease c = pool_.acquire();
-  // One statement: of two requests racing with one key (on any node) one inserts and the
-  // other finds the row, since ON CONFLICT waits for the first to commit.
-  const PgResult r = c->exec(
-      std::string("INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
-                  "VALUES ($1, $2, 'queued', $3, $4, $5) "
-                  "ON CONFLICT (idempotency_key) DO NOTHING RETURNING ") +
-          kColumns,
-      {id, name, spec, idempotency_key, created_at});
-  if (r.rows() == 1) return read_record(r, 0);
-  const PgResult existing = c->exec(kSelectByKey, {*idempotency_key});
-  if (existing.rows() == 0) {
-    throw StoreError("job with Idempotency-Key " + *idempotency_key + " vanished meanwhile");
-  }
-  return read_record(existing, 0);
+  return retrying([&](PgConnection& c) -> JobRecord {
+    // One statement: of two requests racing with one key (on any node) one inserts and the
+    // other finds the row, since ON CONFLICT waits for the first to commit. The id conflicts
+    // only with itself, on a retry of an insert that committed unheard: the job is there.
+    const PgResult r = c.exec(
+        std::string("INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
+                    "VALUES ($1, $2, 'queued', $3, $4, $5) ON CONFLICT DO NOTHING RETURNING ") +
+            kColumns,
+        {id, name, spec, idempotency_key, created_at});
+    if (r.rows() == 1) return read_record(r, 0);
+    const PgResult existing = idempotency_key ? c.exec(kSelectByKey, {*idempotency_key})
+                                              : c.exec(kSelectById, {id});
+    if (existing.rows() == 0) throw StoreError("job " + id + " could not be inserted");
+    return read_record(existing, 0);
+  });
 }
 
 std::optional<JobRecord> PgStore::find(const std::string& id) {
-  PgPool::Lease c = pool_.acquire();
-  return first_record(c->exec(kSelectById, {id}));
+  return retrying([&](PgConnection& c) -> std::optional<JobRecord> {
+    return first_record(c.exec(kSelectById, {id}));
+  });
 }
 
 std::optional<JobRecord> PgStore::find_by_key(const std::string& idempotency_key) {
-  PgPool::Lease c = pool_.acquire();
-  return first_record(c->exec(kSelectByKey, {idempotency_key}));
+  return retrying([&](PgConnection& c) -> std::optional<JobRecord> {
+    return first_record(c.exec(kSelectByKey, {idempotency_key}));
+  });
 }
 
 std::vector<JobRecord> PgStore::list(const std::optional<std::string>& status, int limit,
                                      std::optional<std::int64_t> before_seq) {
-  PgPool::Lease c = pool_.acquire();
-  const PgResult r =
-      c->exec(std::string("SELECT ") + kColumns +
-                  " FROM jobs WHERE ($1::text IS NULL OR status = $1::text) AND seq < $2::bigint"
-                  " ORDER BY seq DESC LIMIT $3::bigint",
-              {status, before_seq.value_or(INT64_MAX), static_cast<std::int64_t>(limit)});
-  std::vector<JobRecord> out;
-  out.reserve(static_cast<std::size_t>(r.rows()));
-  for (int i = 0; i < r.rows(); ++i) out.push_back(read_record(r, i));
-  return out;
+  return retrying([&](PgConnection& c) -> std::vector<JobRecord> {
+    const PgResult r =
+        c.exec(std::string("SELECT ") + kColumns +
+                    " FROM jobs WHERE ($1::text IS NULL OR status = $1::text) AND seq < $2::bigint"
+                    " ORDER BY seq DESC LIMIT $3::bigint",
+                {status, before_seq.value_or(INT64_MAX), static_cast<std::int64_t>(limit)});
+    std::vector<JobRecord> out;
+    out.reserve(static_cast<std::size_t>(r.rows()));
+    for (int i = 0; i < r.rows(); ++i) out.push_back(read_record(r, i));
+    return out;
+  });
 }
 
 bool PgStore::claim(const std::string& id, const std::string& started_at) {
-  PgPool::Lease c = pool_.acquire();
-  return c->exec("UPDATE jobs SET status = 'running', started_at = $1 "
-                 "WHERE id = $2 AND status = 'queued'",
-                 {started_at, id})
-             .affected() == 1;
+  return retrying([&](PgConnection& c) -> bool {
+    // Retried after a commit it did not hear of, the claim finds its own started_at.
+    return c.exec("UPDATE jobs SET status = 'running', started_at = $1 WHERE id = $2 "
+                  "AND (status = 'queued' OR (status = 'running' AND started_at = $1))",
+                  {started_at, id})
+               .affected() == 1;
+  });
 }
 
 bool PgStore::cancel_queued(const std::string& id, const std::string& finished_at) {
-  PgPool::Lease c = pool_.acquire();
-  return c->exec("UPDATE jobs SET status = 'canceled', finished_at = $1 "
-                 "WHERE id = $2 AND status = 'queued'",
-                 {finished_at, id})
-             .affected() == 1;
+  return retrying([&](PgConnection& c) -> bool {
+    return c.exec("UPDATE jobs SET status = 'canceled', finished_at = $1 WHERE id = $2 AND "
+                  "(status = 'queued' OR (status = 'canceled' AND started_at IS NULL AND "
+                  "finished_at = $1))",
+                  {finished_at, id})
+               .affected() == 1;
+  });
 }
 
 void PgStore::requeue(const std::string& id) {
-  PgPool::Lease c = pool_.acquire();
-  c->exec("UPDATE jobs SET status = 'queued', started_at = NULL "
-          "WHERE id = $1 AND status = 'running'",
-          {id});
+  return retrying([&](PgConnection& c) -> void {
+    c.exec("UPDATE jobs SET status = 'queued', started_at = NULL "
+            "WHERE id = $1 AND status = 'running'",
+            {id});
+  });
 }
 
 void PgStore::finish(const std::string& id, const JobOutcome& outcome) {
-  std::int64_t added = 0;
-  {
-    PgPool::Lease c = pool_.acquire();
-    PgTransaction tx(*c);
-    const PgResult job = c->exec(
+  // Idempotent, so a retry after a commit unheard of writes the same again.
+  const std::int64_t added = retrying([&](PgConnection& c) -> std::int64_t {
+    std::int64_t delta = 0;
+    PgTransaction tx(c);
+    const PgResult job = c.exec(
         "UPDATE jobs SET status = $1, finished_at = $2, metrics = $3, bounds = $4, error = $5, "
         "samples = $6::bigint, software = $7, software_commit = $8 WHERE id = $9 RETURNING seq",
         {outcome.status, outcome.finished_at, outcome.metrics, outcome.bounds, outcome.error,
@@ -263,24 +277,25 @@ void PgStore::finish(const std::string& id, const JobOutcome& outcome) {
     const std::int64_t seq = job.int64(0, 0);
     if (outcome.trace) {
       // A trace stored before for this job (none in practice: a job finishes once) is replaced.
-      const PgResult before = c->exec(
+      const PgResult before = c.exec(
           "DELETE FROM traces WHERE job_seq = $1::bigint RETURNING bytes, evicted", {seq});
-      if (before.rows() == 1 && !before.boolean(0, 1)) added -= before.int64(0, 0);
+      if (before.rows() == 1 && !before.boolean(0, 1)) delta -= before.int64(0, 0);
       const EncodedTrace& trace = *outcome.trace;
       const std::string header = trace.header.serialize();
-      c->exec("INSERT INTO traces (job_seq, header, complete, bytes) "
+      c.exec("INSERT INTO traces (job_seq, header, complete, bytes) "
               "VALUES ($1::bigint, $2::bytea, $3::boolean, $4::bigint)",
               {seq, PgParam::bytes(header), PgParam::boolean(outcome.trace_complete),
                static_cast<std::int64_t>(trace.bytes())});
       for (std::size_t b = 0; b < trace.blocks.size(); ++b) {
-        c->exec("INSERT INTO trace_blocks (job_seq, block, data) "
+        c.exec("INSERT INTO trace_blocks (job_seq, block, data) "
                 "VALUES ($1::bigint, $2::bigint, $3::bytea)",
                 {seq, static_cast<std::int64_t>(b), PgParam::bytes(trace.blocks[b])});
       }
-      added += static_cast<std::int64_t>(trace.bytes());
+      delta += static_cast<std::int64_t>(trace.bytes());
     }
     tx.commit();
-  }
+    return delta;
+  });
   retained_bytes_ += added;
   if (retention_ && retained_bytes_ > *retention_) {
     try {
@@ -295,108 +310,110 @@ void PgStore::finish(const std::string& id, const JobOutcome& outcome) {
 std::int64_t PgStore::evict_traces_over(std::int64_t cap_bytes) { return evict(cap_bytes); }
 
 std::int64_t PgStore::evict(std::int64_t target_bytes) {
-  PgPool::Lease c = pool_.acquire();
   std::int64_t total = 0;
   for (;;) {
-    PgTransaction tx(*c);
-    // One evicting transaction at a time across nodes, so two do not both evict for the same
-    // excess; the sum is then the database's, not this node's view of it.
-    c->exec("SELECT pg_advisory_xact_lock($1::bigint)", {kEvictionLock});
-    const std::int64_t held =
-        c->exec("SELECT COALESCE(SUM(bytes), 0) FROM traces WHERE NOT evicted").int64(0, 0);
-    retained_bytes_ = held;
-    if (held <= target_bytes) {
+    // One batch a transaction; a retry after a commit unheard of finds those traces evicted.
+    const std::int64_t evicted = retrying([&](PgConnection& c) -> std::int64_t {
+      PgTransaction tx(c);
+      // One evicting transaction at a time across nodes, so two do not both evict for the same
+      // excess; the sum is then the database's, not this node's view of it.
+      c.exec("SELECT pg_advisory_xact_lock($1::bigint)", {kEvictionLock});
+      const std::int64_t held =
+          c.exec("SELECT COALESCE(SUM(bytes), 0) FROM traces WHERE NOT evicted").int64(0, 0);
+      const PgResult oldest =
+          c.exec("SELECT job_seq, bytes FROM traces WHERE NOT evicted ORDER BY job_seq "
+                 "LIMIT $1::bigint",
+                 {kEvictBatch});
+      std::int64_t freed = 0;
+      std::int64_t n = 0;
+      for (int i = 0; i < oldest.rows() && held - freed > target_bytes; ++i) {
+        const std::int64_t seq = oldest.int64(i, 0);
+        c.exec("DELETE FROM trace_blocks WHERE job_seq = $1::bigint", {seq});
+        c.exec("UPDATE traces SET evicted = true WHERE job_seq = $1::bigint", {seq});
+        freed += oldest.int64(i, 1);
+        ++n;
+      }
       tx.commit();
-      break;
-    }
-    const PgResult oldest = c->exec(
-        "SELECT job_seq, bytes FROM traces WHERE NOT evicted ORDER BY job_seq LIMIT $1::bigint",
-        {kEvictBatch});
-    if (oldest.rows() == 0) {
-      tx.commit();
-      break;
-    }
-    std::int64_t freed = 0;
-    std::int64_t evicted = 0;
-    for (int i = 0; i < oldest.rows() && held - freed > target_bytes; ++i) {
-      const std::int64_t seq = oldest.int64(i, 0);
-      c->exec("DELETE FROM trace_blocks WHERE job_seq = $1::bigint", {seq});
-      c->exec("UPDATE traces SET evicted = true WHERE job_seq = $1::bigint", {seq});
-      freed += oldest.int64(i, 1);
-      ++evicted;
-    }
-    tx.commit();
-    retained_bytes_ = held - freed;
+      retained_bytes_ = held - freed;
+      return n;
+    });
     evicted_count_ += evicted;
     total += evicted;
+    if (evicted == 0) break;
   }
   return total;
 }
 
 bool PgStore::remove(const std::string& id) {
-  PgPool::Lease c = pool_.acquire();
-  PgTransaction tx(*c);
-  const PgResult trace = c->exec(
-      "SELECT t.bytes FROM traces t JOIN jobs j ON j.seq = t.job_seq "
-      "WHERE j.id = $1 AND NOT t.evicted",
-      {id});
-  const std::int64_t held = trace.rows() == 1 ? trace.int64(0, 0) : 0;
-  const bool removed =
-      c->exec("DELETE FROM jobs WHERE id = $1 AND status IN ('succeeded', 'failed', 'canceled')",
-              {id})
-          .affected() == 1;
-  tx.commit();
-  if (removed) retained_bytes_ -= held;
-  return removed;
+  return retrying([&](PgConnection& c) -> bool {
+    PgTransaction tx(c);
+    const PgResult trace = c.exec(
+        "SELECT t.bytes FROM traces t JOIN jobs j ON j.seq = t.job_seq "
+        "WHERE j.id = $1 AND NOT t.evicted",
+        {id});
+    const std::int64_t held = trace.rows() == 1 ? trace.int64(0, 0) : 0;
+    const bool removed =
+        c.exec("DELETE FROM jobs WHERE id = $1 AND status IN ('succeeded', 'failed', 'canceled')",
+                {id})
+            .affected() == 1;
+    tx.commit();
+    if (removed) retained_bytes_ -= held;
+    return removed;
+  });
 }
 
 std::vector<std::string> PgStore::recover() {
-  PgPool::Lease c = pool_.acquire();
-  PgTransaction tx(*c);
-  c->script("UPDATE jobs SET status = 'queued', started_at = NULL WHERE status = 'running'");
-  const PgResult r = c->exec("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq");
-  tx.commit();
-  std::vector<std::string> ids;
-  ids.reserve(static_cast<std::size_t>(r.rows()));
-  for (int i = 0; i < r.rows(); ++i) ids.push_back(r.text(i, 0));
-  return ids;
+  return retrying([&](PgConnection& c) -> std::vector<std::string> {
+    PgTransaction tx(c);
+    c.script("UPDATE jobs SET status = 'queued', started_at = NULL WHERE status = 'running'");
+    const PgResult r = c.exec("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq");
+    tx.commit();
+    std::vector<std::string> ids;
+    ids.reserve(static_cast<std::size_t>(r.rows()));
+    for (int i = 0; i < r.rows(); ++i) ids.push_back(r.text(i, 0));
+    return ids;
+  });
 }
 
 std::map<std::string, std::int64_t> PgStore::count_by_status() {
-  PgPool::Lease c = pool_.acquire();
-  std::map<std::string, std::int64_t> counts = zero_status_counts();
-  const PgResult r = c->exec("SELECT status, COUNT(*) FROM jobs GROUP BY status");
-  for (int i = 0; i < r.rows(); ++i) counts[r.text(i, 0)] = r.int64(i, 1);
-  return counts;
+  return retrying([&](PgConnection& c) -> std::map<std::string, std::int64_t> {
+    std::map<std::string, std::int64_t> counts = zero_status_counts();
+    const PgResult r = c.exec("SELECT status, COUNT(*) FROM jobs GROUP BY status");
+    for (int i = 0; i < r.rows(); ++i) counts[r.text(i, 0)] = r.int64(i, 1);
+    return counts;
+  });
 }
 
 std::optional<TraceInfo> PgStore::trace_info(const std::string& id) {
-  PgPool::Lease c = pool_.acquire();
-  const PgResult r = c->exec(
-      "SELECT t.job_seq, t.header, t.complete, t.bytes, t.evicted FROM traces t "
-      "JOIN jobs j ON j.seq = t.job_seq WHERE j.id = $1",
-      {id});
-  if (r.rows() == 0) return std::nullopt;
-  TraceInfo info;
-  info.job_seq = r.int64(0, 0);
-  info.header = TraceHeader::parse(r.bytea(0, 1));
-  info.complete = r.boolean(0, 2);
-  info.bytes = r.int64(0, 3);
-  info.evicted = r.boolean(0, 4);
-  return info;
+  return retrying([&](PgConnection& c) -> std::optional<TraceInfo> {
+    const PgResult r = c.exec(
+        "SELECT t.job_seq, t.header, t.complete, t.bytes, t.evicted FROM traces t "
+        "JOIN jobs j ON j.seq = t.job_seq WHERE j.id = $1",
+        {id});
+    if (r.rows() == 0) return std::nullopt;
+    TraceInfo info;
+    info.job_seq = r.int64(0, 0);
+    info.header = TraceHeader::parse(r.bytea(0, 1));
+    info.complete = r.boolean(0, 2);
+    info.bytes = r.int64(0, 3);
+    info.evicted = r.boolean(0, 4);
+    return info;
+  });
 }
 
 std::optional<std::string> PgStore::trace_block(std::int64_t job_seq, std::int64_t block) {
-  PgPool::Lease c = pool_.acquire();
-  // Binary: the frame's bytes as stored, not twice as many in hex.
-  const PgResult r = c->exec(
-      "SELECT data FROM trace_blocks WHERE job_seq = $1::bigint AND block = $2::bigint",
-      {job_seq, block}, true);
-  if (r.rows() == 0) return std::nullopt;
-  return std::string(r.raw(0, 0));
+  return retrying([&](PgConnection& c) -> std::optional<std::string> {
+    // Binary: the frame's bytes as stored, not twice as many in hex.
+    const PgResult r = c.exec(
+        "SELECT data FROM trace_blocks WHERE job_seq = $1::bigint AND block = $2::bigint",
+        {job_seq, block}, true);
+    if (r.rows() == 0) return std::nullopt;
+    return std::string(r.raw(0, 0));
+  });
 }
 
 bool PgStore::healthy() {
+  // Not retried: /readyz says at once that the database does not answer.
   try {
     PgPool::Lease c = pool_.acquire();
     return c->exec("SELECT 1").int64(0, 0) == 1;

@@ -3,12 +3,16 @@
 // postgresql://...), through libpq. Thread-safe: a pool of connections, one per caller at a
 // time. Its SQL is in pg_store.cpp and pg_sweep_store.cpp.
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <optional>
 #include <string>
+#include <thread>
+#include <utility>
 #include <vector>
 
 #include "store/pg.hpp"
@@ -27,7 +31,7 @@ class PgStore final : public Store {
   ~PgStore() override;
 
   /// Current version of the schema (table smcsim_schema).
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
   /// Connections one node opens at most: its workers', its HTTP threads' and its own.
   static constexpr int kMaxConnections = 12;
 
@@ -83,6 +87,27 @@ class PgStore final : public Store {
 
  private:
   void migrate(PgConnection& c);
+  // f(connection) on a pooled connection. A database that cannot be reached
+  // (StoreError::unreachable()) is tried again with backoff, 50 ms doubling to 1 s, for about
+  // 2 s, or 10 minutes on a thread that waits out outages (wait_out_outages_on_this_thread()):
+  // so f must be safe to run again after a commit it did not hear of.
+  template <class F>
+  auto retrying(F&& f) -> decltype(f(std::declval<PgConnection&>())) {
+    const auto budget = waits_out_outages() ? std::chrono::milliseconds(600'000)
+                                            : std::chrono::milliseconds(2'000);
+    const auto deadline = std::chrono::steady_clock::now() + budget;
+    auto backoff = std::chrono::milliseconds(50);
+    for (;;) {
+      try {
+        PgPool::Lease c = pool_.acquire();
+        return f(*c);
+      } catch (const StoreError& e) {
+        if (!e.unreachable() || std::chrono::steady_clock::now() + backoff > deadline) throw;
+      }
+      std::this_thread::sleep_for(backoff);
+      backoff = std::min(2 * backoff, std::chrono::milliseconds(1'000));
+    }
+  }
   // Evicts the oldest traces until at most `target_bytes` are held; the total is read from
   // the database first, since another node may have stored or evicted traces meanwhile.
   std::int64_t evict(std::int64_t target_bytes);

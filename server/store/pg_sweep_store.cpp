@@ -1,6 +1,9 @@
 // The sweep half of PgStore: the sweeps and sweep_points tables.
 #include "store/pg_store.hpp"
 
+#include <cstdio>
+#include <random>
+
 namespace smcsim::server {
 namespace {
 
@@ -64,9 +67,10 @@ void insert_points(PgConnection& c, std::int64_t seq, std::int64_t first,
     array += '"';
   }
   array += '}';
+  // ON CONFLICT: a retry of a batch that committed unheard of adds nothing.
   c.exec("INSERT INTO sweep_points (sweep_seq, n, vals, status) "
          "SELECT $1::bigint, $2::bigint + v.i - 1, v.vals, 'queued' "
-         "FROM unnest($3::text[]) WITH ORDINALITY AS v(vals, i)",
+         "FROM unnest($3::text[]) WITH ORDINALITY AS v(vals, i) ON CONFLICT DO NOTHING",
          {seq, first, array});
 }
 
@@ -76,189 +80,235 @@ std::int64_t sweep_seq(PgConnection& c, const std::string& id) {
   return r.int64(0, 0);
 }
 
+// A claim's token: 128 random bits in hex, unique across the threads and nodes of a database.
+std::string claim_token() {
+  thread_local std::mt19937_64 bits{std::random_device{}()};
+  char text[33];
+  std::snprintf(text, sizeof text, "%016llx%016llx", static_cast<unsigned long long>(bits()),
+                static_cast<unsigned long long>(bits()));
+  return text;
+}
+
 }  // namespace
 
 SweepRecord PgStore::insert_sweep(const SweepRecord& sweep,
                                   const std::vector<std::string>& values) {
-  PgPool::Lease c = pool_.acquire();
-  PgTransaction tx(*c);
-  const PgResult r = c->exec(
-      std::string("INSERT INTO sweeps (id, name, mode, status, spec, total, created_at, "
-                  "idempotency_key) VALUES ($1, $2, $3, 'queued', $4, $5::bigint, $6, $7) "
-                  "ON CONFLICT (idempotency_key) DO NOTHING RETURNING ") +
-          kSweepColumns,
-      {sweep.id, sweep.name, sweep.mode, sweep.spec, sweep.total, sweep.created_at,
-       sweep.idempotency_key});
-  if (r.rows() == 0) {
-    // The key is taken (perhaps by a request on another node that just committed).
-    const PgResult existing = c->exec(kSelectSweepByKey, {sweep.idempotency_key});
-    if (existing.rows() == 0) throw StoreError("sweep " + sweep.id + " could not be inserted");
-    return read_sweep(existing, 0);
-  }
-  SweepRecord record = read_sweep(r, 0);
-  insert_points(*c, record.seq, 0, values);
-  tx.commit();
-  return record;
+  return retrying([&](PgConnection& c) -> SweepRecord {
+    PgTransaction tx(c);
+    const PgResult r = c.exec(
+        std::string("INSERT INTO sweeps (id, name, mode, status, spec, total, created_at, "
+                    "idempotency_key) VALUES ($1, $2, $3, 'queued', $4, $5::bigint, $6, $7) "
+                    "ON CONFLICT DO NOTHING RETURNING ") +
+            kSweepColumns,
+        {sweep.id, sweep.name, sweep.mode, sweep.spec, sweep.total, sweep.created_at,
+         sweep.idempotency_key});
+    if (r.rows() == 0) {
+      // The key is taken (perhaps by a request on another node that just committed), or this
+      // is a retry of an insert that committed unheard of: the sweep and its points are there.
+      const PgResult existing =
+          sweep.idempotency_key
+              ? c.exec(kSelectSweepByKey, {sweep.idempotency_key})
+              : c.exec(std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = $1",
+                       {sweep.id});
+      if (existing.rows() == 0) throw StoreError("sweep " + sweep.id + " could not be inserted");
+      return read_sweep(existing, 0);
+    }
+    SweepRecord record = read_sweep(r, 0);
+    insert_points(c, record.seq, 0, values);
+    tx.commit();
+    return record;
+  });
 }
 
 std::optional<SweepRecord> PgStore::find_sweep(const std::string& id) {
-  PgPool::Lease c = pool_.acquire();
-  const PgResult r =
-      c->exec(std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = $1", {id});
-  if (r.rows() == 0) return std::nullopt;
-  return read_sweep(r, 0);
+  return retrying([&](PgConnection& c) -> std::optional<SweepRecord> {
+    const PgResult r =
+        c.exec(std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = $1", {id});
+    if (r.rows() == 0) return std::nullopt;
+    return read_sweep(r, 0);
+  });
 }
 
 std::optional<SweepRecord> PgStore::find_sweep_by_key(const std::string& idempotency_key) {
-  PgPool::Lease c = pool_.acquire();
-  const PgResult r = c->exec(kSelectSweepByKey, {idempotency_key});
-  if (r.rows() == 0) return std::nullopt;
-  return read_sweep(r, 0);
+  return retrying([&](PgConnection& c) -> std::optional<SweepRecord> {
+    const PgResult r = c.exec(kSelectSweepByKey, {idempotency_key});
+    if (r.rows() == 0) return std::nullopt;
+    return read_sweep(r, 0);
+  });
 }
 
 std::vector<SweepRecord> PgStore::list_sweeps(int limit, std::optional<std::int64_t> before_seq) {
-  PgPool::Lease c = pool_.acquire();
-  const PgResult r = c->exec(std::string("SELECT ") + kSweepColumns +
-                                 " FROM sweeps WHERE seq < $1::bigint ORDER BY seq DESC "
-                                 "LIMIT $2::bigint",
-                             {before_seq.value_or(INT64_MAX), static_cast<std::int64_t>(limit)});
-  std::vector<SweepRecord> out;
-  for (int i = 0; i < r.rows(); ++i) out.push_back(read_sweep(r, i));
-  return out;
+  return retrying([&](PgConnection& c) -> std::vector<SweepRecord> {
+    const PgResult r = c.exec(std::string("SELECT ") + kSweepColumns +
+                                   " FROM sweeps WHERE seq < $1::bigint ORDER BY seq DESC "
+                                   "LIMIT $2::bigint",
+                               {before_seq.value_or(INT64_MAX), static_cast<std::int64_t>(limit)});
+    std::vector<SweepRecord> out;
+    for (int i = 0; i < r.rows(); ++i) out.push_back(read_sweep(r, i));
+    return out;
+  });
 }
 
 std::optional<PointRecord> PgStore::claim_point(const std::string& sweep_id,
                                                 const std::optional<std::string>& started_at) {
-  PgPool::Lease c = pool_.acquire();
-  // One statement; SKIP LOCKED: two workers claiming at once each take another point rather
-  // than the second waiting for the first's row and then finding it taken.
-  const PgResult r = c->exec(
-      std::string("UPDATE sweep_points SET status = 'running' "
-                  "WHERE (sweep_seq, n) = (SELECT p.sweep_seq, p.n FROM sweep_points p "
-                  "JOIN sweeps w ON w.seq = p.sweep_seq "
-                  "WHERE w.id = $1 AND w.status IN ('queued', 'running') AND p.status = 'queued' "
-                  "ORDER BY p.n LIMIT 1 FOR UPDATE OF p SKIP LOCKED) RETURNING ") +
-          kPointColumns,
-      {sweep_id});
-  if (r.rows() == 0) return std::nullopt;
-  PointRecord point = read_point(r, 0);
-  if (started_at) {
-    c->exec("UPDATE sweeps SET status = 'running', started_at = $1 "
-            "WHERE id = $2 AND status = 'queued'",
-            {*started_at, sweep_id});
-  }
-  return point;
+  // The claim carries a token of its own, so that a retry after a claim that committed unheard
+  // of takes back that point rather than leaving it running with no worker.
+  const std::string token = claim_token();
+  bool retried = false;
+  return retrying([&](PgConnection& c) -> std::optional<PointRecord> {
+    std::optional<PointRecord> point;
+    if (retried) {
+      const PgResult mine = c.exec(
+          std::string("SELECT ") + kPointColumns +
+              " FROM sweep_points WHERE claim = $1 AND status = 'running'",
+          {token});
+      if (mine.rows() == 1) point = read_point(mine, 0);
+    }
+    retried = true;
+    if (!point) {
+      // One statement; SKIP LOCKED: two workers claiming at once each take another point
+      // rather than the second waiting for the first's row and then finding it taken.
+      const PgResult r = c.exec(
+          std::string("UPDATE sweep_points SET status = 'running', claim = $2 "
+                      "WHERE (sweep_seq, n) = (SELECT p.sweep_seq, p.n FROM sweep_points p "
+                      "JOIN sweeps w ON w.seq = p.sweep_seq WHERE w.id = $1 "
+                      "AND w.status IN ('queued', 'running') AND p.status = 'queued' "
+                      "ORDER BY p.n LIMIT 1 FOR UPDATE OF p SKIP LOCKED) RETURNING ") +
+              kPointColumns,
+          {sweep_id, token});
+      if (r.rows() == 0) return std::nullopt;
+      point = read_point(r, 0);
+    }
+    if (started_at) {
+      c.exec("UPDATE sweeps SET status = 'running', started_at = $1 "
+             "WHERE id = $2 AND status = 'queued'",
+             {*started_at, sweep_id});
+    }
+    return point;
+  });
 }
 
 void PgStore::add_running_point(const std::string& sweep_id, std::int64_t n,
                                 const std::string& values, const std::string& started_at) {
-  PgPool::Lease c = pool_.acquire();
-  PgTransaction tx(*c);
-  const std::int64_t seq = sweep_seq(*c, sweep_id);
-  c->exec("INSERT INTO sweep_points (sweep_seq, n, vals, status) "
-          "VALUES ($1::bigint, $2::bigint, $3, 'running')",
-          {seq, n, values});
-  c->exec("UPDATE sweeps SET status = 'running', started_at = $1 "
-          "WHERE seq = $2::bigint AND status = 'queued'",
-          {started_at, seq});
-  tx.commit();
+  return retrying([&](PgConnection& c) -> void {
+    PgTransaction tx(c);
+    const std::int64_t seq = sweep_seq(c, sweep_id);
+    c.exec("INSERT INTO sweep_points (sweep_seq, n, vals, status) "
+            "VALUES ($1::bigint, $2::bigint, $3, 'running') ON CONFLICT DO NOTHING",
+            {seq, n, values});
+    c.exec("UPDATE sweeps SET status = 'running', started_at = $1 "
+            "WHERE seq = $2::bigint AND status = 'queued'",
+            {started_at, seq});
+    tx.commit();
+  });
 }
 
 void PgStore::add_points(const std::string& sweep_id, std::int64_t first,
                          const std::vector<std::string>& values) {
-  PgPool::Lease c = pool_.acquire();
-  PgTransaction tx(*c);
-  insert_points(*c, sweep_seq(*c, sweep_id), first, values);
-  tx.commit();
+  return retrying([&](PgConnection& c) -> void {
+    PgTransaction tx(c);
+    insert_points(c, sweep_seq(c, sweep_id), first, values);
+    tx.commit();
+  });
 }
 
 void PgStore::finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
                            const std::optional<std::string>& metrics,
                            const std::optional<std::string>& error,
                            const std::optional<std::string>& samples) {
-  PgPool::Lease c = pool_.acquire();
-  c->exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4 "
-          "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) AND n = $6::bigint",
-          {status, metrics, error, samples, sweep_id, n});
+  return retrying([&](PgConnection& c) -> void {
+    c.exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4 "
+            "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) AND n = $6::bigint",
+            {status, metrics, error, samples, sweep_id, n});
+  });
 }
 
 void PgStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
-  PgPool::Lease c = pool_.acquire();
-  c->exec("UPDATE sweep_points SET status = 'queued' "
-          "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $1) AND n = $2::bigint "
-          "AND status = 'running'",
-          {sweep_id, n});
+  return retrying([&](PgConnection& c) -> void {
+    c.exec("UPDATE sweep_points SET status = 'queued' "
+            "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $1) AND n = $2::bigint "
+            "AND status = 'running'",
+            {sweep_id, n});
+  });
 }
 
 bool PgStore::finish_sweep(const std::string& sweep_id, const std::string& status,
                            const std::string& finished_at,
                            const std::optional<std::string>& result,
                            const std::optional<std::string>& error) {
-  PgPool::Lease c = pool_.acquire();
-  return c->exec("UPDATE sweeps SET status = $1, finished_at = $2, result = $3, error = $4, "
-                 "started_at = COALESCE(started_at, $2) "
-                 "WHERE id = $5 AND status IN ('queued', 'running')",
-                 {status, finished_at, result, error, sweep_id})
-             .affected() == 1;
+  return retrying([&](PgConnection& c) -> bool {
+    return c.exec("UPDATE sweeps SET status = $1, finished_at = $2, result = $3, error = $4, "
+                   "started_at = COALESCE(started_at, $2) "
+                   "WHERE id = $5 AND (status IN ('queued', 'running') OR "
+                   "(status = $1 AND finished_at = $2))",
+                   {status, finished_at, result, error, sweep_id})
+               .affected() == 1;
+  });
 }
 
 bool PgStore::cancel_sweep(const std::string& sweep_id, const std::string& finished_at) {
-  PgPool::Lease c = pool_.acquire();
-  PgTransaction tx(*c);
-  const PgResult s = c->exec(
-      "UPDATE sweeps SET status = 'canceled', finished_at = $1 "
-      "WHERE id = $2 AND status IN ('queued', 'running') RETURNING seq",
-      {finished_at, sweep_id});
-  if (s.rows() != 1) return false;
-  c->exec("UPDATE sweep_points SET status = 'canceled' "
-          "WHERE sweep_seq = $1::bigint AND status = 'queued'",
-          {s.int64(0, 0)});
-  tx.commit();
-  return true;
+  return retrying([&](PgConnection& c) -> bool {
+    PgTransaction tx(c);
+    const PgResult s = c.exec(
+        "UPDATE sweeps SET status = 'canceled', finished_at = $1 WHERE id = $2 AND "
+        "(status IN ('queued', 'running') OR (status = 'canceled' AND finished_at = $1)) "
+        "RETURNING seq",
+        {finished_at, sweep_id});
+    if (s.rows() != 1) return false;
+    c.exec("UPDATE sweep_points SET status = 'canceled' "
+            "WHERE sweep_seq = $1::bigint AND status = 'queued'",
+            {s.int64(0, 0)});
+    tx.commit();
+    return true;
+  });
 }
 
 bool PgStore::remove_sweep(const std::string& sweep_id) {
-  PgPool::Lease c = pool_.acquire();
-  return c->exec("DELETE FROM sweeps WHERE id = $1 "
-                 "AND status IN ('succeeded', 'failed', 'canceled')",
-                 {sweep_id})
-             .affected() == 1;
+  return retrying([&](PgConnection& c) -> bool {
+    return c.exec("DELETE FROM sweeps WHERE id = $1 "
+                   "AND status IN ('succeeded', 'failed', 'canceled')",
+                   {sweep_id})
+               .affected() == 1;
+  });
 }
 
 std::vector<PointRecord> PgStore::points(const std::string& sweep_id, std::int64_t from,
                                          std::int64_t limit) {
-  PgPool::Lease c = pool_.acquire();
-  const PgResult r = c->exec(
-      "SELECT p.n, p.vals, p.status, p.metrics, p.error, p.samples "
-      "FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
-      "WHERE w.id = $1 AND p.n >= $2::bigint ORDER BY p.n LIMIT $3::bigint",
-      {sweep_id, from, limit});
-  std::vector<PointRecord> out;
-  out.reserve(static_cast<std::size_t>(r.rows()));
-  for (int i = 0; i < r.rows(); ++i) out.push_back(read_point(r, i));
-  return out;
+  return retrying([&](PgConnection& c) -> std::vector<PointRecord> {
+    const PgResult r = c.exec(
+        "SELECT p.n, p.vals, p.status, p.metrics, p.error, p.samples "
+        "FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
+        "WHERE w.id = $1 AND p.n >= $2::bigint ORDER BY p.n LIMIT $3::bigint",
+        {sweep_id, from, limit});
+    std::vector<PointRecord> out;
+    out.reserve(static_cast<std::size_t>(r.rows()));
+    for (int i = 0; i < r.rows(); ++i) out.push_back(read_point(r, i));
+    return out;
+  });
 }
 
 std::map<std::string, std::int64_t> PgStore::point_counts(const std::string& sweep_id) {
-  PgPool::Lease c = pool_.acquire();
-  return status_counts(
-      c->exec("SELECT p.status, COUNT(*) FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
-              "WHERE w.id = $1 GROUP BY p.status",
-              {sweep_id}));
+  return retrying([&](PgConnection& c) -> std::map<std::string, std::int64_t> {
+    return status_counts(
+        c.exec("SELECT p.status, COUNT(*) FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
+                "WHERE w.id = $1 GROUP BY p.status",
+                {sweep_id}));
+  });
 }
 
 std::vector<std::string> PgStore::recover_sweeps() {
-  PgPool::Lease c = pool_.acquire();
-  PgTransaction tx(*c);
-  c->script(
-      "UPDATE sweep_points SET status = 'queued' WHERE status = 'running' AND sweep_seq IN "
-      "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
-  const PgResult r =
-      c->exec("SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
-  tx.commit();
-  std::vector<std::string> ids;
-  for (int i = 0; i < r.rows(); ++i) ids.push_back(r.text(i, 0));
-  return ids;
+  return retrying([&](PgConnection& c) -> std::vector<std::string> {
+    PgTransaction tx(c);
+    c.script(
+        "UPDATE sweep_points SET status = 'queued' WHERE status = 'running' AND sweep_seq IN "
+        "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
+    const PgResult r =
+        c.exec("SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
+    tx.commit();
+    std::vector<std::string> ids;
+    for (int i = 0; i < r.rows(); ++i) ids.push_back(r.text(i, 0));
+    return ids;
+  });
 }
 
 }  // namespace smcsim::server

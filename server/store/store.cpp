@@ -7,6 +7,13 @@
 
 namespace smcsim::server {
 
+namespace {
+thread_local bool patient = false;
+}  // namespace
+
+void wait_out_outages_on_this_thread() { patient = true; }
+bool waits_out_outages() { return patient; }
+
 std::map<std::string, std::int64_t> zero_status_counts() {
   return {{kQueued, 0}, {kRunning, 0}, {kSucceeded, 0}, {kFailed, 0}, {kCanceled, 0}};
 }

@@ -18,14 +18,26 @@ namespace smcsim::server {
 /// A store operation failed; the message carries the database's own text.
 class StoreError : public std::runtime_error {
  public:
-  explicit StoreError(const std::string& message, bool full = false)
-      : std::runtime_error(message), full_(full) {}
+  explicit StoreError(const std::string& message, bool full = false, bool unreachable = false)
+      : std::runtime_error(message), full_(full), unreachable_(unreachable) {}
   /// The disk, or the size limit (--max-db-mb), has no room left (SQLite: SQLITE_FULL).
   [[nodiscard]] bool full() const noexcept { return full_; }
+  /// The database could not be reached, or dropped the connection (PostgreSQL restarting, a
+  /// network failure): trying again later may succeed.
+  [[nodiscard]] bool unreachable() const noexcept { return unreachable_; }
 
  private:
   bool full_;
+  bool unreachable_;
 };
+
+/// Store calls from the calling thread wait out a database that cannot be reached, retrying
+/// with backoff for up to 10 minutes, instead of failing after about 2 s: for the runner's
+/// workers, whose claims and results must not be dropped by a database restart. A no-op for
+/// SQLite, which is never unreachable.
+void wait_out_outages_on_this_thread();
+/// Whether the calling thread asked for that.
+[[nodiscard]] bool waits_out_outages();
 
 /// Job statuses as stored and served.
 inline constexpr const char* kQueued = "queued";

@@ -15,7 +15,7 @@ smcsim_add_suite(smcsim_api_tests
   SOURCES health_test.cpp jobs_test.cpp lifecycle_test.cpp plots_api_test.cpp readme_test.cpp
           report_test.cpp hostile_test.cpp sweeps_test.cpp study_test.cpp disk_full_test.cpp
           nginx_test.cpp backup_cli_test.cpp retention_test.cpp trace_api_test.cpp
-          soak_test.cpp live_test.cpp python_client_test.cpp
+          soak_test.cpp live_test.cpp python_client_test.cpp pg_faults_test.cpp
           schema_corpus_test.cpp
   LIBS smcsim_api_harness SQLite::SQLite3 ZLIB::ZLIB)
 add_dependencies(smcsim_api_tests smcsim)
@@ -24,7 +24,8 @@ target_compile_definitions(smcsim_api_tests PRIVATE
   SMCSIM_README="${PROJECT_SOURCE_DIR}/README.md"
   SMCSIM_PYTHON_EXAMPLE="${PROJECT_SOURCE_DIR}/examples/python/worked_example.py"
   SMCSIM_NGINX_CONF="${PROJECT_SOURCE_DIR}/docker/nginx.conf"
-  SMCSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  SMCSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  SMCSIM_PG_SCRIPT="${SMCSIM_PG_SCRIPT}")
 
 # --- the same API suite against PostgreSQL (Pg.*) ----------------------------------------------
 # The fixture smcsim_pg and SMCSIM_PG_PROPERTIES: tests/CMakeLists.txt.
@@ -34,7 +35,9 @@ target_compile_definitions(smcsim_api_tests PRIVATE
 #   TraceRetention.{EvictedTraces...,AStoredTraceThatDoesNotDecode...}  edit the database file
 #     with the sqlite3 API (so all of TraceRetention is out);
 #   Health.CreatesTheDatabaseDirectory  checks that the SQLite file was created.
-set(SMCSIM_PG_EXCLUDED BackupCli.* DiskFull.* TraceRetention.* Health.CreatesTheDatabaseDirectory)
+#   PostgresFaults.*  on PostgreSQL already, a cluster of their own.
+set(SMCSIM_PG_EXCLUDED BackupCli.* DiskFull.* TraceRetention.* Health.CreatesTheDatabaseDirectory
+  PostgresFaults.*)
 list(JOIN SMCSIM_PG_EXCLUDED ":" smcsim_pg_filter)
 # A second discovery of the same target: GoogleTest.cmake (3.25) numbers each call's files
 # (smcsim_api_tests[2]_tests.cmake), so both sets of tests are registered. Before the

@@ -3,6 +3,8 @@
 #
 #   pg_cluster.sh start DIR PORT   a fresh cluster in DIR, listening on DIR/.s.PGSQL.PORT only
 #   pg_cluster.sh restart DIR      pg_ctl restart with the options start used (fault tests)
+#   pg_cluster.sh pause DIR        stop the server, keeping the data (fault tests)
+#   pg_cluster.sh resume DIR       start it again after a pause
 #   pg_cluster.sh stop DIR         stop it and remove DIR; succeeds when DIR is absent
 #
 # Trust authentication, superuser "postgres". fsync and full-page writes are off: the data is
@@ -10,7 +12,7 @@
 set -eu
 
 bin=/usr/lib/postgresql/15/bin
-usage() { echo "usage: $0 start DIR PORT | restart DIR | stop DIR" >&2; exit 2; }
+usage() { echo "usage: $0 start DIR PORT | restart DIR | pause DIR | resume DIR | stop DIR" >&2; exit 2; }
 fail() {
   echo "pg_cluster.sh: error: $*" >&2
   [ -f "$dir/log" ] && { echo "--- last lines of $dir/log:" >&2; tail -n 30 "$dir/log" >&2; }
@@ -53,6 +55,18 @@ case $cmd in
     cd "$dir"
     as_owner "$bin/pg_ctl" -D "$dir/data" -w -m fast -l "$dir/log" -o "$(cat "$dir/options")" \
       restart >/dev/null || fail "pg_ctl restart failed (DIR $dir)"
+    ;;
+  pause)
+    [ -f "$dir/options" ] || fail "no cluster in $dir (run start first)"
+    cd "$dir"
+    as_owner "$bin/pg_ctl" -D "$dir/data" -w -m fast stop >/dev/null \
+      || fail "pg_ctl stop failed (DIR $dir)"
+    ;;
+  resume)
+    [ -f "$dir/options" ] || fail "no cluster in $dir (run start first)"
+    cd "$dir"
+    as_owner "$bin/pg_ctl" -D "$dir/data" -w -l "$dir/log" -o "$(cat "$dir/options")" start \
+      >/dev/null || fail "pg_ctl start failed (DIR $dir)"
     ;;
   stop)
     [ -d "$dir" ] || exit 0
