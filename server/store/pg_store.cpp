@@ -235,20 +235,29 @@ std::vector<JobRecord> PgStore::list(const std::optional<std::string>& status, i
 }
 
 bool PgStore::claim(const std::string& id, const std::string& started_at) {
+  // Tried again after a claim that may have committed unheard of, it also takes back a job
+  // running since its own started_at.
+  bool retry = false;
   return retrying([&](PgConnection& c) -> bool {
-    // Retried after a commit it did not hear of, the claim finds its own started_at.
-    return c.exec("UPDATE jobs SET status = 'running', started_at = $1 WHERE id = $2 "
-                  "AND (status = 'queued' OR (status = 'running' AND started_at = $1))",
+    const bool again = std::exchange(retry, true);
+    return c.exec(again ? "UPDATE jobs SET status = 'running', started_at = $1 WHERE id = $2 AND "
+                          "(status = 'queued' OR (status = 'running' AND started_at = $1))"
+                        : "UPDATE jobs SET status = 'running', started_at = $1 WHERE id = $2 AND "
+                          "status = 'queued'",
                   {started_at, id})
                .affected() == 1;
   });
 }
 
 bool PgStore::cancel_queued(const std::string& id, const std::string& finished_at) {
+  bool retry = false;  // as claim()
   return retrying([&](PgConnection& c) -> bool {
-    return c.exec("UPDATE jobs SET status = 'canceled', finished_at = $1 WHERE id = $2 AND "
-                  "(status = 'queued' OR (status = 'canceled' AND started_at IS NULL AND "
-                  "finished_at = $1))",
+    const bool again = std::exchange(retry, true);
+    return c.exec(again ? "UPDATE jobs SET status = 'canceled', finished_at = $1 WHERE id = $2 "
+                          "AND (status = 'queued' OR (status = 'canceled' AND started_at IS NULL "
+                          "AND finished_at = $1))"
+                        : "UPDATE jobs SET status = 'canceled', finished_at = $1 WHERE id = $2 "
+                          "AND status = 'queued'",
                   {finished_at, id})
                .affected() == 1;
   });

@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <random>
+#include <utility>
 
 namespace smcsim::server {
 namespace {
@@ -236,23 +237,29 @@ bool PgStore::finish_sweep(const std::string& sweep_id, const std::string& statu
                            const std::string& finished_at,
                            const std::optional<std::string>& result,
                            const std::optional<std::string>& error) {
+  // Tried again after a finish that may have committed unheard of, it finds its own.
+  bool retry = false;
   return retrying([&](PgConnection& c) -> bool {
-    return c.exec("UPDATE sweeps SET status = $1, finished_at = $2, result = $3, error = $4, "
-                   "started_at = COALESCE(started_at, $2) "
-                   "WHERE id = $5 AND (status IN ('queued', 'running') OR "
-                   "(status = $1 AND finished_at = $2))",
-                   {status, finished_at, result, error, sweep_id})
+    const bool again = std::exchange(retry, true);
+    return c.exec(std::string("UPDATE sweeps SET status = $1, finished_at = $2, result = $3, "
+                              "error = $4, started_at = COALESCE(started_at, $2) WHERE id = $5 "
+                              "AND (status IN ('queued', 'running')") +
+                      (again ? " OR (status = $1 AND finished_at = $2))" : ")"),
+                  {status, finished_at, result, error, sweep_id})
                .affected() == 1;
   });
 }
 
 bool PgStore::cancel_sweep(const std::string& sweep_id, const std::string& finished_at) {
+  bool retry = false;  // as finish_sweep()
   return retrying([&](PgConnection& c) -> bool {
+    const bool again = std::exchange(retry, true);
     PgTransaction tx(c);
     const PgResult s = c.exec(
-        "UPDATE sweeps SET status = 'canceled', finished_at = $1 WHERE id = $2 AND "
-        "(status IN ('queued', 'running') OR (status = 'canceled' AND finished_at = $1)) "
-        "RETURNING seq",
+        std::string("UPDATE sweeps SET status = 'canceled', finished_at = $1 WHERE id = $2 AND "
+                    "(status IN ('queued', 'running')") +
+            (again ? " OR (status = 'canceled' AND finished_at = $1)) RETURNING seq"
+                   : ") RETURNING seq"),
         {finished_at, sweep_id});
     if (s.rows() != 1) return false;
     c.exec("UPDATE sweep_points SET status = 'canceled' "
