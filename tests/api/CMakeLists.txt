@@ -36,8 +36,16 @@ target_compile_definitions(smcsim_api_tests PRIVATE
 #     with the sqlite3 API (so all of TraceRetention is out);
 #   Health.CreatesTheDatabaseDirectory  checks that the SQLite file was created.
 #   PostgresFaults.*  on PostgreSQL already, a cluster of their own.
+# And, for CI's time only: TraceApi.StreamingAMillionSample... (1e6 samples, sixteen downloads
+# at once; the store's part, a 100 kB block a query, is what Pg.TraceApi's other tests read).
+# It passed on PostgreSQL: 622 s alone, 555 s beside the rest, against 280-460 s on SQLite; run
+# it with ctest -R Pg.TraceApi after `cmake -DSMCSIM_PG_ALL=ON`.
+option(SMCSIM_PG_ALL "Run the 1e6-sample streaming test on PostgreSQL too" OFF)
 set(SMCSIM_PG_EXCLUDED BackupCli.* DiskFull.* TraceRetention.* Health.CreatesTheDatabaseDirectory
   PostgresFaults.*)
+if(NOT SMCSIM_PG_ALL)
+  list(APPEND SMCSIM_PG_EXCLUDED TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded)
+endif()
 list(JOIN SMCSIM_PG_EXCLUDED ":" smcsim_pg_filter)
 # A second discovery of the same target: GoogleTest.cmake (3.25) numbers each call's files
 # (smcsim_api_tests[2]_tests.cmake), so both sets of tests are registered. Before the
@@ -107,8 +115,9 @@ foreach(entry BackupCli.CopiesTakenUnderLoadOpenPassTheCheckAndServeEveryJobThey
   list(GET pair 1 cost)
   string(APPEND smcsim_costs "set_tests_properties(${name} PROPERTIES COST ${cost})\n")
 endforeach()
-# The two 1e6-sample streaming tests (SQLite's and PostgreSQL's) one at a time: run together on
-# two cores, each took 640-680 s instead of 280 and the PostgreSQL one's downloads timed out.
+# The two 1e6-sample streaming tests (SQLite's and, with SMCSIM_PG_ALL, PostgreSQL's) one at a
+# time: run together on two cores, each took 640-680 s instead of 280 and the PostgreSQL one's
+# downloads timed out.
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/trace_api_timeout.cmake
   "set_tests_properties(${SMCSIM_TRACE_STREAMING_TESTS} PROPERTIES TIMEOUT 900)\n${smcsim_costs}"
   "set_tests_properties(TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded "
