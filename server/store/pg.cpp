@@ -114,11 +114,6 @@ PgResult PgConnection::exec(const std::string& sql, std::initializer_list<PgPara
   return run(sql, params.begin(), params.size(), binary_result);
 }
 
-PgResult PgConnection::exec(const std::string& sql, const std::vector<PgParam>& params,
-                            bool binary_result) {
-  return run(sql, params.data(), params.size(), binary_result);
-}
-
 PgResult PgConnection::run(const std::string& sql, const PgParam* params, std::size_t count,
                            bool binary_result) {
   auto name = prepared_.find(sql);

@@ -98,9 +98,6 @@ class PgConnection {
   /// comes back in binary format (PgResult::raw), for bytea read whole. Throws StoreError.
   PgResult exec(const std::string& sql, std::initializer_list<PgParam> params = {},
                 bool binary_result = false);
-  /// The same with a parameter list built at run time.
-  PgResult exec(const std::string& sql, const std::vector<PgParam>& params,
-                bool binary_result = false);
   /// Statements without parameters, several at once (a migration); not prepared.
   void script(const std::string& sql);
   /// The connection broke (the server restarted, the network failed): drop it.
@@ -154,7 +151,6 @@ class PgPool {
   /// A connection of this pool; waits while all `max` are in use. Throws StoreError when a new
   /// connection cannot be made.
   Lease acquire();
-  [[nodiscard]] const std::string& conninfo() const { return conninfo_; }
 
  private:
   void release(std::unique_ptr<PgConnection> c);

@@ -308,7 +308,7 @@ void PgStore::finish(const std::string& id, const JobOutcome& outcome) {
   retained_bytes_ += added;
   if (retention_ && retained_bytes_ > *retention_) {
     try {
-      evict(*retention_);
+      evict_traces_over(*retention_);
     } catch (const std::exception& e) {
       // The job is stored; the next finish tries again.
       log_line(std::string("trace retention: eviction failed: ") + e.what());
@@ -316,9 +316,9 @@ void PgStore::finish(const std::string& id, const JobOutcome& outcome) {
   }
 }
 
-std::int64_t PgStore::evict_traces_over(std::int64_t cap_bytes) { return evict(cap_bytes); }
-
-std::int64_t PgStore::evict(std::int64_t target_bytes) {
+// Reads the total from the database first, since another node may have stored or evicted
+// traces meanwhile.
+std::int64_t PgStore::evict_traces_over(std::int64_t target_bytes) {
   std::int64_t total = 0;
   for (;;) {
     // One batch a transaction; a retry after a commit unheard of finds those traces evicted.
@@ -384,12 +384,15 @@ std::vector<std::string> PgStore::recover() {
   });
 }
 
+std::map<std::string, std::int64_t> PgStore::status_counts(const PgResult& r) {
+  std::map<std::string, std::int64_t> counts = zero_status_counts();
+  for (int i = 0; i < r.rows(); ++i) counts[r.text(i, 0)] = r.int64(i, 1);
+  return counts;
+}
+
 std::map<std::string, std::int64_t> PgStore::count_by_status() {
   return retrying([&](PgConnection& c) -> std::map<std::string, std::int64_t> {
-    std::map<std::string, std::int64_t> counts = zero_status_counts();
-    const PgResult r = c.exec("SELECT status, COUNT(*) FROM jobs GROUP BY status");
-    for (int i = 0; i < r.rows(); ++i) counts[r.text(i, 0)] = r.int64(i, 1);
-    return counts;
+    return status_counts(c.exec("SELECT status, COUNT(*) FROM jobs GROUP BY status"));
   });
 }
 

@@ -87,6 +87,8 @@ class PgStore final : public Store {
 
  private:
   void migrate(PgConnection& c);
+  // Rows of (status, count) as a count for every status, zero where there are none.
+  static std::map<std::string, std::int64_t> status_counts(const PgResult& r);
   // f(connection) on a pooled connection. A database that cannot be reached
   // (StoreError::unreachable()) is tried again with backoff, 50 ms doubling to 1 s, for about
   // 2 s, or 10 minutes on a thread that waits out outages (wait_out_outages_on_this_thread()):
@@ -108,9 +110,6 @@ class PgStore final : public Store {
       backoff = std::min(2 * backoff, std::chrono::milliseconds(1'000));
     }
   }
-  // Evicts the oldest traces until at most `target_bytes` are held; the total is read from
-  // the database first, since another node may have stored or evicted traces meanwhile.
-  std::int64_t evict(std::int64_t target_bytes);
   PgPool pool_;
   // Holds the node's session advisory lock (one node per database until the cluster's leases
   // land): a second node on the same database is refused at start instead of re-queueing the

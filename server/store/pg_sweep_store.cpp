@@ -43,12 +43,6 @@ PointRecord read_point(const PgResult& r, int row) {
   return p;
 }
 
-std::map<std::string, std::int64_t> status_counts(const PgResult& r) {
-  std::map<std::string, std::int64_t> counts = zero_status_counts();
-  for (int i = 0; i < r.rows(); ++i) counts[r.text(i, 0)] = r.int64(i, 1);
-  return counts;
-}
-
 const std::string kSelectSweepByKey =
     std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE idempotency_key = $1";
 
@@ -155,17 +149,16 @@ std::optional<PointRecord> PgStore::claim_point(const std::string& sweep_id,
   // The claim carries a token of its own, so that a retry after a claim that committed unheard
   // of takes back that point rather than leaving it running with no worker.
   const std::string token = claim_token();
-  bool retried = false;
+  bool retry = false;
   return retrying([&](PgConnection& c) -> std::optional<PointRecord> {
     std::optional<PointRecord> point;
-    if (retried) {
+    if (std::exchange(retry, true)) {
       const PgResult mine = c.exec(
           std::string("SELECT ") + kPointColumns +
               " FROM sweep_points WHERE claim = $1 AND status = 'running'",
           {token});
       if (mine.rows() == 1) point = read_point(mine, 0);
     }
-    retried = true;
     if (!point) {
       // One statement; SKIP LOCKED: two workers claiming at once each take another point
       // rather than the second waiting for the first's row and then finding it taken.

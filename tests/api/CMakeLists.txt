@@ -95,11 +95,14 @@ list(TRANSFORM SMCSIM_TRACE_STREAMING_TESTS PREPEND Pg. OUTPUT_VARIABLE smcsim_p
 list(APPEND SMCSIM_TRACE_STREAMING_TESTS ${smcsim_pg_streaming})
 # The longest tests start first (ctest runs the highest COST first): a fresh clone has no
 # CTestTimeCost data, and one 5-minute test started last would run alone at the end. Seconds
-# as measured in the ASan build (build/debug/Testing/Temporary/CTestCostData.txt).
+# as measured in the ASan build (build/debug/Testing/Temporary/CTestCostData.txt). Each is set
+# on its Pg.* twin too; ctest ignores the name of a test that is left out there.
 set(smcsim_costs "")
 foreach(entry TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded=280
     Soak.TenThousandJobsLevelOffInMemoryAndLeakNothing=95
     CrashLoop.TwentyKillsDuringTwoHundredPostsLoseAndDuplicateNothing=65
+    BackupCli.CopiesTakenUnderLoadOpenPassTheCheckAndServeEveryJobTheyHold=61
+    TraceRetention.EvictedTracesAreSimulatedAgainAndServedAsTheyWereStored=45
     Hostile.MalformedHttpIsAnsweredOrClosedNeverFatal=36
     StudiesDeterminism.OneAndTwoWorkersAndAKill9ResumeGiveTheSameStudy=26
     TraceApi.AWindowAndADecimationOfAStreamedTraceSelectTheSamplesAsked=18)
@@ -107,13 +110,6 @@ foreach(entry TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded=
   list(GET pair 0 name)
   list(GET pair 1 cost)
   string(APPEND smcsim_costs "set_tests_properties(${name} Pg.${name} PROPERTIES COST ${cost})\n")
-endforeach()
-foreach(entry BackupCli.CopiesTakenUnderLoadOpenPassTheCheckAndServeEveryJobTheyHold=61
-    TraceRetention.EvictedTracesAreSimulatedAgainAndServedAsTheyWereStored=45)
-  string(REPLACE "=" ";" pair "${entry}")
-  list(GET pair 0 name)
-  list(GET pair 1 cost)
-  string(APPEND smcsim_costs "set_tests_properties(${name} PROPERTIES COST ${cost})\n")
 endforeach()
 # The two 1e6-sample streaming tests (SQLite's and, with SMCSIM_PG_ALL, PostgreSQL's) one at a
 # time: run together on two cores, each took 640-680 s instead of 280 and the PostgreSQL one's
