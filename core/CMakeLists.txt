@@ -18,6 +18,11 @@ target_compile_features(smcsim_core PUBLIC cxx_std_20)
 # The core is pure numerics: Eigen and the C++ standard library, nothing else.
 target_link_libraries(smcsim_core PUBLIC Eigen3::Eigen)
 smcsim_target_warnings(smcsim_core)
+# No fused multiply-add contraction: a run is the same IEEE operations in whatever code
+# evaluates it (a lane of simulate_pair(), the scalar loop, a header inlined elsewhere), so a
+# sweep point re-simulated alone matches what it stored, on targets with FMA too (arm64).
+# PUBLIC because the dynamics are inline in the headers.
+target_compile_options(smcsim_core PUBLIC $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 
 # Enforce the purity rule at configure time: anything else linked to the core is an error.
 get_target_property(smcsim_core_links smcsim_core LINK_LIBRARIES)

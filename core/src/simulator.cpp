@@ -125,7 +125,7 @@ void Scenario::validate() const {
 }
 
 Simulation::Simulation(const Scenario& scenario, const DesiredPath* desired)
-    : scenario_(scenario), desired_(desired), plant_(), steps_(0), disturbed_(false) {
+    : scenario_(scenario), desired_(desired), plant_(), steps_(0), disturbed_(false), cursor_() {
   scenario.validate();
   if (desired != nullptr && !matches(*desired, scenario)) {
     throw std::invalid_argument(
@@ -137,9 +137,10 @@ Simulation::Simulation(const Scenario& scenario, const DesiredPath* desired)
   disturbed_ =
       scenario.disturbance.constant.squaredNorm() > 0.0 ||
       (scenario.disturbance.amplitude.squaredNorm() > 0.0 && scenario.disturbance.frequency > 0.0);
-  d_ = detail::first_desired(scenario, desired);
+  cursor_.d = detail::first_desired(scenario, desired);
   const SimulationOptions& o = scenario.simulation;
-  x_ << o.q0.value_or(d_.q), o.dq0.value_or(d_.dq);
+  cursor_.x << o.q0.value_or(cursor_.d.q), o.dq0.value_or(cursor_.d.dq);
+  cursor_.k = 0;
 }
 
 bool Simulation::advance(Trace& out, std::int64_t max_samples, const ProgressHook& hook) {
@@ -152,100 +153,213 @@ bool Simulation::advance(std::vector<Sample>& out, std::int64_t max_samples,
 }
 
 template <class Out>
+[[gnu::always_inline]] inline bool Simulation::instant(Cursor& c, Out& out,
+                                                       const ProgressHook& hook,
+                                                       Eigen::Vector2d& tau) {
+  const Scenario& scenario = scenario_;
+  const SimulationOptions& o = scenario.simulation;
+  const std::int64_t k = c.k;
+  const double t = detail::instant_time(k, o.control_period);
+  const Eigen::Vector2d q = c.x.head<2>();
+  const Eigen::Vector2d dq = c.x.tail<2>();
+  if (!c.x.allFinite() || dq.cwiseAbs().maxCoeff() > kMaxJointSpeed) {
+    outcome_ = Outcome::kDiverged;
+    message_ = "the simulation diverged at t = " + format_number(t) + " s: joint speed beyond " +
+               format_number(kMaxJointSpeed) +
+               " rad/s or a non-finite state (gains too high for control_period?)";
+    ended_ = true;
+    return false;
+  }
+  if (k > 0) c.d = detail::next_desired(scenario, desired_, k, c.d);
+  const ControlOutput u =
+      control(scenario.controller, scenario.robot, c.controller_state, q, dq, c.d,
+              o.control_period);
+  tau = apply_torque_limit(u.tau, scenario.torque_limit);
+  if (k % o.record_every == 0 || k == steps_) {
+    out.push_back(detail::make_sample(t, q, dq, c.d, u, tau, forward_kinematics(plant_, q)));
+  }
+  if (k == steps_) {
+    ended_ = true;
+    return false;
+  }
+  const std::int64_t poll_every = std::max<std::int64_t>(1, kHookEveryRk4Steps / o.substeps);
+  if (hook && k > 0 && k % poll_every == 0 &&
+      !hook(static_cast<double>(k) / static_cast<double>(steps_))) {
+    outcome_ = Outcome::kCanceled;
+    message_ = "canceled at t = " + format_number(t) + " s";
+    ended_ = true;
+    return false;
+  }
+  return true;
+}
+
+[[gnu::always_inline]] inline void Simulation::hold(Cursor& c, const Eigen::Vector2d& tau) const {
+  const Scenario& scenario = scenario_;
+  const SimulationOptions& o = scenario.simulation;
+  const double h = o.control_period / o.substeps;
+  const double t = detail::instant_time(c.k, o.control_period);
+  const bool disturbed = disturbed_;
+  const InertiaConstants<double> inertia = inertia_constants(plant_);
+  // The plant's state carries (cos q2, sin q2) beside q and dq and integrates it with them,
+  // d/dt (cos q2, sin q2) = (-sin q2, cos q2) dq2, so no RK4 stage evaluates a sine: in the
+  // step loop's dependency chain each stage used to wait for one (2.81 -> 2.30 ms on the
+  // paper scenario). It is set from q2 at every control instant, so its round-off cannot
+  // drift; against a loop with std::sin/cos in every stage, q differs by 2.2e-16 rad over
+  // the paper scenario (Simulator.MatchesAStraightforwardReferenceLoopForASmoothLaw).
+  // always_inline: GCC otherwise keeps the lambda out of line in rk4_step and every stage
+  // returns its derivative through memory (3.07 -> 2.75 ms); rk4_step itself is always
+  // inlined for the same reason (integrator.hpp).
+  const auto rhs = [&](double time, const PlantState& s) __attribute__((always_inline))
+                       -> PlantState {
+    Eigen::Vector2d applied = tau;
+    if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
+    PlantState dx;
+    dx[0] = s[2];
+    dx[1] = s[3];
+    joint_accelerations(inertia, s[4], s[5], s[2], s[3], applied[0], applied[1], dx[2], dx[3]);
+    dx[4] = -s[5] * s[3];
+    dx[5] = s[4] * s[3];
+    return dx;
+  };
+  const SinCos elbow = sin_cos(c.x[1]);
+  PlantState p;
+  p << c.x, elbow.cos, elbow.sin;
+  for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
+  c.x = p.head<4>();
+  ++c.k;
+}
+
+template <class Out>
 bool Simulation::run(Out& out, std::int64_t max_samples, const ProgressHook& hook) {
   if (ended_) return false;
-  const Scenario& scenario = scenario_;
-  const DesiredPath* const desired = desired_;
-  const SimulationOptions& o = scenario.simulation;
-  const ArmModel& nominal = scenario.robot;
-  const ArmModel& plant = plant_;
-  const std::int64_t steps = steps_;
-  const double ts = o.control_period;
-  const double h = ts / o.substeps;
-  const bool disturbed = disturbed_;
-  const std::int64_t poll_every = std::max<std::int64_t>(1, kHookEveryRk4Steps / o.substeps);
-  // The loop's state in locals, stored back at a pause: members would be reloaded after every
-  // call the compiler cannot see through (recording a sample), in the step loop's chain.
-  DesiredState d = d_;
-  State x = x_;
-  ControllerState controller_state = controller_state_;
-  std::int64_t recorded = 0;
-  std::int64_t k = k_;
-  for (;; ++k) {
-    // A pause only here, before instant k is looked at: the state is that of t_k.
-    if (recorded == max_samples) break;
-    const double t = detail::instant_time(k, ts);
-    const Eigen::Vector2d q = x.head<2>();
-    const Eigen::Vector2d dq = x.tail<2>();
-    if (!x.allFinite() || dq.cwiseAbs().maxCoeff() > kMaxJointSpeed) {
-      outcome_ = Outcome::kDiverged;
-      message_ = "the simulation diverged at t = " + format_number(t) +
-                 " s: joint speed beyond " + format_number(kMaxJointSpeed) +
-                 " rad/s or a non-finite state (gains too high for control_period?)";
-      ended_ = true;
-      break;
-    }
-    if (k > 0) d = detail::next_desired(scenario, desired, k, d);
-    const ControlOutput u = control(scenario.controller, nominal, controller_state, q, dq, d, ts);
-    const Eigen::Vector2d tau = apply_torque_limit(u.tau, scenario.torque_limit);
-    if (k % o.record_every == 0 || k == steps) {
-      out.push_back(detail::make_sample(t, q, dq, d, u, tau, forward_kinematics(plant, q)));
-      ++recorded;
-    }
-    if (k == steps) {
-      ended_ = true;
-      break;
-    }
-    if (hook && k > 0 && k % poll_every == 0 &&
-        !hook(static_cast<double>(k) / static_cast<double>(steps))) {
-      outcome_ = Outcome::kCanceled;
-      message_ = "canceled at t = " + format_number(t) + " s";
-      ended_ = true;
-      break;
-    }
-    // The plant's state carries (cos q2, sin q2) beside q and dq and integrates it with them,
-    // d/dt (cos q2, sin q2) = (-sin q2, cos q2) dq2, so no RK4 stage evaluates a sine: in the
-    // step loop's dependency chain each stage used to wait for one (2.81 -> 2.30 ms on the
-    // paper scenario). It is set from q2 at every control instant, so its round-off cannot
-    // drift; against a loop with std::sin/cos in every stage, q differs by 2.2e-16 rad over
-    // the paper scenario (Simulator.MatchesAStraightforwardReferenceLoopForASmoothLaw).
-    // always_inline: GCC otherwise keeps the lambda out of line in rk4_step and every stage
-    // returns its derivative through memory (3.07 -> 2.75 ms); rk4_step itself is always
-    // inlined for the same reason (integrator.hpp).
-    const auto rhs = [&](double time, const PlantState& s) __attribute__((always_inline))
-                         -> PlantState {
-      Eigen::Vector2d applied = tau;
-      if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
-      const Eigen::Vector2d dq_s = s.segment<2>(2);
-      PlantState dx;
-      dx << dq_s, forward_dynamics(plant, ElbowTrig{s[4], s[5]}, dq_s, applied),
-          -s[5] * dq_s[1], s[4] * dq_s[1];
-      return dx;
-    };
-    const SinCos elbow = sin_cos(x[1]);
-    PlantState p;
-    p << x, elbow.cos, elbow.sin;
-    for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
-    x = p.head<4>();
+  const std::int64_t before = static_cast<std::int64_t>(out.size());
+  Cursor c = cursor_;
+  Eigen::Vector2d tau;
+  // A pause only before instant k is looked at: the state is that of t_k.
+  while (static_cast<std::int64_t>(out.size()) - before < max_samples &&
+         instant(c, out, hook, tau)) {
+    hold(c, tau);
   }
-  d_ = d;
-  x_ = x;
-  controller_state_ = controller_state;
-  k_ = k;
+  cursor_ = c;
   if (ended_ && hook && outcome_ == Outcome::kSucceeded) hook(1.0);
   return !ended_;
 }
 
-Result simulate(const Scenario& scenario, const ProgressHook& hook, const DesiredPath* desired) {
-  Simulation run(scenario, desired);
+bool Simulation::shares_grid_with(const Simulation& other) const {
+  const SimulationOptions& a = scenario_.simulation;
+  const SimulationOptions& b = other.scenario_.simulation;
+  return !ended_ && !other.ended_ && !disturbed_ && !other.disturbed_ &&
+         steps_ == other.steps_ && cursor_.k == other.cursor_.k &&
+         a.control_period == b.control_period && a.substeps == b.substeps &&
+         a.record_every == b.record_every;
+}
+
+namespace {
+
+// Two plants' states, lane by lane: column i is component i of PlantState, row l lane l, so
+// each column is one SSE2 register and rk4_step's vector arithmetic is per lane.
+using PlantStates = Eigen::Matrix<double, 2, 6>;
+using Lanes = Eigen::Array2d;
+
+InertiaConstants<Lanes> lanes_of(const InertiaConstants<double>& a,
+                                 const InertiaConstants<double>& b) {
+  return {Lanes(a.l1l2m2, b.l1l2m2), Lanes(a.m22, b.m22), Lanes(a.m11_0, b.m11_0),
+          Lanes(a.f1, b.f1), Lanes(a.f2, b.f2)};
+}
+
+}  // namespace
+
+void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, Simulation& b,
+                      Trace& out_b, const ProgressHook& hook_b) {
+  if (a.shares_grid_with(b)) {
+    const SimulationOptions& o = a.scenario_.simulation;
+    const double h = o.control_period / o.substeps;
+    const InertiaConstants<Lanes> inertia =
+        lanes_of(inertia_constants(a.plant_), inertia_constants(b.plant_));
+    Simulation::Cursor ca = a.cursor_;
+    Simulation::Cursor cb = b.cursor_;
+    Eigen::Vector2d tau_a;
+    Eigen::Vector2d tau_b;
+    while (true) {
+      const bool more_a = a.instant(ca, out_a, hook_a, tau_a);
+      const bool more_b = b.instant(cb, out_b, hook_b, tau_b);
+      if (!more_a || !more_b) {
+        // The one still running has looked at instant k: it integrates that interval and
+        // goes on alone below.
+        if (more_a) a.hold(ca, tau_a);
+        if (more_b) b.hold(cb, tau_b);
+        break;
+      }
+      const Lanes tau1(tau_a[0], tau_b[0]);
+      const Lanes tau2(tau_a[1], tau_b[1]);
+      // As Simulation::hold(), lane by lane (no disturbance: shares_grid_with()).
+      const auto rhs = [&](double, const PlantStates& s) __attribute__((always_inline))
+                           -> PlantStates {
+        PlantStates dx;
+        Lanes ddq1;
+        Lanes ddq2;
+        joint_accelerations<Lanes>(inertia, s.col(4).array(), s.col(5).array(),
+                                   s.col(2).array(), s.col(3).array(), tau1, tau2, ddq1, ddq2);
+        dx.col(0) = s.col(2);
+        dx.col(1) = s.col(3);
+        dx.col(2) = ddq1.matrix();
+        dx.col(3) = ddq2.matrix();
+        dx.col(4) = (-s.col(5).array() * s.col(3).array()).matrix();
+        dx.col(5) = (s.col(4).array() * s.col(3).array()).matrix();
+        return dx;
+      };
+      const SinCos elbow_a = sin_cos(ca.x[1]);
+      const SinCos elbow_b = sin_cos(cb.x[1]);
+      PlantStates p;
+      p.row(0) << ca.x.transpose(), elbow_a.cos, elbow_a.sin;
+      p.row(1) << cb.x.transpose(), elbow_b.cos, elbow_b.sin;
+      const double t = detail::instant_time(ca.k, o.control_period);
+      for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
+      ca.x = p.row(0).head<4>().transpose();
+      cb.x = p.row(1).head<4>().transpose();
+      ++ca.k;
+      ++cb.k;
+    }
+    a.cursor_ = ca;
+    b.cursor_ = cb;
+    if (a.ended_ && hook_a && a.outcome_ == Outcome::kSucceeded) hook_a(1.0);
+    if (b.ended_ && hook_b && b.outcome_ == Outcome::kSucceeded) hook_b(1.0);
+  }
+  const auto all = std::numeric_limits<std::int64_t>::max();
+  a.advance(out_a, all, hook_a);
+  b.advance(out_b, all, hook_b);
+}
+
+namespace {
+
+Result result_of(const Simulation& run, Trace&& trace, const SimulationOptions& o) {
   Result result;
-  result.trace.reserve(static_cast<std::size_t>(scenario.sample_count()));
-  run.advance(result.trace, std::numeric_limits<std::int64_t>::max(), hook);
   result.outcome = run.outcome();
   result.message = run.message();
-  const SimulationOptions& o = scenario.simulation;
+  result.trace = std::move(trace);
   result.metrics = compute_metrics(result.trace, {o.reach_threshold, o.chattering_cutoff});
   return result;
+}
+
+}  // namespace
+
+Result simulate(const Scenario& scenario, const ProgressHook& hook, const DesiredPath* desired) {
+  Simulation run(scenario, desired);
+  Trace trace(static_cast<std::size_t>(scenario.sample_count()));
+  run.advance(trace, std::numeric_limits<std::int64_t>::max(), hook);
+  return result_of(run, std::move(trace), scenario.simulation);
+}
+
+std::array<Result, 2> simulate_pair(const Scenario& a, const Scenario& b,
+                                    const ProgressHook& hook_a, const ProgressHook& hook_b,
+                                    const DesiredPath* desired_a, const DesiredPath* desired_b) {
+  Simulation run_a(a, desired_a);
+  Simulation run_b(b, desired_b);
+  Trace trace_a(static_cast<std::size_t>(a.sample_count()));
+  Trace trace_b(static_cast<std::size_t>(b.sample_count()));
+  advance_together(run_a, trace_a, hook_a, run_b, trace_b, hook_b);
+  return {result_of(run_a, std::move(trace_a), a.simulation),
+          result_of(run_b, std::move(trace_b), b.simulation)};
 }
 
 }  // namespace smcsim

@@ -255,7 +255,7 @@ void JobRunner::work() {
   while (true) {
     std::string id;
     std::shared_ptr<Running> running;
-    std::optional<PointTask> point;
+    std::vector<PointTask> points;
     {
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [this] { return stopping_ || !queue_.empty() || !ready_sweeps_.empty(); });
@@ -264,12 +264,12 @@ void JobRunner::work() {
         sweep_turn_ = false;
         const std::string sweep_id = ready_sweeps_.front();
         try {
-          point = next_point();
+          points = next_points();
         } catch (const std::exception& e) {
           log_line(std::string("sweep point could not be claimed: ") + e.what());
         }
         changes_.notify(sweep_id);  // a point claimed, or the sweep finished
-        if (!point) continue;
+        if (points.empty()) continue;
       } else {
         sweep_turn_ = !ready_sweeps_.empty();
         id = queue_.front();
@@ -285,14 +285,16 @@ void JobRunner::work() {
         running_[id] = running;
       }
     }
-    if (point) {
-      run_point(*point);
+    if (!points.empty()) {
+      run_points(points);
       std::lock_guard lock(mutex_);
-      ActiveSweep& sweep = *point->sweep;
-      sweep.running.erase(point->point.n);
-      --sweep.in_flight;
-      --points_in_flight_;
-      sweep.remaining -= sweep.spec->simulations_per_point();
+      ActiveSweep& sweep = *points.front().sweep;  // the points of one sweep
+      for (const PointTask& point : points) {
+        sweep.running.erase(point.point.n);
+        --sweep.in_flight;
+        --points_in_flight_;
+        sweep.remaining -= sweep.spec->simulations_per_point();
+      }
       // A search plans its next point from this one's result, a study its next generation
       // once every design of this one is in.
       if (!sweep.exhausted &&
@@ -301,7 +303,7 @@ void JobRunner::work() {
         make_ready(sweep.id);
       }
       try {
-        finish_sweep_if_done(point->sweep);
+        finish_sweep_if_done(points.front().sweep);
       } catch (const std::exception& e) {
         log_line("sweep " + sweep.id + ": could not be finished: " + e.what());
       }
@@ -317,24 +319,29 @@ void JobRunner::work() {
   --alive_;
 }
 
-std::optional<JobRunner::PointTask> JobRunner::next_point() {
+std::vector<JobRunner::PointTask> JobRunner::next_points() {
   const std::string id = ready_sweeps_.front();
   ready_sweeps_.pop_front();
   const auto it = sweeps_.find(id);
-  if (it == sweeps_.end()) return std::nullopt;
+  if (it == sweeps_.end()) return {};
   const std::shared_ptr<ActiveSweep> sweep = it->second;
   const bool search = sweep->spec->mode == SweepMode::kSearch;
   const bool study = sweep->spec->mode == SweepMode::kOptimize;
+  // Two one-simulation points go together into simulate_pair()'s two lanes (a robust design
+  // pairs its own samples). A waiting single job then waits for the pair: about 1.3 times one
+  // point.
+  const int limit = !search && sweep->spec->simulations_per_point() == 1 ? 2 : 1;
+  std::vector<PointRecord> claimed;
   const auto claim = [&] {
-    std::optional<PointRecord> claimed =
-        store_.claim_point(id, sweep->started ? std::nullopt : std::optional(now_rfc3339()));
-    sweep->started = sweep->started || claimed.has_value();
-    return claimed;
+    claimed = store_.claim_points(id, sweep->started ? std::nullopt : std::optional(now_rfc3339()),
+                                  limit);
+    sweep->started = sweep->started || !claimed.empty();
+    return claimed.empty() ? std::nullopt : std::optional(claimed.front());
   };
   std::optional<PointRecord> point = claim();
   if (!point && study) {
     // The generation's last designs are still running: the next one waits for them.
-    if (sweep->in_flight > 0) return std::nullopt;
+    if (sweep->in_flight > 0) return {};
     try {
       plan_next_batch(*sweep);
     } catch (const std::exception& e) {
@@ -342,7 +349,7 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
       sweeps_.erase(id);
       store_.finish_sweep(id, kFailed, now_rfc3339(), std::nullopt,
                           problem_text(500, "Study planner failed", e.what()));
-      return std::nullopt;
+      return {};
     }
     if (!sweep->exhausted) point = claim();
   }
@@ -363,15 +370,24 @@ std::optional<JobRunner::PointTask> JobRunner::next_point() {
   if (!point) {
     sweep->exhausted = true;
     finish_sweep_if_done(sweep);
-    return std::nullopt;
+    return {};
   }
-  // Points of a grid or random sweep run in parallel; a search waits for each result.
-  if (!search) ready_sweeps_.push_back(id);
-  PointTask task{sweep, *point, std::make_shared<Running>()};
-  sweep->running[point->n] = task.running;
-  ++sweep->in_flight;
-  ++points_in_flight_;
-  return task;
+  // Points of a grid or random sweep run in parallel; a search waits for each result. A
+  // worker asleep because a study's generation had nothing left to start wakes for the new one.
+  if (!search) {
+    ready_sweeps_.push_back(id);
+    wake_.notify_one();
+  }
+  if (claimed.empty()) claimed.push_back(*point);  // a search's planned point
+  std::vector<PointTask> tasks;
+  for (const PointRecord& p : claimed) {
+    PointTask task{sweep, p, std::make_shared<Running>()};
+    sweep->running[p.n] = task.running;
+    ++sweep->in_flight;
+    ++points_in_flight_;
+    tasks.push_back(std::move(task));
+  }
+  return tasks;
 }
 
 void JobRunner::plan_next_batch(ActiveSweep& sweep) {
@@ -435,87 +451,170 @@ void JobRunner::finish_study(ActiveSweep& sweep) {
   store_.finish_sweep(sweep.id, kSucceeded, now_rfc3339(), result.dump(), std::nullopt);
 }
 
-void JobRunner::run_point(const PointTask& task) {
+namespace {
+
+// A point's error from the exception its evaluation threw.
+std::string point_error(const std::exception_ptr& thrown, const std::string& what) {
+  try {
+    std::rethrow_exception(thrown);
+  } catch (const InputError& e) {
+    return problem_json(422, "", e.what(), {{e.path(), e.what()}}).dump();
+  } catch (const ApiError& e) {
+    return problem_json(e.status(), e.title(), e.what(), e.errors()).dump();
+  } catch (const std::exception& e) {
+    log_line(what + ": internal error: " + e.what());
+  }
+  return problem_text(500, "", "the simulation failed with an internal error");
+}
+
+}  // namespace
+
+void JobRunner::run_points(const std::vector<PointTask>& tasks) {
+  // One entry per task: its simulations (a grid, random or search point is one job; a study's
+  // design is one per robust sample, its metrics aggregated over them) and their results.
+  struct Evaluation {
+    std::vector<JobSpec> jobs;
+    std::vector<std::shared_ptr<const DesiredPath>> desired;
+    std::vector<std::optional<Result>> results;
+    std::optional<std::string> error;  // set when the point failed before or in a simulation
+  };
+  std::vector<Evaluation> evaluations(tasks.size());
+  struct Run {
+    std::size_t task;
+    std::size_t k;
+  };
+  std::vector<Run> runs;
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    const PointTask& task = tasks[i];
+    const SweepSpec& spec = *task.sweep->spec;
+    Evaluation& e = evaluations[i];
+    try {
+      const json values = json::parse(task.point.values);
+      e.jobs = spec.mode == SweepMode::kOptimize
+                   ? design_jobs(spec, values, task.sweep->draws)
+                   : std::vector<JobSpec>{point_job(spec, values)};
+      e.results.resize(e.jobs.size());
+      for (std::size_t k = 0; k < e.jobs.size(); ++k) {
+        // The desired path depends on the nominal robot, the trajectory and the time grid
+        // only: every point and robust sample of a sweep that varies gains shares one.
+        e.desired.push_back(desired_.get(e.jobs[k].scenario));
+        runs.push_back({i, k});
+      }
+    } catch (...) {
+      e.error = point_error(std::current_exception(), "sweep " + task.sweep->id + " point " +
+                                                          std::to_string(task.point.n));
+    }
+  }
+  const auto hook = [&](const Run& run) -> ProgressHook {
+    Running& running = *tasks[run.task].running;
+    const double share = 1.0 / static_cast<double>(evaluations[run.task].jobs.size());
+    return [&running, k = run.k, share](double done) {
+      running.progress = (static_cast<double>(k) + done) * share;
+      return !running.cancel && !running.requeue;
+    };
+  };
+  // Two at a time, in the two lanes of simulate_pair(): bit for bit each run alone, in about
+  // 0.65 of the time of two (BM_PaperScenarioPairSharedDesired).
+  for (std::size_t r = 0; r < runs.size(); r += 2) {
+    const Run& a = runs[r];
+    Evaluation& ea = evaluations[a.task];
+    try {
+      if (r + 1 < runs.size()) {
+        const Run& b = runs[r + 1];
+        Evaluation& eb = evaluations[b.task];
+        std::array<Result, 2> pair = simulate_pair(
+            ea.jobs[a.k].scenario, eb.jobs[b.k].scenario, hook(a), hook(b),
+            ea.desired[a.k].get(), eb.desired[b.k].get());
+        ea.results[a.k] = std::move(pair[0]);
+        eb.results[b.k] = std::move(pair[1]);
+      } else {
+        ea.results[a.k] = simulate(ea.jobs[a.k].scenario, hook(a), ea.desired[a.k].get());
+      }
+    } catch (...) {
+      // Each scenario was validated when its job was built: this is an internal error, and
+      // it fails both points of the pair.
+      for (std::size_t j = r; j < std::min(r + 2, runs.size()); ++j) {
+        const PointTask& task = tasks[runs[j].task];
+        evaluations[runs[j].task].error =
+            point_error(std::current_exception(),
+                        "sweep " + task.sweep->id + " point " + std::to_string(task.point.n));
+      }
+    }
+  }
+  std::vector<PointResult> finished;
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    try {
+      if (std::optional<PointResult> r = point_result(
+              tasks[i], evaluations[i].jobs, evaluations[i].results, evaluations[i].error)) {
+        finished.push_back(std::move(*r));
+      }
+    } catch (...) {
+      finished.push_back(
+          {tasks[i].point.n, kFailed, std::nullopt,
+           point_error(std::current_exception(), "sweep " + tasks[i].sweep->id + " point " +
+                                                     std::to_string(tasks[i].point.n)),
+           std::nullopt});
+    }
+  }
+  if (finished.empty()) return;
+  const std::string& sweep_id = tasks.front().sweep->id;  // the points of one sweep
+  try {
+    store_.finish_points(sweep_id, finished);
+  } catch (const std::exception& e) {
+    log_line("sweep " + sweep_id + ": could not store the results of " +
+             std::to_string(finished.size()) + " points: " + e.what());
+  }
+  for (const PointResult& r : finished) metrics_.observe_point(r.status);
+}
+
+std::optional<PointResult> JobRunner::point_result(
+    const PointTask& task, const std::vector<JobSpec>& jobs,
+    const std::vector<std::optional<Result>>& results, std::optional<std::string> error) {
   Running& running = *task.running;
   const SweepSpec& sweep_spec = *task.sweep->spec;
-  std::string status;
+  const bool simulated = !error;
+  std::string status = simulated ? kSucceeded : kFailed;
   std::optional<std::string> metrics;
-  std::optional<std::string> error;
   std::optional<std::string> samples;
-  try {
-    const json values = json::parse(task.point.values);
-    // A grid, random or search point is one job; a study's design is one per robust sample,
-    // its metrics aggregated over them.
-    const std::vector<JobSpec> jobs = sweep_spec.mode == SweepMode::kOptimize
-                                          ? design_jobs(sweep_spec, values, task.sweep->draws)
-                                          : std::vector<JobSpec>{point_job(sweep_spec, values)};
-    std::vector<json> sample_metrics;
-    json sample_list = json::array();
-    status = kSucceeded;
-    for (std::size_t k = 0; k < jobs.size() && status == kSucceeded; ++k) {
-      const double share = 1.0 / static_cast<double>(jobs.size());
-      // The desired path depends on the nominal robot, the trajectory and the time grid only:
-      // every point and robust sample of a sweep that varies gains shares one.
-      const std::shared_ptr<const DesiredPath> desired = desired_.get(jobs[k].scenario);
-      const Result result = simulate(
-          jobs[k].scenario,
-          [&running, k, share](double done) {
-            running.progress = (static_cast<double>(k) + done) * share;
-            return !running.cancel && !running.requeue;
-          },
-          desired.get());
-      json sample = {{"k", k}};
-      if (sweep_spec.robust) {
-        for (std::size_t p = 0; p < sweep_spec.robust->parameters.size(); ++p) {
-          sample["draws"][sweep_spec.robust->parameters[p].pointer] = task.sweep->draws[k][p];
-        }
+  std::vector<json> sample_metrics;
+  json sample_list = json::array();
+  // In sample order up to the first that did not succeed, as if they had run one by one.
+  for (std::size_t k = 0; k < jobs.size() && status == kSucceeded; ++k) {
+    const Result& result = *results[k];
+    json sample = {{"k", k}};
+    if (sweep_spec.robust) {
+      for (std::size_t p = 0; p < sweep_spec.robust->parameters.size(); ++p) {
+        sample["draws"][sweep_spec.robust->parameters[p].pointer] = task.sweep->draws[k][p];
       }
-      switch (result.outcome) {
-        case Outcome::kSucceeded:
-          sample_metrics.push_back(to_json(result.metrics));
-          sample["status"] = kSucceeded;
-          sample["metrics"] = sample_metrics.back();
-          break;
-        case Outcome::kDiverged:
-          status = kFailed;
-          error = problem_text(422, "Simulation diverged",
-                               jobs.size() > 1
-                                   ? "robust sample " + std::to_string(k) + ": " + result.message
-                                   : result.message);
-          sample["status"] = kFailed;
-          sample["error"] = result.message;
-          break;
-        case Outcome::kCanceled:
-          if (running.requeue && !running.cancel) {
-            store_.requeue_point(task.sweep->id, task.point.n);
-            return;
-          }
-          status = kCanceled;
-          break;
-      }
-      sample_list.push_back(std::move(sample));
     }
-    if (status == kSucceeded) metrics = aggregate_metrics(sweep_spec, sample_metrics).dump();
-    if (sweep_spec.robust) samples = sample_list.dump();
-  } catch (const InputError& e) {
-    status = kFailed;
-    error = problem_json(422, "", e.what(), {{e.path(), e.what()}}).dump();
-  } catch (const ApiError& e) {
-    status = kFailed;
-    error = problem_json(e.status(), e.title(), e.what(), e.errors()).dump();
-  } catch (const std::exception& e) {
-    log_line("sweep " + task.sweep->id + " point " + std::to_string(task.point.n) +
-             ": internal error: " + e.what());
-    status = kFailed;
-    error = problem_text(500, "", "the simulation failed with an internal error");
+    switch (result.outcome) {
+      case Outcome::kSucceeded:
+        sample_metrics.push_back(to_json(result.metrics));
+        sample["status"] = kSucceeded;
+        sample["metrics"] = sample_metrics.back();
+        break;
+      case Outcome::kDiverged:
+        status = kFailed;
+        error = problem_text(422, "Simulation diverged",
+                             jobs.size() > 1
+                                 ? "robust sample " + std::to_string(k) + ": " + result.message
+                                 : result.message);
+        sample["status"] = kFailed;
+        sample["error"] = result.message;
+        break;
+      case Outcome::kCanceled:
+        if (running.requeue && !running.cancel) {
+          store_.requeue_point(task.sweep->id, task.point.n);
+          return std::nullopt;
+        }
+        status = kCanceled;
+        break;
+    }
+    sample_list.push_back(std::move(sample));
   }
-  try {
-    store_.finish_point(task.sweep->id, task.point.n, status, metrics, error, samples);
-  } catch (const std::exception& e) {
-    log_line("sweep " + task.sweep->id + " point " + std::to_string(task.point.n) +
-             ": could not store the result: " + e.what());
-  }
-  metrics_.observe_point(status);
+  if (status == kSucceeded) metrics = aggregate_metrics(sweep_spec, sample_metrics).dump();
+  if (sweep_spec.robust && simulated) samples = sample_list.dump();
+  return PointResult{task.point.n, status, metrics, error, samples};
 }
 
 void JobRunner::run(const std::string& id, Running& running) {

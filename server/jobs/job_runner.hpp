@@ -19,6 +19,7 @@
 
 #include "jobs/change_feed.hpp"
 #include "jobs/desired_cache.hpp"
+#include "smcsim/simulator.hpp"
 #include "store/store.hpp"
 
 namespace smcsim::server {
@@ -26,6 +27,7 @@ namespace smcsim::server {
 class Metrics;
 class BoundsCache;
 struct SweepSpec;
+struct JobSpec;
 class StudyPlanner;
 
 class JobRunner {
@@ -89,7 +91,8 @@ class JobRunner {
 
   /// Adds a stored, active sweep. Its points run on the same threads, interleaved with single
   /// jobs: while both wait, the workers alternate between the job queue and the sweeps (and
-  /// round-robin between sweeps), so a big sweep delays a single job by at most one point.
+  /// round-robin between sweeps), so a big sweep delays a single job by at most one pair of
+  /// points (run_points()).
   void submit_sweep(const std::string& id);
   /// Queued points are canceled at once; running ones are asked to stop (kStopping).
   CancelResult cancel_sweep(const std::string& id);
@@ -136,10 +139,16 @@ class JobRunner {
   };
   void work();
   void run(const std::string& id, Running& running);
-  // Under mutex_: the next point of the sweep at the front of ready_sweeps_, or nullopt
-  // (the sweep may have finished).
-  std::optional<PointTask> next_point();
-  void run_point(const PointTask& task);
+  // Under mutex_: the next points (one, or two for simulate_pair()) of the sweep at the front
+  // of ready_sweeps_, or none (the sweep may have finished).
+  std::vector<PointTask> next_points();
+  // Simulates the points' runs two at a time and stores each point's result.
+  void run_points(const std::vector<PointTask>& tasks);
+  // What a point stores from its runs' results (or `error`); nullopt when it was put back
+  // into the queue instead (a drain).
+  std::optional<PointResult> point_result(const PointTask& task, const std::vector<JobSpec>& jobs,
+                                          const std::vector<std::optional<smcsim::Result>>& results,
+                                          std::optional<std::string> error);
   // Under mutex_: a sweep with nothing left to start or running is finished in the store.
   void finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep);
   void finish_search(ActiveSweep& sweep);

@@ -1,6 +1,7 @@
 // The sweep half of PgStore: the sweeps and sweep_points tables.
 #include "store/pg_store.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <random>
 #include <utility>
@@ -144,41 +145,44 @@ std::vector<SweepRecord> PgStore::list_sweeps(int limit, std::optional<std::int6
   });
 }
 
-std::optional<PointRecord> PgStore::claim_point(const std::string& sweep_id,
-                                                const std::optional<std::string>& started_at) {
+std::vector<PointRecord> PgStore::claim_points(const std::string& sweep_id,
+                                               const std::optional<std::string>& started_at,
+                                               int limit) {
   // The claim carries a token of its own, so that a retry after a claim that committed unheard
-  // of takes back that point rather than leaving it running with no worker.
+  // of takes back those points rather than leaving them running with no worker.
   const std::string token = claim_token();
   bool retry = false;
-  return retrying([&](PgConnection& c) -> std::optional<PointRecord> {
-    std::optional<PointRecord> point;
+  return retrying([&](PgConnection& c) -> std::vector<PointRecord> {
+    std::vector<PointRecord> points;
+    const auto read_all = [&points](const PgResult& r) {
+      for (int i = 0; i < r.rows(); ++i) points.push_back(read_point(r, i));
+    };
     if (std::exchange(retry, true)) {
-      const PgResult mine = c.exec(
-          std::string("SELECT ") + kPointColumns +
-              " FROM sweep_points WHERE claim = $1 AND status = 'running'",
-          {token});
-      if (mine.rows() == 1) point = read_point(mine, 0);
+      read_all(c.exec(std::string("SELECT ") + kPointColumns +
+                          " FROM sweep_points WHERE claim = $1 AND status = 'running'",
+                      {token}));
     }
-    if (!point) {
-      // One statement; SKIP LOCKED: two workers claiming at once each take another point
-      // rather than the second waiting for the first's row and then finding it taken.
-      const PgResult r = c.exec(
+    if (points.empty()) {
+      // One statement; SKIP LOCKED: two workers claiming at once each take other points
+      // rather than the second waiting for the first's rows and then finding them taken.
+      read_all(c.exec(
           std::string("UPDATE sweep_points SET status = 'running', claim = $2 "
-                      "WHERE (sweep_seq, n) = (SELECT p.sweep_seq, p.n FROM sweep_points p "
+                      "WHERE (sweep_seq, n) IN (SELECT p.sweep_seq, p.n FROM sweep_points p "
                       "JOIN sweeps w ON w.seq = p.sweep_seq WHERE w.id = $1 "
                       "AND w.status IN ('queued', 'running') AND p.status = 'queued' "
-                      "ORDER BY p.n LIMIT 1 FOR UPDATE OF p SKIP LOCKED) RETURNING ") +
+                      "ORDER BY p.n LIMIT $3::bigint FOR UPDATE OF p SKIP LOCKED) RETURNING ") +
               kPointColumns,
-          {sweep_id, token});
-      if (r.rows() == 0) return std::nullopt;
-      point = read_point(r, 0);
+          {sweep_id, token, static_cast<std::int64_t>(limit)}));
+      if (points.empty()) return points;
     }
+    std::sort(points.begin(), points.end(),
+              [](const PointRecord& a, const PointRecord& b) { return a.n < b.n; });
     if (started_at) {
       c.exec("UPDATE sweeps SET status = 'running', started_at = $1 "
              "WHERE id = $2 AND status = 'queued'",
              {*started_at, sweep_id});
     }
-    return point;
+    return points;
   });
 }
 
@@ -206,14 +210,18 @@ void PgStore::add_points(const std::string& sweep_id, std::int64_t first,
   });
 }
 
-void PgStore::finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
-                           const std::optional<std::string>& metrics,
-                           const std::optional<std::string>& error,
-                           const std::optional<std::string>& samples) {
+void PgStore::finish_points(const std::string& sweep_id,
+                            const std::vector<PointResult>& results) {
+  // Setting the same values again is harmless: a retry after an unheard commit rewrites them.
   return retrying([&](PgConnection& c) -> void {
-    c.exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4 "
-            "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) AND n = $6::bigint",
-            {status, metrics, error, samples, sweep_id, n});
+    std::optional<PgTransaction> tx;
+    if (results.size() > 1) tx.emplace(c);
+    for (const PointResult& r : results) {
+      c.exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4 "
+             "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) AND n = $6::bigint",
+             {r.status, r.metrics, r.error, r.samples, sweep_id, r.n});
+    }
+    if (tx) tx->commit();
   });
 }
 

@@ -60,16 +60,15 @@ class SqliteStore final : public Store {
   std::optional<SweepRecord> find_sweep(const std::string& id) override;
   std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key) override;
   std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq) override;
-  std::optional<PointRecord> claim_point(const std::string& sweep_id,
-                                         const std::optional<std::string>& started_at) override;
+  std::vector<PointRecord> claim_points(const std::string& sweep_id,
+                                        const std::optional<std::string>& started_at,
+                                        int limit) override;
   void add_running_point(const std::string& sweep_id, std::int64_t n, const std::string& values,
                          const std::string& started_at) override;
   void add_points(const std::string& sweep_id, std::int64_t first,
                   const std::vector<std::string>& values) override;
-  void finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
-                    const std::optional<std::string>& metrics,
-                    const std::optional<std::string>& error,
-                    const std::optional<std::string>& samples = std::nullopt) override;
+  void finish_points(const std::string& sweep_id,
+                     const std::vector<PointResult>& results) override;
   void requeue_point(const std::string& sweep_id, std::int64_t n) override;
   bool finish_sweep(const std::string& sweep_id, const std::string& status,
                     const std::string& finished_at, const std::optional<std::string>& result,

@@ -1,6 +1,8 @@
 // The sweep half of SqliteStore: the sweeps and sweep_points tables (schema version 2).
 #include "store/sqlite_store.hpp"
 
+#include <algorithm>
+
 namespace smcsim::server {
 namespace {
 
@@ -124,34 +126,35 @@ std::vector<SweepRecord> SqliteStore::list_sweeps(int limit, std::optional<std::
   return out;
 }
 
-std::optional<PointRecord> SqliteStore::claim_point(const std::string& sweep_id,
-                                                 const std::optional<std::string>& started_at) {
+std::vector<PointRecord> SqliteStore::claim_points(const std::string& sweep_id,
+                                                   const std::optional<std::string>& started_at,
+                                                   int limit) {
   std::lock_guard lock(mutex_);
   // One statement, so one implicit transaction and no BEGIN/COMMIT pair: a sweep runs this
-  // and finish_point once a point, and every prepare and commit saved is a few per cent of a
-  // point (BM_SweepPoints).
+  // and finish_points once every one or two points, and every prepare and commit saved is a
+  // few per cent of a point (BM_SweepPoints).
   static constexpr const char* kClaim =
       "UPDATE sweep_points SET status = 'running' "
       "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?1 AND status IN ('queued', 'running')) "
-      "AND n = (SELECT p.n FROM sweep_points p WHERE p.sweep_seq = "
-      "(SELECT seq FROM sweeps WHERE id = ?1) AND p.status = 'queued' ORDER BY p.n LIMIT 1) "
+      "AND n IN (SELECT p.n FROM sweep_points p WHERE p.sweep_seq = "
+      "(SELECT seq FROM sweeps WHERE id = ?1) AND p.status = 'queued' ORDER BY p.n LIMIT ?2) "
       "RETURNING n, vals, status, metrics, error, samples";
-  std::optional<PointRecord> point;
+  std::vector<PointRecord> points;
   {
     StatementCache::Lease s = statements_.get(kClaim);
-    s->bind(1, sweep_id);
-    if (!s->step()) return std::nullopt;
-    point = read_point(*s);
-    while (s->step()) {
-    }
+    s->bind(1, sweep_id).bind(2, static_cast<std::int64_t>(limit));
+    while (s->step()) points.push_back(read_point(*s));
   }
-  if (!started_at) return point;
+  // RETURNING gives the rows in no promised order.
+  std::sort(points.begin(), points.end(),
+            [](const PointRecord& a, const PointRecord& b) { return a.n < b.n; });
+  if (points.empty() || !started_at) return points;
   static constexpr const char* kStart =
       "UPDATE sweeps SET status = 'running', started_at = ? WHERE id = ? AND status = 'queued'";
   StatementCache::Lease start = statements_.get(kStart);
   start->bind(1, *started_at).bind(2, sweep_id);
   start->step();
-  return point;
+  return points;
 }
 
 void SqliteStore::add_running_point(const std::string& sweep_id, std::int64_t n,
@@ -178,18 +181,22 @@ void SqliteStore::add_points(const std::string& sweep_id, std::int64_t first,
   tx.commit();
 }
 
-void SqliteStore::finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
-                            const std::optional<std::string>& metrics,
-                            const std::optional<std::string>& error,
-                            const std::optional<std::string>& samples) {
+void SqliteStore::finish_points(const std::string& sweep_id,
+                                const std::vector<PointResult>& results) {
   std::lock_guard lock(mutex_);
   static constexpr const char* kFinish =
       "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ? "
       "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ?";
-  StatementCache::Lease s = statements_.get(kFinish);
-  s->bind(1, status).bind_optional(2, metrics).bind_optional(3, error).bind_optional(4, samples);
-  s->bind(5, sweep_id).bind(6, n);
-  s->step();
+  // One point is one statement's implicit transaction; more share one commit.
+  std::optional<Transaction> tx;
+  if (results.size() > 1) tx.emplace(db_);
+  for (const PointResult& r : results) {
+    StatementCache::Lease s = statements_.get(kFinish);
+    s->bind(1, r.status).bind_optional(2, r.metrics).bind_optional(3, r.error);
+    s->bind_optional(4, r.samples).bind(5, sweep_id).bind(6, r.n);
+    s->step();
+  }
+  if (tx) tx->commit();
 }
 
 void SqliteStore::requeue_point(const std::string& sweep_id, std::int64_t n) {

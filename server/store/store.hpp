@@ -118,6 +118,15 @@ struct PointRecord {
   std::optional<std::string> samples;  ///< JSON array, a study's robust samples
 };
 
+/// What a finished point stores.
+struct PointResult {
+  std::int64_t n = 0;
+  std::string status;
+  std::optional<std::string> metrics;
+  std::optional<std::string> error;
+  std::optional<std::string> samples;
+};
+
 /// The jobs and sweeps of one database. Status changes are atomic (a claim is taken by one
 /// caller only); what a method returns reflects every change committed before it was called.
 class Store {
@@ -189,21 +198,36 @@ class Store {
   /// Newest first, as list().
   virtual std::vector<SweepRecord> list_sweeps(int limit,
                                                std::optional<std::int64_t> before_seq) = 0;
-  /// The lowest queued point of an active sweep -> running. With `started_at`, a queued sweep
-  /// -> running too: a runner gives it until its first claim of the sweep succeeds, and
-  /// saves the statement (a write transaction of its own) on every later point.
-  virtual std::optional<PointRecord> claim_point(const std::string& sweep_id,
-                                                 const std::optional<std::string>& started_at) = 0;
+  /// The lowest `limit` (>= 1) queued points of an active sweep -> running, in order of n;
+  /// none when nothing is queued. With `started_at`, a queued sweep -> running too: a runner
+  /// gives it until its first claim of the sweep succeeds, and saves the statement (a write
+  /// transaction of its own) on every later claim.
+  virtual std::vector<PointRecord> claim_points(const std::string& sweep_id,
+                                                const std::optional<std::string>& started_at,
+                                                int limit) = 0;
+  /// claim_points() of one point.
+  std::optional<PointRecord> claim_point(const std::string& sweep_id,
+                                         const std::optional<std::string>& started_at) {
+    std::vector<PointRecord> claimed = claim_points(sweep_id, started_at, 1);
+    if (claimed.empty()) return std::nullopt;
+    return std::move(claimed.front());
+  }
   /// Appends point `n` as running (search mode plans its points one at a time).
   virtual void add_running_point(const std::string& sweep_id, std::int64_t n,
                                  const std::string& values, const std::string& started_at) = 0;
   /// Appends queued points n = first, first + 1, ... (a study's next batch), one transaction.
   virtual void add_points(const std::string& sweep_id, std::int64_t first,
                           const std::vector<std::string>& values) = 0;
-  virtual void finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
-                            const std::optional<std::string>& metrics,
-                            const std::optional<std::string>& error,
-                            const std::optional<std::string>& samples = std::nullopt) = 0;
+  /// Stores the results of points of one sweep, in one transaction.
+  virtual void finish_points(const std::string& sweep_id,
+                             const std::vector<PointResult>& results) = 0;
+  /// finish_points() of one point.
+  void finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
+                    const std::optional<std::string>& metrics,
+                    const std::optional<std::string>& error,
+                    const std::optional<std::string>& samples = std::nullopt) {
+    finish_points(sweep_id, {PointResult{n, status, metrics, error, samples}});
+  }
   /// running -> queued (a drain).
   virtual void requeue_point(const std::string& sweep_id, std::int64_t n) = 0;
   /// Final state of an active sweep; false when it had already finished (e.g. canceled).

@@ -143,6 +143,28 @@ void BM_PaperScenarioServerHeap(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperScenarioServerHeap)->Unit(benchmark::kMillisecond);
 
+// Two sweep points at once (simulate_pair: two SIMD lanes through every RK4 stage), tau0 = 50
+// and 60 on the shared path, with the server's heap settings as above (two traces a run).
+// per_run is the figure to hold against BM_PaperScenarioSharedDesired.
+void BM_PaperScenarioPairSharedDesired(benchmark::State& state) {
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+  const Scenario a;
+  Scenario b;
+  std::get<UnitVector>(b.controller).tau0 = 60.0;
+  const DesiredPath path = precompute_desired_path(a);
+  for (auto _ : state) {
+    std::array<Result, 2> r = simulate_pair(a, b, {}, {}, &path, &path);
+    benchmark::DoNotOptimize(r[1].metrics.rms_ee_error);
+  }
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024);
+  state.SetItemsProcessed(state.iterations() * 2 * a.control_steps() * a.simulation.substeps);
+  state.counters["per_run"] = benchmark::Counter(static_cast<double>(state.iterations() * 2),
+                                                 benchmark::Counter::kIsRate |
+                                                     benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_PaperScenarioPairSharedDesired)->Unit(benchmark::kMillisecond);
+
 // compute_metrics as simulate() calls it at the end of every run: the paper scenario's 5001
 // samples, two real FFTs of 8192 points for the chattering metrics included.
 void BM_ComputeMetrics(benchmark::State& state) {

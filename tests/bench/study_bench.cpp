@@ -34,7 +34,10 @@ const char* const kStudy = R"({"mode": "optimize",
   "algorithm": {"name": "pso", "population": 20, "seed": 1}, "budget": 1000})";
 
 void BM_Study(benchmark::State& state) {
-  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);  // as server/main.cpp
+  // As server/main.cpp, both: a trim threshold alone also fixes the mmap threshold at its
+  // default 128 kB, and every simulation's 680 kB trace would be a fresh mmap.
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
   const SweepSpec spec = parse_sweep_spec_text(kStudy);
   char pattern[] = "/tmp/smcsim_bench_XXXXXX";
   const std::string dir = mkdtemp(pattern);
@@ -54,9 +57,10 @@ void BM_Study(benchmark::State& state) {
     store.insert_sweep(record, {});
     state.ResumeTiming();
     runner.submit_sweep(record.id);
-    // A benchmark, not a test: polling with a short sleep costs at most 1 ms of the figure.
+    // A benchmark, not a test: polling with a sleep costs at most 5 ms of the figure. Every
+    // 1 ms, the reads took 3 % of the two cores from the workers (perf).
     while (store.find_sweep(record.id)->status != kSucceeded) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     state.PauseTiming();
     runner.stop(std::chrono::milliseconds(0));
@@ -68,18 +72,21 @@ void BM_Study(benchmark::State& state) {
 BENCHMARK(BM_Study)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 // The floor the study is measured against: the paper scenario 1,000 times on two threads,
-// with the shared desired path the study's designs use too, so that the difference is the
-// planner, the store and the pool.
+// with the shared desired path the study's designs use too, two at a time through
+// simulate_pair() as the pool runs them, so that the difference is the planner, the store and
+// the pool.
 void BM_BareSimulations(benchmark::State& state) {
   mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
   const smcsim::Scenario scenario;
   const smcsim::DesiredPath path = smcsim::precompute_desired_path(scenario);
   for (auto _ : state) {
     std::vector<std::thread> threads;
     for (int w = 0; w < 2; ++w) {
       threads.emplace_back([&] {
-        for (int i = 0; i < kSimulations / 2; ++i) {
-          benchmark::DoNotOptimize(smcsim::simulate(scenario, {}, &path).metrics);
+        for (int i = 0; i < kSimulations / 4; ++i) {
+          benchmark::DoNotOptimize(
+              smcsim::simulate_pair(scenario, scenario, {}, {}, &path, &path)[1].metrics);
         }
       });
     }

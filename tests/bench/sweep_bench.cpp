@@ -62,9 +62,10 @@ void BM_SweepPoints(benchmark::State& state) {
     state.ResumeTiming();
     const double cpu_before = process_cpu_seconds();
     runner.submit_sweep(record.id);
-    // A benchmark, not a test: polling with a short sleep costs at most 1 ms of the figure.
+    // A benchmark, not a test: polling with a sleep costs at most 5 ms of the figure. Every
+    // 1 ms, the reads took 3 % of the two cores from the workers (perf).
     while (store.find_sweep(record.id)->status != kSucceeded) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     cpu += process_cpu_seconds() - cpu_before;
     state.PauseTiming();

@@ -5,6 +5,7 @@
 
 #include "controller_params.hpp"
 
+#include <array>
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -67,6 +68,23 @@ TEST_P(NoHeapInStepLoop, NorWithASharedDesiredPath) {
   const DesiredPath short_path = precompute_desired_path(short_scenario);
   const DesiredPath long_path = precompute_desired_path(long_scenario);
   EXPECT_EQ(allocations_of(long_scenario, &long_path), allocations_of(short_scenario, &short_path));
+}
+
+long pair_allocations_of(const Scenario& scenario) {
+  simulate(scenario);  // the FFT plan, as above
+  Scenario other = scenario;
+  other.payload = 1.0;
+  const long before = g_allocations.load();
+  const std::array<Result, 2> r = simulate_pair(scenario, other);
+  const long after = g_allocations.load();
+  EXPECT_EQ(r[0].outcome, Outcome::kSucceeded) << r[0].message;
+  EXPECT_EQ(r[1].outcome, Outcome::kSucceeded) << r[1].message;
+  return after - before;
+}
+
+TEST_P(NoHeapInStepLoop, NorWithTwoRunsInOneLoop) {
+  EXPECT_EQ(pair_allocations_of(with_duration(GetParam(), 5.0)),
+            pair_allocations_of(with_duration(GetParam(), 0.5)));
 }
 
 INSTANTIATE_TEST_SUITE_P(Controllers, NoHeapInStepLoop, testing::kAllControllers,

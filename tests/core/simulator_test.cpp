@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <vector>
 
+#include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
 #include "smcsim/integrator.hpp"
 
@@ -276,6 +278,118 @@ TEST(Simulator, ARunAdvancedInBlocksIsCanceledByItsHook) {
   EXPECT_FALSE(run.advance(block, 1000000, [](double) { return false; }));
   EXPECT_EQ(run.outcome(), Outcome::kCanceled);
   EXPECT_LE(block.size(), 100u + static_cast<std::size_t>(kHookEveryRk4Steps / 4) + 1);
+}
+
+// What a run advanced alone gives, against one advanced in a lane beside another: the same
+// samples bit for bit (Trace's == compares bit patterns), the same outcome, message and
+// metrics. Within one build only, which is the guarantee a sweep needs: its point's trace is
+// re-simulated alone and must match the metrics it stored from a pair.
+void expect_same_run(const Result& alone, const Result& paired, const std::string& what) {
+  EXPECT_TRUE(alone.trace == paired.trace) << what;
+  EXPECT_EQ(alone.trace.size(), paired.trace.size()) << what;
+  EXPECT_EQ(alone.outcome, paired.outcome) << what;
+  EXPECT_EQ(alone.message, paired.message) << what;
+  EXPECT_EQ(std::memcmp(&alone.metrics.rms_ee_error, &paired.metrics.rms_ee_error,
+                        sizeof(double)),
+            0)
+      << what;
+  EXPECT_EQ(std::memcmp(&alone.metrics.chattering_power, &paired.metrics.chattering_power,
+                        sizeof(double)),
+            0)
+      << what;
+}
+
+void expect_pair_matches_each_alone(const Scenario& a, const Scenario& b,
+                                    const std::string& what) {
+  const std::array<Result, 2> together = simulate_pair(a, b);
+  expect_same_run(simulate(a), together[0], what + ", first lane");
+  expect_same_run(simulate(b), together[1], what + ", second lane");
+}
+
+TEST(Simulator, TwoRunsAdvancedTogetherAreEachTheRunAloneBitForBit) {
+  Scenario heavy = paper(60.0);
+  heavy.payload = 1.5;
+  heavy.robot.friction = {0.3, 0.1};
+  expect_pair_matches_each_alone(paper(), heavy, "tau0 50 and a heavier plant with friction");
+  Scenario twisting = paper();
+  twisting.controller = SuperTwisting{};
+  expect_pair_matches_each_alone(paper(50.0, 0.1), twisting, "boundary layer, super-twisting");
+  Scenario limited = paper();
+  limited.controller = Componentwise{};
+  limited.torque_limit = Eigen::Vector2d(30.0, 8.0);
+  Scenario computed = paper();
+  computed.controller = ComputedTorque{};
+  computed.simulation.q0 = Eigen::Vector2d(0.3, -0.2);
+  expect_pair_matches_each_alone(limited, computed, "componentwise limited, computed torque");
+  Scenario thinned = paper(80.0);
+  thinned.simulation.record_every = 3;
+  Scenario thinned_too = paper(20.0);
+  thinned_too.simulation.record_every = 3;
+  expect_pair_matches_each_alone(thinned, thinned_too, "record_every 3");
+  expect_pair_matches_each_alone(paper(), paper(), "one scenario twice");
+}
+
+TEST(Simulator, TwoRunsOnOneSharedDesiredPathAreEachTheRunAlone) {
+  const Scenario a = paper(50.0);
+  Scenario b = paper(120.0, 0.05);
+  b.payload = 2.0;  // the plant only: the path is the nominal robot's
+  const DesiredPath path = precompute_desired_path(a);
+  const std::array<Result, 2> together = simulate_pair(a, b, {}, {}, &path, &path);
+  expect_same_run(simulate(a), together[0], "a");
+  expect_same_run(simulate(b), together[1], "b");
+}
+
+TEST(Simulator, WhenOneOfTwoRunsDivergesTheOtherGoesOnAlone) {
+  Scenario slow = paper();
+  slow.simulation.control_period = 0.01;  // diverging()'s grid, so the two share a loop
+  expect_pair_matches_each_alone(diverging(), slow, "diverging first");
+  expect_pair_matches_each_alone(slow, diverging(), "diverging second");
+  EXPECT_EQ(simulate_pair(slow, diverging())[1].outcome, Outcome::kDiverged);
+  EXPECT_EQ(simulate_pair(slow, diverging())[0].outcome, Outcome::kSucceeded);
+}
+
+TEST(Simulator, WhenOneOfTwoRunsIsCanceledTheOtherGoesOnAlone) {
+  const auto stop_at_third_poll = [](int& calls) {
+    return [&calls](double) { return ++calls < 3; };
+  };
+  int alone_calls = 0;
+  const Result canceled_alone = simulate(paper(), stop_at_third_poll(alone_calls));
+  ASSERT_EQ(canceled_alone.outcome, Outcome::kCanceled);
+  for (const bool first : {true, false}) {
+    int calls = 0;
+    int other_calls = 0;
+    double other_last = 0.0;
+    const ProgressHook cancel = stop_at_third_poll(calls);
+    const ProgressHook watch = [&](double done) {
+      ++other_calls;
+      other_last = done;
+      return true;
+    };
+    const Scenario other = paper(70.0);
+    const std::array<Result, 2> r = first ? simulate_pair(paper(), other, cancel, watch)
+                                          : simulate_pair(other, paper(), watch, cancel);
+    expect_same_run(canceled_alone, r[first ? 0 : 1], "canceled lane");
+    expect_same_run(simulate(other), r[first ? 1 : 0], "the lane that went on");
+    EXPECT_EQ(calls, alone_calls);
+    EXPECT_EQ(other_last, 1.0);  // its hook heard of its end, once
+    EXPECT_GT(other_calls, 3);
+  }
+}
+
+TEST(Simulator, RunsThatCannotShareALoopRunOneAfterTheOther) {
+  Scenario finer = paper();
+  finer.simulation.substeps = 8;
+  expect_pair_matches_each_alone(paper(), finer, "other substeps");
+  Scenario disturbed = paper();
+  disturbed.disturbance.amplitude = {5.0, 2.0};
+  disturbed.disturbance.frequency = 3.0;
+  expect_pair_matches_each_alone(disturbed, paper(), "a disturbance");
+  Scenario longer = paper();
+  longer.simulation.duration = 6.0;
+  expect_pair_matches_each_alone(paper(), longer, "another duration");
+  Scenario coarse = paper();
+  coarse.simulation.record_every = 2;
+  expect_pair_matches_each_alone(coarse, paper(), "another record_every");
 }
 
 TEST(Simulator, RecordEveryThinsTheTraceAndKeepsTheLastInstant) {

@@ -209,17 +209,27 @@ TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
   std::mutex mutex;
   std::vector<std::int64_t> claimed{0};
   std::vector<std::thread> workers;
+  // Two workers claim one point at a time, two claim pairs (as the runner does for
+  // simulate_pair()) and store both results in one call.
   for (int w = 0; w < 4; ++w) {
-    workers.emplace_back([&] {
+    workers.emplace_back([&, pairs = w % 2 == 1] {
       for (;;) {
-        const std::optional<PointRecord> p = store->claim_point("s1", std::nullopt);
-        if (!p) return;
-        EXPECT_EQ(p->status, kRunning);
-        EXPECT_EQ(p->values, "[" + std::to_string(p->n) + "]");
-        store->finish_point("s1", p->n, kSucceeded, R"({"n":)" + std::to_string(p->n) + "}",
-                            std::nullopt);
+        const std::vector<PointRecord> got = store->claim_points("s1", std::nullopt, pairs ? 2 : 1);
+        if (got.empty()) return;
+        EXPECT_LE(got.size(), pairs ? 2U : 1U);
+        std::vector<PointResult> results;
+        for (const PointRecord& p : got) {
+          EXPECT_EQ(p.status, kRunning);
+          EXPECT_EQ(p.values, "[" + std::to_string(p.n) + "]");
+          results.push_back(
+              {p.n, kSucceeded, R"({"n":)" + std::to_string(p.n) + "}", std::nullopt, std::nullopt});
+        }
+        if (got.size() == 2) {
+          EXPECT_LT(got[0].n, got[1].n);  // in order of n
+        }
+        store->finish_points("s1", results);
         std::lock_guard lock(mutex);
-        claimed.push_back(p->n);
+        for (const PointRecord& p : got) claimed.push_back(p.n);
       }
     });
   }

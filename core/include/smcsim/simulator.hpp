@@ -1,5 +1,6 @@
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -121,21 +122,54 @@ class Simulation {
   [[nodiscard]] const std::string& message() const { return message_; }
 
  private:
+  friend void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a,
+                               Simulation& b, Trace& out_b, const ProgressHook& hook_b);
+  // The loop's state, kept in a local while the loop runs and stored back at a pause:
+  // members would be reloaded after every call the compiler cannot see through (recording a
+  // sample), in the step loop's dependency chain.
+  struct Cursor {
+    DesiredState d;
+    Eigen::Matrix<double, 4, 1> x;
+    ControllerState controller_state;
+    std::int64_t k;
+  };
   template <class Out>
   bool run(Out& out, std::int64_t max_samples, const ProgressHook& hook);
+  // Control instant c.k: the divergence check, the law, the sample, the hook. False when the
+  // run ends there; else `tau` is the torque held until t_(k+1).
+  template <class Out>
+  bool instant(Cursor& c, Out& out, const ProgressHook& hook, Eigen::Vector2d& tau);
+  // Integrates the hold interval from t_k with `tau`; c.k becomes k + 1.
+  void hold(Cursor& c, const Eigen::Vector2d& tau) const;
+  // Whether the two can be integrated together, lane by lane (advance_together()).
+  [[nodiscard]] bool shares_grid_with(const Simulation& other) const;
 
   const Scenario& scenario_;
   const DesiredPath* desired_;
   ArmModel plant_;
   std::int64_t steps_;
   bool disturbed_;
-  DesiredState d_;
-  Eigen::Matrix<double, 4, 1> x_;
-  ControllerState controller_state_;
-  std::int64_t k_ = 0;
+  Cursor cursor_;
   bool ended_ = false;
   Outcome outcome_ = Outcome::kSucceeded;
   std::string message_;
 };
+
+/// Advances two runs to their ends together, each in a lane of one SIMD register through every
+/// RK4 stage. The stage chain is latency bound (a division waits for the state, the next state
+/// for the division), so two independent chains take little longer than one. Every lane is the
+/// scalar run's IEEE operations in the same order: each trace, outcome and message is bit for
+/// bit that of the run advanced alone. Runs that cannot share a step loop (another time grid,
+/// substeps or record_every, a disturbance, or not at the same instant) are advanced one after
+/// the other; when one ends early (diverged, canceled) the other goes on alone.
+void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, Simulation& b,
+                      Trace& out_b, const ProgressHook& hook_b);
+
+/// simulate() of two scenarios through advance_together(): the same two Results.
+std::array<Result, 2> simulate_pair(const Scenario& a, const Scenario& b,
+                                    const ProgressHook& hook_a = {},
+                                    const ProgressHook& hook_b = {},
+                                    const DesiredPath* desired_a = nullptr,
+                                    const DesiredPath* desired_b = nullptr);
 
 }  // namespace smcsim
