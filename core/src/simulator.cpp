@@ -134,9 +134,7 @@ Simulation::Simulation(const Scenario& scenario, const DesiredPath* desired)
   }
   plant_ = with_payload(scenario.robot, scenario.payload);
   steps_ = scenario.control_steps();
-  disturbed_ =
-      scenario.disturbance.constant.squaredNorm() > 0.0 ||
-      (scenario.disturbance.amplitude.squaredNorm() > 0.0 && scenario.disturbance.frequency > 0.0);
+  disturbed_ = loop_shape(scenario).disturbed;
   cursor_.d = detail::first_desired(scenario, desired);
   const SimulationOptions& o = scenario.simulation;
   cursor_.x << o.q0.value_or(cursor_.d.q), o.dq0.value_or(cursor_.d.dq);
@@ -245,13 +243,16 @@ bool Simulation::run(Out& out, std::int64_t max_samples, const ProgressHook& hoo
   return !ended_;
 }
 
-bool Simulation::shares_grid_with(const Simulation& other) const {
-  const SimulationOptions& a = scenario_.simulation;
-  const SimulationOptions& b = other.scenario_.simulation;
-  return !ended_ && !other.ended_ && !disturbed_ && !other.disturbed_ &&
-         steps_ == other.steps_ && cursor_.k == other.cursor_.k &&
-         a.control_period == b.control_period && a.substeps == b.substeps &&
-         a.record_every == b.record_every;
+LoopShape loop_shape(const Scenario& scenario) {
+  const Disturbance& d = scenario.disturbance;
+  return {scenario.simulation.control_period, scenario.simulation.substeps,
+          d.constant.squaredNorm() > 0.0 ||
+              (d.amplitude.squaredNorm() > 0.0 && d.frequency > 0.0)};
+}
+
+bool can_advance_together(const Simulation& a, const Simulation& b) {
+  return !a.ended_ && !b.ended_ && a.cursor_.k == b.cursor_.k &&
+         loop_shape(a.scenario_).pairs_with(loop_shape(b.scenario_));
 }
 
 namespace {
@@ -271,7 +272,7 @@ InertiaConstants<Lanes> lanes_of(const InertiaConstants<double>& a,
 
 void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, Simulation& b,
                       Trace& out_b, const ProgressHook& hook_b) {
-  if (a.shares_grid_with(b)) {
+  if (can_advance_together(a, b)) {
     const SimulationOptions& o = a.scenario_.simulation;
     const double h = o.control_period / o.substeps;
     const InertiaConstants<Lanes> inertia =
@@ -285,14 +286,14 @@ void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, S
       const bool more_b = b.instant(cb, out_b, hook_b, tau_b);
       if (!more_a || !more_b) {
         // The one still running has looked at instant k: it integrates that interval and
-        // goes on alone below.
+        // pauses at k + 1, where its advance() goes on.
         if (more_a) a.hold(ca, tau_a);
         if (more_b) b.hold(cb, tau_b);
         break;
       }
       const Lanes tau1(tau_a[0], tau_b[0]);
       const Lanes tau2(tau_a[1], tau_b[1]);
-      // As Simulation::hold(), lane by lane (no disturbance: shares_grid_with()).
+      // As Simulation::hold(), lane by lane (no disturbance: can_advance_together()).
       const auto rhs = [&](double, const PlantStates& s) __attribute__((always_inline))
                            -> PlantStates {
         PlantStates dx;
@@ -325,14 +326,10 @@ void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, S
     if (a.ended_ && hook_a && a.outcome_ == Outcome::kSucceeded) hook_a(1.0);
     if (b.ended_ && hook_b && b.outcome_ == Outcome::kSucceeded) hook_b(1.0);
   }
-  const auto all = std::numeric_limits<std::int64_t>::max();
-  a.advance(out_a, all, hook_a);
-  b.advance(out_b, all, hook_b);
 }
 
-namespace {
-
-Result result_of(const Simulation& run, Trace&& trace, const SimulationOptions& o) {
+Result result_of(const Simulation& run, Trace trace) {
+  const SimulationOptions& o = run.scenario_.simulation;
   Result result;
   result.outcome = run.outcome();
   result.message = run.message();
@@ -341,13 +338,11 @@ Result result_of(const Simulation& run, Trace&& trace, const SimulationOptions& 
   return result;
 }
 
-}  // namespace
-
 Result simulate(const Scenario& scenario, const ProgressHook& hook, const DesiredPath* desired) {
   Simulation run(scenario, desired);
   Trace trace(static_cast<std::size_t>(scenario.sample_count()));
   run.advance(trace, std::numeric_limits<std::int64_t>::max(), hook);
-  return result_of(run, std::move(trace), scenario.simulation);
+  return result_of(run, std::move(trace));
 }
 
 std::array<Result, 2> simulate_pair(const Scenario& a, const Scenario& b,
@@ -358,8 +353,10 @@ std::array<Result, 2> simulate_pair(const Scenario& a, const Scenario& b,
   Trace trace_a(static_cast<std::size_t>(a.sample_count()));
   Trace trace_b(static_cast<std::size_t>(b.sample_count()));
   advance_together(run_a, trace_a, hook_a, run_b, trace_b, hook_b);
-  return {result_of(run_a, std::move(trace_a), a.simulation),
-          result_of(run_b, std::move(trace_b), b.simulation)};
+  const auto all = std::numeric_limits<std::int64_t>::max();
+  run_a.advance(trace_a, all, hook_a);
+  run_b.advance(trace_b, all, hook_b);
+  return {result_of(run_a, std::move(trace_a)), result_of(run_b, std::move(trace_b))};
 }
 
 }  // namespace smcsim

@@ -218,7 +218,7 @@ Response post_job(Services& s, const Request& request) {
   const std::string id = new_id();
   const JobRecord record = s.store.insert(id, spec.name, resolved, key, now_rfc3339());
   if (record.id != id) return replay(record);  // a concurrent request with the same key won
-  s.runner.submit(id, std::move(*slot));
+  s.runner.submit(id, std::move(*slot), loop_shape(spec.scenario));
   return job_response(202, record, s.runner).set_header("Location", "/v1/jobs/" + id);
 }
 

@@ -1,6 +1,8 @@
 #include "jobs/job_runner.hpp"
 
+#include <array>
 #include <exception>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
@@ -66,7 +68,7 @@ std::optional<std::vector<DesignEvaluation>> study_evaluations(Store& store,
 JobRunner::JobRunner(Store& store, Metrics& metrics, BoundsCache& bounds, int workers)
     : store_(store), metrics_(metrics), bounds_(bounds) {
   const std::vector<std::string> pending = store_.recover();
-  queue_.assign(pending.begin(), pending.end());
+  for (const std::string& id : pending) queue_.push_back({id, std::nullopt});
   if (!pending.empty()) log_line("recovered " + std::to_string(pending.size()) + " queued jobs");
   const std::vector<std::string> sweeps = store_.recover_sweeps();
   for (const std::string& id : sweeps) submit_sweep(id);
@@ -93,10 +95,10 @@ std::optional<JobRunner::QueueSlot> JobRunner::reserve(std::size_t limit) {
   return QueueSlot(*this);
 }
 
-void JobRunner::submit(const std::string& id, QueueSlot slot) {
+void JobRunner::submit(const std::string& id, QueueSlot slot, std::optional<LoopShape> shape) {
   {
     std::lock_guard lock(mutex_);
-    queue_.push_back(id);
+    queue_.push_back({id, shape});
     --reserved_;
     slot.runner_ = nullptr;
   }
@@ -111,7 +113,7 @@ JobRunner::CancelResult JobRunner::cancel(const std::string& id) {
   }
   // Under the same lock as the workers' claim: a job is either claimed or canceled, never both.
   if (store_.cancel_queued(id, now_rfc3339())) {
-    std::erase(queue_, id);
+    std::erase_if(queue_, [&id](const QueuedJob& job) { return job.id == id; });
     changes_.notify(id);
     return CancelResult::kCanceledQueued;
   }
@@ -253,8 +255,7 @@ void JobRunner::work() {
   // A claim or a result is retried through a database restart rather than dropped.
   wait_out_outages_on_this_thread();
   while (true) {
-    std::string id;
-    std::shared_ptr<Running> running;
+    std::vector<JobTask> jobs;
     std::vector<PointTask> points;
     {
       std::unique_lock lock(mutex_);
@@ -272,17 +273,29 @@ void JobRunner::work() {
         if (points.empty()) continue;
       } else {
         sweep_turn_ = !ready_sweeps_.empty();
-        id = queue_.front();
-        queue_.pop_front();
-        try {
-          if (!store_.claim(id, now_rfc3339())) continue;  // canceled or deleted meanwhile
-        } catch (const std::exception& e) {
-          log_line("job " + id + ": could not be claimed: " + e.what());
-          continue;
+        // Two jobs when the next two can share a loop (advance_together()): a job of another
+        // shape, or of one not known (recovered at start), is not claimed to wait beside one.
+        std::optional<LoopShape> first_shape;
+        while (!queue_.empty() &&
+               (jobs.empty() || (first_shape && queue_.front().shape &&
+                                 first_shape->pairs_with(*queue_.front().shape)))) {
+          const std::string id = queue_.front().id;
+          const std::optional<LoopShape> shape = queue_.front().shape;
+          queue_.pop_front();
+          try {
+            if (!store_.claim(id, now_rfc3339())) continue;  // canceled or deleted meanwhile
+          } catch (const std::exception& e) {
+            log_line("job " + id + ": could not be claimed: " + e.what());
+            continue;
+          }
+          changes_.notify(id);
+          auto running = std::make_shared<Running>();
+          running_[id] = running;
+          jobs.push_back({id, std::move(running)});
+          if (jobs.size() == 2) break;
+          first_shape = shape;
         }
-        changes_.notify(id);
-        running = std::make_shared<Running>();
-        running_[id] = running;
+        if (jobs.empty()) continue;
       }
     }
     if (!points.empty()) {
@@ -309,10 +322,12 @@ void JobRunner::work() {
       }
       changes_.notify(sweep.id);
     } else {
-      run(id, *running);
+      run_jobs(jobs);
       std::lock_guard lock(mutex_);
-      running_.erase(id);
-      changes_.notify(id);
+      for (const JobTask& job : jobs) {
+        running_.erase(job.id);
+        changes_.notify(job.id);
+      }
     }
     idle_.notify_all();
   }
@@ -617,75 +632,179 @@ std::optional<PointResult> JobRunner::point_result(
   return PointResult{task.point.n, status, metrics, error, samples};
 }
 
-void JobRunner::run(const std::string& id, Running& running) {
-  const auto started = std::chrono::steady_clock::now();
-  JobOutcome outcome;
-  Result result;
-  EncodedTrace encoded;
-  std::string status;
-  try {
-    const std::optional<JobRecord> record = store_.find(id);
-    if (!record) return;  // deleted while queued
-    const JobSpec spec = parse_job_spec(nlohmann::json::parse(record->spec));
-    // Shared with every job and sweep point on the same path; the trace codec's replay reads
-    // it too, so storing the trace recomputes no desired state.
-    const std::shared_ptr<const DesiredPath> desired = desired_.get(spec.scenario);
-    // Watchers hear of each percent: often enough for a progress bar, rarely enough to cost
-    // nothing measurable (a look-up when nobody watches).
-    int percent = 0;
-    result = simulate(
-        spec.scenario,
-        [this, &id, &running, &percent](double done) {
-          running.progress = done;
-          if (const int now = static_cast<int>(done * 100.0); now != percent) {
-            percent = now;
-            changes_.notify(id);
-          }
-          return !running.cancel && !running.requeue;
-        },
-        desired.get());
-    const auto keep_trace = [&](bool complete) {
-      encoded = encode_trace(result.trace, &spec.scenario, desired.get());
-      outcome.trace = &encoded;
-      outcome.trace_complete = complete;
-    };
-    switch (result.outcome) {
-      case Outcome::kSucceeded:
-        outcome.status = kSucceeded;
-        outcome.metrics = to_json(result.metrics).dump();
-        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
-        keep_trace(true);
-        break;
-      case Outcome::kDiverged:
-        outcome.status = kFailed;
-        outcome.error = problem_text(422, "Simulation diverged", result.message);
-        // The samples up to the divergence, every one finite, and their metrics and bounds:
-        // what a user debugs it with (served marked incomplete).
-        outcome.metrics = to_json(result.metrics).dump();
-        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
-        keep_trace(false);
-        break;
-      case Outcome::kCanceled:
-        if (running.requeue && !running.cancel) {
-          store_.requeue(id);
-          log_line("job " + id + ": re-queued for the next start");
-          return;
-        }
-        outcome.status = kCanceled;
-        outcome.metrics = to_json(result.metrics).dump();  // of the samples up to the stop
-        outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
-        keep_trace(false);
-        break;
+void JobRunner::run_jobs(const std::vector<JobTask>& tasks) {
+  // Each job: its stored spec and shared desired path, or the error that ended it before it
+  // ran; then its result, simulated two at a time in simulate_pair()'s lanes.
+  struct Prepared {
+    std::chrono::steady_clock::time_point started;
+    std::optional<JobSpec> spec;
+    std::shared_ptr<const DesiredPath> desired;
+    std::optional<Result> result;
+    std::optional<JobOutcome> failed;
+    bool gone = false;  // deleted while queued
+  };
+  const auto fail = [](const std::string& id, const std::exception_ptr& thrown) {
+    JobOutcome outcome;
+    outcome.status = kFailed;
+    try {
+      std::rethrow_exception(thrown);
+    } catch (const InputError& e) {
+      outcome.error = problem_json(422, "", e.what(), {{e.path(), e.what()}}).dump();
+    } catch (const std::exception& e) {
+      log_line("job " + id + ": internal error: " + e.what());
+      outcome.error = problem_text(500, "", "the simulation failed with an internal error");
     }
-  } catch (const InputError& e) {
-    outcome.status = kFailed;
-    outcome.error = problem_json(422, "", e.what(), {{e.path(), e.what()}}).dump();
-  } catch (const std::exception& e) {
-    log_line("job " + id + ": internal error: " + e.what());
-    outcome.status = kFailed;
-    outcome.error = problem_text(500, "", "the simulation failed with an internal error");
+    return outcome;
+  };
+  std::vector<Prepared> jobs(tasks.size());
+  std::vector<std::size_t> runnable;
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    Prepared& job = jobs[i];
+    job.started = std::chrono::steady_clock::now();
+    try {
+      const std::optional<JobRecord> record = store_.find(tasks[i].id);
+      if (!record) {
+        job.gone = true;
+        continue;
+      }
+      job.spec = parse_job_spec(nlohmann::json::parse(record->spec));
+      // Shared with every job and sweep point on the same path; the trace codec's replay reads
+      // it too, so storing the trace recomputes no desired state.
+      job.desired = desired_.get(job.spec->scenario);
+      runnable.push_back(i);
+    } catch (...) {
+      job.failed = fail(tasks[i].id, std::current_exception());
+    }
   }
-  outcome.finished_at = now_rfc3339();
+  // Watchers hear of each percent: often enough for a progress bar, rarely enough to cost
+  // nothing measurable (a look-up when nobody watches).
+  std::vector<int> percent(tasks.size(), 0);
+  const auto hook = [&](std::size_t i) -> ProgressHook {
+    return [this, &id = tasks[i].id, &running = *tasks[i].running, &percent = percent[i]](
+               double done) {
+      running.progress = done;
+      if (const int now = static_cast<int>(done * 100.0); now != percent) {
+        percent = now;
+        changes_.notify(id);
+      }
+      return !running.cancel && !running.requeue;
+    };
+  };
+  // Stores job i's outcome as soon as it is known.
+  const auto finish = [&](std::size_t i) {
+    Prepared& job = jobs[i];
+    const std::string& id = tasks[i].id;
+    JobOutcome outcome;
+    EncodedTrace encoded;
+    if (job.failed) {
+      outcome = *job.failed;
+    } else {
+      try {
+        if (!complete_job(id, *tasks[i].running, *job.spec, job.desired.get(), *job.result,
+                          outcome, encoded)) {
+          return;  // re-queued
+        }
+      } catch (...) {
+        outcome = fail(id, std::current_exception());
+      }
+    }
+    outcome.finished_at = now_rfc3339();
+    store_outcome(id, outcome);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - job.started).count();
+    metrics_.observe_job(outcome.status, seconds);
+  };
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    if (jobs[i].failed) finish(i);
+  }
+  if (runnable.size() == 2) {
+    // Together while both run, in simulate_pair()'s two lanes; the first to end is stored
+    // before the other goes on alone. (Two are claimed only when their shapes pair.)
+    const std::size_t a = runnable[0];
+    const std::size_t b = runnable[1];
+    std::optional<Simulation> run_a;
+    std::optional<Simulation> run_b;
+    Trace trace_a;
+    Trace trace_b;
+    try {
+      run_a.emplace(jobs[a].spec->scenario, jobs[a].desired.get());
+      run_b.emplace(jobs[b].spec->scenario, jobs[b].desired.get());
+      if (can_advance_together(*run_a, *run_b)) {
+        trace_a.reserve(static_cast<std::size_t>(jobs[a].spec->scenario.sample_count()));
+        trace_b.reserve(static_cast<std::size_t>(jobs[b].spec->scenario.sample_count()));
+        advance_together(*run_a, trace_a, hook(a), *run_b, trace_b, hook(b));
+        const auto all = std::numeric_limits<std::int64_t>::max();
+        for (const std::size_t i : run_a->ended() ? std::array{a, b} : std::array{b, a}) {
+          Simulation& run = i == a ? *run_a : *run_b;
+          Trace& trace = i == a ? trace_a : trace_b;
+          run.advance(trace, all, hook(i));
+          jobs[i].result = result_of(run, std::move(trace));
+          finish(i);
+        }
+        return;
+      }
+    } catch (...) {
+      // Each scenario was validated when its spec was parsed: an internal error.
+      for (const std::size_t i : {a, b}) {
+        if (jobs[i].result) continue;  // stored already
+        jobs[i].failed = fail(tasks[i].id, std::current_exception());
+        finish(i);
+      }
+      return;
+    }
+    runnable = {a, b};  // one after the other below
+  }
+  for (const std::size_t a : runnable) {
+    try {
+      jobs[a].result = simulate(jobs[a].spec->scenario, hook(a), jobs[a].desired.get());
+    } catch (...) {
+      jobs[a].failed = fail(tasks[a].id, std::current_exception());
+    }
+    finish(a);
+  }
+}
+
+bool JobRunner::complete_job(const std::string& id, const Running& running, const JobSpec& spec,
+                             const DesiredPath* desired, const Result& result,
+                             JobOutcome& outcome, EncodedTrace& encoded) {
+  const auto keep_trace = [&](bool complete) {
+    encoded = encode_trace(result.trace, &spec.scenario, desired);
+    outcome.trace = &encoded;
+    outcome.trace_complete = complete;
+  };
+  const auto keep_metrics = [&] {
+    outcome.metrics = to_json(result.metrics).dump();
+    outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
+  };
+  switch (result.outcome) {
+    case Outcome::kSucceeded:
+      outcome.status = kSucceeded;
+      keep_metrics();
+      keep_trace(true);
+      break;
+    case Outcome::kDiverged:
+      outcome.status = kFailed;
+      outcome.error = problem_text(422, "Simulation diverged", result.message);
+      // The samples up to the divergence, every one finite, and their metrics and bounds:
+      // what a user debugs it with (served marked incomplete).
+      keep_metrics();
+      keep_trace(false);
+      break;
+    case Outcome::kCanceled:
+      if (running.requeue && !running.cancel) {
+        store_.requeue(id);
+        log_line("job " + id + ": re-queued for the next start");
+        return false;
+      }
+      outcome.status = kCanceled;
+      keep_metrics();  // of the samples up to the stop
+      keep_trace(false);
+      break;
+  }
+  return true;
+}
+
+void JobRunner::store_outcome(const std::string& id, JobOutcome& outcome) {
   try {
     store_.finish(id, outcome);
   } catch (const std::exception& e) {
@@ -705,9 +824,6 @@ void JobRunner::run(const std::string& id, Running& running) {
     }
     outcome.status = kFailed;
   }
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  metrics_.observe_job(outcome.status, seconds);
 }
 
 }  // namespace smcsim::server

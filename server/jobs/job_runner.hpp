@@ -55,8 +55,11 @@ class JobRunner {
   };
   /// A slot while fewer than `limit` jobs are queued or held; nullopt when the queue is full.
   [[nodiscard]] std::optional<QueueSlot> reserve(std::size_t limit);
-  /// Adds a stored, queued job to the back of the queue, in the place `slot` held.
-  void submit(const std::string& id, QueueSlot slot);
+  /// Adds a stored, queued job to the back of the queue, in the place `slot` held. With its
+  /// loop shape, a worker can take it together with the job before it when the two pair
+  /// (advance_together()); without, it runs alone.
+  void submit(const std::string& id, QueueSlot slot,
+              std::optional<smcsim::LoopShape> shape = std::nullopt);
 
   enum class CancelResult { kCanceledQueued, kStopping, kNotActive };
   /// A queued job is canceled at once; a running one is asked to stop (within 100 ms).
@@ -137,8 +140,20 @@ class JobRunner {
     PointRecord point;
     std::shared_ptr<Running> running;
   };
+  struct JobTask {
+    std::string id;
+    std::shared_ptr<Running> running;
+  };
   void work();
-  void run(const std::string& id, Running& running);
+  // Runs claimed jobs (one or two: simulate_pair()) and stores each one's outcome.
+  void run_jobs(const std::vector<JobTask>& tasks);
+  // The outcome of a simulated job, its trace encoded into `encoded`; false when the job was
+  // put back into the queue instead (a drain).
+  bool complete_job(const std::string& id, const Running& running, const JobSpec& spec,
+                    const DesiredPath* desired, const smcsim::Result& result, JobOutcome& outcome,
+                    EncodedTrace& encoded);
+  // store_.finish(), or, when that fails (a full disk), the job marked failed without its trace.
+  void store_outcome(const std::string& id, JobOutcome& outcome);
   // Under mutex_: the next points (one, or two for simulate_pair()) of the sweep at the front
   // of ready_sweeps_, or none (the sweep may have finished).
   std::vector<PointTask> next_points();
@@ -167,7 +182,11 @@ class JobRunner {
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;
-  std::deque<std::string> queue_;
+  struct QueuedJob {
+    std::string id;
+    std::optional<smcsim::LoopShape> shape;
+  };
+  std::deque<QueuedJob> queue_;
   std::size_t reserved_ = 0;  // QueueSlots held, not yet submitted
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::map<std::string, std::shared_ptr<ActiveSweep>> sweeps_;

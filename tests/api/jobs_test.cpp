@@ -313,6 +313,33 @@ TEST_F(JobsApiOneWorker, ConcurrentPostsNeverPassTheQueueLimit) {
   EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + long_id).status, 202);
 }
 
+TEST_F(JobsApiOneWorker, TwoQueuedJobsOfOneShapeRunTogetherAndEachIsTheJobAlone) {
+  // Both wait behind the long job (another substeps: never paired with them), so the worker
+  // takes them together once it is canceled: the short one, posted second, is stored while
+  // the 5 s one still runs beside it.
+  const char* const kPaper = R"({"name": "paper"})";
+  const std::string long_id = submit(port(), kLongJob);
+  ASSERT_EQ(wait_for(port(), long_id, {"running"})["status"], "running");
+  const std::string paper_id = submit(port(), kPaper);
+  const std::string quick_id = submit(port(), kQuickJob);
+  EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + long_id).status, 202);
+  const json quick = wait_for(port(), quick_id);
+  ASSERT_EQ(quick["status"], "succeeded");
+  const json paper = wait_for(port(), paper_id);
+  ASSERT_EQ(paper["status"], "succeeded");
+  // One after the other, the quick one would have finished seconds after the paper one.
+  EXPECT_LT(quick["finished_at"].get<std::string>(), paper["finished_at"].get<std::string>());
+  // The same two jobs, each alone on the idle worker: the same metrics, digit for digit (the
+  // lanes are bit for bit the scalar run), and the same trace.
+  for (const auto& [id, body] : {std::pair{paper_id, kPaper}, std::pair{quick_id, kQuickJob}}) {
+    const std::string alone = submit(port(), body);
+    ASSERT_EQ(wait_for(port(), alone)["status"], "succeeded");
+    EXPECT_EQ(get_job(port(), alone)["metrics"].dump(), get_job(port(), id)["metrics"].dump());
+    EXPECT_EQ(http(port(), "GET", "/v1/jobs/" + alone + "/trace?format=csv").body,
+              http(port(), "GET", "/v1/jobs/" + id + "/trace?format=csv").body);
+  }
+}
+
 class JobsApiWithToken : public JobsApi {
  protected:
   std::vector<std::string> args() override {

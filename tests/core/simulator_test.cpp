@@ -376,20 +376,50 @@ TEST(Simulator, WhenOneOfTwoRunsIsCanceledTheOtherGoesOnAlone) {
   }
 }
 
-TEST(Simulator, RunsThatCannotShareALoopRunOneAfterTheOther) {
-  Scenario finer = paper();
-  finer.simulation.substeps = 8;
-  expect_pair_matches_each_alone(paper(), finer, "other substeps");
-  Scenario disturbed = paper();
-  disturbed.disturbance.amplitude = {5.0, 2.0};
-  disturbed.disturbance.frequency = 3.0;
-  expect_pair_matches_each_alone(disturbed, paper(), "a disturbance");
-  Scenario longer = paper();
+TEST(Simulator, TwoRunsOfOtherLengthsShareTheLoopUntilTheShorterEnds) {
+  Scenario longer = paper(70.0);
   longer.simulation.duration = 6.0;
   expect_pair_matches_each_alone(paper(), longer, "another duration");
   Scenario coarse = paper();
   coarse.simulation.record_every = 2;
   expect_pair_matches_each_alone(coarse, paper(), "another record_every");
+
+  // advance_together() stops when the first ends, the other paused where advance() goes on.
+  const Scenario shorter = paper();
+  Simulation a(shorter);
+  Simulation b(longer);
+  ASSERT_TRUE(can_advance_together(a, b));
+  Trace trace_a(5001);
+  Trace trace_b(6001);
+  advance_together(a, trace_a, {}, b, trace_b, {});
+  EXPECT_TRUE(a.ended());
+  EXPECT_FALSE(b.ended());
+  EXPECT_EQ(trace_a.size(), 5001U);
+  EXPECT_EQ(trace_b.size(), 5001U);  // t = 0 .. 5 s, as far as the shorter run went
+  EXPECT_FALSE(can_advance_together(a, b));
+  EXPECT_FALSE(b.advance(trace_b, 100000));
+  expect_same_run(simulate(longer), result_of(b, std::move(trace_b)), "the longer one, resumed");
+  expect_same_run(simulate(paper()), result_of(a, std::move(trace_a)), "the shorter one");
+}
+
+TEST(Simulator, RunsThatCannotShareALoopRunOneAfterTheOther) {
+  Scenario finer = paper();
+  finer.simulation.substeps = 8;
+  Scenario disturbed = paper();
+  disturbed.disturbance.amplitude = {5.0, 2.0};
+  disturbed.disturbance.frequency = 3.0;
+  Scenario slower = paper();
+  slower.simulation.control_period = 2e-3;
+  const Scenario base = paper();
+  for (const Scenario* other : {&finer, &disturbed, &slower}) {
+    const Simulation a(base);
+    const Simulation b(*other);
+    EXPECT_FALSE(can_advance_together(a, b));
+    EXPECT_FALSE(can_advance_together(b, a));
+  }
+  expect_pair_matches_each_alone(paper(), finer, "other substeps");
+  expect_pair_matches_each_alone(disturbed, paper(), "a disturbance");
+  expect_pair_matches_each_alone(slower, paper(), "another control period");
 }
 
 TEST(Simulator, RecordEveryThinsTheTraceAndKeepsTheLastInstant) {

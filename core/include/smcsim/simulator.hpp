@@ -108,6 +108,8 @@ class Simulation {
  public:
   /// Validates the scenario (throws InputError) and checks `desired` as simulate() does.
   explicit Simulation(const Scenario& scenario, const DesiredPath* desired = nullptr);
+  /// The scenario is held by reference: a temporary would dangle.
+  explicit Simulation(Scenario&& scenario, const DesiredPath* desired = nullptr) = delete;
 
   /// Appends the next samples, at most `max_samples` (> 0), to `out`; false once the run has
   /// ended (outcome() says how: diverged, canceled by `hook`, or at t = duration), after the
@@ -122,8 +124,10 @@ class Simulation {
   [[nodiscard]] const std::string& message() const { return message_; }
 
  private:
+  friend bool can_advance_together(const Simulation& a, const Simulation& b);
   friend void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a,
                                Simulation& b, Trace& out_b, const ProgressHook& hook_b);
+  friend Result result_of(const Simulation& run, Trace trace);
   // The loop's state, kept in a local while the loop runs and stored back at a pause:
   // members would be reloaded after every call the compiler cannot see through (recording a
   // sample), in the step loop's dependency chain.
@@ -141,8 +145,6 @@ class Simulation {
   bool instant(Cursor& c, Out& out, const ProgressHook& hook, Eigen::Vector2d& tau);
   // Integrates the hold interval from t_k with `tau`; c.k becomes k + 1.
   void hold(Cursor& c, const Eigen::Vector2d& tau) const;
-  // Whether the two can be integrated together, lane by lane (advance_together()).
-  [[nodiscard]] bool shares_grid_with(const Simulation& other) const;
 
   const Scenario& scenario_;
   const DesiredPath* desired_;
@@ -155,17 +157,41 @@ class Simulation {
   std::string message_;
 };
 
-/// Advances two runs to their ends together, each in a lane of one SIMD register through every
-/// RK4 stage. The stage chain is latency bound (a division waits for the state, the next state
-/// for the division), so two independent chains take little longer than one. Every lane is the
-/// scalar run's IEEE operations in the same order: each trace, outcome and message is bit for
-/// bit that of the run advanced alone. Runs that cannot share a step loop (another time grid,
-/// substeps or record_every, a disturbance, or not at the same instant) are advanced one after
-/// the other; when one ends early (diverged, canceled) the other goes on alone.
+/// What two runs must have in common for advance_together() to step them in one loop: the
+/// same control_period and substeps, and no disturbance (its torque is a function of the
+/// stage time, kept out of the lanes). Durations, laws, plants and recording may differ.
+struct LoopShape {
+  double control_period = 0.0;  ///< s
+  int substeps = 0;
+  bool disturbed = false;
+  /// Whether runs of these shapes can share a loop.
+  [[nodiscard]] bool pairs_with(const LoopShape& other) const {
+    return !disturbed && !other.disturbed && control_period == other.control_period &&
+           substeps == other.substeps;
+  }
+};
+LoopShape loop_shape(const Scenario& scenario);
+
+/// Whether advance_together() can step the two runs in one loop now: their shapes pair, neither
+/// has ended, and both are at the same instant.
+[[nodiscard]] bool can_advance_together(const Simulation& a, const Simulation& b);
+
+/// Advances two runs together, each in a lane of one SIMD register through every RK4 stage,
+/// until one of them ends (its duration, diverged, canceled by its hook); the other is left
+/// paused at its next instant, to go on with advance(). The stage chain is latency bound (a
+/// division waits for the state, the next state for the division), so two independent chains
+/// take little longer than one. Every lane is the scalar run's IEEE operations in the same
+/// order: each trace, outcome and message is bit for bit that of the run advanced alone. Does
+/// nothing unless can_advance_together().
 void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, Simulation& b,
                       Trace& out_b, const ProgressHook& hook_b);
 
-/// simulate() of two scenarios through advance_together(): the same two Results.
+/// The Result of an ended run from the samples it appended to `trace`: its outcome, message
+/// and metrics (simulate()'s, for runs driven piece by piece).
+Result result_of(const Simulation& run, Trace trace);
+
+/// simulate() of two scenarios through advance_together(), each then advanced to its end: the
+/// same two Results. The first to end waits for the other.
 std::array<Result, 2> simulate_pair(const Scenario& a, const Scenario& b,
                                     const ProgressHook& hook_a = {},
                                     const ProgressHook& hook_b = {},
