@@ -184,10 +184,28 @@ void SqliteStore::add_points(const std::string& sweep_id, std::int64_t first,
 void SqliteStore::finish_points(const std::string& sweep_id,
                                 const std::vector<PointResult>& results) {
   std::lock_guard lock(mutex_);
+  // One statement for one point and for a pair, so one implicit transaction without a
+  // BEGIN/COMMIT pair (each a statement parsed by sqlite3_exec: 4 % of BM_Study's CPU).
   static constexpr const char* kFinish =
       "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ? "
       "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ?";
-  // One point is one statement's implicit transaction; more share one commit.
+  static constexpr const char* kFinishTwo =
+      "UPDATE sweep_points SET status = v.column2, metrics = v.column3, error = v.column4, "
+      "samples = v.column5 FROM (VALUES (?, ?, ?, ?, ?), (?, ?, ?, ?, ?)) AS v "
+      "WHERE sweep_points.sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) "
+      "AND sweep_points.n = v.column1";
+  if (results.size() == 2) {
+    StatementCache::Lease s = statements_.get(kFinishTwo);
+    int at = 1;
+    for (const PointResult& r : results) {
+      s->bind(at, r.n).bind(at + 1, r.status).bind_optional(at + 2, r.metrics);
+      s->bind_optional(at + 3, r.error).bind_optional(at + 4, r.samples);
+      at += 5;
+    }
+    s->bind(at, sweep_id);
+    s->step();
+    return;
+  }
   std::optional<Transaction> tx;
   if (results.size() > 1) tx.emplace(db_);
   for (const PointResult& r : results) {
