@@ -6,6 +6,8 @@
 #include <numbers>
 #include <random>
 
+#include <Eigen/LU>  // determinant(): without it a Release build finds no definition
+
 #include "smcsim/errors.hpp"
 #include "test_util.hpp"
 
