@@ -1,78 +1,32 @@
 // Issue 6: sweep points per second for a 1,000-point tau0 grid on the paper scenario with the
 // server's 2 workers, through the store and the worker pool (no HTTP). Run with `make bench`.
 #include <benchmark/benchmark.h>
-#include <malloc.h>
 #include <stdlib.h>
-#include <sys/resource.h>
 
-#include <chrono>
+#include <cstdio>
 #include <filesystem>
-#include <thread>
+#include <string>
+#include <vector>
 
-#include "jobs/bounds_cache.hpp"
-#include "jobs/job_runner.hpp"
 #include "log.hpp"
-#include "metrics.hpp"
-#include "store/sqlite_store.hpp"
+#include "smcsim/desired_path.hpp"
 #include "smcsim/simulator.hpp"
+#include "store/sqlite_store.hpp"
+#include "sweep_run.hpp"
 #include "sweeps/sweep_spec.hpp"
 
 namespace {
 
 using namespace smcsim::server;
 
-// CPU seconds of the whole process (every thread) so far.
-double process_cpu_seconds() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  const auto seconds = [](const timeval& t) {
-    return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec);
-  };
-  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
-}
-
 void BM_SweepPoints(benchmark::State& state) {
-  // As server/main.cpp, both: a trim threshold alone also fixes the mmap threshold at its
-  // default 128 kB, and every point's 680 kB trace became a fresh mmap, page-faulted in.
-  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
-  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
   const auto points = static_cast<int>(state.range(0));
   const SweepSpec spec = parse_sweep_spec_text(
       R"({"mode": "grid", "vary": {"/controller/tau0": {"from": 10, "to": 500, "steps": )" +
       std::to_string(points) + R"(, "scale": "log"}}})");
   std::vector<std::string> values;
   for (const nlohmann::json& v : expand_points(spec)) values.push_back(v.dump());
-  char pattern[] = "/tmp/smcsim_bench_XXXXXX";
-  const std::string dir = mkdtemp(pattern);
-  double cpu = 0.0;
-  for (auto _ : state) {
-    state.PauseTiming();
-    std::filesystem::remove(dir + "/bench.db");
-    SqliteStore store(dir + "/bench.db");
-    Metrics metrics;
-    BoundsCache bounds;
-    SweepRecord record;
-    record.id = "0123456789abcdef0123456789abcdef";
-    record.mode = "grid";
-    record.spec = spec.request;
-    record.total = spec.total_points();
-    record.created_at = now_rfc3339();
-    JobRunner runner(store, metrics, bounds, 2);
-    store.insert_sweep(record, values);
-    state.ResumeTiming();
-    const double cpu_before = process_cpu_seconds();
-    runner.submit_sweep(record.id);
-    // A benchmark, not a test: polling with a sleep costs at most 5 ms of the figure. Every
-    // 1 ms, the reads took 3 % of the two cores from the workers (perf).
-    while (store.find_sweep(record.id)->status != kSucceeded) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-    cpu += process_cpu_seconds() - cpu_before;
-    state.PauseTiming();
-    runner.stop(std::chrono::milliseconds(0));
-    state.ResumeTiming();
-  }
-  std::filesystem::remove_all(dir);
+  const double cpu = run_sweeps(state, spec, values);
   state.SetItemsProcessed(state.iterations() * points);  // points per second
   // CPU a point costs, all threads together: on a machine shared with other work, where the
   // workers (at nice 10) get only part of the cores, points/s says little and this still
