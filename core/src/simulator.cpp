@@ -239,8 +239,12 @@ bool Simulation::run(Out& out, std::int64_t max_samples, const ProgressHook& hoo
     hold(c, tau);
   }
   cursor_ = c;
-  if (ended_ && hook && outcome_ == Outcome::kSucceeded) hook(1.0);
+  report_end(hook);
   return !ended_;
+}
+
+void Simulation::report_end(const ProgressHook& hook) const {
+  if (ended_ && hook && outcome_ == Outcome::kSucceeded) hook(1.0);
 }
 
 LoopShape loop_shape(const Scenario& scenario) {
@@ -323,8 +327,8 @@ void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, S
     }
     a.cursor_ = ca;
     b.cursor_ = cb;
-    if (a.ended_ && hook_a && a.outcome_ == Outcome::kSucceeded) hook_a(1.0);
-    if (b.ended_ && hook_b && b.outcome_ == Outcome::kSucceeded) hook_b(1.0);
+    a.report_end(hook_a);
+    b.report_end(hook_b);
   }
 }
 

@@ -351,10 +351,9 @@ std::vector<JobRunner::PointTask> JobRunner::next_points() {
     claimed = store_.claim_points(id, sweep->started ? std::nullopt : std::optional(now_rfc3339()),
                                   limit);
     sweep->started = sweep->started || !claimed.empty();
-    return claimed.empty() ? std::nullopt : std::optional(claimed.front());
   };
-  std::optional<PointRecord> point = claim();
-  if (!point && study) {
+  claim();
+  if (claimed.empty() && study) {
     // The generation's last designs are still running: the next one waits for them.
     if (sweep->in_flight > 0) return {};
     try {
@@ -366,9 +365,9 @@ std::vector<JobRunner::PointTask> JobRunner::next_points() {
                           problem_text(500, "Study planner failed", e.what()));
       return {};
     }
-    if (!sweep->exhausted) point = claim();
+    if (!sweep->exhausted) claim();
   }
-  if (!point && search) {
+  if (claimed.empty() && search) {
     const std::optional<std::vector<SearchEvaluation>> done =
         search_evaluations(store_, id, sweep->spec->metric);
     const SearchStep step = done ? plan_search(*sweep->spec, *done)
@@ -379,10 +378,10 @@ std::vector<JobRunner::PointTask> JobRunner::next_points() {
       planned.values = json::array({step.value}).dump();
       planned.status = kRunning;
       store_.add_running_point(id, planned.n, planned.values, now_rfc3339());
-      point = planned;
+      claimed.push_back(std::move(planned));
     }
   }
-  if (!point) {
+  if (claimed.empty()) {
     sweep->exhausted = true;
     finish_sweep_if_done(sweep);
     return {};
@@ -393,7 +392,6 @@ std::vector<JobRunner::PointTask> JobRunner::next_points() {
     ready_sweeps_.push_back(id);
     wake_.notify_one();
   }
-  if (claimed.empty()) claimed.push_back(*point);  // a search's planned point
   std::vector<PointTask> tasks;
   for (const PointRecord& p : claimed) {
     PointTask task{sweep, p, std::make_shared<Running>()};
@@ -499,6 +497,11 @@ void JobRunner::run_points(const std::vector<PointTask>& tasks) {
     std::size_t k;
   };
   std::vector<Run> runs;
+  // Task i's error from the exception being handled.
+  const auto failure = [&tasks](std::size_t i) {
+    return point_error(std::current_exception(), "sweep " + tasks[i].sweep->id + " point " +
+                                                     std::to_string(tasks[i].point.n));
+  };
   for (std::size_t i = 0; i < tasks.size(); ++i) {
     const PointTask& task = tasks[i];
     const SweepSpec& spec = *task.sweep->spec;
@@ -516,8 +519,7 @@ void JobRunner::run_points(const std::vector<PointTask>& tasks) {
         runs.push_back({i, k});
       }
     } catch (...) {
-      e.error = point_error(std::current_exception(), "sweep " + task.sweep->id + " point " +
-                                                          std::to_string(task.point.n));
+      e.error = failure(i);
     }
   }
   const auto hook = [&](const Run& run) -> ProgressHook {
@@ -549,10 +551,7 @@ void JobRunner::run_points(const std::vector<PointTask>& tasks) {
       // Each scenario was validated when its job was built: this is an internal error, and
       // it fails both points of the pair.
       for (std::size_t j = r; j < std::min(r + 2, runs.size()); ++j) {
-        const PointTask& task = tasks[runs[j].task];
-        evaluations[runs[j].task].error =
-            point_error(std::current_exception(),
-                        "sweep " + task.sweep->id + " point " + std::to_string(task.point.n));
+        evaluations[runs[j].task].error = failure(runs[j].task);
       }
     }
   }
@@ -564,11 +563,7 @@ void JobRunner::run_points(const std::vector<PointTask>& tasks) {
         finished.push_back(std::move(*r));
       }
     } catch (...) {
-      finished.push_back(
-          {tasks[i].point.n, kFailed, std::nullopt,
-           point_error(std::current_exception(), "sweep " + tasks[i].sweep->id + " point " +
-                                                     std::to_string(tasks[i].point.n)),
-           std::nullopt});
+      finished.push_back({tasks[i].point.n, kFailed, std::nullopt, failure(i), std::nullopt});
     }
   }
   if (finished.empty()) return;

@@ -145,6 +145,8 @@ class Simulation {
   bool instant(Cursor& c, Out& out, const ProgressHook& hook, Eigen::Vector2d& tau);
   // Integrates the hold interval from t_k with `tau`; c.k becomes k + 1.
   void hold(Cursor& c, const Eigen::Vector2d& tau) const;
+  // Once a run has ended at t = duration, `hook` hears the fraction 1.
+  void report_end(const ProgressHook& hook) const;
 
   const Scenario& scenario_;
   const DesiredPath* desired_;
