@@ -20,7 +20,8 @@ namespace smcsim::server {
 struct App::State {
   explicit State(const Config& c)
       : config(c),
-        store(open_store(prepare(c.db), {c.max_db_mb << 20, retention_bytes(c)})),
+        store(open_store(prepare(c.db), {c.max_db_mb << 20, retention_bytes(c),
+                                         std::chrono::milliseconds(c.lease_ms)})),
         runner(*store, metrics, bounds, c.workers),
         waiters(c.max_waiters),
         streams(c.max_event_streams),

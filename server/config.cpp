@@ -47,6 +47,10 @@ constexpr Option kOptions[] = {
      "keep finished jobs' traces in at most MIB MiB: past it the oldest are evicted (specs "
      "and metrics stay) and simulated again when asked for; a full database evicts too "
      "(default off)"},
+    {"--lease-ms", "SMCSIM_LEASE_MS", "MS",
+     "how long a claim of a job or sweep point holds unrenewed, 300..600000: a node renews its "
+     "claims every third of it, and the work of a node that died or stalled is run again by "
+     "another after it (default 10000)"},
 };
 
 long long parse_integer(const std::string& name, const std::string& text, long long lo,
@@ -118,6 +122,8 @@ void apply(Config& config, const std::string& flag, const std::string& name,
     config.max_waiters = static_cast<std::size_t>(parse_integer(name, value, 1, 1024));
   } else if (flag == "--max-event-streams") {
     config.max_event_streams = static_cast<std::size_t>(parse_integer(name, value, 1, 1024));
+  } else if (flag == "--lease-ms") {
+    config.lease_ms = parse_integer(name, value, 300, 600'000);
   } else if (flag == "--token") {
     config.token = value;
   } else if (flag == "--max-db-mb") {

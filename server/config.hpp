@@ -30,6 +30,8 @@ struct Config {
   /// --trace-retention: the traces held in full take at most this many MiB, the oldest jobs'
   /// evicted past it (simulated again when asked for); nullopt: off, every trace kept.
   std::optional<std::uint64_t> trace_retention_mb;
+  /// --lease-ms: how long a claim of a job or point holds without renewal (Store::lease()).
+  std::int64_t lease_ms = 10'000;
   std::optional<std::string> healthcheck_url;  ///< --healthcheck URL: probe and exit
   bool show_help = false;
   bool show_version = false;

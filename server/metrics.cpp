@@ -47,6 +47,11 @@ void Metrics::observe_point(const std::string& status) {
   ++points_finished_[status];
 }
 
+void Metrics::observe_refused(const std::string& kind) {
+  std::lock_guard lock(mutex_);
+  ++refused_[kind];
+}
+
 void Metrics::observe_resimulation(bool identical) {
   std::lock_guard lock(mutex_);
   ++(identical ? resimulated_identical_ : resimulated_differing_);
@@ -61,7 +66,7 @@ std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_s
   for (const auto& [status, n] : jobs_by_status) {
     out += "smcsim_jobs{status=\"" + label(status) + "\"} " + std::to_string(n) + "\n";
   }
-  out += "# HELP smcsim_queue_depth Jobs waiting for a worker.\n# TYPE smcsim_queue_depth gauge\n";
+  out += "# HELP smcsim_queue_depth Jobs waiting for a worker (in the database: on every node).\n# TYPE smcsim_queue_depth gauge\n";
   out += "smcsim_queue_depth " + std::to_string(queue_depth) + "\n";
   out +=
       "# HELP smcsim_waiting_requests GET requests waiting in ?wait= for a job or sweep to "
@@ -89,6 +94,14 @@ std::string Metrics::render(const std::map<std::string, std::int64_t>& jobs_by_s
   for (const auto& [status, n] : points_finished_) {
     out += "smcsim_sweep_points_finished_total{status=\"" + label(status) + "\"} " +
            std::to_string(n) + "\n";
+  }
+  out +=
+      "# HELP smcsim_results_refused_total Results of this process the store refused because "
+      "their claim was no longer current (the lease ran out and another node took the work "
+      "over), by kind.\n# TYPE smcsim_results_refused_total counter\n";
+  for (const auto& [kind, n] : refused_) {
+    out += "smcsim_results_refused_total{kind=\"" + label(kind) + "\"} " + std::to_string(n) +
+           "\n";
   }
   out +=
       "# HELP smcsim_trace_bytes Bytes of the stored traces held in full (not evicted).\n"

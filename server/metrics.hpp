@@ -35,6 +35,8 @@ class Metrics {
   void observe_http(const std::string& method, const std::string& route, int status);
   void observe_job(const std::string& status, double seconds);
   void observe_point(const std::string& status);
+  /// A result the store refused, its claim no longer current (fencing); `kind`: job or point.
+  void observe_refused(const std::string& kind);
   /// An evicted trace simulated again to answer a request; `identical`: its checksum is the
   /// stored one.
   void observe_resimulation(bool identical);
@@ -50,6 +52,7 @@ class Metrics {
   std::map<std::tuple<std::string, std::string, int>, std::uint64_t> http_requests_;
   std::map<std::string, std::uint64_t> jobs_finished_;
   std::map<std::string, std::uint64_t> points_finished_;
+  std::map<std::string, std::uint64_t> refused_{{"job", 0}, {"point", 0}};
   std::uint64_t resimulated_identical_ = 0;
   std::uint64_t resimulated_differing_ = 0;
   std::array<std::uint64_t, kJobSecondsBuckets.size()> job_seconds_buckets_{};

@@ -216,9 +216,10 @@ Response post_job(Services& s, const Request& request) {
         .with_header("Retry-After", "5");
   }
   const std::string id = new_id();
-  const JobRecord record = s.store.insert(id, spec.name, resolved, key, now_rfc3339());
+  const JobRecord record = s.store.insert(id, spec.name, resolved, key, now_rfc3339(),
+                                         shape_key(loop_shape(spec.scenario)));
   if (record.id != id) return replay(record);  // a concurrent request with the same key won
-  s.runner.submit(id, std::move(*slot), loop_shape(spec.scenario));
+  s.runner.submit(id, std::move(*slot));
   return job_response(202, record, s.runner).set_header("Location", "/v1/jobs/" + id);
 }
 

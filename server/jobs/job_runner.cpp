@@ -1,6 +1,8 @@
 #include "jobs/job_runner.hpp"
 
+#include <algorithm>
 #include <array>
+#include <cstdio>
 #include <exception>
 #include <limits>
 
@@ -29,11 +31,10 @@ std::string problem_text(int status, const std::string& title, const std::string
 
 // The evaluations of a search so far, in order; nullopt once a point was canceled (the sweep
 // was canceled).
-std::optional<std::vector<SearchEvaluation>> search_evaluations(Store& store,
-                                                                const std::string& sweep_id,
-                                                                const std::string& metric) {
+std::optional<std::vector<SearchEvaluation>> search_evaluations(
+    const std::vector<PointRecord>& points, const std::string& metric) {
   std::vector<SearchEvaluation> done;
-  for (const PointRecord& p : store.points(sweep_id)) {
+  for (const PointRecord& p : points) {
     if (p.status == kCanceled) return std::nullopt;
     SearchEvaluation e;
     e.value = json::parse(p.values).at(0).get<double>();
@@ -51,11 +52,11 @@ std::optional<std::vector<SearchEvaluation>> search_evaluations(Store& store,
 
 // A study's evaluations from point `from` on, in order, while they are all finished; nullopt
 // once a point was canceled (the study was canceled).
-std::optional<std::vector<DesignEvaluation>> study_evaluations(Store& store,
-                                                               const std::string& sweep_id,
-                                                               std::int64_t from) {
+std::optional<std::vector<DesignEvaluation>> study_evaluations(
+    const std::vector<PointRecord>& points, std::size_t from) {
   std::vector<DesignEvaluation> done;
-  for (const PointRecord& p : store.points(sweep_id, from)) {
+  for (std::size_t i = from; i < points.size(); ++i) {
+    const PointRecord& p = points[i];
     if (p.status == kCanceled) return std::nullopt;
     if (p.status != kSucceeded && p.status != kFailed) break;
     done.push_back(design_evaluation(p.values, p.status == kSucceeded ? p.metrics : std::nullopt));
@@ -63,19 +64,50 @@ std::optional<std::vector<DesignEvaluation>> study_evaluations(Store& store,
   return done;
 }
 
+// Whether every point is finished (none queued or running): a search or a study plans its next
+// points only then.
+bool all_finished(const std::vector<PointRecord>& points) {
+  return std::all_of(points.begin(), points.end(), [](const PointRecord& p) {
+    return p.status != kQueued && p.status != kRunning;
+  });
+}
+
+// How often the watcher looks for stop requests (cancels from any node): a job canceled on
+// another node stops within this and the run's own check (100 ms).
+constexpr auto kWatchTick = std::chrono::milliseconds(200);
+// The fallback for notifications (not replayed, and none on a store only this process writes):
+// how often the watcher makes the queue and every active sweep worth a claim.
+constexpr auto kPollEvery = std::chrono::milliseconds(1'000);
+
 }  // namespace
+
+std::optional<std::string> shape_key(const LoopShape& shape) {
+  if (shape.disturbed) return std::nullopt;
+  // Exact: two periods pair only when equal (LoopShape::pairs_with), so the key is the bits.
+  char text[64];
+  std::snprintf(text, sizeof text, "%a/%d", shape.control_period, shape.substeps);
+  return std::string(text);
+}
 
 JobRunner::JobRunner(Store& store, Metrics& metrics, BoundsCache& bounds, int workers)
     : store_(store), metrics_(metrics), bounds_(bounds) {
-  const std::vector<std::string> pending = store_.recover();
-  for (const std::string& id : pending) queue_.push_back({id, std::nullopt});
-  if (!pending.empty()) log_line("recovered " + std::to_string(pending.size()) + " queued jobs");
+  if (const std::int64_t n = store_.recover(); n > 0) {
+    log_line("recovered " + std::to_string(n) + " jobs left running");
+  }
   const std::vector<std::string> sweeps = store_.recover_sweeps();
   for (const std::string& id : sweeps) submit_sweep(id);
   if (!sweeps.empty()) log_line("recovered " + std::to_string(sweeps.size()) + " active sweeps");
+  store_.subscribe([this] {
+    {
+      std::lock_guard lock(mutex_);
+      notified_ = true;
+    }
+    watch_wake_.notify_one();
+  });
   // Counted before they start, so /readyz right after start-up does not race the threads.
   alive_ = workers;
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
+  watcher_ = std::thread([this] { watch(); });
 }
 
 JobRunner::~JobRunner() {
@@ -89,16 +121,22 @@ JobRunner::QueueSlot::~QueueSlot() {
 }
 
 std::optional<JobRunner::QueueSlot> JobRunner::reserve(std::size_t limit) {
+  // The count is the store's, so that the limit holds across nodes; concurrent POSTs on other
+  // nodes may each pass it by the one job they insert.
+  std::lock_guard admission(admission_);
+  const auto queued = static_cast<std::size_t>(std::max<std::int64_t>(0, store_.count_queued()));
   std::lock_guard lock(mutex_);
-  if (queue_.size() + reserved_ >= limit) return std::nullopt;
+  if (queued + reserved_ >= limit) return std::nullopt;
   ++reserved_;
   return QueueSlot(*this);
 }
 
-void JobRunner::submit(const std::string& id, QueueSlot slot, std::optional<LoopShape> shape) {
+void JobRunner::submit(const std::string& id, QueueSlot slot) {
   {
     std::lock_guard lock(mutex_);
-    queue_.push_back({id, shape});
+    (void)id;  // queued in the store already
+    jobs_ready_ = true;
+    ++jobs_epoch_;
     --reserved_;
     slot.runner_ = nullptr;
   }
@@ -106,16 +144,27 @@ void JobRunner::submit(const std::string& id, QueueSlot slot, std::optional<Loop
 }
 
 JobRunner::CancelResult JobRunner::cancel(const std::string& id) {
-  std::lock_guard lock(mutex_);
-  if (const auto it = running_.find(id); it != running_.end()) {
-    it->second->cancel = true;
-    return CancelResult::kStopping;
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = running_.find(id); it != running_.end()) {
+      it->second->cancel = true;
+      return CancelResult::kStopping;
+    }
   }
-  // Under the same lock as the workers' claim: a job is either claimed or canceled, never both.
+  // In the store: a job is either claimed or canceled, never both, whichever node claims it.
   if (store_.cancel_queued(id, now_rfc3339())) {
-    std::erase_if(queue_, [&id](const QueuedJob& job) { return job.id == id; });
     changes_.notify(id);
     return CancelResult::kCanceledQueued;
+  }
+  // Running on another node, or claimed here since the look above: its node's watcher sees
+  // the request.
+  if (store_.request_cancel(id)) {
+    {
+      std::lock_guard lock(mutex_);
+      notified_ = true;
+    }
+    watch_wake_.notify_one();
+    return CancelResult::kStopping;
   }
   return CancelResult::kNotActive;
 }
@@ -131,20 +180,49 @@ std::optional<JobRunner::SweepSlot> JobRunner::reserve_sweep(std::int64_t simula
                                                              std::size_t max_active,
                                                              std::int64_t max_simulations,
                                                              std::string& why) {
-  std::lock_guard lock(mutex_);
-  if (sweeps_.size() + reserved_sweeps_ >= max_active) {
-    why = std::to_string(sweeps_.size() + reserved_sweeps_) + " sweeps are active, the limit (" +
+  std::lock_guard admission(admission_);
+  // The store's active sweeps, on every node; the simulations each has still to run from its
+  // stored point counts.
+  const std::vector<std::string> active = store_.active_sweeps();
+  std::size_t reserved_sweeps = 0;
+  std::int64_t queued = 0;
+  {
+    std::lock_guard lock(mutex_);
+    reserved_sweeps = reserved_sweeps_;
+    queued = reserved_simulations_;
+  }
+  if (active.size() + reserved_sweeps >= max_active) {
+    why = std::to_string(active.size() + reserved_sweeps) + " sweeps are active, the limit (" +
           "--max-active-sweeps) is " + std::to_string(max_active);
     return std::nullopt;
   }
-  std::int64_t queued = reserved_simulations_;
-  for (const auto& [id, sweep] : sweeps_) queued += sweep->remaining;
+  for (const std::string& id : active) {
+    std::shared_ptr<const SweepSpec> spec;
+    {
+      std::lock_guard lock(mutex_);
+      if (const auto it = sweeps_.find(id); it != sweeps_.end()) spec = it->second->spec;
+    }
+    if (!spec) {
+      const std::optional<SweepRecord> record = store_.find_sweep(id);
+      if (!record) continue;
+      try {
+        spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(record->spec, false));
+      } catch (const std::exception&) {
+        continue;  // its runner fails it
+      }
+    }
+    const std::map<std::string, std::int64_t> counts = store_.point_counts(id);
+    const std::int64_t finished = counts.at(kSucceeded) + counts.at(kFailed) + counts.at(kCanceled);
+    queued += std::max<std::int64_t>(0, spec->total_points() - finished) *
+              spec->simulations_per_point();
+  }
   if (queued + simulations > max_simulations) {
     why = "this sweep's " + std::to_string(simulations) + " simulations and the " +
           std::to_string(queued) + " still to run in active sweeps exceed the limit (" +
           "--max-queued-simulations) of " + std::to_string(max_simulations);
     return std::nullopt;
   }
+  std::lock_guard lock(mutex_);
   ++reserved_sweeps_;
   reserved_simulations_ += simulations;
   return SweepSlot(*this, simulations);
@@ -165,17 +243,26 @@ void JobRunner::make_ready(const std::string& id) {
   wake_.notify_one();
 }
 
+void JobRunner::forget_sweep(const std::string& id) {
+  if (const auto it = sweeps_.find(id); it != sweeps_.end()) {
+    it->second->done = true;
+    if (it->second->in_flight == 0) sweeps_.erase(it);
+  }
+  std::erase(ready_sweeps_, id);
+}
+
 void JobRunner::submit_sweep(const std::string& id) {
+  {
+    std::lock_guard lock(mutex_);
+    if (sweeps_.contains(id)) return;  // known already (recovered, or found by the watcher)
+  }
   const std::optional<SweepRecord> record = store_.find_sweep(id);
-  if (!record) return;
+  if (!record || (record->status != kQueued && record->status != kRunning)) return;
   auto sweep = std::make_shared<ActiveSweep>();
   sweep->id = id;
+  sweep->started = record->status == kRunning;
   try {
     sweep->spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(record->spec, false));
-    const std::map<std::string, std::int64_t> counts = store_.point_counts(id);
-    const std::int64_t finished = counts.at(kSucceeded) + counts.at(kFailed) + counts.at(kCanceled);
-    sweep->remaining =
-        (sweep->spec->total_points() - finished) * sweep->spec->simulations_per_point();
     if (sweep->spec->mode == SweepMode::kOptimize) {
       sweep->planner = std::make_shared<StudyPlanner>(sweep->spec);
       sweep->draws = robust_draws(*sweep->spec);
@@ -188,25 +275,27 @@ void JobRunner::submit_sweep(const std::string& id) {
   }
   {
     std::lock_guard lock(mutex_);
-    if (!sweeps_.emplace(id, sweep).second) return;  // already active (recovered at start)
+    if (!sweeps_.emplace(id, sweep).second) return;  // added meanwhile
     ready_sweeps_.push_back(id);
   }
   wake_.notify_all();
 }
 
 JobRunner::CancelResult JobRunner::cancel_sweep(const std::string& id) {
-  std::lock_guard lock(mutex_);
   if (!store_.cancel_sweep(id, now_rfc3339())) return CancelResult::kNotActive;
   changes_.notify(id);
-  std::erase(ready_sweeps_, id);
-  const auto it = sweeps_.find(id);
-  if (it == sweeps_.end() || it->second->in_flight == 0) {
-    if (it != sweeps_.end()) sweeps_.erase(it);
-    return CancelResult::kCanceledQueued;
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = sweeps_.find(id); it != sweeps_.end()) {
+      for (auto& [n, running] : it->second->running) running->cancel = true;
+    }
+    forget_sweep(id);
+    notified_ = true;  // other nodes' points: their watchers see the sweep canceled
   }
-  it->second->exhausted = true;
-  for (auto& [n, running] : it->second->running) running->cancel = true;
-  return CancelResult::kStopping;
+  watch_wake_.notify_one();
+  // Points still running, on this node or another, stop within a watcher tick.
+  return store_.point_counts(id).at(kRunning) > 0 ? CancelResult::kStopping
+                                                   : CancelResult::kCanceledQueued;
 }
 
 std::optional<double> JobRunner::progress(const std::string& id) const {
@@ -217,8 +306,7 @@ std::optional<double> JobRunner::progress(const std::string& id) const {
 }
 
 std::size_t JobRunner::queue_depth() const {
-  std::lock_guard lock(mutex_);
-  return queue_.size();
+  return static_cast<std::size_t>(std::max<std::int64_t>(0, store_.count_queued()));
 }
 
 bool JobRunner::workers_alive() const {
@@ -244,10 +332,109 @@ void JobRunner::stop(std::chrono::milliseconds grace) {
   threads_.clear();
   lock.unlock();
   for (std::thread& t : threads) t.join();
+  // The watcher renewed the leases until the last run was stored or re-queued.
+  store_.subscribe(nullptr);
+  lock.lock();
+  watch_stopping_ = true;
+  lock.unlock();
+  watch_wake_.notify_all();
+  if (watcher_.joinable()) watcher_.join();
 }
 
 bool JobRunner::idle() const {
   return running_.empty() && points_in_flight_ == 0;
+}
+
+HeldWork JobRunner::held() const {
+  HeldWork held;
+  for (const auto& [id, running] : running_) held.jobs.push_back({id, running->attempt});
+  for (const auto& [id, sweep] : sweeps_) {
+    for (const auto& [n, running] : sweep->running) {
+      held.points.push_back({id, n, running->attempt});
+    }
+  }
+  return held;
+}
+
+void JobRunner::stop_runs(const HeldWork& stop) {
+  for (const JobClaim& job : stop.jobs) {
+    if (const auto it = running_.find(job.id);
+        it != running_.end() && it->second->attempt == job.attempt) {
+      it->second->cancel = true;
+    }
+  }
+  for (const PointClaim& point : stop.points) {
+    const auto sweep = sweeps_.find(point.sweep_id);
+    if (sweep == sweeps_.end()) continue;
+    if (const auto it = sweep->second->running.find(point.n);
+        it != sweep->second->running.end() && it->second->attempt == point.attempt) {
+      it->second->cancel = true;
+    }
+  }
+}
+
+void JobRunner::poll_work() {
+  // Sweeps other nodes added; then every sweep is worth a look (another node may have planned
+  // its next points, or its points come back from a node that died).
+  for (const std::string& id : store_.active_sweeps()) submit_sweep(id);
+  {
+    std::lock_guard lock(mutex_);
+    jobs_ready_ = true;
+    ++jobs_epoch_;
+    for (const auto& [id, sweep] : sweeps_) {
+      if (!sweep->done) make_ready(id);
+    }
+  }
+  wake_.notify_all();
+}
+
+void JobRunner::watch() {
+  const auto renew_every = store_.lease() / 3;
+  auto next_renew = std::chrono::steady_clock::now() + renew_every;
+  auto next_poll = std::chrono::steady_clock::now() + kPollEvery;
+  bool failing = false;  // log a store failure once, not every tick
+  for (;;) {
+    HeldWork holding;
+    bool notified = false;
+    {
+      std::unique_lock lock(mutex_);
+      watch_wake_.wait_for(lock, kWatchTick, [this] { return watch_stopping_ || notified_; });
+      if (watch_stopping_) break;
+      notified = std::exchange(notified_, false);
+      holding = held();
+    }
+    try {
+      const auto now = std::chrono::steady_clock::now();
+      if (!holding.empty()) {
+        const HeldWork stop = store_.stop_requests(holding);
+        if (!stop.empty()) {
+          std::lock_guard lock(mutex_);
+          stop_runs(stop);
+        }
+      }
+      if (now >= next_renew) {
+        next_renew = now + renew_every;
+        const HeldWork lost = store_.renew_leases(holding);
+        if (!lost.empty()) {
+          log_line("lost the leases of " + std::to_string(lost.jobs.size()) + " jobs and " +
+                   std::to_string(lost.points.size()) +
+                   " sweep points (another node took them over): stopping them");
+          std::lock_guard lock(mutex_);
+          stop_runs(lost);
+        }
+        if (store_.reap_expired() > 0) notified = true;
+      }
+      if (notified || now >= next_poll) {
+        next_poll = now + kPollEvery;
+        poll_work();
+      }
+      if (failing) log_line("watcher: the store answers again");
+      failing = false;
+    } catch (const std::exception& e) {
+      if (!failing) log_line(std::string("watcher: ") + e.what());
+      failing = true;
+    }
+  }
 }
 
 void JobRunner::work() {
@@ -257,71 +444,70 @@ void JobRunner::work() {
   while (true) {
     std::vector<JobTask> jobs;
     std::vector<PointTask> points;
+    std::shared_ptr<ActiveSweep> sweep;
+    std::uint64_t epoch = 0;
     {
       std::unique_lock lock(mutex_);
-      wake_.wait(lock, [this] { return stopping_ || !queue_.empty() || !ready_sweeps_.empty(); });
+      wake_.wait(lock, [this] { return stopping_ || jobs_ready_ || !ready_sweeps_.empty(); });
       if (stopping_) break;
-      if (!ready_sweeps_.empty() && (queue_.empty() || sweep_turn_)) {
+      if (!ready_sweeps_.empty() && (!jobs_ready_ || sweep_turn_)) {
         sweep_turn_ = false;
-        const std::string sweep_id = ready_sweeps_.front();
-        try {
-          points = next_points();
-        } catch (const std::exception& e) {
-          log_line(std::string("sweep point could not be claimed: ") + e.what());
+        const std::string id = ready_sweeps_.front();
+        ready_sweeps_.pop_front();
+        if (const auto it = sweeps_.find(id); it != sweeps_.end() && !it->second->done) {
+          sweep = it->second;
         }
-        changes_.notify(sweep_id);  // a point claimed, or the sweep finished
-        if (points.empty()) continue;
       } else {
         sweep_turn_ = !ready_sweeps_.empty();
-        // Two jobs when the next two can share a loop (advance_together()): a job of another
-        // shape, or of one not known (recovered at start), is not claimed to wait beside one.
-        std::optional<LoopShape> first_shape;
-        while (!queue_.empty() &&
-               (jobs.empty() || (first_shape && queue_.front().shape &&
-                                 first_shape->pairs_with(*queue_.front().shape)))) {
-          const std::string id = queue_.front().id;
-          const std::optional<LoopShape> shape = queue_.front().shape;
-          queue_.pop_front();
-          try {
-            if (!store_.claim(id, now_rfc3339())) continue;  // canceled or deleted meanwhile
-          } catch (const std::exception& e) {
-            log_line("job " + id + ": could not be claimed: " + e.what());
-            continue;
-          }
-          changes_.notify(id);
-          auto running = std::make_shared<Running>();
-          running_[id] = running;
-          jobs.push_back({id, std::move(running)});
-          if (jobs.size() == 2) break;
-          first_shape = shape;
-        }
-        if (jobs.empty()) continue;
+        epoch = jobs_epoch_;
       }
     }
-    if (!points.empty()) {
-      run_points(points);
-      std::lock_guard lock(mutex_);
-      ActiveSweep& sweep = *points.front().sweep;  // the points of one sweep
-      for (const PointTask& point : points) {
-        sweep.running.erase(point.point.n);
-        --sweep.in_flight;
-        --points_in_flight_;
-        sweep.remaining -= sweep.spec->simulations_per_point();
-      }
-      // A search plans its next point from this one's result, a study its next generation
-      // once every design of this one is in.
-      if (!sweep.exhausted &&
-          (sweep.spec->mode == SweepMode::kSearch ||
-           (sweep.spec->mode == SweepMode::kOptimize && sweep.in_flight == 0))) {
-        make_ready(sweep.id);
-      }
+    // The store is called without mutex_: a database that does not answer holds up this
+    // worker, not the requests that look at the runner.
+    if (sweep) {
       try {
-        finish_sweep_if_done(points.front().sweep);
+        points = next_points(sweep);
       } catch (const std::exception& e) {
-        log_line("sweep " + sweep.id + ": could not be finished: " + e.what());
+        log_line("sweep " + sweep->id + ": points could not be claimed: " + e.what());
       }
-      changes_.notify(sweep.id);
+      changes_.notify(sweep->id);  // a point claimed, or the sweep finished
+      if (points.empty()) continue;
+      run_points(points);
+      {
+        std::lock_guard lock(mutex_);
+        for (const PointTask& point : points) {
+          sweep->running.erase(point.point.n);
+          --sweep->in_flight;
+          --points_in_flight_;
+        }
+        // The next points, the next generation or the end: next_points() sees which.
+        if (!sweep->done) {
+          make_ready(sweep->id);
+        } else if (sweep->in_flight == 0) {
+          sweeps_.erase(sweep->id);
+        }
+      }
+      changes_.notify(sweep->id);
     } else {
+      // Two jobs when the next two can share a loop (advance_together(), Store::claim_jobs()).
+      std::vector<JobClaim> claimed;
+      try {
+        claimed = store_.claim_jobs(now_rfc3339(), 2);
+      } catch (const std::exception& e) {
+        log_line(std::string("jobs could not be claimed: ") + e.what());
+      }
+      {
+        std::lock_guard lock(mutex_);
+        // Nothing queued, and nothing submitted since this claim began: sleep until there is.
+        if (claimed.empty() && epoch == jobs_epoch_) jobs_ready_ = false;
+        for (const JobClaim& claim : claimed) {
+          auto running = std::make_shared<Running>(claim.attempt);
+          running_[claim.id] = running;
+          jobs.push_back({claim.id, std::move(running)});
+        }
+      }
+      if (jobs.empty()) continue;
+      for (const JobTask& job : jobs) changes_.notify(job.id);
       run_jobs(jobs);
       std::lock_guard lock(mutex_);
       for (const JobTask& job : jobs) {
@@ -334,110 +520,140 @@ void JobRunner::work() {
   --alive_;
 }
 
-std::vector<JobRunner::PointTask> JobRunner::next_points() {
-  const std::string id = ready_sweeps_.front();
-  ready_sweeps_.pop_front();
-  const auto it = sweeps_.find(id);
-  if (it == sweeps_.end()) return {};
-  const std::shared_ptr<ActiveSweep> sweep = it->second;
+std::vector<JobRunner::PointTask> JobRunner::next_points(
+    const std::shared_ptr<ActiveSweep>& sweep) {
+  std::lock_guard claiming(sweep->claiming);
+  const std::string& id = sweep->id;
   const bool search = sweep->spec->mode == SweepMode::kSearch;
-  const bool study = sweep->spec->mode == SweepMode::kOptimize;
   // Two one-simulation points go together into simulate_pair()'s two lanes (a robust design
   // pairs its own samples). A waiting single job then waits for the pair: about 1.3 times one
   // point.
   const int limit = !search && sweep->spec->simulations_per_point() == 1 ? 2 : 1;
-  std::vector<PointRecord> claimed;
   const auto claim = [&] {
-    claimed = store_.claim_points(id, sweep->started ? std::nullopt : std::optional(now_rfc3339()),
-                                  limit);
+    std::vector<PointRecord> claimed =
+        store_.claim_points(id, sweep->started ? std::nullopt : std::optional(now_rfc3339()),
+                            limit);
     sweep->started = sweep->started || !claimed.empty();
+    return claimed;
   };
-  claim();
-  if (claimed.empty() && study) {
-    // The generation's last designs are still running: the next one waits for them.
-    if (sweep->in_flight > 0) return {};
-    try {
-      plan_next_batch(*sweep);
-    } catch (const std::exception& e) {
-      log_line("sweep " + id + ": the study planner failed: " + e.what());
-      sweeps_.erase(id);
-      store_.finish_sweep(id, kFailed, now_rfc3339(), std::nullopt,
-                          problem_text(500, "Study planner failed", e.what()));
+  std::vector<PointRecord> claimed = claim();
+  if (claimed.empty()) {
+    {
+      std::lock_guard lock(mutex_);
+      // This process's last points of it are running: their end brings it back here.
+      if (sweep->in_flight > 0 || sweep->done) return {};
+    }
+    const std::optional<SweepRecord> record = store_.find_sweep(id);
+    if (!record || (record->status != kQueued && record->status != kRunning)) {
+      std::lock_guard lock(mutex_);
+      forget_sweep(id);
       return {};
     }
-    if (!sweep->exhausted) claim();
-  }
-  if (claimed.empty() && search) {
-    const std::optional<std::vector<SearchEvaluation>> done =
-        search_evaluations(store_, id, sweep->spec->metric);
-    const SearchStep step = done ? plan_search(*sweep->spec, *done)
-                                 : SearchStep{SearchStep::Kind::kOutOfRange, 0.0, 0.0, ""};
-    if (step.kind == SearchStep::Kind::kEvaluate) {
-      PointRecord planned;
-      planned.n = static_cast<std::int64_t>(done->size());
-      planned.values = json::array({step.value}).dump();
-      planned.status = kRunning;
-      store_.add_running_point(id, planned.n, planned.values, now_rfc3339());
-      claimed.push_back(std::move(planned));
+    // Points running on another node: the node that finishes the last one goes on.
+    const std::map<std::string, std::int64_t> counts = store_.point_counts(id);
+    if (counts.at(kRunning) > 0 || counts.at(kQueued) > 0) return {};
+    const PlanOutcome planned = search || sweep->spec->mode == SweepMode::kOptimize
+                                    ? plan(*sweep)
+                                    : PlanOutcome::kDone;
+    if (planned == PlanOutcome::kDone) {
+      finish_sweep(*sweep);
+      std::lock_guard lock(mutex_);
+      forget_sweep(id);
+      return {};
     }
-  }
-  if (claimed.empty()) {
-    sweep->exhausted = true;
-    finish_sweep_if_done(sweep);
-    return {};
-  }
-  // Points of a grid or random sweep run in parallel; a search waits for each result. A
-  // worker asleep because a study's generation had nothing left to start wakes for the new one.
-  if (!search) {
-    ready_sweeps_.push_back(id);
-    wake_.notify_one();
+    // Planned here, or by another node just now: claim them (or find them taken already).
+    claimed = claim();
+    if (claimed.empty()) return {};
   }
   std::vector<PointTask> tasks;
+  std::lock_guard lock(mutex_);
   for (const PointRecord& p : claimed) {
-    PointTask task{sweep, p, std::make_shared<Running>()};
+    PointTask task{sweep, p, std::make_shared<Running>(p.attempt)};
+    // Canceled while the claim was on its way: stop at once.
+    if (sweep->done) task.running->cancel = true;
     sweep->running[p.n] = task.running;
     ++sweep->in_flight;
     ++points_in_flight_;
     tasks.push_back(std::move(task));
   }
+  // Points of a grid, random or study generation run in parallel; a search waits for each
+  // result. A worker asleep wakes for the rest.
+  if (!search && !sweep->done) make_ready(id);
   return tasks;
 }
 
-void JobRunner::plan_next_batch(ActiveSweep& sweep) {
-  const auto from = static_cast<std::int64_t>(sweep.planner->consumed());
-  const std::optional<std::vector<DesignEvaluation>> fresh =
-      study_evaluations(store_, sweep.id, from);
-  if (!fresh) {
-    sweep.exhausted = true;  // canceled
-    return;
+JobRunner::PlanOutcome JobRunner::plan(ActiveSweep& sweep) {
+  const SweepSpec& spec = *sweep.spec;
+  // kBusy unless the planner says otherwise: the sweep is no longer active, or another node
+  // planned its next points first.
+  PlanOutcome outcome = PlanOutcome::kBusy;
+  try {
+    store_.plan_points(sweep.id, [&](const std::vector<PointRecord>& stored) {
+             outcome = PlanOutcome::kBusy;
+             // Planned by another node meanwhile (not finished yet), or canceled: nothing.
+             std::vector<std::string> values;
+             if (!all_finished(stored)) return values;
+             if (spec.mode == SweepMode::kSearch) {
+               const std::optional<std::vector<SearchEvaluation>> done =
+                   search_evaluations(stored, spec.metric);
+               if (!done) return values;
+               const SearchStep step = plan_search(spec, *done);
+               if (step.kind == SearchStep::Kind::kEvaluate) {
+                 values.push_back(json::array({step.value}).dump());
+                 outcome = PlanOutcome::kPlanned;
+               } else {
+                 outcome = PlanOutcome::kDone;
+               }
+               return values;
+             }
+             // A study: the planner catches up on every evaluation since its last batch (some
+             // may be of batches another node planned) and gives the batch after them.
+             const std::optional<std::vector<DesignEvaluation>> fresh =
+                 study_evaluations(stored, sweep.planner->consumed());
+             if (!fresh) return values;
+             const StudyStep step = sweep.planner->next(*fresh);
+             if (step.kind == StudyStep::Kind::kDone) {
+               outcome = PlanOutcome::kDone;
+               return values;
+             }
+             if (sweep.planner->consumed() != stored.size()) {
+               throw std::logic_error("the study planner's batch does not follow the stored points");
+             }
+             for (const std::vector<double>& design : step.designs) {
+               values.push_back(json(design).dump());
+             }
+             outcome = PlanOutcome::kPlanned;
+             return values;
+           });
+    return outcome;
+  } catch (const StoreError&) {
+    throw;
+  } catch (const std::exception& e) {
+    log_line("sweep " + sweep.id + ": the planner failed: " + e.what());
+    store_.finish_sweep(sweep.id, kFailed, now_rfc3339(), std::nullopt,
+                        problem_text(500, "Study planner failed", e.what()));
+    {
+      std::lock_guard lock(mutex_);
+      forget_sweep(sweep.id);
+    }
+    throw;
   }
-  const StudyStep step = sweep.planner->next(*fresh);
-  if (step.kind == StudyStep::Kind::kDone) {
-    sweep.exhausted = true;
-    return;
-  }
-  std::vector<std::string> values;
-  values.reserve(step.designs.size());
-  for (const std::vector<double>& design : step.designs) values.push_back(json(design).dump());
-  store_.add_points(sweep.id, static_cast<std::int64_t>(sweep.planner->consumed()), values);
 }
 
-void JobRunner::finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep) {
-  if (!sweep->exhausted || sweep->in_flight > 0) return;
-  sweeps_.erase(sweep->id);
-  if (sweep->spec->mode == SweepMode::kSearch) {
-    finish_search(*sweep);
-  } else if (sweep->spec->mode == SweepMode::kOptimize) {
-    finish_study(*sweep);
+void JobRunner::finish_sweep(ActiveSweep& sweep) {
+  if (sweep.spec->mode == SweepMode::kSearch) {
+    finish_search(sweep);
+  } else if (sweep.spec->mode == SweepMode::kOptimize) {
+    finish_study(sweep);
   } else {
-    store_.finish_sweep(sweep->id, kSucceeded, now_rfc3339(), std::nullopt, std::nullopt);
+    store_.finish_sweep(sweep.id, kSucceeded, now_rfc3339(), std::nullopt, std::nullopt);
   }
 }
 
 void JobRunner::finish_search(ActiveSweep& sweep) {
   const SweepSpec& spec = *sweep.spec;
   const std::optional<std::vector<SearchEvaluation>> done =
-      search_evaluations(store_, sweep.id, spec.metric);
+      search_evaluations(store_.points(sweep.id), spec.metric);
   if (!done) return;  // the sweep was canceled and is final already
   const SearchStep step = plan_search(spec, *done);
   if (step.kind == SearchStep::Kind::kFound) {
@@ -456,7 +672,8 @@ void JobRunner::finish_search(ActiveSweep& sweep) {
 }
 
 void JobRunner::finish_study(ActiveSweep& sweep) {
-  const std::optional<std::vector<DesignEvaluation>> done = study_evaluations(store_, sweep.id, 0);
+  const std::optional<std::vector<DesignEvaluation>> done =
+      study_evaluations(store_.points(sweep.id), 0);
   if (!done) return;  // the study was canceled and is final already
   json result = summarize_study(*sweep.spec, *done);
   result["stopped"] =
@@ -563,13 +780,20 @@ void JobRunner::run_points(const std::vector<PointTask>& tasks) {
         finished.push_back(std::move(*r));
       }
     } catch (...) {
-      finished.push_back({tasks[i].point.n, kFailed, std::nullopt, failure(i), std::nullopt});
+      finished.push_back({tasks[i].point.n, tasks[i].point.attempt, kFailed, std::nullopt,
+                          failure(i), std::nullopt});
     }
   }
   if (finished.empty()) return;
   const std::string& sweep_id = tasks.front().sweep->id;  // the points of one sweep
   try {
-    store_.finish_points(sweep_id, finished);
+    const std::size_t stored = store_.finish_points(sweep_id, finished);
+    if (stored < finished.size()) {
+      // Taken over by another node after this one's lease ran out: its result stands.
+      log_line("sweep " + sweep_id + ": " + std::to_string(finished.size() - stored) +
+               " point results refused, their claims are no longer current");
+      for (std::size_t i = stored; i < finished.size(); ++i) metrics_.observe_refused("point");
+    }
   } catch (const std::exception& e) {
     log_line("sweep " + sweep_id + ": could not store the results of " +
              std::to_string(finished.size()) + " points: " + e.what());
@@ -614,7 +838,7 @@ std::optional<PointResult> JobRunner::point_result(
         break;
       case Outcome::kCanceled:
         if (running.requeue && !running.cancel) {
-          store_.requeue_point(task.sweep->id, task.point.n);
+          store_.requeue_point(task.sweep->id, task.point.n, task.point.attempt);
           return std::nullopt;
         }
         status = kCanceled;
@@ -624,7 +848,7 @@ std::optional<PointResult> JobRunner::point_result(
   }
   if (status == kSucceeded) metrics = aggregate_metrics(sweep_spec, sample_metrics).dump();
   if (sweep_spec.robust && simulated) samples = sample_list.dump();
-  return PointResult{task.point.n, status, metrics, error, samples};
+  return PointResult{task.point.n, task.point.attempt, status, metrics, error, samples};
 }
 
 void JobRunner::run_jobs(const std::vector<JobTask>& tasks) {
@@ -704,6 +928,7 @@ void JobRunner::run_jobs(const std::vector<JobTask>& tasks) {
       }
     }
     outcome.finished_at = now_rfc3339();
+    outcome.attempt = tasks[i].running->attempt;
     store_outcome(id, outcome);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - job.started).count();
@@ -787,7 +1012,7 @@ bool JobRunner::complete_job(const std::string& id, const Running& running, cons
       break;
     case Outcome::kCanceled:
       if (running.requeue && !running.cancel) {
-        store_.requeue(id);
+        store_.requeue(id, running.attempt);
         log_line("job " + id + ": re-queued for the next start");
         return false;
       }
@@ -801,11 +1026,18 @@ bool JobRunner::complete_job(const std::string& id, const Running& running, cons
 
 void JobRunner::store_outcome(const std::string& id, JobOutcome& outcome) {
   try {
-    store_.finish(id, outcome);
+    if (!store_.finish(id, outcome)) {
+      // Its lease ran out and another node took the job over (or it was deleted): the
+      // result stored under the current claim stands.
+      log_line("job " + id + ": result refused, claim " + std::to_string(outcome.attempt) +
+               " is no longer current");
+      metrics_.observe_refused("job");
+    }
   } catch (const std::exception& e) {
     // Typically a full disk: keep the job's record truthful without its trace.
     log_line("job " + id + ": could not store the result: " + e.what());
     JobOutcome failed;
+    failed.attempt = outcome.attempt;
     failed.status = kFailed;
     failed.finished_at = outcome.finished_at;
     failed.error = problem_text(

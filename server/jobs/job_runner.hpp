@@ -1,5 +1,8 @@
 #pragma once
-// The worker pool: exactly `workers` threads run simulations; HTTP threads only enqueue.
+// The worker pool: exactly `workers` threads run simulations; HTTP threads only enqueue. The
+// queue is the store's (Store::claim_jobs(), claim_points()), so any number of processes on one
+// database share it; a watcher thread renews this process's leases, stops the work it holds
+// when asked from any node, and wakes the workers when work may have come.
 
 #include <atomic>
 #include <chrono>
@@ -30,6 +33,10 @@ struct SweepSpec;
 struct JobSpec;
 class StudyPlanner;
 
+/// The key under which Store::claim_jobs() pairs two jobs (LoopShape::pairs_with()): nullopt
+/// for a job that pairs with none (a disturbed one).
+std::optional<std::string> shape_key(const smcsim::LoopShape& shape);
+
 class JobRunner {
  public:
   /// Re-queues what a previous process left queued or running, then starts the threads.
@@ -53,16 +60,16 @@ class JobRunner {
     explicit QueueSlot(JobRunner& runner) : runner_(&runner) {}
     JobRunner* runner_;
   };
-  /// A slot while fewer than `limit` jobs are queued or held; nullopt when the queue is full.
+  /// A slot while fewer than `limit` jobs are queued (in the store: on every node) or held;
+  /// nullopt when the queue is full.
   [[nodiscard]] std::optional<QueueSlot> reserve(std::size_t limit);
-  /// Adds a stored, queued job to the back of the queue, in the place `slot` held. With its
-  /// loop shape, a worker can take it together with the job before it when the two pair
-  /// (advance_together()); without, it runs alone.
-  void submit(const std::string& id, QueueSlot slot,
-              std::optional<smcsim::LoopShape> shape = std::nullopt);
+  /// A stored, queued job (at the back of the store's queue) takes the place `slot` held; a
+  /// worker wakes for it.
+  void submit(const std::string& id, QueueSlot slot);
 
   enum class CancelResult { kCanceledQueued, kStopping, kNotActive };
-  /// A queued job is canceled at once; a running one is asked to stop (within 100 ms).
+  /// A queued job is canceled at once; a running one is asked to stop: within 100 ms here, and
+  /// within the watcher's poll (200 ms) and 100 ms on another node.
   CancelResult cancel(const std::string& id);
 
   /// Room for a new sweep of `simulations` simulations, held from the admission check until
@@ -84,7 +91,8 @@ class JobRunner {
     std::int64_t simulations_;
   };
   /// Admission of a sweep: nullopt (with `why` set) when `max_active` sweeps are active or the
-  /// simulations still to run across sweeps would exceed `max_simulations`.
+  /// simulations still to run across sweeps would exceed `max_simulations`, counted in the
+  /// store (every node's sweeps).
   [[nodiscard]] std::optional<SweepSlot> reserve_sweep(std::int64_t simulations,
                                                        std::size_t max_active,
                                                        std::int64_t max_simulations,
@@ -95,14 +103,16 @@ class JobRunner {
   /// Adds a stored, active sweep. Its points run on the same threads, interleaved with single
   /// jobs: while both wait, the workers alternate between the job queue and the sweeps (and
   /// round-robin between sweeps), so a big sweep delays a single job by at most one pair of
-  /// points (run_points()).
+  /// points (run_points()). Sweeps added on other nodes are found by the watcher.
   void submit_sweep(const std::string& id);
-  /// Queued points are canceled at once; running ones are asked to stop (kStopping).
+  /// Queued points are canceled at once; running ones (on any node) are asked to stop
+  /// (kStopping).
   CancelResult cancel_sweep(const std::string& id);
 
-  /// Fraction done of a running job.
+  /// Fraction done of a job running in this process.
   std::optional<double> progress(const std::string& id) const;
 
+  /// Jobs queued, on every node.
   [[nodiscard]] std::size_t queue_depth() const;
   /// The desired paths the workers share (thread-safe); a re-simulation of an evicted trace
   /// uses it too.
@@ -118,6 +128,8 @@ class JobRunner {
 
  private:
   struct Running {
+    explicit Running(std::int64_t claim) : attempt(claim) {}
+    const std::int64_t attempt;  ///< the claim it runs under
     std::atomic<bool> cancel{false};
     std::atomic<bool> requeue{false};
     std::atomic<double> progress{0.0};
@@ -125,13 +137,15 @@ class JobRunner {
   struct ActiveSweep {
     std::string id;
     std::shared_ptr<const SweepSpec> spec;
-    int in_flight = 0;       ///< points running now
-    bool exhausted = false;  ///< no point left to start
-    bool started = false;    ///< a point was claimed: the store marks the sweep running
+    int in_flight = 0;   ///< points running here now
+    bool done = false;   ///< final in the store (finished or canceled): nothing more to start
+    bool started = false;  ///< a point was claimed: the store marks the sweep running
     std::map<std::int64_t, std::shared_ptr<Running>> running;
-    std::int64_t remaining = 0;  ///< simulations not yet finished (admission)
-    // Optimize mode: the planner (kept between generations, rebuilt from the store after a
-    // restart) and the robust draws every design is evaluated on.
+    // One claim or plan of this sweep at a time in this process (next_points()).
+    std::mutex claiming;
+    // Optimize mode: the planner (kept between generations; behind when another node planned
+    // the last ones, and then caught up from the store's evaluations) and the robust draws
+    // every design is evaluated on.
     std::shared_ptr<StudyPlanner> planner;
     std::vector<nlohmann::json> draws;
   };
@@ -145,6 +159,16 @@ class JobRunner {
     std::shared_ptr<Running> running;
   };
   void work();
+  // The watcher thread: leases, stop requests, reaping, and wake-ups (every 200 ms; at once on
+  // the store's notification).
+  void watch();
+  // Under mutex_: the claims this process holds.
+  [[nodiscard]] HeldWork held() const;
+  // Under mutex_: asks the runs of `stop` to stop.
+  void stop_runs(const HeldWork& stop);
+  // Makes every active sweep, this process's and those the store has from other nodes, ready,
+  // and the job queue worth a claim.
+  void poll_work();
   // Runs claimed jobs (one or two: simulate_pair()) and stores each one's outcome.
   void run_jobs(const std::vector<JobTask>& tasks);
   // The outcome of a simulated job, its trace encoded into `encoded`; false when the job was
@@ -153,10 +177,18 @@ class JobRunner {
                     const DesiredPath* desired, const smcsim::Result& result, JobOutcome& outcome,
                     EncodedTrace& encoded);
   // store_.finish(), or, when that fails (a full disk), the job marked failed without its trace.
+  // A result refused (the claim is no longer current) is counted and dropped.
   void store_outcome(const std::string& id, JobOutcome& outcome);
-  // Under mutex_: the next points (one, or two for simulate_pair()) of the sweep at the front
-  // of ready_sweeps_, or none (the sweep may have finished).
-  std::vector<PointTask> next_points();
+  // The next points (one, or two for simulate_pair()) of `sweep`, claimed and registered as in
+  // flight; none when it has nothing to start here now. Plans a search's or a study's next
+  // points when all before them are finished, and finishes a sweep whose points all are.
+  // Takes mutex_ itself (not held by the caller), not across a store call.
+  std::vector<PointTask> next_points(const std::shared_ptr<ActiveSweep>& sweep);
+  // Appends a search's or a study's next points in the store (Store::plan_points()): kPlanned;
+  // kDone when it has no more (the search found its value or left its range, the study spent
+  // its budget or converged); kBusy when another node planned them first or it is not active.
+  enum class PlanOutcome { kPlanned, kBusy, kDone };
+  PlanOutcome plan(ActiveSweep& sweep);
   // Simulates the points' runs two at a time and stores each point's result.
   void run_points(const std::vector<PointTask>& tasks);
   // What a point stores from its runs' results (or `error`); nullopt when it was put back
@@ -164,12 +196,12 @@ class JobRunner {
   std::optional<PointResult> point_result(const PointTask& task, const std::vector<JobSpec>& jobs,
                                           const std::vector<std::optional<smcsim::Result>>& results,
                                           std::optional<std::string> error);
-  // Under mutex_: a sweep with nothing left to start or running is finished in the store.
-  void finish_sweep_if_done(const std::shared_ptr<ActiveSweep>& sweep);
+  // A sweep none of whose points is queued or running, on any node: its final state.
+  void finish_sweep(ActiveSweep& sweep);
   void finish_search(ActiveSweep& sweep);
   void finish_study(ActiveSweep& sweep);
-  // Under mutex_: the next batch of a study whose generation is complete, into the store.
-  void plan_next_batch(ActiveSweep& sweep);
+  // Under mutex_: drops a sweep that is final.
+  void forget_sweep(const std::string& id);
   // Under mutex_: re-adds a sweep to ready_sweeps_ unless it is there already.
   void make_ready(const std::string& id);
   [[nodiscard]] bool idle() const;  // under mutex_
@@ -182,11 +214,12 @@ class JobRunner {
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;
-  struct QueuedJob {
-    std::string id;
-    std::optional<smcsim::LoopShape> shape;
-  };
-  std::deque<QueuedJob> queue_;
+  std::condition_variable watch_wake_;
+  std::mutex admission_;  // one reserve() or reserve_sweep() count at a time
+  bool jobs_ready_ = true;        ///< the store's queue may hold a job: worth a claim
+  std::uint64_t jobs_epoch_ = 0;  ///< counts the times jobs_ready_ was set
+  bool notified_ = false;         ///< the store told of work from another process
+  bool watch_stopping_ = false;
   std::size_t reserved_ = 0;  // QueueSlots held, not yet submitted
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::map<std::string, std::shared_ptr<ActiveSweep>> sweeps_;
@@ -198,6 +231,7 @@ class JobRunner {
   bool stopping_ = false;
   std::atomic<int> alive_{0};
   std::vector<std::thread> threads_;
+  std::thread watcher_;
 };
 
 }  // namespace smcsim::server

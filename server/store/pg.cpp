@@ -4,6 +4,11 @@
 
 #include <cstdlib>
 #include <cstring>
+#include <cerrno>
+#include <cstdio>
+#include <random>
+
+#include <poll.h>
 
 namespace smcsim::server {
 namespace {
@@ -83,6 +88,33 @@ PgConnection::~PgConnection() {
 }
 
 bool PgConnection::broken() const { return PQstatus(conn_) != CONNECTION_OK; }
+
+int PgConnection::wait_for_notifications(std::chrono::milliseconds timeout) {
+  const int socket = PQsocket(conn_);
+  if (socket < 0) throw StoreError("PostgreSQL: the connection has no socket", false, true);
+  pollfd fd{socket, POLLIN, 0};
+  const int ready = ::poll(&fd, 1, static_cast<int>(timeout.count()));
+  if (ready < 0 && errno != EINTR) {
+    throw StoreError(std::string("poll: ") + std::strerror(errno), false, true);
+  }
+  if (ready > 0 && PQconsumeInput(conn_) == 0) {
+    throw StoreError("PostgreSQL: " + trimmed(PQerrorMessage(conn_)), false, true);
+  }
+  int count = 0;
+  while (PGnotify* n = PQnotifies(conn_)) {
+    PQfreemem(n);
+    ++count;
+  }
+  return count;
+}
+
+std::string claim_token() {
+  thread_local std::mt19937_64 bits{std::random_device{}()};
+  char text[33];
+  std::snprintf(text, sizeof text, "%016llx%016llx", static_cast<unsigned long long>(bits()),
+                static_cast<unsigned long long>(bits()));
+  return text;
+}
 
 // Throws for anything but a command or rows: the server's message, its SQLSTATE deciding
 // StoreError::full().

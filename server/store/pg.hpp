@@ -102,6 +102,9 @@ class PgConnection {
   void script(const std::string& sql);
   /// The connection broke (the server restarted, the network failed): drop it.
   [[nodiscard]] bool broken() const;
+  /// Waits up to `timeout` for notifications of the channels this connection LISTENs on and
+  /// returns how many arrived (0 on a timeout). Throws StoreError when the connection broke.
+  int wait_for_notifications(std::chrono::milliseconds timeout);
 
  private:
   PgResult run(const std::string& sql, const PgParam* params, std::size_t count,
@@ -109,6 +112,10 @@ class PgConnection {
   pg_conn* conn_ = nullptr;
   std::unordered_map<std::string, std::string> prepared_;  // sql -> statement name
 };
+
+/// A claim's token: 128 random bits in hex, unique across the threads and nodes of a database
+/// (a claim retried after a commit unheard of finds the rows it took by it).
+std::string claim_token();
 
 /// BEGIN ... COMMIT on one connection, rolled back when not committed.
 class PgTransaction {

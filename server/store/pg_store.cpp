@@ -85,20 +85,55 @@ CREATE INDEX sweep_points_by_status ON sweep_points (sweep_seq, status, n);
 ALTER TABLE sweep_points ADD COLUMN claim TEXT;
 CREATE INDEX sweep_points_by_claim ON sweep_points (claim) WHERE status = 'running';
 )sql",
+    // Version 3: the queue's claims are leases (Store): a job's and a point's attempt (the
+    // claim token a result must carry) and lease deadline; a job's loop shape (claim_jobs()
+    // pairs two of one shape), its claim's random token (a retried claim finds its job) and a
+    // cancel asked of the node that runs it. Triggers NOTIFY smcsim_work when work is queued,
+    // a sweep is added or canceled, or a cancel is asked, so idle nodes wake at once; an
+    // insert notifies once a statement (a sweep's points come in one).
+    R"sql(
+ALTER TABLE jobs ADD COLUMN shape TEXT;
+ALTER TABLE jobs ADD COLUMN attempt BIGINT NOT NULL DEFAULT 0;
+ALTER TABLE jobs ADD COLUMN lease_until TIMESTAMPTZ;
+ALTER TABLE jobs ADD COLUMN cancel_requested BOOLEAN NOT NULL DEFAULT false;
+ALTER TABLE jobs ADD COLUMN claim TEXT;
+CREATE INDEX jobs_by_claim ON jobs (claim) WHERE status = 'running';
+CREATE INDEX jobs_leased ON jobs (lease_until) WHERE status = 'running';
+ALTER TABLE sweep_points ADD COLUMN attempt BIGINT NOT NULL DEFAULT 0;
+ALTER TABLE sweep_points ADD COLUMN lease_until TIMESTAMPTZ;
+CREATE INDEX sweep_points_leased ON sweep_points (lease_until) WHERE status = 'running';
+CREATE FUNCTION smcsim_notify_work() RETURNS trigger LANGUAGE plpgsql AS $$
+BEGIN
+  PERFORM pg_notify('smcsim_work', '');
+  RETURN NULL;
+END
+$$;
+CREATE TRIGGER jobs_added AFTER INSERT ON jobs
+  FOR EACH STATEMENT EXECUTE FUNCTION smcsim_notify_work();
+CREATE TRIGGER jobs_requeued AFTER UPDATE OF status ON jobs
+  FOR EACH ROW WHEN (NEW.status = 'queued') EXECUTE FUNCTION smcsim_notify_work();
+CREATE TRIGGER jobs_cancel_requested AFTER UPDATE OF cancel_requested ON jobs
+  FOR EACH ROW WHEN (NEW.cancel_requested) EXECUTE FUNCTION smcsim_notify_work();
+CREATE TRIGGER points_added AFTER INSERT ON sweep_points
+  FOR EACH STATEMENT EXECUTE FUNCTION smcsim_notify_work();
+CREATE TRIGGER points_requeued AFTER UPDATE OF status ON sweep_points
+  FOR EACH ROW WHEN (NEW.status = 'queued') EXECUTE FUNCTION smcsim_notify_work();
+CREATE TRIGGER sweeps_added AFTER INSERT ON sweeps
+  FOR EACH STATEMENT EXECUTE FUNCTION smcsim_notify_work();
+CREATE TRIGGER sweeps_canceled AFTER UPDATE OF status ON sweeps
+  FOR EACH ROW WHEN (NEW.status = 'canceled') EXECUTE FUNCTION smcsim_notify_work();
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 static_assert(kMigrationCount == PgStore::kSchemaVersion);
 
-// Advisory lock keys (any 64-bit numbers, "smcsim" in ASCII and a counter, one per use: a
-// session holding one key would wait forever for itself on a transaction lock of the same key):
-// the migration's and an eviction's, held for their transaction; the serving node's, held for
-// its session.
+// Advisory lock keys (any 64-bit numbers, "smcsim" in ASCII and a counter, one per use), each
+// held for its transaction: the migration's and an eviction's. (0x...0002 was the single
+// serving node's session lock before the queue's leases.)
 constexpr std::int64_t kMigrationLock = 0x736d6373696d0001;
-constexpr std::int64_t kNodeLock = 0x736d6373696d0002;
 constexpr std::int64_t kEvictionLock = 0x736d6373696d0003;
-// How long a node waits for the previous one's session to end (a server killed and started
-// again: PostgreSQL ends the dead client's session once it sees the socket close).
-constexpr auto kNodeLockWait = std::chrono::seconds(15);
+// A lease deadline from the database's clock: $n milliseconds from now.
+constexpr const char* kLeaseFromNow = "now() + $LEASE::bigint * interval '1 millisecond'";
 constexpr std::int64_t kEvictBatch = 64;
 
 constexpr const char* kColumns =
@@ -133,26 +168,24 @@ std::optional<JobRecord> first_record(const PgResult& r) {
   return read_record(r, 0);
 }
 
+// kLeaseFromNow with the lease's parameter number.
+std::string lease_from_now(int parameter) {
+  std::string sql = kLeaseFromNow;
+  sql.replace(sql.find("LEASE"), 5, std::to_string(parameter));
+  return sql;
+}
+
 }  // namespace
 
-PgStore::PgStore(const std::string& url, std::optional<std::int64_t> trace_retention_bytes)
-    : pool_(url, kMaxConnections),
-      owner_(std::make_unique<PgConnection>(url)),
-      retention_(trace_retention_bytes) {
-  migrate(*owner_);
-  const auto deadline = std::chrono::steady_clock::now() + kNodeLockWait;
-  for (;;) {
-    const PgResult got = owner_->exec("SELECT pg_try_advisory_lock($1::bigint)", {kNodeLock});
-    if (got.boolean(0, 0)) break;
-    if (std::chrono::steady_clock::now() > deadline) {
-      throw StoreError("another smcsim node is serving the database " + redact_db_url(url) +
-                       " (one node per database until clusters are supported)");
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+PgStore::PgStore(const std::string& url, std::optional<std::int64_t> trace_retention_bytes,
+                 std::chrono::milliseconds lease)
+    : url_(url), pool_(url, kMaxConnections), retention_(trace_retention_bytes), lease_(lease) {
+  {
+    PgPool::Lease c = pool_.acquire();
+    migrate(*c);
+    retained_bytes_ =
+        c->exec("SELECT COALESCE(SUM(bytes), 0) FROM traces WHERE NOT evicted").int64(0, 0);
   }
-  const PgResult sum =
-      owner_->exec("SELECT COALESCE(SUM(bytes), 0) FROM traces WHERE NOT evicted");
-  retained_bytes_ = sum.int64(0, 0);
   if (retention_) {
     const std::int64_t n = evict_traces_over(*retention_);
     if (n > 0) {
@@ -163,7 +196,49 @@ PgStore::PgStore(const std::string& url, std::optional<std::int64_t> trace_reten
   }
 }
 
-PgStore::~PgStore() = default;
+PgStore::~PgStore() {
+  stopping_ = true;
+  if (listener_.joinable()) listener_.join();
+}
+
+void PgStore::subscribe(std::function<void()> on_work) {
+  {
+    // Under the mutex the listener calls it under: once this returns, the previous callback
+    // is not running and will not run again.
+    std::lock_guard lock(listen_mutex_);
+    on_work_ = std::move(on_work);
+  }
+  if (!listener_.joinable()) listener_ = std::thread([this] { listen(); });
+}
+
+void PgStore::notify_subscriber() {
+  std::lock_guard lock(listen_mutex_);
+  if (on_work_) on_work_();
+}
+
+void PgStore::listen() {
+  // Short waits, so that the destructor is not held up; a broken connection is made again
+  // with backoff, and every (re)connection counts as a notification, since the ones sent
+  // while it was down are not replayed.
+  auto backoff = std::chrono::milliseconds(100);
+  while (!stopping_) {
+    try {
+      PgConnection c(url_);
+      c.script("LISTEN smcsim_work");
+      backoff = std::chrono::milliseconds(100);
+      notify_subscriber();
+      while (!stopping_) {
+        if (c.wait_for_notifications(std::chrono::milliseconds(200)) > 0) notify_subscriber();
+      }
+    } catch (const StoreError&) {
+      const auto until = std::chrono::steady_clock::now() + backoff;
+      while (!stopping_ && std::chrono::steady_clock::now() < until) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+      backoff = std::min(2 * backoff, std::chrono::milliseconds(2'000));
+    }
+  }
+}
 
 void PgStore::migrate(PgConnection& c) {
   PgTransaction tx(c);
@@ -189,16 +264,18 @@ void PgStore::migrate(PgConnection& c) {
 JobRecord PgStore::insert(const std::string& id, const std::optional<std::string>& name,
                           const std::string& spec,
                           const std::optional<std::string>& idempotency_key,
-                          const std::string& created_at) {
+                          const std::string& created_at,
+                          const std::optional<std::string>& shape) {
   return retrying([&](PgConnection& c) -> JobRecord {
     // One statement: of two requests racing with one key (on any node) one inserts and the
     // other finds the row, since ON CONFLICT waits for the first to commit. The id conflicts
     // only with itself, on a retry of an insert that committed unheard: the job is there.
     const PgResult r = c.exec(
-        std::string("INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
-                    "VALUES ($1, $2, 'queued', $3, $4, $5) ON CONFLICT DO NOTHING RETURNING ") +
+        std::string("INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at, "
+                    "shape) VALUES ($1, $2, 'queued', $3, $4, $5, $6) ON CONFLICT DO NOTHING "
+                    "RETURNING ") +
             kColumns,
-        {id, name, spec, idempotency_key, created_at});
+        {id, name, spec, idempotency_key, created_at, shape});
     if (r.rows() == 1) return read_record(r, 0);
     const PgResult existing = idempotency_key ? c.exec(kSelectByKey, {*idempotency_key})
                                               : c.exec(kSelectById, {id});
@@ -234,23 +311,47 @@ std::vector<JobRecord> PgStore::list(const std::optional<std::string>& status, i
   });
 }
 
-bool PgStore::claim(const std::string& id, const std::string& started_at) {
-  // Tried again after a claim that may have committed unheard of, it also takes back a job
-  // running since its own started_at.
+std::vector<JobClaim> PgStore::claim_jobs(const std::string& started_at, int limit) {
+  // The claim carries a random token too, so that a retry after a claim that committed unheard
+  // of takes back those jobs rather than leaving them running with no worker.
+  const std::string token = claim_token();
   bool retry = false;
-  return retrying([&](PgConnection& c) -> bool {
-    const bool again = std::exchange(retry, true);
-    return c.exec(again ? "UPDATE jobs SET status = 'running', started_at = $1 WHERE id = $2 AND "
-                          "(status = 'queued' OR (status = 'running' AND started_at = $1))"
-                        : "UPDATE jobs SET status = 'running', started_at = $1 WHERE id = $2 AND "
-                          "status = 'queued'",
-                  {started_at, id})
-               .affected() == 1;
+  return retrying([&](PgConnection& c) -> std::vector<JobClaim> {
+    PgResult r = [&] {
+      if (std::exchange(retry, true)) {
+        PgResult mine = c.exec(
+            "SELECT seq, id, attempt FROM jobs WHERE claim = $1 AND status = 'running'", {token});
+        if (mine.rows() > 0) return mine;
+      }
+      // One statement; SKIP LOCKED: nodes claiming at once each take other jobs rather than
+      // waiting for the first's rows and then finding them taken. The second job is taken
+      // only when it has the first's shape (the two share one step loop).
+      return c.exec(
+          "WITH head AS (SELECT seq, shape FROM jobs WHERE status = 'queued' ORDER BY seq "
+          "LIMIT $3::bigint FOR UPDATE SKIP LOCKED), "
+          "pick AS (SELECT seq FROM head WHERE seq = (SELECT MIN(seq) FROM head) OR "
+          "(shape IS NOT NULL AND shape = (SELECT shape FROM head ORDER BY seq LIMIT 1))) "
+          "UPDATE jobs j SET status = 'running', started_at = $1, attempt = j.attempt + 1, "
+          "lease_until = " + lease_from_now(2) + ", cancel_requested = false, claim = $4 "
+          "FROM pick WHERE j.seq = pick.seq RETURNING j.seq, j.id, j.attempt",
+          {started_at, static_cast<std::int64_t>(lease_.count()),
+           static_cast<std::int64_t>(limit), token});
+    }();
+    std::vector<std::pair<std::int64_t, JobClaim>> claimed;
+    for (int i = 0; i < r.rows(); ++i) {
+      claimed.push_back({r.int64(i, 0), {r.text(i, 1), r.int64(i, 2)}});
+    }
+    std::sort(claimed.begin(), claimed.end(),
+              [](const auto& x, const auto& y) { return x.first < y.first; });
+    std::vector<JobClaim> jobs;
+    for (auto& [seq, claim] : claimed) jobs.push_back(std::move(claim));
+    return jobs;
   });
 }
 
 bool PgStore::cancel_queued(const std::string& id, const std::string& finished_at) {
-  bool retry = false;  // as claim()
+  // Tried again after a cancel that may have committed unheard of, it finds its own.
+  bool retry = false;
   return retrying([&](PgConnection& c) -> bool {
     const bool again = std::exchange(retry, true);
     return c.exec(again ? "UPDATE jobs SET status = 'canceled', finished_at = $1 WHERE id = $2 "
@@ -263,26 +364,123 @@ bool PgStore::cancel_queued(const std::string& id, const std::string& finished_a
   });
 }
 
-void PgStore::requeue(const std::string& id) {
-  return retrying([&](PgConnection& c) -> void {
-    c.exec("UPDATE jobs SET status = 'queued', started_at = NULL "
-            "WHERE id = $1 AND status = 'running'",
-            {id});
+bool PgStore::request_cancel(const std::string& id) {
+  return retrying([&](PgConnection& c) -> bool {
+    return c.exec("UPDATE jobs SET cancel_requested = true WHERE id = $1 AND status = 'running'",
+                  {id})
+               .affected() == 1;
   });
 }
 
-void PgStore::finish(const std::string& id, const JobOutcome& outcome) {
-  // Idempotent, so a retry after a commit unheard of writes the same again.
+void PgStore::requeue(const std::string& id, std::int64_t attempt) {
+  return retrying([&](PgConnection& c) -> void {
+    c.exec("UPDATE jobs SET status = 'queued', started_at = NULL, lease_until = NULL "
+           "WHERE id = $1 AND status = 'running' AND attempt = $2::bigint",
+           {id, attempt});
+  });
+}
+
+HeldWork PgStore::renew_leases(const HeldWork& held) {
+  if (held.empty()) return {};
+  return retrying([&](PgConnection& c) -> HeldWork {
+    HeldWork lost;
+    const auto lease = static_cast<std::int64_t>(lease_.count());
+    PgTransaction tx(c);
+    for (const JobClaim& j : held.jobs) {
+      if (c.exec("UPDATE jobs SET lease_until = " + lease_from_now(1) +
+                     " WHERE id = $2 AND status = 'running' AND attempt = $3::bigint",
+                 {lease, j.id, j.attempt})
+              .affected() != 1) {
+        lost.jobs.push_back(j);
+      }
+    }
+    for (const PointClaim& p : held.points) {
+      if (c.exec("UPDATE sweep_points SET lease_until = " + lease_from_now(1) +
+                     " WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $2) AND "
+                     "n = $3::bigint AND status = 'running' AND attempt = $4::bigint",
+                 {lease, p.sweep_id, p.n, p.attempt})
+              .affected() != 1) {
+        lost.points.push_back(p);
+      }
+    }
+    tx.commit();
+    return lost;
+  });
+}
+
+HeldWork PgStore::stop_requests(const HeldWork& held) {
+  if (held.empty()) return {};
+  return retrying([&](PgConnection& c) -> HeldWork {
+    HeldWork stop;
+    for (const JobClaim& j : held.jobs) {
+      if (c.exec("SELECT 1 FROM jobs WHERE id = $1 AND status = 'running' AND "
+                 "attempt = $2::bigint AND NOT cancel_requested",
+                 {j.id, j.attempt})
+              .rows() == 0) {
+        stop.jobs.push_back(j);
+      }
+    }
+    for (const PointClaim& p : held.points) {
+      if (c.exec("SELECT 1 FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
+                 "WHERE w.id = $1 AND p.n = $2::bigint AND p.status = 'running' AND "
+                 "p.attempt = $3::bigint AND w.status IN ('queued', 'running')",
+                 {p.sweep_id, p.n, p.attempt})
+              .rows() == 0) {
+        stop.points.push_back(p);
+      }
+    }
+    return stop;
+  });
+}
+
+std::int64_t PgStore::reap_expired() {
+  // Also work running with no lease at all: left by a node of schema 2, before leases.
+  return retrying([&](PgConnection& c) -> std::int64_t {
+    PgTransaction tx(c);
+    std::int64_t reaped =
+        c.exec("UPDATE jobs SET status = 'queued', started_at = NULL, lease_until = NULL "
+               "WHERE status = 'running' AND (lease_until IS NULL OR lease_until < now())")
+            .affected();
+    reaped += c.exec("UPDATE sweep_points SET status = 'queued', lease_until = NULL "
+                     "WHERE status = 'running' AND (lease_until IS NULL OR lease_until < now()) "
+                     "AND sweep_seq IN (SELECT seq FROM sweeps WHERE status IN "
+                     "('queued', 'running'))")
+                  .affected();
+    tx.commit();
+    return reaped;
+  });
+}
+
+std::int64_t PgStore::count_queued() {
+  return retrying([&](PgConnection& c) -> std::int64_t {
+    return c.exec("SELECT COUNT(*) FROM jobs WHERE status = 'queued'").int64(0, 0);
+  });
+}
+
+bool PgStore::finish(const std::string& id, const JobOutcome& outcome) {
+  // Written only under the job's current claim (fencing). A retry after a commit unheard of
+  // finds the job finished as this outcome says, under this claim: stored.
+  bool retry = false;
+  bool stored = false;
   const std::int64_t added = retrying([&](PgConnection& c) -> std::int64_t {
     std::int64_t delta = 0;
+    const bool again = std::exchange(retry, true);
     PgTransaction tx(c);
     const PgResult job = c.exec(
         "UPDATE jobs SET status = $1, finished_at = $2, metrics = $3, bounds = $4, error = $5, "
-        "samples = $6::bigint, software = $7, software_commit = $8 WHERE id = $9 RETURNING seq",
+        "samples = $6::bigint, software = $7, software_commit = $8, lease_until = NULL "
+        "WHERE id = $9 AND status = 'running' AND attempt = $10::bigint RETURNING seq",
         {outcome.status, outcome.finished_at, outcome.metrics, outcome.bounds, outcome.error,
          outcome.trace ? outcome.trace->header.samples : std::int64_t{0},
-         std::string(software_version()), std::string(software_commit()), id});
-    if (job.rows() != 1) throw StoreError("job " + id + " vanished before it could be finished");
+         std::string(software_version()), std::string(software_commit()), id, outcome.attempt});
+    if (job.rows() != 1) {
+      stored = again && c.exec("SELECT 1 FROM jobs WHERE id = $1 AND status = $2 AND "
+                               "finished_at = $3 AND attempt = $4::bigint",
+                               {id, outcome.status, outcome.finished_at, outcome.attempt})
+                                .rows() == 1;
+      return 0;
+    }
+    stored = true;
     const std::int64_t seq = job.int64(0, 0);
     if (outcome.trace) {
       // A trace stored before for this job (none in practice: a job finishes once) is replaced.
@@ -314,6 +512,7 @@ void PgStore::finish(const std::string& id, const JobOutcome& outcome) {
       log_line(std::string("trace retention: eviction failed: ") + e.what());
     }
   }
+  return stored;
 }
 
 // Reads the total from the database first, since another node may have stored or evicted
@@ -371,17 +570,10 @@ bool PgStore::remove(const std::string& id) {
   });
 }
 
-std::vector<std::string> PgStore::recover() {
-  return retrying([&](PgConnection& c) -> std::vector<std::string> {
-    PgTransaction tx(c);
-    c.script("UPDATE jobs SET status = 'queued', started_at = NULL WHERE status = 'running'");
-    const PgResult r = c.exec("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq");
-    tx.commit();
-    std::vector<std::string> ids;
-    ids.reserve(static_cast<std::size_t>(r.rows()));
-    for (int i = 0; i < r.rows(); ++i) ids.push_back(r.text(i, 0));
-    return ids;
-  });
+std::int64_t PgStore::recover() {
+  // Other nodes may be running jobs: only work whose lease expired is taken back (the leases of
+  // a previous process of this node expire within lease() of its death).
+  return reap_expired();
 }
 
 std::map<std::string, std::int64_t> PgStore::status_counts(const PgResult& r) {

@@ -7,8 +7,10 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -25,28 +27,41 @@ class PgStore final : public Store {
   /// Connects to `url` (a libpq URI or connection string) and migrates its schema to the
   /// current version, under an advisory lock so that nodes starting together migrate once.
   /// With `trace_retention_bytes` the traces held in full take at most that many bytes, as on
-  /// SQLite. Throws StoreError when the database cannot be reached or is newer than this build.
+  /// SQLite. Claims are leased for `lease`, timed by the database's clock (now()), so the nodes'
+  /// clocks need not agree. Throws StoreError when the database cannot be reached or is newer
+  /// than this build.
   explicit PgStore(const std::string& url,
-                   std::optional<std::int64_t> trace_retention_bytes = std::nullopt);
+                   std::optional<std::int64_t> trace_retention_bytes = std::nullopt,
+                   std::chrono::milliseconds lease = std::chrono::milliseconds(10'000));
   ~PgStore() override;
 
   /// Current version of the schema (table smcsim_schema).
-  static constexpr int kSchemaVersion = 2;
+  static constexpr int kSchemaVersion = 3;
   /// Connections one node opens at most: its workers', its HTTP threads' and its own.
   static constexpr int kMaxConnections = 12;
 
   // Store
   JobRecord insert(const std::string& id, const std::optional<std::string>& name,
                    const std::string& spec, const std::optional<std::string>& idempotency_key,
-                   const std::string& created_at) override;
+                   const std::string& created_at, const std::optional<std::string>& shape) override;
   std::optional<JobRecord> find(const std::string& id) override;
   std::optional<JobRecord> find_by_key(const std::string& idempotency_key) override;
   std::vector<JobRecord> list(const std::optional<std::string>& status, int limit,
                               std::optional<std::int64_t> before_seq) override;
-  bool claim(const std::string& id, const std::string& started_at) override;
+  std::vector<JobClaim> claim_jobs(const std::string& started_at, int limit) override;
   bool cancel_queued(const std::string& id, const std::string& finished_at) override;
-  void requeue(const std::string& id) override;
-  void finish(const std::string& id, const JobOutcome& outcome) override;
+  bool request_cancel(const std::string& id) override;
+  void requeue(const std::string& id, std::int64_t attempt) override;
+  bool finish(const std::string& id, const JobOutcome& outcome) override;
+  [[nodiscard]] std::chrono::milliseconds lease() const override { return lease_; }
+  HeldWork renew_leases(const HeldWork& held) override;
+  HeldWork stop_requests(const HeldWork& held) override;
+  std::int64_t reap_expired() override;
+  std::int64_t count_queued() override;
+  /// LISTENs on channel smcsim_work (NOTIFYed by triggers when work is queued, a sweep added
+  /// or a cancel requested) on a connection and a thread of its own, reconnecting after a
+  /// database restart; `on_work` runs on that thread.
+  void subscribe(std::function<void()> on_work) override;
   bool remove(const std::string& id) override;
   [[nodiscard]] std::int64_t retained_trace_bytes() const override {
     return retained_bytes_.load();
@@ -54,7 +69,7 @@ class PgStore final : public Store {
   [[nodiscard]] std::int64_t traces_evicted() const override { return evicted_count_.load(); }
   [[nodiscard]] std::optional<std::int64_t> trace_retention() const override { return retention_; }
   std::int64_t evict_traces_over(std::int64_t cap_bytes) override;
-  std::vector<std::string> recover() override;
+  std::int64_t recover() override;
   std::map<std::string, std::int64_t> count_by_status() override;
   std::optional<TraceInfo> trace_info(const std::string& id) override;
   std::optional<std::string> trace_block(std::int64_t job_seq, std::int64_t block) override;
@@ -63,16 +78,14 @@ class PgStore final : public Store {
   std::optional<SweepRecord> find_sweep(const std::string& id) override;
   std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key) override;
   std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq) override;
+  std::vector<std::string> active_sweeps() override;
   std::vector<PointRecord> claim_points(const std::string& sweep_id,
                                         const std::optional<std::string>& started_at,
                                         int limit) override;
-  void add_running_point(const std::string& sweep_id, std::int64_t n, const std::string& values,
-                         const std::string& started_at) override;
-  void add_points(const std::string& sweep_id, std::int64_t first,
-                  const std::vector<std::string>& values) override;
-  void finish_points(const std::string& sweep_id,
-                     const std::vector<PointResult>& results) override;
-  void requeue_point(const std::string& sweep_id, std::int64_t n) override;
+  std::int64_t plan_points(const std::string& sweep_id, const PlanPoints& plan) override;
+  std::size_t finish_points(const std::string& sweep_id,
+                            const std::vector<PointResult>& results) override;
+  void requeue_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt) override;
   bool finish_sweep(const std::string& sweep_id, const std::string& status,
                     const std::string& finished_at, const std::optional<std::string>& result,
                     const std::optional<std::string>& error) override;
@@ -109,12 +122,17 @@ class PgStore final : public Store {
       backoff = std::min(2 * backoff, std::chrono::milliseconds(1'000));
     }
   }
+  // The listener thread's loop (subscribe()), and its call of the subscriber.
+  void listen();
+  void notify_subscriber();
+  const std::string url_;
   PgPool pool_;
-  // Holds the node's session advisory lock (one node per database until the cluster's leases
-  // land): a second node on the same database is refused at start instead of re-queueing the
-  // first one's running jobs.
-  std::unique_ptr<PgConnection> owner_;
   const std::optional<std::int64_t> retention_;
+  const std::chrono::milliseconds lease_;
+  std::atomic<bool> stopping_{false};
+  std::mutex listen_mutex_;
+  std::function<void()> on_work_;  // under listen_mutex_
+  std::thread listener_;
   std::atomic<std::int64_t> retained_bytes_{0};
   std::atomic<std::int64_t> evicted_count_{0};
 };

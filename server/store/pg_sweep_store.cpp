@@ -31,7 +31,7 @@ SweepRecord read_sweep(const PgResult& r, int row) {
   return s;
 }
 
-constexpr const char* kPointColumns = "n, vals, status, metrics, error, samples";
+constexpr const char* kPointColumns = "n, vals, status, metrics, error, samples, attempt";
 
 PointRecord read_point(const PgResult& r, int row) {
   PointRecord p;
@@ -41,6 +41,7 @@ PointRecord read_point(const PgResult& r, int row) {
   p.metrics = r.optional_text(row, 3);
   p.error = r.optional_text(row, 4);
   p.samples = r.optional_text(row, 5);
+  p.attempt = r.int64(row, 6);
   return p;
 }
 
@@ -70,20 +71,6 @@ void insert_points(PgConnection& c, std::int64_t seq, std::int64_t first,
          {seq, first, array});
 }
 
-std::int64_t sweep_seq(PgConnection& c, const std::string& id) {
-  const PgResult r = c.exec("SELECT seq FROM sweeps WHERE id = $1", {id});
-  if (r.rows() == 0) throw StoreError("sweep " + id + " vanished");
-  return r.int64(0, 0);
-}
-
-// A claim's token: 128 random bits in hex, unique across the threads and nodes of a database.
-std::string claim_token() {
-  thread_local std::mt19937_64 bits{std::random_device{}()};
-  char text[33];
-  std::snprintf(text, sizeof text, "%016llx%016llx", static_cast<unsigned long long>(bits()),
-                static_cast<unsigned long long>(bits()));
-  return text;
-}
 
 }  // namespace
 
@@ -166,13 +153,16 @@ std::vector<PointRecord> PgStore::claim_points(const std::string& sweep_id,
       // One statement; SKIP LOCKED: two workers claiming at once each take other points
       // rather than the second waiting for the first's rows and then finding them taken.
       read_all(c.exec(
-          std::string("UPDATE sweep_points SET status = 'running', claim = $2 "
+          std::string("UPDATE sweep_points SET status = 'running', claim = $2, "
+                      "attempt = attempt + 1, "
+                      "lease_until = now() + $4::bigint * interval '1 millisecond' "
                       "WHERE (sweep_seq, n) IN (SELECT p.sweep_seq, p.n FROM sweep_points p "
                       "JOIN sweeps w ON w.seq = p.sweep_seq WHERE w.id = $1 "
                       "AND w.status IN ('queued', 'running') AND p.status = 'queued' "
                       "ORDER BY p.n LIMIT $3::bigint FOR UPDATE OF p SKIP LOCKED) RETURNING ") +
               kPointColumns,
-          {sweep_id, token, static_cast<std::int64_t>(limit)}));
+          {sweep_id, token, static_cast<std::int64_t>(limit),
+           static_cast<std::int64_t>(lease_.count())}));
       if (points.empty()) return points;
     }
     std::sort(points.begin(), points.end(),
@@ -186,51 +176,78 @@ std::vector<PointRecord> PgStore::claim_points(const std::string& sweep_id,
   });
 }
 
-void PgStore::add_running_point(const std::string& sweep_id, std::int64_t n,
-                                const std::string& values, const std::string& started_at) {
-  return retrying([&](PgConnection& c) -> void {
-    PgTransaction tx(c);
-    const std::int64_t seq = sweep_seq(c, sweep_id);
-    c.exec("INSERT INTO sweep_points (sweep_seq, n, vals, status) "
-            "VALUES ($1::bigint, $2::bigint, $3, 'running') ON CONFLICT DO NOTHING",
-            {seq, n, values});
-    c.exec("UPDATE sweeps SET status = 'running', started_at = $1 "
-            "WHERE seq = $2::bigint AND status = 'queued'",
-            {started_at, seq});
-    tx.commit();
+std::vector<std::string> PgStore::active_sweeps() {
+  return retrying([&](PgConnection& c) -> std::vector<std::string> {
+    const PgResult r =
+        c.exec("SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
+    std::vector<std::string> ids;
+    for (int i = 0; i < r.rows(); ++i) ids.push_back(r.text(i, 0));
+    return ids;
   });
 }
 
-void PgStore::add_points(const std::string& sweep_id, std::int64_t first,
-                         const std::vector<std::string>& values) {
-  return retrying([&](PgConnection& c) -> void {
+std::int64_t PgStore::plan_points(const std::string& sweep_id, const PlanPoints& plan) {
+  // A retry after a commit unheard of calls `plan` again; it then finds the points it planned
+  // (not finished yet) and plans none.
+  return retrying([&](PgConnection& c) -> std::int64_t {
     PgTransaction tx(c);
-    insert_points(c, sweep_seq(c, sweep_id), first, values);
+    // The row lock: one planner of this sweep at a time, across every node.
+    const PgResult active = c.exec(
+        "SELECT seq FROM sweeps WHERE id = $1 AND status IN ('queued', 'running') FOR UPDATE",
+        {sweep_id});
+    if (active.rows() == 0) return 0;
+    const std::int64_t seq = active.int64(0, 0);
+    const PgResult r = c.exec(std::string("SELECT ") + kPointColumns +
+                                  " FROM sweep_points WHERE sweep_seq = $1::bigint ORDER BY n",
+                              {seq});
+    std::vector<PointRecord> stored;
+    stored.reserve(static_cast<std::size_t>(r.rows()));
+    for (int i = 0; i < r.rows(); ++i) stored.push_back(read_point(r, i));
+    const std::vector<std::string> values = plan(stored);
+    if (values.empty()) return 0;
+    insert_points(c, seq, static_cast<std::int64_t>(stored.size()), values);
     tx.commit();
+    return static_cast<std::int64_t>(values.size());
   });
 }
 
-void PgStore::finish_points(const std::string& sweep_id,
-                            const std::vector<PointResult>& results) {
-  // Setting the same values again is harmless: a retry after an unheard commit rewrites them.
-  return retrying([&](PgConnection& c) -> void {
+std::size_t PgStore::finish_points(const std::string& sweep_id,
+                                   const std::vector<PointResult>& results) {
+  // Each point only while it runs under its claim (fencing). A retry after a commit unheard of
+  // finds its points finished as it says under their claims: stored.
+  bool retry = false;
+  return retrying([&](PgConnection& c) -> std::size_t {
+    const bool again = std::exchange(retry, true);
     std::optional<PgTransaction> tx;
     if (results.size() > 1) tx.emplace(c);
+    std::size_t stored = 0;
     for (const PointResult& r : results) {
-      c.exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4 "
-             "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) AND n = $6::bigint",
-             {r.status, r.metrics, r.error, r.samples, sweep_id, r.n});
+      if (c.exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4, "
+                 "lease_until = NULL WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) "
+                 "AND n = $6::bigint AND status = 'running' AND attempt = $7::bigint",
+                 {r.status, r.metrics, r.error, r.samples, sweep_id, r.n, r.attempt})
+              .affected() == 1) {
+        ++stored;
+      } else if (again &&
+                 c.exec("SELECT 1 FROM sweep_points WHERE sweep_seq = (SELECT seq FROM sweeps "
+                        "WHERE id = $1) AND n = $2::bigint AND status = $3 AND "
+                        "attempt = $4::bigint",
+                        {sweep_id, r.n, r.status, r.attempt})
+                         .rows() == 1) {
+        ++stored;
+      }
     }
     if (tx) tx->commit();
+    return stored;
   });
 }
 
-void PgStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
+void PgStore::requeue_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt) {
   return retrying([&](PgConnection& c) -> void {
-    c.exec("UPDATE sweep_points SET status = 'queued' "
-            "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $1) AND n = $2::bigint "
-            "AND status = 'running'",
-            {sweep_id, n});
+    c.exec("UPDATE sweep_points SET status = 'queued', lease_until = NULL "
+           "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $1) AND n = $2::bigint "
+           "AND status = 'running' AND attempt = $3::bigint",
+           {sweep_id, n, attempt});
   });
 }
 
@@ -305,18 +322,9 @@ std::map<std::string, std::int64_t> PgStore::point_counts(const std::string& swe
 }
 
 std::vector<std::string> PgStore::recover_sweeps() {
-  return retrying([&](PgConnection& c) -> std::vector<std::string> {
-    PgTransaction tx(c);
-    c.script(
-        "UPDATE sweep_points SET status = 'queued' WHERE status = 'running' AND sweep_seq IN "
-        "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
-    const PgResult r =
-        c.exec("SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
-    tx.commit();
-    std::vector<std::string> ids;
-    for (int i = 0; i < r.rows(); ++i) ids.push_back(r.text(i, 0));
-    return ids;
-  });
+  // As recover(): other nodes may be running points.
+  reap_expired();
+  return active_sweeps();
 }
 
 }  // namespace smcsim::server

@@ -144,6 +144,17 @@ UPDATE sweep_points SET metrics = json_remove(json_set(metrics, '$.first_reach_t
   WHERE json_valid(metrics) AND json_type(metrics, '$.reaching_time') IS NOT NULL
     AND json_type(metrics, '$.first_reach_time') IS NULL;
 )sql",
+    // Version 6: the queue's claims are leases (Store): a job's and a point's attempt (the
+    // claim token a result must carry) and lease deadline (ms since the Unix epoch); a job's
+    // loop shape (claim_jobs() pairs two of one shape) and a cancel asked of its running node.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN shape TEXT;
+ALTER TABLE jobs ADD COLUMN attempt INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE jobs ADD COLUMN lease_until INTEGER;
+ALTER TABLE jobs ADD COLUMN cancel_requested INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE sweep_points ADD COLUMN attempt INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE sweep_points ADD COLUMN lease_until INTEGER;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 // Traces evicted in one transaction at most: a large eviction (a retention lowered on a big
@@ -164,13 +175,20 @@ const std::string kSelectById = std::string("SELECT ") + kColumns + " FROM jobs 
 const std::string kSelectByKey =
     std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?";
 constexpr const char* kInsertJob =
-    "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at) "
-    "VALUES (?, ?, 'queued', ?, ?, ?)";
-constexpr const char* kClaimJob =
-    "UPDATE jobs SET status = 'running', started_at = ? WHERE id = ? AND status = 'queued'";
+    "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at, shape) "
+    "VALUES (?, ?, 'queued', ?, ?, ?, ?)";
+// The oldest queued job, and the next when ?3 is 2 and it has the first's shape; one statement,
+// so one implicit transaction.
+constexpr const char* kClaimJobs =
+    "WITH head AS (SELECT seq, shape FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT ?3) "
+    "UPDATE jobs SET status = 'running', started_at = ?1, attempt = attempt + 1, "
+    "lease_until = ?2, cancel_requested = 0 WHERE seq IN (SELECT seq FROM head "
+    "WHERE seq = (SELECT MIN(seq) FROM head) OR (shape IS NOT NULL AND shape = "
+    "(SELECT shape FROM head ORDER BY seq LIMIT 1))) RETURNING seq, id, attempt";
 constexpr const char* kFinishJob =
     "UPDATE jobs SET status = ?, finished_at = ?, metrics = ?, bounds = ?, error = ?, "
-    "samples = ?, software = ?, software_commit = ? WHERE id = ? RETURNING seq";
+    "samples = ?, software = ?, software_commit = ?, lease_until = NULL "
+    "WHERE id = ? AND status = 'running' AND attempt = ? RETURNING seq";
 constexpr const char* kHeldTrace = "SELECT bytes FROM traces WHERE job_seq = ? AND evicted = 0";
 constexpr const char* kInsertTraceHead =
     "INSERT OR REPLACE INTO traces (job_seq, header, complete, bytes) VALUES (?, ?, ?, ?)";
@@ -253,8 +271,13 @@ void convert_schema3_traces(Database& db) {
 }  // namespace
 
 SqliteStore::SqliteStore(const std::string& path, std::uint64_t max_bytes,
-                   std::optional<std::int64_t> trace_retention_bytes)
-    : db_(path), read_db_(path), retention_(trace_retention_bytes), checkpointer_(path, db_) {
+                         std::optional<std::int64_t> trace_retention_bytes,
+                         std::chrono::milliseconds lease)
+    : db_(path),
+      read_db_(path),
+      retention_(trace_retention_bytes),
+      lease_(lease),
+      checkpointer_(path, db_) {
   migrate();
   read_db_.exec("PRAGMA query_only = 1");
   db_.limit_size(max_bytes);
@@ -310,23 +333,25 @@ void SqliteStore::migrate() {
 JobRecord SqliteStore::insert(const std::string& id, const std::optional<std::string>& name,
                            const std::string& spec,
                            const std::optional<std::string>& idempotency_key,
-                           const std::string& created_at) {
+                           const std::string& created_at,
+                           const std::optional<std::string>& shape) {
   std::lock_guard lock(mutex_);
   try {
-    return insert_locked(id, name, spec, idempotency_key, created_at);
+    return insert_locked(id, name, spec, idempotency_key, created_at, shape);
   } catch (const StoreError& e) {
     // The failed transaction has rolled back by now.
     if (!e.full() || !make_room_locked(2 * static_cast<std::int64_t>(spec.size()) + kRoomSlack)) {
       throw;
     }
   }
-  return insert_locked(id, name, spec, idempotency_key, created_at);
+  return insert_locked(id, name, spec, idempotency_key, created_at, shape);
 }
 
 JobRecord SqliteStore::insert_locked(const std::string& id, const std::optional<std::string>& name,
                                   const std::string& spec,
                                   const std::optional<std::string>& idempotency_key,
-                                  const std::string& created_at) {
+                                  const std::string& created_at,
+                                  const std::optional<std::string>& shape) {
   Transaction tx(db_);
   if (idempotency_key) {
     StatementCache::Lease existing = statements_.get(kSelectByKey.c_str());
@@ -340,6 +365,7 @@ JobRecord SqliteStore::insert_locked(const std::string& id, const std::optional<
     s->bind(3, spec);
     s->bind_optional(4, idempotency_key);
     s->bind(5, created_at);
+    s->bind_optional(6, shape);
     s->step();
   }
   JobRecord record;
@@ -383,12 +409,24 @@ std::vector<JobRecord> SqliteStore::list(const std::optional<std::string>& statu
   return out;
 }
 
-bool SqliteStore::claim(const std::string& id, const std::string& started_at) {
+std::int64_t SqliteStore::lease_deadline() const {
+  const auto now = std::chrono::duration_cast<std::chrono::milliseconds>(
+      std::chrono::system_clock::now().time_since_epoch());
+  return (now + lease_).count();
+}
+
+std::vector<JobClaim> SqliteStore::claim_jobs(const std::string& started_at, int limit) {
   std::lock_guard lock(mutex_);
-  StatementCache::Lease s = statements_.get(kClaimJob);
-  s->bind(1, started_at).bind(2, id);
-  s->step();
-  return db_.changes() == 1;
+  StatementCache::Lease s = statements_.get(kClaimJobs);
+  s->bind(1, started_at).bind(2, lease_deadline()).bind(3, static_cast<std::int64_t>(limit));
+  std::vector<std::pair<std::int64_t, JobClaim>> claimed;
+  while (s->step()) claimed.push_back({s->column_int(0), {s->column_text(1), s->column_int(2)}});
+  // RETURNING gives the rows in no promised order.
+  std::sort(claimed.begin(), claimed.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<JobClaim> jobs;
+  for (auto& [seq, claim] : claimed) jobs.push_back(std::move(claim));
+  return jobs;
 }
 
 bool SqliteStore::cancel_queued(const std::string& id, const std::string& finished_at) {
@@ -401,24 +439,116 @@ bool SqliteStore::cancel_queued(const std::string& id, const std::string& finish
   return db_.changes() == 1;
 }
 
-void SqliteStore::requeue(const std::string& id) {
+bool SqliteStore::request_cancel(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Statement s(db_, "UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND status = 'running'");
+  s.bind(1, id);
+  s.step();
+  return db_.changes() == 1;
+}
+
+void SqliteStore::requeue(const std::string& id, std::int64_t attempt) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
-              "UPDATE jobs SET status = 'queued', started_at = NULL "
-              "WHERE id = ? AND status = 'running'");
-  s.bind(1, id);
+              "UPDATE jobs SET status = 'queued', started_at = NULL, lease_until = NULL "
+              "WHERE id = ? AND status = 'running' AND attempt = ?");
+  s.bind(1, id).bind(2, attempt);
   s.step();
 }
 
-void SqliteStore::finish(const std::string& id, const JobOutcome& outcome) {
+HeldWork SqliteStore::renew_leases(const HeldWork& held) {
   std::lock_guard lock(mutex_);
+  HeldWork lost;
+  if (held.empty()) return lost;
+  const std::int64_t until = lease_deadline();
+  Transaction tx(db_);
+  Statement job(db_,
+                "UPDATE jobs SET lease_until = ? WHERE id = ? AND status = 'running' "
+                "AND attempt = ?");
+  for (const JobClaim& c : held.jobs) {
+    job.reset();
+    job.bind(1, until).bind(2, c.id).bind(3, c.attempt);
+    job.step();
+    if (db_.changes() != 1) lost.jobs.push_back(c);
+  }
+  Statement point(db_,
+                  "UPDATE sweep_points SET lease_until = ? WHERE sweep_seq = "
+                  "(SELECT seq FROM sweeps WHERE id = ?) AND n = ? AND status = 'running' "
+                  "AND attempt = ?");
+  for (const PointClaim& c : held.points) {
+    point.reset();
+    point.bind(1, until).bind(2, c.sweep_id).bind(3, c.n).bind(4, c.attempt);
+    point.step();
+    if (db_.changes() != 1) lost.points.push_back(c);
+  }
+  tx.commit();
+  return lost;
+}
+
+HeldWork SqliteStore::stop_requests(const HeldWork& held) {
+  std::lock_guard lock(read_mutex_);
+  HeldWork stop;
+  if (held.empty()) return stop;
+  Statement job(read_db_,
+                "SELECT 1 FROM jobs WHERE id = ? AND status = 'running' AND attempt = ? "
+                "AND cancel_requested = 0");
+  for (const JobClaim& c : held.jobs) {
+    job.reset();
+    job.bind(1, c.id).bind(2, c.attempt);
+    if (!job.step()) stop.jobs.push_back(c);
+  }
+  Statement point(read_db_,
+                  "SELECT 1 FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
+                  "WHERE w.id = ? AND p.n = ? AND p.status = 'running' AND p.attempt = ? "
+                  "AND w.status IN ('queued', 'running')");
+  for (const PointClaim& c : held.points) {
+    point.reset();
+    point.bind(1, c.sweep_id).bind(2, c.n).bind(3, c.attempt);
+    if (!point.step()) stop.points.push_back(c);
+  }
+  return stop;
+}
+
+std::int64_t SqliteStore::reap_expired() {
+  std::lock_guard lock(mutex_);
+  const auto now = std::chrono::duration_cast<std::chrono::milliseconds>(
+                       std::chrono::system_clock::now().time_since_epoch())
+                       .count();
+  Transaction tx(db_);
+  Statement jobs(db_,
+                 "UPDATE jobs SET status = 'queued', started_at = NULL, lease_until = NULL "
+                 "WHERE status = 'running' AND lease_until < ?");
+  jobs.bind(1, now);
+  jobs.step();
+  std::int64_t reaped = db_.changes();
+  Statement points(db_,
+                   "UPDATE sweep_points SET status = 'queued', lease_until = NULL "
+                   "WHERE status = 'running' AND lease_until < ? AND sweep_seq IN "
+                   "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
+  points.bind(1, now);
+  points.step();
+  reaped += db_.changes();
+  tx.commit();
+  return reaped;
+}
+
+std::int64_t SqliteStore::count_queued() {
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_, "SELECT COUNT(*) FROM jobs WHERE status = 'queued'");
+  s.step();
+  return s.column_int(0);
+}
+
+bool SqliteStore::finish(const std::string& id, const JobOutcome& outcome) {
+  std::lock_guard lock(mutex_);
+  bool stored = false;
   try {
-    finish_locked(id, outcome);
+    stored = finish_locked(id, outcome);
   } catch (const StoreError& e) {
     const std::int64_t bytes = outcome.trace ? static_cast<std::int64_t>(outcome.trace->bytes()) : 0;
     if (!e.full() || !make_room_locked(2 * bytes + kRoomSlack)) throw;
     log_line("job " + id + ": the database is full; evicted the oldest traces to store it");
-    finish_locked(id, outcome);
+    stored = finish_locked(id, outcome);
   }
   if (retention_ && retained_bytes_ > *retention_) {
     try {
@@ -428,9 +558,10 @@ void SqliteStore::finish(const std::string& id, const JobOutcome& outcome) {
       log_line(std::string("trace retention: eviction failed: ") + e.what());
     }
   }
+  return stored;
 }
 
-void SqliteStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
+bool SqliteStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
   Transaction tx(db_);
   StatementCache::Lease lease = statements_.get(kFinishJob);
   Statement& s = *lease;
@@ -442,7 +573,8 @@ void SqliteStore::finish_locked(const std::string& id, const JobOutcome& outcome
   s.bind(7, software_version());
   s.bind(8, software_commit());
   s.bind(9, id);
-  if (!s.step()) throw StoreError("job " + id + " vanished before it could be finished");
+  s.bind(10, outcome.attempt);
+  if (!s.step()) return false;  // not running under this claim (fenced), or deleted
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {
   }
@@ -459,6 +591,7 @@ void SqliteStore::finish_locked(const std::string& id, const JobOutcome& outcome
   }
   tx.commit();
   retained_bytes_ += added;
+  return true;
 }
 
 std::int64_t SqliteStore::evict_traces_over(std::int64_t cap_bytes) {
@@ -533,15 +666,13 @@ bool SqliteStore::remove(const std::string& id) {
   return removed;
 }
 
-std::vector<std::string> SqliteStore::recover() {
+std::int64_t SqliteStore::recover() {
   std::lock_guard lock(mutex_);
-  Transaction tx(db_);
-  db_.exec("UPDATE jobs SET status = 'queued', started_at = NULL WHERE status = 'running'");
-  Statement s(db_, "SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq");
-  std::vector<std::string> ids;
-  while (s.step()) ids.push_back(s.column_text(0));
-  tx.commit();
-  return ids;
+  // One process owns the file: whatever is running was left by a process that is gone.
+  db_.exec(
+      "UPDATE jobs SET status = 'queued', started_at = NULL, lease_until = NULL "
+      "WHERE status = 'running'");
+  return db_.changes();
 }
 
 std::map<std::string, std::int64_t> SqliteStore::count_by_status() {

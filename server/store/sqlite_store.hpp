@@ -4,6 +4,7 @@
 // sqlite_sweep_store.cpp.
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <mutex>
@@ -27,23 +28,30 @@ class SqliteStore final : public Store {
   /// bytes): past it the oldest jobs' traces are evicted, at open and after each finish(), and
   /// a write that finds the database full evicts the oldest traces and is tried once more.
   explicit SqliteStore(const std::string& path, std::uint64_t max_bytes = 0,
-                       std::optional<std::int64_t> trace_retention_bytes = std::nullopt);
+                       std::optional<std::int64_t> trace_retention_bytes = std::nullopt,
+                       std::chrono::milliseconds lease = std::chrono::milliseconds(10'000));
 
   /// Current PRAGMA user_version of the schema.
-  static constexpr int kSchemaVersion = 5;
+  static constexpr int kSchemaVersion = 6;
 
   // Store
   JobRecord insert(const std::string& id, const std::optional<std::string>& name,
                    const std::string& spec, const std::optional<std::string>& idempotency_key,
-                   const std::string& created_at) override;
+                   const std::string& created_at, const std::optional<std::string>& shape) override;
   std::optional<JobRecord> find(const std::string& id) override;
   std::optional<JobRecord> find_by_key(const std::string& idempotency_key) override;
   std::vector<JobRecord> list(const std::optional<std::string>& status, int limit,
                               std::optional<std::int64_t> before_seq) override;
-  bool claim(const std::string& id, const std::string& started_at) override;
+  std::vector<JobClaim> claim_jobs(const std::string& started_at, int limit) override;
   bool cancel_queued(const std::string& id, const std::string& finished_at) override;
-  void requeue(const std::string& id) override;
-  void finish(const std::string& id, const JobOutcome& outcome) override;
+  bool request_cancel(const std::string& id) override;
+  void requeue(const std::string& id, std::int64_t attempt) override;
+  bool finish(const std::string& id, const JobOutcome& outcome) override;
+  [[nodiscard]] std::chrono::milliseconds lease() const override { return lease_; }
+  HeldWork renew_leases(const HeldWork& held) override;
+  HeldWork stop_requests(const HeldWork& held) override;
+  std::int64_t reap_expired() override;
+  std::int64_t count_queued() override;
   bool remove(const std::string& id) override;
   [[nodiscard]] std::int64_t retained_trace_bytes() const override {
     return retained_bytes_.load();
@@ -51,7 +59,7 @@ class SqliteStore final : public Store {
   [[nodiscard]] std::int64_t traces_evicted() const override { return evicted_count_.load(); }
   [[nodiscard]] std::optional<std::int64_t> trace_retention() const override { return retention_; }
   std::int64_t evict_traces_over(std::int64_t cap_bytes) override;
-  std::vector<std::string> recover() override;
+  std::int64_t recover() override;
   std::map<std::string, std::int64_t> count_by_status() override;
   std::optional<TraceInfo> trace_info(const std::string& id) override;
   std::optional<std::string> trace_block(std::int64_t job_seq, std::int64_t block) override;
@@ -60,16 +68,14 @@ class SqliteStore final : public Store {
   std::optional<SweepRecord> find_sweep(const std::string& id) override;
   std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key) override;
   std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq) override;
+  std::vector<std::string> active_sweeps() override;
   std::vector<PointRecord> claim_points(const std::string& sweep_id,
                                         const std::optional<std::string>& started_at,
                                         int limit) override;
-  void add_running_point(const std::string& sweep_id, std::int64_t n, const std::string& values,
-                         const std::string& started_at) override;
-  void add_points(const std::string& sweep_id, std::int64_t first,
-                  const std::vector<std::string>& values) override;
-  void finish_points(const std::string& sweep_id,
-                     const std::vector<PointResult>& results) override;
-  void requeue_point(const std::string& sweep_id, std::int64_t n) override;
+  std::int64_t plan_points(const std::string& sweep_id, const PlanPoints& plan) override;
+  std::size_t finish_points(const std::string& sweep_id,
+                            const std::vector<PointResult>& results) override;
+  void requeue_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt) override;
   bool finish_sweep(const std::string& sweep_id, const std::string& status,
                     const std::string& finished_at, const std::optional<std::string>& result,
                     const std::optional<std::string>& error) override;
@@ -87,8 +93,11 @@ class SqliteStore final : public Store {
   JobRecord insert_locked(const std::string& id, const std::optional<std::string>& name,
                           const std::string& spec,
                           const std::optional<std::string>& idempotency_key,
-                          const std::string& created_at);
-  void finish_locked(const std::string& id, const JobOutcome& outcome);
+                          const std::string& created_at, const std::optional<std::string>& shape);
+  bool finish_locked(const std::string& id, const JobOutcome& outcome);
+  // A lease deadline now + lease_, in ms since the Unix epoch (this process's clock: one
+  // process owns the file).
+  [[nodiscard]] std::int64_t lease_deadline() const;
   // Under mutex_: evicts the oldest traces until at most `target_bytes` are held.
   std::int64_t evict_locked(std::int64_t target_bytes);
   // Under mutex_, after `write` failed with a full database: evicts the oldest traces, at least
@@ -107,6 +116,7 @@ class SqliteStore final : public Store {
   // The reader's statements of a job's GETs; under read_mutex_.
   StatementCache read_statements_{read_db_};
   const std::optional<std::int64_t> retention_;
+  const std::chrono::milliseconds lease_;
   // Changed under mutex_, after the transaction that changed the traces committed.
   std::atomic<std::int64_t> retained_bytes_{0};
   std::atomic<std::int64_t> evicted_count_{0};

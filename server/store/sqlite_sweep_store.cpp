@@ -28,7 +28,8 @@ SweepRecord read_sweep(const Statement& s) {
   return r;
 }
 
-constexpr const char* kPointColumns = "p.n, p.vals, p.status, p.metrics, p.error, p.samples";
+constexpr const char* kPointColumns =
+    "p.n, p.vals, p.status, p.metrics, p.error, p.samples, p.attempt";
 
 PointRecord read_point(const Statement& s) {
   PointRecord p;
@@ -38,23 +39,8 @@ PointRecord read_point(const Statement& s) {
   p.metrics = s.column_optional_text(3);
   p.error = s.column_optional_text(4);
   p.samples = s.column_optional_text(5);
+  p.attempt = s.column_int(6);
   return p;
-}
-
-// The sweep's seq, which the points table is keyed by; nullopt when there is no such sweep.
-std::optional<std::int64_t> sweep_seq(Database& db, const std::string& id) {
-  Statement s(db, "SELECT seq FROM sweeps WHERE id = ?");
-  s.bind(1, id);
-  if (!s.step()) return std::nullopt;
-  return s.column_int(0);
-}
-
-void mark_started(Database& db, std::int64_t seq, const std::string& started_at) {
-  Statement s(db,
-              "UPDATE sweeps SET status = 'running', started_at = ? "
-              "WHERE seq = ? AND status = 'queued'");
-  s.bind(1, started_at).bind(2, seq);
-  s.step();
 }
 
 // Queued points n = first, first + 1, ... of the sweep `seq` (inside the caller's transaction).
@@ -134,15 +120,15 @@ std::vector<PointRecord> SqliteStore::claim_points(const std::string& sweep_id,
   // and finish_points once every one or two points, and every prepare and commit saved is a
   // few per cent of a point (BM_SweepPoints).
   static constexpr const char* kClaim =
-      "UPDATE sweep_points SET status = 'running' "
+      "UPDATE sweep_points SET status = 'running', attempt = attempt + 1, lease_until = ?3 "
       "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?1 AND status IN ('queued', 'running')) "
       "AND n IN (SELECT p.n FROM sweep_points p WHERE p.sweep_seq = "
       "(SELECT seq FROM sweeps WHERE id = ?1) AND p.status = 'queued' ORDER BY p.n LIMIT ?2) "
-      "RETURNING n, vals, status, metrics, error, samples";
+      "RETURNING n, vals, status, metrics, error, samples, attempt";
   std::vector<PointRecord> points;
   {
     StatementCache::Lease s = statements_.get(kClaim);
-    s->bind(1, sweep_id).bind(2, static_cast<std::int64_t>(limit));
+    s->bind(1, sweep_id).bind(2, static_cast<std::int64_t>(limit)).bind(3, lease_deadline());
     while (s->step()) points.push_back(read_point(*s));
   }
   // RETURNING gives the rows in no promised order.
@@ -157,73 +143,93 @@ std::vector<PointRecord> SqliteStore::claim_points(const std::string& sweep_id,
   return points;
 }
 
-void SqliteStore::add_running_point(const std::string& sweep_id, std::int64_t n,
-                                 const std::string& values, const std::string& started_at) {
-  std::lock_guard lock(mutex_);
-  Transaction tx(db_);
-  const std::optional<std::int64_t> seq = sweep_seq(db_, sweep_id);
-  if (!seq) throw StoreError("sweep " + sweep_id + " vanished");
-  Statement s(db_,
-              "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'running')");
-  s.bind(1, *seq).bind(2, n).bind(3, values);
-  s.step();
-  mark_started(db_, *seq, started_at);
-  tx.commit();
+std::vector<std::string> SqliteStore::active_sweeps() {
+  std::lock_guard lock(read_mutex_);
+  Statement s(read_db_,
+              "SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
+  std::vector<std::string> ids;
+  while (s.step()) ids.push_back(s.column_text(0));
+  return ids;
 }
 
-void SqliteStore::add_points(const std::string& sweep_id, std::int64_t first,
-                          const std::vector<std::string>& values) {
+std::int64_t SqliteStore::plan_points(const std::string& sweep_id, const PlanPoints& plan) {
   std::lock_guard lock(mutex_);
+  // BEGIN IMMEDIATE takes the write lock: the planner reads the points no one else can change.
   Transaction tx(db_);
-  const std::optional<std::int64_t> seq = sweep_seq(db_, sweep_id);
-  if (!seq) throw StoreError("sweep " + sweep_id + " vanished");
-  insert_points(db_, *seq, first, values);
+  std::int64_t seq = 0;
+  {
+    Statement active(db_,
+                     "SELECT seq FROM sweeps WHERE id = ? AND status IN ('queued', 'running')");
+    active.bind(1, sweep_id);
+    if (!active.step()) return 0;
+    seq = active.column_int(0);
+  }
+  std::vector<PointRecord> stored;
+  {
+    Statement s(db_, std::string("SELECT ") + kPointColumns +
+                         " FROM sweep_points p WHERE p.sweep_seq = ? ORDER BY p.n");
+    s.bind(1, seq);
+    while (s.step()) stored.push_back(read_point(s));
+  }
+  const std::vector<std::string> values = plan(stored);
+  if (values.empty()) return 0;
+  insert_points(db_, seq, static_cast<std::int64_t>(stored.size()), values);
   tx.commit();
+  return static_cast<std::int64_t>(values.size());
 }
 
-void SqliteStore::finish_points(const std::string& sweep_id,
-                                const std::vector<PointResult>& results) {
+std::size_t SqliteStore::finish_points(const std::string& sweep_id,
+                                       const std::vector<PointResult>& results) {
   std::lock_guard lock(mutex_);
   // One statement for one point and for a pair, so one implicit transaction without a
-  // BEGIN/COMMIT pair (each a statement parsed by sqlite3_exec: 4 % of BM_Study's CPU).
+  // BEGIN/COMMIT pair (each a statement parsed by sqlite3_exec: 4 % of BM_Study's CPU). Each
+  // point is written only while it is running under its claim (fencing).
   static constexpr const char* kFinish =
-      "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ? "
-      "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ?";
+      "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ?, "
+      "lease_until = NULL WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ? "
+      "AND status = 'running' AND attempt = ?";
   static constexpr const char* kFinishTwo =
-      "UPDATE sweep_points SET status = v.column2, metrics = v.column3, error = v.column4, "
-      "samples = v.column5 FROM (VALUES (?, ?, ?, ?, ?), (?, ?, ?, ?, ?)) AS v "
+      "UPDATE sweep_points SET status = v.column3, metrics = v.column4, error = v.column5, "
+      "samples = v.column6, lease_until = NULL "
+      "FROM (VALUES (?, ?, ?, ?, ?, ?), (?, ?, ?, ?, ?, ?)) AS v "
       "WHERE sweep_points.sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) "
-      "AND sweep_points.n = v.column1";
+      "AND sweep_points.n = v.column1 AND sweep_points.status = 'running' "
+      "AND sweep_points.attempt = v.column2";
   if (results.size() == 2) {
     StatementCache::Lease s = statements_.get(kFinishTwo);
     int at = 1;
     for (const PointResult& r : results) {
-      s->bind(at, r.n).bind(at + 1, r.status).bind_optional(at + 2, r.metrics);
-      s->bind_optional(at + 3, r.error).bind_optional(at + 4, r.samples);
-      at += 5;
+      s->bind(at, r.n).bind(at + 1, r.attempt).bind(at + 2, r.status);
+      s->bind_optional(at + 3, r.metrics).bind_optional(at + 4, r.error);
+      s->bind_optional(at + 5, r.samples);
+      at += 6;
     }
     s->bind(at, sweep_id);
     s->step();
-    return;
+    return static_cast<std::size_t>(db_.changes());
   }
   std::optional<Transaction> tx;
   if (results.size() > 1) tx.emplace(db_);
+  std::size_t stored = 0;
   for (const PointResult& r : results) {
     StatementCache::Lease s = statements_.get(kFinish);
     s->bind(1, r.status).bind_optional(2, r.metrics).bind_optional(3, r.error);
-    s->bind_optional(4, r.samples).bind(5, sweep_id).bind(6, r.n);
+    s->bind_optional(4, r.samples).bind(5, sweep_id).bind(6, r.n).bind(7, r.attempt);
     s->step();
+    stored += static_cast<std::size_t>(db_.changes());
   }
   if (tx) tx->commit();
+  return stored;
 }
 
-void SqliteStore::requeue_point(const std::string& sweep_id, std::int64_t n) {
+void SqliteStore::requeue_point(const std::string& sweep_id, std::int64_t n,
+                                std::int64_t attempt) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
-              "UPDATE sweep_points SET status = 'queued' "
+              "UPDATE sweep_points SET status = 'queued', lease_until = NULL "
               "WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ? "
-              "AND status = 'running'");
-  s.bind(1, sweep_id).bind(2, n);
+              "AND status = 'running' AND attempt = ?");
+  s.bind(1, sweep_id).bind(2, n).bind(3, attempt);
   s.step();
 }
 
@@ -296,8 +302,8 @@ std::vector<std::string> SqliteStore::recover_sweeps() {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
   db_.exec(
-      "UPDATE sweep_points SET status = 'queued' WHERE status = 'running' AND sweep_seq IN "
-      "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
+      "UPDATE sweep_points SET status = 'queued', lease_until = NULL WHERE status = 'running' "
+      "AND sweep_seq IN (SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
   Statement s(db_, "SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
   std::vector<std::string> ids;
   while (s.step()) ids.push_back(s.column_text(0));

@@ -43,9 +43,10 @@ std::unique_ptr<Store> open_store(const std::string& db, const StoreOptions& opt
     if (options.max_bytes > 0) {
       throw StoreError("a size cap (--max-db-mb) applies to a SQLite database only");
     }
-    return std::make_unique<PgStore>(db, options.trace_retention_bytes);
+    return std::make_unique<PgStore>(db, options.trace_retention_bytes, options.lease);
   }
-  return std::make_unique<SqliteStore>(db, options.max_bytes, options.trace_retention_bytes);
+  return std::make_unique<SqliteStore>(db, options.max_bytes, options.trace_retention_bytes,
+                                       options.lease);
 }
 
 }  // namespace smcsim::server

@@ -3,7 +3,9 @@
 // backend (sqlite_store.hpp); routes and the runner see only this. Every implementation is
 // thread-safe.
 
+#include <chrono>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -69,8 +71,31 @@ struct JobRecord {
   std::optional<std::string> software_commit;
 };
 
+/// A job taken from the queue (Store::claim_jobs()): `attempt` is the claim token its result
+/// must carry. Each claim of a job counts one attempt; a result written under an older attempt
+/// (a node that lost its lease and has not noticed) is refused (fencing).
+struct JobClaim {
+  std::string id;
+  std::int64_t attempt = 0;
+};
+
+/// A running point held under a claim (PointRecord::attempt).
+struct PointClaim {
+  std::string sweep_id;
+  std::int64_t n = 0;
+  std::int64_t attempt = 0;
+};
+
+/// The running work of one node, as its claims.
+struct HeldWork {
+  std::vector<JobClaim> jobs;
+  std::vector<PointClaim> points;
+  [[nodiscard]] bool empty() const { return jobs.empty() && points.empty(); }
+};
+
 /// What a finished run leaves behind; written in one transaction with the final status.
 struct JobOutcome {
+  std::int64_t attempt = 0;  ///< the claim it ran under (JobClaim::attempt)
   std::string status;  ///< kSucceeded, kFailed or kCanceled
   std::string finished_at;
   std::optional<std::string> metrics;
@@ -116,29 +141,39 @@ struct PointRecord {
   std::optional<std::string> metrics;  ///< JSON (a study's: aggregated over its samples)
   std::optional<std::string> error;    ///< problem JSON
   std::optional<std::string> samples;  ///< JSON array, a study's robust samples
+  std::int64_t attempt = 0;            ///< claims of it so far; a running point's claim token
 };
 
 /// What a finished point stores.
 struct PointResult {
   std::int64_t n = 0;
+  std::int64_t attempt = 0;  ///< the claim it ran under (PointRecord::attempt)
   std::string status;
   std::optional<std::string> metrics;
   std::optional<std::string> error;
   std::optional<std::string> samples;
 };
 
-/// The jobs and sweeps of one database. Status changes are atomic (a claim is taken by one
-/// caller only); what a method returns reflects every change committed before it was called.
+/// The jobs and sweeps of one database, and its queue. Status changes are atomic (a claim is
+/// taken by one caller only, across every node on the database); what a method returns
+/// reflects every change committed before it was called.
+///
+/// Claims are leases: a claimed job or point is held until now + lease() and its holder renews
+/// the lease (renew_leases()) while it runs. Work whose lease expired (its node died or stalled)
+/// goes back to the queue (reap_expired()) and is claimed again under the next attempt; a
+/// result is stored only under the attempt that is current (finish(), finish_points()).
 class Store {
  public:
   virtual ~Store() = default;
 
   /// Inserts a queued job. When `idempotency_key` is taken, inserts nothing and returns the
-  /// job that holds it.
+  /// job that holds it. `shape` (LoopShape's key) lets claim_jobs() hand out two jobs that
+  /// can share one step loop; nullopt: the job is claimed alone.
   virtual JobRecord insert(const std::string& id, const std::optional<std::string>& name,
                            const std::string& spec,
                            const std::optional<std::string>& idempotency_key,
-                           const std::string& created_at) = 0;
+                           const std::string& created_at,
+                           const std::optional<std::string>& shape) = 0;
 
   virtual std::optional<JobRecord> find(const std::string& id) = 0;
   virtual std::optional<JobRecord> find_by_key(const std::string& idempotency_key) = 0;
@@ -147,19 +182,42 @@ class Store {
   virtual std::vector<JobRecord> list(const std::optional<std::string>& status, int limit,
                                       std::optional<std::int64_t> before_seq) = 0;
 
-  /// queued -> running; false when the job is no longer queued (canceled meanwhile).
-  virtual bool claim(const std::string& id, const std::string& started_at) = 0;
+  /// The oldest queued job -> running under a new attempt and lease; with `limit` 2, the next
+  /// queued job too when it has the same (non-null) shape. Empty when nothing is queued.
+  virtual std::vector<JobClaim> claim_jobs(const std::string& started_at, int limit) = 0;
   /// queued -> canceled; false when the job was not queued.
   virtual bool cancel_queued(const std::string& id, const std::string& finished_at) = 0;
-  /// running -> queued (a drain that could not wait for the run).
-  virtual void requeue(const std::string& id) = 0;
-  /// Final state and trace, one transaction; then, with a trace retention, evicts the oldest
-  /// traces past it (a transaction of its own). A full database (StoreError::full()) with a
-  /// retention first evicts the oldest traces, at least twice this trace's bytes, and tries
-  /// once more; it throws when that is not enough.
-  virtual void finish(const std::string& id, const JobOutcome& outcome) = 0;
+  /// Asks the node that runs the job to stop it (stop_requests()); false when it is not running.
+  virtual bool request_cancel(const std::string& id) = 0;
+  /// running -> queued (a drain that could not wait for the run), under the claim `attempt`.
+  virtual void requeue(const std::string& id, std::int64_t attempt) = 0;
+  /// Final state and trace, one transaction, when the job is still running under
+  /// `outcome.attempt`; false (nothing written) when it is not: its lease was lost and the job
+  /// claimed again, or it was deleted. Then, with a trace retention, evicts the oldest traces
+  /// past it (a transaction of its own). A full database (StoreError::full()) with a retention
+  /// first evicts the oldest traces, at least twice this trace's bytes, and tries once more; it
+  /// throws when that is not enough.
+  virtual bool finish(const std::string& id, const JobOutcome& outcome) = 0;
   /// Deletes a finished job and its trace; false when absent or not finished.
   virtual bool remove(const std::string& id) = 0;
+
+  /// How long a claim is held without renewal (StoreOptions::lease).
+  [[nodiscard]] virtual std::chrono::milliseconds lease() const = 0;
+  /// Extends the leases of `held` to now + lease(); returns the claims of it that are no longer
+  /// held (claimed again by another node after they expired, canceled, or deleted).
+  virtual HeldWork renew_leases(const HeldWork& held) = 0;
+  /// The claims of `held` whose work should stop: a job asked to cancel (request_cancel()), a
+  /// point of a sweep that was canceled, or a claim no longer held. Reads only.
+  virtual HeldWork stop_requests(const HeldWork& held) = 0;
+  /// Running jobs and points of active sweeps whose lease expired -> queued, on any node.
+  /// Returns how many.
+  virtual std::int64_t reap_expired() = 0;
+  /// Jobs queued now, on every node (the --queue-limit check).
+  virtual std::int64_t count_queued() = 0;
+  /// Calls `on_work` (from a thread of the store's) when another process may have added work:
+  /// a job or point queued, a sweep created, a cancel requested. Nothing on a store that only
+  /// this process writes.
+  virtual void subscribe(std::function<void()> on_work) { (void)on_work; }
 
   /// Bytes (TraceInfo::bytes) of the traces held in full, not evicted: a running total, summed
   /// once at open. Lock-free.
@@ -174,9 +232,10 @@ class Store {
   /// Returns how many it evicted.
   virtual std::int64_t evict_traces_over(std::int64_t cap_bytes) = 0;
 
-  /// At start: jobs left running by a crash go back to queued; returns all queued ids, oldest
-  /// first.
-  virtual std::vector<std::string> recover() = 0;
+  /// At start: work that a previous process left running and no live process holds goes back
+  /// to queued (SQLite: all of it, since one process owns the file; PostgreSQL: work whose lease
+  /// expired). Returns how many jobs it re-queued.
+  virtual std::int64_t recover() = 0;
 
   virtual std::map<std::string, std::int64_t> count_by_status() = 0;
 
@@ -198,10 +257,12 @@ class Store {
   /// Newest first, as list().
   virtual std::vector<SweepRecord> list_sweeps(int limit,
                                                std::optional<std::int64_t> before_seq) = 0;
-  /// The lowest `limit` (>= 1) queued points of an active sweep -> running, in order of n;
-  /// none when nothing is queued. With `started_at`, a queued sweep -> running too: a runner
-  /// gives it until its first claim of the sweep succeeds, and saves the statement (a write
-  /// transaction of its own) on every later claim.
+  /// The ids of the queued and running sweeps, oldest first.
+  virtual std::vector<std::string> active_sweeps() = 0;
+  /// The lowest `limit` (>= 1) queued points of an active sweep -> running, each under a new
+  /// attempt and lease, in order of n; none when nothing is queued. With `started_at`, a queued
+  /// sweep -> running too: a runner gives it until its first claim of the sweep succeeds, and
+  /// saves the statement (a write transaction of its own) on every later claim.
   virtual std::vector<PointRecord> claim_points(const std::string& sweep_id,
                                                 const std::optional<std::string>& started_at,
                                                 int limit) = 0;
@@ -212,24 +273,26 @@ class Store {
     if (claimed.empty()) return std::nullopt;
     return std::move(claimed.front());
   }
-  /// Appends point `n` as running (search mode plans its points one at a time).
-  virtual void add_running_point(const std::string& sweep_id, std::int64_t n,
-                                 const std::string& values, const std::string& started_at) = 0;
-  /// Appends queued points n = first, first + 1, ... (a study's next batch), one transaction.
-  virtual void add_points(const std::string& sweep_id, std::int64_t first,
-                          const std::vector<std::string>& values) = 0;
-  /// Stores the results of points of one sweep, in one transaction.
-  virtual void finish_points(const std::string& sweep_id,
-                             const std::vector<PointResult>& results) = 0;
-  /// finish_points() of one point.
-  void finish_point(const std::string& sweep_id, std::int64_t n, const std::string& status,
-                    const std::optional<std::string>& metrics,
+  /// Plans a search's or a study's next points, one planner at a time across every node: under
+  /// the sweep's row lock, calls `plan` with all its points (in order of n) and appends the
+  /// values it returns as queued points n = points.size(), ... . Returns how many it appended
+  /// (0 when the sweep is no longer active).
+  using PlanPoints = std::function<std::vector<std::string>(const std::vector<PointRecord>&)>;
+  virtual std::int64_t plan_points(const std::string& sweep_id, const PlanPoints& plan) = 0;
+  /// Stores the results of points of one sweep, in one transaction, each only while the point
+  /// is running under its `attempt`. Returns how many it stored; the others were refused.
+  virtual std::size_t finish_points(const std::string& sweep_id,
+                                    const std::vector<PointResult>& results) = 0;
+  /// finish_points() of one point; false when refused.
+  bool finish_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt,
+                    const std::string& status, const std::optional<std::string>& metrics,
                     const std::optional<std::string>& error,
                     const std::optional<std::string>& samples = std::nullopt) {
-    finish_points(sweep_id, {PointResult{n, status, metrics, error, samples}});
+    return finish_points(sweep_id, {PointResult{n, attempt, status, metrics, error, samples}}) == 1;
   }
-  /// running -> queued (a drain).
-  virtual void requeue_point(const std::string& sweep_id, std::int64_t n) = 0;
+  /// running -> queued (a drain), under the claim `attempt`.
+  virtual void requeue_point(const std::string& sweep_id, std::int64_t n,
+                             std::int64_t attempt) = 0;
   /// Final state of an active sweep; false when it had already finished (e.g. canceled).
   virtual bool finish_sweep(const std::string& sweep_id, const std::string& status,
                             const std::string& finished_at,
@@ -245,7 +308,8 @@ class Store {
   /// Point `n`, or nullopt (through points(): one query on every backend).
   std::optional<PointRecord> point(const std::string& sweep_id, std::int64_t n);
   virtual std::map<std::string, std::int64_t> point_counts(const std::string& sweep_id) = 0;
-  /// At start: points left running go back to queued; returns the active sweeps, oldest first.
+  /// At start: points left running that no live process holds go back to queued (as
+  /// recover()); returns the active sweeps, oldest first.
   virtual std::vector<std::string> recover_sweeps() = 0;
 
   /// The database answers a query (for /readyz).
@@ -259,6 +323,8 @@ struct StoreOptions {
   /// The traces held in full take at most that many bytes (TraceInfo::bytes): past it the
   /// oldest jobs' traces are evicted, at open and after each finish().
   std::optional<std::int64_t> trace_retention_bytes;
+  /// How long a claim of a job or point holds without renewal (--lease).
+  std::chrono::milliseconds lease{10'000};
 };
 
 /// `db` names a PostgreSQL database: a postgresql:// or postgres:// URI (libpq's).
