@@ -61,9 +61,10 @@ void BM_StoreJobWithTrace(benchmark::State& state) {
     for (auto _ : state) {
       char id[33];
       std::snprintf(id, sizeof id, "%032lld", static_cast<long long>(n++));
-      store.insert(id, std::nullopt, "{}", std::nullopt, now_rfc3339());
-      store.claim(id, now_rfc3339());
+      store.insert(id, std::nullopt, "{}", std::nullopt, now_rfc3339(), std::nullopt);
+      const std::vector<JobClaim> claimed = store.claim_jobs(now_rfc3339(), 1);
       JobOutcome outcome;
+      outcome.attempt = claimed.at(0).attempt;
       outcome.status = kSucceeded;
       outcome.finished_at = now_rfc3339();
       outcome.metrics = "{}";

@@ -45,7 +45,7 @@ TEST_F(JobRunnerQueueTest, ReservesUpToTheLimitAndGivesBackADroppedSlot) {
 
 TEST_F(JobRunnerQueueTest, ASubmittedSlotCountsAsAQueuedJob) {
   const std::string id = "job-1";
-  store_->insert(id, std::nullopt, "{}", std::nullopt, "2026-12-14T00:00:00Z");
+  store_->insert(id, std::nullopt, "{}", std::nullopt, "2026-12-14T00:00:00Z", std::nullopt);
   std::optional<JobRunner::QueueSlot> slot = runner_->reserve(2);
   ASSERT_TRUE(slot.has_value());
   runner_->submit(id, std::move(*slot));

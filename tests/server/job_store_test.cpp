@@ -20,7 +20,17 @@ class JobStoreTest : public ::testing::Test {
 
   static JobRecord add(SqliteStore& store, const std::string& id,
                        std::optional<std::string> key = std::nullopt) {
-    return store.insert(id, "name-" + id, "{\"spec\":\"" + id + "\"}", key, "2026-12-13T00:00:00Z");
+    return store.insert(id, "name-" + id, "{\"spec\":\"" + id + "\"}", key, "2026-12-13T00:00:00Z",
+                        std::nullopt);
+  }
+  // Claims the next queued job, which must be `id`; returns its attempt.
+  static std::int64_t claim(SqliteStore& store, const std::string& id) {
+    const std::vector<JobClaim> got = store.claim_jobs("t", 1);
+    if (got.size() != 1 || got.front().id != id) {
+      ADD_FAILURE() << "the next queued job is not " << id;
+      return 0;
+    }
+    return got.front().attempt;
   }
 
   testing::TempDir dir_;
@@ -98,7 +108,7 @@ TEST_F(JobStoreTest, AnIdempotencyKeyReturnsTheJobThatHoldsIt) {
 TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByStatus) {
   SqliteStore store(db());
   for (int i = 0; i < 7; ++i) add(store, "j" + std::to_string(i));
-  ASSERT_TRUE(store.claim("j3", "t"));
+  claim(store, "j0");
   std::vector<std::string> seen;
   std::optional<std::int64_t> before;
   for (int page = 0; page < 4; ++page) {
@@ -110,34 +120,37 @@ TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByStatus) {
   EXPECT_EQ(seen, (std::vector<std::string>{"j6", "j5", "j4", "j3", "j2", "j1", "j0"}));
   const auto running = store.list(std::string(kRunning), 10, std::nullopt);
   ASSERT_EQ(running.size(), 1u);
-  EXPECT_EQ(running[0].id, "j3");
+  EXPECT_EQ(running[0].id, "j0");
 }
 
 TEST_F(JobStoreTest, AJobIsClaimedOrCanceledNeverBoth) {
   SqliteStore store(db());
   add(store, "a");
   add(store, "b");
-  EXPECT_TRUE(store.claim("a", "t"));
-  EXPECT_FALSE(store.claim("a", "t"));
+  EXPECT_EQ(claim(store, "a"), 1);
   EXPECT_FALSE(store.cancel_queued("a", "t"));
   EXPECT_TRUE(store.cancel_queued("b", "t"));
-  EXPECT_FALSE(store.claim("b", "t"));
+  EXPECT_TRUE(store.claim_jobs("t", 2).empty());
   EXPECT_EQ(store.find("b")->status, kCanceled);
 }
 
-TEST_F(JobStoreTest, RecoverRequeuesRunningJobsInSubmissionOrder) {
+TEST_F(JobStoreTest, RecoverRequeuesEveryRunningJobWhateverItsLease) {
   {
     SqliteStore store(db());
     add(store, "a");
     add(store, "b");
     add(store, "c");
-    store.claim("b", "t");
-    store.finish("c", JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, nullptr});
+    claim(store, "a");
+    const std::int64_t b = claim(store, "b");
+    ASSERT_TRUE(store.finish("b", JobOutcome{b, kSucceeded, "t", "{}", "{}", std::nullopt, nullptr}));
   }
+  // One process owns the file: a's lease (10 s) need not run out.
   SqliteStore after_crash(db());
-  EXPECT_EQ(after_crash.recover(), (std::vector<std::string>{"a", "b"}));
-  EXPECT_EQ(after_crash.find("b")->status, kQueued);
-  EXPECT_FALSE(after_crash.find("b")->started_at);
+  EXPECT_EQ(after_crash.recover(), 1);
+  EXPECT_EQ(after_crash.find("a")->status, kQueued);
+  EXPECT_FALSE(after_crash.find("a")->started_at);
+  EXPECT_EQ(claim(after_crash, "a"), 2);
+  claim(after_crash, "c");
 }
 
 // Reads every block of a stored trace and decodes it.
@@ -154,12 +167,13 @@ Trace read_trace(SqliteStore& store, const std::string& id, const Scenario* scen
 TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
   SqliteStore store(db());
   add(store, "paper");
-  store.claim("paper", "t");
+  const std::int64_t attempt = claim(store, "paper");
   const Scenario scenario;
   const Result result = simulate(scenario);
   ASSERT_EQ(result.trace.size(), 5001u);
   const EncodedTrace encoded = encode_trace(result.trace, &scenario);
-  store.finish("paper", JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &encoded});
+  ASSERT_TRUE(store.finish("paper",
+                           JobOutcome{attempt, kSucceeded, "t", "{}", "{}", std::nullopt, &encoded}));
 
   const std::optional<TraceInfo> info = store.trace_info("paper");
   ASSERT_TRUE(info);
@@ -188,14 +202,14 @@ TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
 TEST_F(JobStoreTest, AnIncompleteTraceIsMarked) {
   SqliteStore store(db());
   add(store, "stopped");
-  store.claim("stopped", "t");
+  const std::int64_t attempt = claim(store, "stopped");
   Scenario s;
   const Result result = simulate(s, [](double done) { return done < 0.3; });
   ASSERT_EQ(result.outcome, Outcome::kCanceled);
   const EncodedTrace encoded = encode_trace(result.trace, &s);
-  JobOutcome outcome{kCanceled, "t", std::nullopt, std::nullopt, std::nullopt, &encoded};
+  JobOutcome outcome{attempt, kCanceled, "t", std::nullopt, std::nullopt, std::nullopt, &encoded};
   outcome.trace_complete = false;
-  store.finish("stopped", outcome);
+  ASSERT_TRUE(store.finish("stopped", outcome));
   EXPECT_FALSE(store.trace_info("stopped")->complete);
   EXPECT_TRUE(read_trace(store, "stopped", &s) == result.trace);
 }
@@ -269,7 +283,9 @@ TEST_F(JobStoreTest, ADatabaseOfSchema3UpgradesInPlaceAndKeepsEveryTraceBitForBi
     EXPECT_FALSE(info->header.replayed);  // self-contained: the migration reads no spec
     EXPECT_TRUE(read_trace(store, id, nullptr) == traces[j]);
   }
-  EXPECT_EQ(store.recover(), std::vector<std::string>{"waiting"});
+  EXPECT_EQ(store.recover(), 0);
+  EXPECT_EQ(store.find("waiting")->status, kQueued);
+  EXPECT_EQ(store.count_queued(), 1);
   EXPECT_TRUE(store.find_sweep("sw"));
   Database raw(db());
   Statement gone(raw, "SELECT COUNT(*) FROM sqlite_schema WHERE name = 'trace_channels'");
@@ -295,9 +311,12 @@ std::int64_t blocks_of(const std::string& path, std::int64_t job_seq) {
 
 // Inserts, claims and finishes job `id` with `trace`.
 void finish_with(SqliteStore& store, const std::string& id, const EncodedTrace& trace) {
-  store.insert(id, std::nullopt, "{}", std::nullopt, "c");
-  ASSERT_TRUE(store.claim(id, "t"));
-  store.finish(id, JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &trace});
+  store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt);
+  const std::vector<JobClaim> got = store.claim_jobs("t", 1);
+  ASSERT_EQ(got.size(), 1u);
+  ASSERT_EQ(got.front().id, id);
+  ASSERT_TRUE(store.finish(
+      id, JobOutcome{got.front().attempt, kSucceeded, "t", "{}", "{}", std::nullopt, &trace}));
 }
 
 TEST_F(JobStoreTest, RetentionEvictsTheOldestTracesKeepingTheirHeadersAndARunningTotal) {
@@ -309,12 +328,13 @@ TEST_F(JobStoreTest, RetentionEvictsTheOldestTracesKeepingTheirHeadersAndARunnin
   SqliteStore store(db(), 0, b * 5 / 2);
   EXPECT_EQ(store.trace_retention(), b * 5 / 2);
   // j1 is inserted before j0 but finishes after it: eviction goes by seq, not finish order.
-  store.insert("j1", std::nullopt, "{}", std::nullopt, "c");
+  store.insert("j1", std::nullopt, "{}", std::nullopt, "c", std::nullopt);
+  const std::int64_t j1 = claim(store, "j1");
   for (int i : {0, 2, 3, 4, 5}) {
     finish_with(store, "j" + std::to_string(i), encoded);
     if (i == 0) {
-      ASSERT_TRUE(store.claim("j1", "t"));
-      store.finish("j1", JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &encoded});
+      ASSERT_TRUE(
+          store.finish("j1", JobOutcome{j1, kSucceeded, "t", "{}", "{}", std::nullopt, &encoded}));
     }
     EXPECT_LE(store.retained_trace_bytes(), b * 5 / 2);
     EXPECT_EQ(store.retained_trace_bytes(), summed_trace_bytes(db()));
@@ -410,7 +430,8 @@ TEST_F(JobStoreTest, AFullDatabaseEvictsTheOldestTracesAndRetriesOnceWithARetent
   // and it fails full() as without a retention.
   const std::string big(2u << 20, 'x');
   try {
-    store.insert("huge", std::nullopt, "{\"pad\":\"" + big + "\"}", std::nullopt, "c");
+    store.insert("huge", std::nullopt, "{\"pad\":\"" + big + "\"}", std::nullopt, "c",
+                 std::nullopt);
     ADD_FAILURE() << "a 2 MiB job fitted into 1 MiB";
   } catch (const StoreError& e) {
     EXPECT_TRUE(e.full()) << e.what();
@@ -422,7 +443,7 @@ TEST_F(JobStoreTest, UnfinishedJobsCannotBeRemoved) {
   SqliteStore store(db());
   add(store, "a");
   EXPECT_FALSE(store.remove("a"));
-  store.claim("a", "t");
+  claim(store, "a");
   EXPECT_FALSE(store.remove("a"));
   EXPECT_TRUE(store.find("a"));
 }
@@ -431,7 +452,7 @@ TEST_F(JobStoreTest, CountsEveryStatus) {
   SqliteStore store(db());
   add(store, "a");
   add(store, "b");
-  store.claim("b", "t");
+  claim(store, "a");
   const auto counts = store.count_by_status();
   EXPECT_EQ(counts.size(), 5u);
   EXPECT_EQ(counts.at(kQueued), 1);

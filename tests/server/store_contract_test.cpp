@@ -26,9 +26,36 @@ class StoreContract : public ::testing::Test {
     return open_store(testing::test_db(dir_.file("store.db")), options);
   }
   static JobRecord add(Store& store, const std::string& id,
-                       std::optional<std::string> key = std::nullopt) {
+                       std::optional<std::string> key = std::nullopt,
+                       std::optional<std::string> shape = std::nullopt) {
     return store.insert(id, "name-" + id, R"({"spec":")" + id + R"("})", key,
-                        "2026-12-16T00:00:00Z");
+                        "2026-12-16T00:00:00Z", shape);
+  }
+  // The next queued job, claimed alone; its attempt (0 when none was queued).
+  static std::int64_t claim_one(Store& store, const std::string& expected_id) {
+    const std::vector<JobClaim> got = store.claim_jobs("t", 1);
+    if (got.size() != 1 || got.front().id != expected_id) {
+      ADD_FAILURE() << "expected to claim " << expected_id;
+      return 0;
+    }
+    return got.front().attempt;
+  }
+  // A short lease, so that a claim expires within a test.
+  static StoreOptions short_lease() {
+    StoreOptions options;
+    options.lease = std::chrono::milliseconds(300);
+    return options;
+  }
+  // Polls reap_expired() (with a deadline, never a fixed sleep) until it has taken back
+  // `count` claims.
+  static void reap_until(Store& store, std::int64_t count) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    std::int64_t reaped = 0;
+    while (reaped < count && std::chrono::steady_clock::now() < deadline) {
+      reaped += store.reap_expired();
+      if (reaped < count) std::this_thread::yield();
+    }
+    ASSERT_EQ(reaped, count) << "the leases did not expire in 20 s";
   }
   // Every block of a stored trace, decoded.
   static Trace read_trace(Store& store, const std::string& id, const Scenario& scenario) {
@@ -75,7 +102,7 @@ TEST_F(StoreContract, SixteenThreadsRacingOnOneIdempotencyKeyCreateOneJob) {
 TEST_F(StoreContract, ListPagesNewestFirstAndFiltersByStatus) {
   const auto store = open();
   for (int i = 0; i < 5; ++i) add(*store, "j" + std::to_string(i));
-  ASSERT_TRUE(store->claim("j1", "t"));
+  claim_one(*store, "j0");
   const std::vector<JobRecord> first = store->list(std::nullopt, 2, std::nullopt);
   ASSERT_EQ(first.size(), 2U);
   EXPECT_EQ(first[0].id, "j4");
@@ -85,7 +112,7 @@ TEST_F(StoreContract, ListPagesNewestFirstAndFiltersByStatus) {
   EXPECT_EQ(next[2].id, "j0");
   const std::vector<JobRecord> running = store->list(std::string(kRunning), 10, std::nullopt);
   ASSERT_EQ(running.size(), 1U);
-  EXPECT_EQ(running[0].id, "j1");
+  EXPECT_EQ(running[0].id, "j0");
   const auto counts = store->count_by_status();
   EXPECT_EQ(counts.at(kQueued), 4);
   EXPECT_EQ(counts.at(kRunning), 1);
@@ -98,41 +125,132 @@ TEST_F(StoreContract, AJobIsClaimedByOneOfManyThreadsOrCanceledNeverBoth) {
   std::atomic<int> claimed{0};
   std::vector<std::thread> threads;
   for (int i = 0; i < 8; ++i) {
-    threads.emplace_back([&] { claimed += store->claim("a", "t") ? 1 : 0; });
+    threads.emplace_back([&] {
+      for (const JobClaim& c : store->claim_jobs("t", 2)) {
+        EXPECT_EQ(c.id, "a");
+        EXPECT_EQ(c.attempt, 1);
+        ++claimed;
+      }
+    });
   }
   for (std::thread& t : threads) t.join();
   EXPECT_EQ(claimed.load(), 1);
+  EXPECT_EQ(store->find("a")->status, kRunning);
+  EXPECT_EQ(store->find("a")->started_at, "t");
   EXPECT_FALSE(store->cancel_queued("a", "t2"));
   add(*store, "b");
+  EXPECT_EQ(store->count_queued(), 1);
   EXPECT_TRUE(store->cancel_queued("b", "t2"));
-  EXPECT_FALSE(store->claim("b", "t3"));
+  EXPECT_TRUE(store->claim_jobs("t3", 2).empty());
+  EXPECT_EQ(store->count_queued(), 0);
   EXPECT_EQ(store->find("b")->status, kCanceled);
   EXPECT_EQ(store->find("b")->finished_at, "t2");
   EXPECT_FALSE(store->remove("a"));  // running: not finished, not removed
 }
 
-TEST_F(StoreContract, ReopenedAfterACrashRunningJobsAreQueuedAgainInSubmissionOrder) {
-  {
-    const auto store = open();
-    for (const char* id : {"a", "b", "c"}) add(*store, id);
-    ASSERT_TRUE(store->claim("b", "t"));
-    store->requeue("a");  // not running: unchanged
-  }
+TEST_F(StoreContract, TwoJobsAreClaimedTogetherOnlyWhenTheirShapesMatch) {
   const auto store = open();
-  EXPECT_EQ(store->recover(), (std::vector<std::string>{"a", "b", "c"}));
-  EXPECT_EQ(store->find("b")->status, kQueued);
-  EXPECT_FALSE(store->find("b")->started_at);
+  add(*store, "a", std::nullopt, "x");
+  add(*store, "b", std::nullopt, "x");
+  add(*store, "c", std::nullopt, "y");
+  add(*store, "d", std::nullopt, "x");
+  add(*store, "e");  // no shape: pairs with none
+  add(*store, "f");
+  const auto ids = [&] {
+    std::vector<std::string> out;
+    for (const JobClaim& c : store->claim_jobs("t", 2)) out.push_back(c.id);
+    return out;
+  };
+  EXPECT_EQ(ids(), (std::vector<std::string>{"a", "b"}));  // oldest first, in order
+  EXPECT_EQ(ids(), (std::vector<std::string>{"c"}));       // d is of another shape
+  EXPECT_EQ(ids(), (std::vector<std::string>{"d"}));
+  EXPECT_EQ(ids(), (std::vector<std::string>{"e"}));
+  EXPECT_EQ(ids(), (std::vector<std::string>{"f"}));
+  EXPECT_TRUE(ids().empty());
+}
+
+TEST_F(StoreContract, AResultIsStoredOnlyUnderTheCurrentClaim) {
+  const auto store = open(short_lease());
+  EXPECT_EQ(store->lease(), std::chrono::milliseconds(300));
+  add(*store, "a");
+  const std::int64_t first = claim_one(*store, "a");
+  // The node stalls past its lease: the job goes back to the queue and another claims it.
+  reap_until(*store, 1);
+  EXPECT_EQ(store->find("a")->status, kQueued);
+  const std::int64_t second = claim_one(*store, "a");
+  EXPECT_EQ(second, first + 1);
+  // The stalled node wakes: its renewal and its result are refused.
+  const HeldWork lost = store->renew_leases({{{"a", first}}, {}});
+  ASSERT_EQ(lost.jobs.size(), 1U);
+  EXPECT_EQ(lost.jobs.front().attempt, first);
+  EXPECT_EQ(store->stop_requests({{{"a", first}}, {}}).jobs.size(), 1U);
+  EXPECT_FALSE(store->finish("a", JobOutcome{first, kFailed, "late", std::nullopt, std::nullopt,
+                                             R"({"late":true})"}));
+  EXPECT_EQ(store->find("a")->status, kRunning);
+  store->requeue("a", first);  // refused too
+  EXPECT_EQ(store->find("a")->status, kRunning);
+  // The current claim renews and stores.
+  EXPECT_TRUE(store->renew_leases({{{"a", second}}, {}}).empty());
+  EXPECT_TRUE(store->stop_requests({{{"a", second}}, {}}).empty());
+  EXPECT_TRUE(store->finish("a", JobOutcome{second, kSucceeded, "f", "{}", "{}", std::nullopt}));
+  const JobRecord job = store->find("a").value();
+  EXPECT_EQ(job.status, kSucceeded);
+  EXPECT_EQ(job.finished_at, "f");
+  EXPECT_FALSE(job.error);
+  EXPECT_FALSE(store->finish("a", JobOutcome{second, kFailed, "again", std::nullopt,
+                                             std::nullopt, std::nullopt}));
+  EXPECT_EQ(store->find("a")->finished_at, "f");
+}
+
+TEST_F(StoreContract, ACancelAskedOfARunningJobReachesItsHolder) {
+  const auto store = open();
+  add(*store, "a");
+  EXPECT_FALSE(store->request_cancel("a"));  // queued: cancel_queued's case
+  const std::int64_t attempt = claim_one(*store, "a");
+  const HeldWork held{{{"a", attempt}}, {}};
+  EXPECT_TRUE(store->stop_requests(held).empty());
+  EXPECT_TRUE(store->request_cancel("a"));
+  ASSERT_EQ(store->stop_requests(held).jobs.size(), 1U);
+  // Its holder stores it canceled, under its claim.
+  EXPECT_TRUE(store->finish("a", JobOutcome{attempt, kCanceled, "f", std::nullopt,
+                                            std::nullopt, std::nullopt}));
+  EXPECT_EQ(store->find("a")->status, kCanceled);
+  EXPECT_FALSE(store->request_cancel("a"));
+}
+
+TEST_F(StoreContract, ReopenedAfterACrashExpiredClaimsAreQueuedAgainInSubmissionOrder) {
+  std::int64_t first = 0;
+  {
+    const auto store = open(short_lease());
+    for (const char* id : {"a", "b", "c"}) add(*store, id);
+    first = claim_one(*store, "a");
+    store->requeue("b", 1);  // not running: unchanged
+  }
+  const auto store = open(short_lease());
+  // The claim's lease runs out (at once on SQLite, whose file one process owns).
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  std::int64_t recovered = 0;
+  while (recovered == 0 && std::chrono::steady_clock::now() < deadline) {
+    recovered = store->recover();
+  }
+  EXPECT_EQ(recovered, 1);
+  EXPECT_EQ(store->find("a")->status, kQueued);
+  EXPECT_FALSE(store->find("a")->started_at);
+  EXPECT_EQ(store->count_queued(), 3);
+  EXPECT_EQ(claim_one(*store, "a"), first + 1);
+  claim_one(*store, "b");
+  claim_one(*store, "c");
 }
 
 TEST_F(StoreContract, AFinishedJobKeepsItsTraceBitForBitUntilRemoved) {
   const auto store = open();
   add(*store, "paper");
-  ASSERT_TRUE(store->claim("paper", "t"));
+  const std::int64_t attempt = claim_one(*store, "paper");
   const Scenario scenario;
   const Result result = simulate(scenario);
   const EncodedTrace encoded = encode_trace(result.trace, &scenario);
-  store->finish("paper", JobOutcome{kSucceeded, "t2", R"({"m":1})", R"({"b":2})", std::nullopt,
-                                    &encoded});
+  ASSERT_TRUE(store->finish("paper", JobOutcome{attempt, kSucceeded, "t2", R"({"m":1})",
+                                                R"({"b":2})", std::nullopt, &encoded}));
   const JobRecord job = store->find("paper").value();
   EXPECT_EQ(job.status, kSucceeded);
   EXPECT_EQ(job.metrics, R"({"m":1})");
@@ -167,8 +285,9 @@ TEST_F(StoreContract, RetentionEvictsTheOldestTracesKeepingTheirHeaders) {
   for (int i = 0; i < 4; ++i) {
     const std::string id = "j" + std::to_string(i);
     add(*store, id);
-    ASSERT_TRUE(store->claim(id, "t"));
-    store->finish(id, JobOutcome{kSucceeded, "t", "{}", "{}", std::nullopt, &encoded});
+    const std::int64_t attempt = claim_one(*store, id);
+    ASSERT_TRUE(
+        store->finish(id, JobOutcome{attempt, kSucceeded, "t", "{}", "{}", std::nullopt, &encoded}));
     EXPECT_LE(store->retained_trace_bytes(), b * 5 / 2);
   }
   EXPECT_EQ(store->traces_evicted(), 2);
@@ -204,7 +323,8 @@ TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
   EXPECT_EQ(first->n, 0);
   EXPECT_EQ(store->find_sweep("s1")->status, kRunning);
   EXPECT_EQ(store->find_sweep("s1")->started_at, "t0");
-  store->finish_point("s1", 0, kSucceeded, R"({"n":0})", std::nullopt);
+  EXPECT_EQ(first->attempt, 1);
+  EXPECT_TRUE(store->finish_point("s1", 0, first->attempt, kSucceeded, R"({"n":0})", std::nullopt));
 
   std::mutex mutex;
   std::vector<std::int64_t> claimed{0};
@@ -221,13 +341,14 @@ TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
         for (const PointRecord& p : got) {
           EXPECT_EQ(p.status, kRunning);
           EXPECT_EQ(p.values, "[" + std::to_string(p.n) + "]");
-          results.push_back(
-              {p.n, kSucceeded, R"({"n":)" + std::to_string(p.n) + "}", std::nullopt, std::nullopt});
+          EXPECT_EQ(p.attempt, 1);
+          results.push_back({p.n, p.attempt, kSucceeded, R"({"n":)" + std::to_string(p.n) + "}",
+                             std::nullopt, std::nullopt});
         }
         if (got.size() == 2) {
           EXPECT_LT(got[0].n, got[1].n);  // in order of n
         }
-        store->finish_points("s1", results);
+        EXPECT_EQ(store->finish_points("s1", results), results.size());
         std::lock_guard lock(mutex);
         for (const PointRecord& p : got) claimed.push_back(p.n);
       }
@@ -243,6 +364,7 @@ TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
   const std::vector<PointRecord> page = store->points("s1", 10, 5);
   ASSERT_EQ(page.size(), 5U);
   EXPECT_EQ(page.front().n, 10);
+  EXPECT_EQ(store->active_sweeps(), std::vector<std::string>{"s1"});
   EXPECT_FALSE(store->remove_sweep("s1"));  // still active
   EXPECT_TRUE(store->finish_sweep("s1", kSucceeded, "f", R"({"r":1})", std::nullopt));
   EXPECT_FALSE(store->finish_sweep("s1", kFailed, "f2", std::nullopt, std::nullopt));
@@ -268,29 +390,115 @@ TEST_F(StoreContract, AStudyAppendsItsBatchesAndACancelStopsOnlyWhatIsQueued) {
   EXPECT_FALSE(store->find_sweep("other"));
   EXPECT_EQ(store->find_sweep_by_key("sk")->id, "study");
 
-  store->add_running_point("study", 0, R"(["a \"quoted\" \\ value"])", "t0");
-  EXPECT_EQ(store->find_sweep("study")->status, kRunning);
-  store->add_points("study", 1, {"[1]", "[2]", "[3]"});
+  // The planner sees the stored points and appends after them.
+  const auto plan = [&](std::vector<std::string> values) {
+    return store->plan_points("study", [&](const std::vector<PointRecord>& stored) {
+      EXPECT_EQ(stored.size(), static_cast<std::size_t>(store->points("study").size()));
+      return values;
+    });
+  };
+  EXPECT_EQ(plan({R"(["a \"quoted\" \\ value"])"}), 1);
+  EXPECT_EQ(plan({}), 0);
+  EXPECT_EQ(plan({"[1]", "[2]", "[3]"}), 3);
   EXPECT_EQ(store->point("study", 0)->values, R"(["a \"quoted\" \\ value"])");
+  EXPECT_EQ(store->point("study", 3)->values, "[3]");
+  EXPECT_EQ(store->point_counts("study").at(kQueued), 4);
+  const std::optional<PointRecord> p0 = store->claim_point("study", std::string("t0"));
+  ASSERT_TRUE(p0);
+  EXPECT_EQ(p0->n, 0);
+  EXPECT_EQ(store->find_sweep("study")->status, kRunning);
   const std::optional<PointRecord> p1 = store->claim_point("study", std::nullopt);
   ASSERT_TRUE(p1);
   EXPECT_EQ(p1->n, 1);
-  store->requeue_point("study", 1);
+  store->requeue_point("study", 1, p1->attempt + 1);  // not its claim: refused
+  EXPECT_EQ(store->point("study", 1)->status, kRunning);
+  store->requeue_point("study", 1, p1->attempt);
   EXPECT_EQ(store->point("study", 1)->status, kQueued);
-  ASSERT_EQ(store->claim_point("study", std::nullopt)->n, 1);
-
-  // A restart: running points go back to queued, active sweeps are listed oldest first.
+  const std::optional<PointRecord> again = store->claim_point("study", std::nullopt);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->n, 1);
+  EXPECT_EQ(again->attempt, p1->attempt + 1);
+  // A late result of the first claim is refused; the current one is stored.
+  EXPECT_FALSE(store->finish_point("study", 1, p1->attempt, kSucceeded, "{}", std::nullopt));
+  EXPECT_EQ(store->point("study", 1)->status, kRunning);
   EXPECT_EQ(store->recover_sweeps(), std::vector<std::string>{"study"});
-  EXPECT_EQ(store->point_counts("study").at(kQueued), 4);
-  ASSERT_EQ(store->claim_point("study", std::nullopt)->n, 0);
 
   EXPECT_TRUE(store->cancel_sweep("study", "f"));
   EXPECT_FALSE(store->cancel_sweep("study", "f"));
   const auto counts = store->point_counts("study");
-  EXPECT_EQ(counts.at(kRunning), 1);  // point 0: its worker is told to stop
-  EXPECT_EQ(counts.at(kCanceled), 3);
+  EXPECT_EQ(counts.at(kRunning), 2);  // points 0 and 1: their workers are told to stop
+  EXPECT_EQ(counts.at(kCanceled), 2);
+  EXPECT_EQ(store->stop_requests({{}, {{"study", 0, p0->attempt}}}).points.size(), 1U);
+  EXPECT_EQ(store->plan_points("study", [](const std::vector<PointRecord>&) {
+    return std::vector<std::string>{"[9]"};
+  }), 0);  // no longer active
+  EXPECT_TRUE(store->active_sweeps().empty());
   EXPECT_FALSE(store->claim_point("study", std::nullopt));
   EXPECT_EQ(store->list_sweeps(10, std::nullopt).size(), 1U);
+}
+
+TEST_F(StoreContract, AnExpiredPointIsClaimedAgainAndOnlyItsNewClaimStores) {
+  const auto store = open(short_lease());
+  SweepRecord sweep;
+  sweep.id = "g";
+  sweep.mode = "grid";
+  sweep.spec = "{}";
+  sweep.total = 2;
+  sweep.created_at = "c";
+  store->insert_sweep(sweep, {"[0]", "[1]"});
+  const std::vector<PointRecord> first = store->claim_points("g", std::string("t"), 2);
+  ASSERT_EQ(first.size(), 2U);
+  // Point 1's holder renews; point 0's stalls.
+  reap_until(*store, 2);
+  const std::vector<PointRecord> second = store->claim_points("g", std::nullopt, 2);
+  ASSERT_EQ(second.size(), 2U);
+  EXPECT_EQ(second[0].attempt, first[0].attempt + 1);
+  const HeldWork lost = store->renew_leases({{}, {{"g", 0, first[0].attempt}}});
+  EXPECT_EQ(lost.points.size(), 1U);
+  std::vector<PointResult> late;
+  for (const PointRecord& p : first) late.push_back({p.n, p.attempt, kFailed, {}, "late", {}});
+  EXPECT_EQ(store->finish_points("g", late), 0U);
+  std::vector<PointResult> current;
+  for (const PointRecord& p : second) current.push_back({p.n, p.attempt, kSucceeded, "{}", {}, {}});
+  EXPECT_EQ(store->finish_points("g", current), 2U);
+  EXPECT_EQ(store->point_counts("g").at(kSucceeded), 2);
+  EXPECT_FALSE(store->point("g", 0)->error);
+}
+
+TEST_F(StoreContract, OnePlannerAtATimeAppendsToASweep) {
+  const auto store = open();
+  SweepRecord sweep;
+  sweep.id = "s";
+  sweep.mode = "optimize";
+  sweep.spec = "{}";
+  sweep.total = 40;
+  sweep.created_at = "c";
+  store->insert_sweep(sweep, {});
+  // Four planners race (as the nodes of a cluster do): each appends one point after those
+  // it sees, so two inside at once would append at the same n.
+  std::atomic<int> inside{0};
+  std::atomic<int> most{0};
+  std::vector<std::thread> planners;
+  for (int t = 0; t < 4; ++t) {
+    planners.emplace_back([&] {
+      for (int i = 0; i < 10; ++i) {
+        store->plan_points("s", [&](const std::vector<PointRecord>& stored) {
+          const int now = ++inside;
+          most = std::max(most.load(), now);
+          std::vector<std::string> values{"[" + std::to_string(stored.size()) + "]"};
+          --inside;
+          return values;
+        });
+      }
+    });
+  }
+  for (std::thread& t : planners) t.join();
+  EXPECT_EQ(most.load(), 1);
+  const std::vector<PointRecord> points = store->points("s");
+  ASSERT_EQ(points.size(), 40U);
+  for (std::size_t n = 0; n < points.size(); ++n) {
+    EXPECT_EQ(points[n].values, "[" + std::to_string(n) + "]");
+  }
 }
 
 }  // namespace

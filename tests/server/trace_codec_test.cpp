@@ -127,10 +127,12 @@ TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpusThroughTheStore) {
     expect_round_trip(spec.scenario, r.trace);
     // And through the database, as the runner stores it and a download reads it.
     const std::string id = "job" + std::to_string(jobs);
-    store.insert(id, std::nullopt, "{}", std::nullopt, "c");
-    store.claim(id, "s");
+    store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt);
+    const std::vector<JobClaim> claimed = store.claim_jobs("s", 1);
+    ASSERT_EQ(claimed.size(), 1u);
     const EncodedTrace encoded = encode_trace(r.trace, &spec.scenario);
-    store.finish(id, JobOutcome{kSucceeded, "f", "{}", "{}", std::nullopt, &encoded});
+    ASSERT_TRUE(store.finish(id, JobOutcome{claimed.front().attempt, kSucceeded, "f", "{}", "{}",
+                                            std::nullopt, &encoded}));
     const std::optional<TraceInfo> info = store.trace_info(id);
     ASSERT_TRUE(info);
     std::vector<std::string> blocks;
