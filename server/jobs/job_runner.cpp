@@ -316,7 +316,7 @@ bool JobRunner::workers_alive() const {
 
 void JobRunner::stop(std::chrono::milliseconds grace) {
   std::unique_lock lock(mutex_);
-  if (threads_.empty()) return;
+  if (threads_.empty() && !watcher_.joinable()) return;
   stopping_ = true;
   wake_.notify_all();
   if (!idle_.wait_for(lock, grace, [this] { return idle(); })) {

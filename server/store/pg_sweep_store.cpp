@@ -301,7 +301,7 @@ std::vector<PointRecord> PgStore::points(const std::string& sweep_id, std::int64
                                          std::int64_t limit) {
   return retrying([&](PgConnection& c) -> std::vector<PointRecord> {
     const PgResult r = c.exec(
-        "SELECT p.n, p.vals, p.status, p.metrics, p.error, p.samples "
+        "SELECT p.n, p.vals, p.status, p.metrics, p.error, p.samples, p.attempt "
         "FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
         "WHERE w.id = $1 AND p.n >= $2::bigint ORDER BY p.n LIMIT $3::bigint",
         {sweep_id, from, limit});

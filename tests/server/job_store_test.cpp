@@ -66,6 +66,12 @@ INSERT INTO sweeps (id, mode, status, spec, total, created_at)
 INSERT INTO sweep_points (sweep_seq, n, vals, status, metrics)
   VALUES ((SELECT seq FROM sweeps WHERE id = 'sw'), 0, '[1]', 'succeeded', '{"reaching_time":0.5}');
 ALTER TABLE jobs DROP COLUMN software_commit;
+ALTER TABLE jobs DROP COLUMN shape;
+ALTER TABLE jobs DROP COLUMN attempt;
+ALTER TABLE jobs DROP COLUMN lease_until;
+ALTER TABLE jobs DROP COLUMN cancel_requested;
+ALTER TABLE sweep_points DROP COLUMN attempt;
+ALTER TABLE sweep_points DROP COLUMN lease_until;
 PRAGMA user_version = 4;)sql");
   }
   SqliteStore store(db());

@@ -403,6 +403,8 @@ TEST_F(StoreContract, AStudyAppendsItsBatchesAndACancelStopsOnlyWhatIsQueued) {
   EXPECT_EQ(store->point("study", 0)->values, R"(["a \"quoted\" \\ value"])");
   EXPECT_EQ(store->point("study", 3)->values, "[3]");
   EXPECT_EQ(store->point_counts("study").at(kQueued), 4);
+  // A restart with nothing running: the active sweeps, oldest first.
+  EXPECT_EQ(store->recover_sweeps(), std::vector<std::string>{"study"});
   const std::optional<PointRecord> p0 = store->claim_point("study", std::string("t0"));
   ASSERT_TRUE(p0);
   EXPECT_EQ(p0->n, 0);
@@ -421,7 +423,6 @@ TEST_F(StoreContract, AStudyAppendsItsBatchesAndACancelStopsOnlyWhatIsQueued) {
   // A late result of the first claim is refused; the current one is stored.
   EXPECT_FALSE(store->finish_point("study", 1, p1->attempt, kSucceeded, "{}", std::nullopt));
   EXPECT_EQ(store->point("study", 1)->status, kRunning);
-  EXPECT_EQ(store->recover_sweeps(), std::vector<std::string>{"study"});
 
   EXPECT_TRUE(store->cancel_sweep("study", "f"));
   EXPECT_FALSE(store->cancel_sweep("study", "f"));
