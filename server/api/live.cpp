@@ -52,7 +52,6 @@ class EventStream {
       return false;
     }
     while (true) {
-      bool changed = false;
       {
         // Between events the connection is no longer one of those the HTTP pool serves at a
         // time (http/lifo_pool.hpp).
@@ -60,14 +59,10 @@ class EventStream {
         // Pacing: changes within the gap are read together afterwards (the version has moved).
         std::this_thread::sleep_until(sent_at_ + kEventGap);
         if (s_.changes.closed()) return false;
-        changed = watch_.wait(seen_, Clock::now() + kHeartbeat);
-      }
-      if (!changed) {
-        out = ": keep-alive\n\n";
-        return true;
+        // Woken by a change here, or after kRecheck to read what another node changed.
+        if (watch_.wait(seen_, Clock::now() + kRecheck)) seen_ = watch_.version();
       }
       if (s_.changes.closed()) return false;
-      seen_ = watch_.version();
       json now;
       try {
         now = read_();
@@ -82,7 +77,13 @@ class EventStream {
         out = sse_event("end", last_);
         return false;
       }
-      if (!status_changed && !progressed) continue;  // a change this stream does not show
+      if (!status_changed && !progressed) {
+        // Nothing this stream shows: a comment now and then keeps proxies from closing it.
+        if (Clock::now() < sent_at_ + kHeartbeat) continue;
+        out = ": keep-alive\n\n";
+        sent_at_ = Clock::now();
+        return true;
+      }
       out = sse_event(status_changed ? "status" : "progress",
                       status_changed ? last_ : progress_of(last_));
       sent_at_ = Clock::now();
@@ -137,12 +138,13 @@ void wait_for(Services& s, const Request& request, const std::string& id,
                        " requests wait already (--max-waiters); retry, or poll without wait")
         .with_header("Retry-After", "1");
   }
-  const auto changed = [&] {
-    const LifoPool::Waiting waiting;  // lets the HTTP pool serve another connection meanwhile
-    return !s.changes.closed() && watch.wait(seen, deadline);
-  };
-  while (changed()) {
-    seen = watch.version();
+  // Woken by a change here, or every kRecheck to read what another node of a cluster changed.
+  while (!s.changes.closed() && Clock::now() < deadline) {
+    {
+      const LifoPool::Waiting waiting;  // lets the HTTP pool serve another connection meanwhile
+      if (watch.wait(seen, std::min(deadline, Clock::now() + kRecheck))) seen = watch.version();
+    }
+    if (s.changes.closed()) break;
     if (poll()) return;
   }
   poll();  // the state at the deadline (or as the server drains)

@@ -26,6 +26,9 @@ inline constexpr std::chrono::milliseconds kEventGap{100};
 /// A comment line after this long without an event, so that proxies keep the connection and
 /// a client that went away is noticed (its write fails).
 inline constexpr std::chrono::seconds kHeartbeat{15};
+/// How often a wait or a stream reads the state even when this process heard of no change: a
+/// job or sweep run by another node of a cluster changes without notifying this one.
+inline constexpr std::chrono::seconds kRecheck{1};
 
 /// ?wait=S: nullopt when absent; 400 naming /wait unless an integer from 1 to 60.
 std::optional<std::chrono::seconds> wait_param(const Request& request);

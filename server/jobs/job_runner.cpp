@@ -374,13 +374,18 @@ void JobRunner::stop_runs(const HeldWork& stop) {
 }
 
 void JobRunner::poll_work() {
+  // The job queue first: an idle worker claims while the sweeps are looked up.
+  {
+    std::lock_guard lock(mutex_);
+    jobs_ready_ = true;
+    ++jobs_epoch_;
+  }
+  wake_.notify_all();
   // Sweeps other nodes added; then every sweep is worth a look (another node may have planned
   // its next points, or its points come back from a node that died).
   for (const std::string& id : store_.active_sweeps()) submit_sweep(id);
   {
     std::lock_guard lock(mutex_);
-    jobs_ready_ = true;
-    ++jobs_epoch_;
     for (const auto& [id, sweep] : sweeps_) {
       if (!sweep->done) make_ready(id);
     }
@@ -502,6 +507,8 @@ void JobRunner::work() {
         if (claimed.empty() && epoch == jobs_epoch_) jobs_ready_ = false;
         for (const JobClaim& claim : claimed) {
           auto running = std::make_shared<Running>(claim.attempt);
+          // Claimed as the server began to drain: back to the queue at once (run_jobs()).
+          if (stopping_) running->requeue = true;
           running_[claim.id] = running;
           jobs.push_back({claim.id, std::move(running)});
         }
@@ -569,8 +576,10 @@ std::vector<JobRunner::PointTask> JobRunner::next_points(
   std::lock_guard lock(mutex_);
   for (const PointRecord& p : claimed) {
     PointTask task{sweep, p, std::make_shared<Running>(p.attempt)};
-    // Canceled while the claim was on its way: stop at once.
+    // Canceled while the claim was on its way: stop at once. Claimed as the server began to
+    // drain: back to the queue.
     if (sweep->done) task.running->cancel = true;
+    if (stopping_) task.running->requeue = true;
     sweep->running[p.n] = task.running;
     ++sweep->in_flight;
     ++points_in_flight_;

@@ -35,14 +35,14 @@ target_compile_definitions(smcsim_api_tests PRIVATE
 #   TraceRetention.{EvictedTraces...,AStoredTraceThatDoesNotDecode...}  edit the database file
 #     with the sqlite3 API (so all of TraceRetention is out);
 #   Health.CreatesTheDatabaseDirectory  checks that the SQLite file was created.
-#   PostgresFaults.*  on PostgreSQL already, a cluster of their own.
+#   PostgresFaults.*, PostgresCluster.*  on PostgreSQL already, a cluster of their own.
 # And, for CI's time only: TraceApi.StreamingAMillionSample... (1e6 samples, sixteen downloads
 # at once; the store's part, a 100 kB block a query, is what Pg.TraceApi's other tests read).
 # It passed on PostgreSQL: 622 s alone, 555 s beside the rest, against 280-460 s on SQLite; run
 # it with ctest -R Pg.TraceApi after `cmake -DSMCSIM_PG_ALL=ON`.
 option(SMCSIM_PG_ALL "Run the 1e6-sample streaming test on PostgreSQL too" OFF)
 set(SMCSIM_PG_EXCLUDED BackupCli.* DiskFull.* TraceRetention.* Health.CreatesTheDatabaseDirectory
-  PostgresFaults.*)
+  PostgresFaults.* PostgresCluster.*)
 if(NOT SMCSIM_PG_ALL)
   list(APPEND SMCSIM_PG_EXCLUDED TraceApi.StreamingAMillionSampleTraceKeepsTheServersMemoryBounded)
 endif()

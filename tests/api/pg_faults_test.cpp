@@ -1,5 +1,7 @@
-// Faults of the PostgreSQL store (issue 16) that stop the database itself: each test has a
-// cluster of its own (tests/pg/pg_cluster.sh), not the Pg.* runs' shared one.
+// Faults of the PostgreSQL store (issue 16) that stop the database itself, and of a cluster of
+// smcsim nodes on one database (PostgresCluster.*: a node killed, a node stalled past its
+// lease, nodes racing): each test has a PostgreSQL cluster of its own (tests/pg/pg_cluster.sh),
+// not the Pg.* runs' shared one.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -8,6 +10,7 @@
 #include <mutex>
 #include <random>
 #include <set>
+#include <csignal>
 #include <thread>
 
 #include "api_util.hpp"
@@ -108,6 +111,179 @@ TEST(PostgresFaults, ADatabaseStoppedAndStartedUnderLoadLosesNoAcceptedJob) {
   }
   EXPECT_NE(server.log().find("store"), std::string::npos)
       << "the outage left no trace in the log";
+}
+
+// --- many nodes on one database ---------------------------------------------------------------
+
+// Runs `sql` in the cluster's database with psql and returns its one value.
+std::string psql_value(const std::string& dir, const std::string& sql) {
+  const std::string command = "/usr/bin/psql -X -q -t -A -h " + dir +
+                              " -p 5432 -U postgres -d faults -c \"" + sql + "\"";
+  std::string out;
+  if (FILE* pipe = ::popen(command.c_str(), "r")) {
+    char buffer[256];
+    while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) out += buffer;
+    ::pclose(pipe);
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+  return out;
+}
+
+// The value of metric line `name` (exactly, labels included) in a node's /metrics, or -1.
+long metric(int port, const std::string& name) {
+  const HttpResponse r = http(port, "GET", "/metrics");
+  const std::size_t at = r.body.find("\n" + name + " ");
+  if (at == std::string::npos) return -1;
+  return std::stol(r.body.substr(at + name.size() + 2));
+}
+
+// Two nodes, each one worker, leases of a second: a stalled or killed node's work is taken over
+// within about a second.
+std::vector<std::string> node_args(const std::string& url) {
+  return {"--db", url, "--workers", "1", "--lease-ms", "1000", "--queue-limit", "10000"};
+}
+
+// About 4 s under sanitizers: 40,000 control periods.
+const char* const kMinuteJob =
+    R"({"name": "medium", "trajectory": {"period": 2}, "simulation": {"duration": 40}})";
+
+TEST(PostgresCluster, OneOfThreeNodesKilledLosesNoJobOrPointAndStoresEachOnce) {
+  OwnCluster cluster;
+  std::vector<std::unique_ptr<ServerProcess>> nodes;
+  for (int i = 0; i < 3; ++i) nodes.push_back(std::make_unique<ServerProcess>(node_args(cluster.url())));
+  // A 2,000-point grid (40 x 50) and 500 jobs, posted round-robin over the three nodes.
+  const std::string sweep = submit_sweep(nodes[1]->port(), R"({"mode": "grid", "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.2}}, "vary": {
+      "/controller/tau0": {"from": 10, "to": 400, "steps": 40, "scale": "log"},
+      "/controller/boundary_layer": {"from": 0, "to": 0.5, "steps": 50}}})");
+  std::vector<std::string> jobs;
+  for (int i = 0; i < 500; ++i) {
+    jobs.push_back(submit(nodes[static_cast<std::size_t>(i % 3)]->port(), kQuickJob));
+  }
+  const int port = nodes[0]->port();
+  // kill -9 of node 2 once every node is busy and a good part is done.
+  ASSERT_TRUE(wait_until([&] {
+    const json s = get_sweep(port, sweep);
+    return s.is_object() && s["counts"].value("succeeded", 0) >= 200;
+  }, std::chrono::seconds(120)));
+  ASSERT_EQ(nodes[2]->stop(SIGKILL), 128 + SIGKILL);
+  const json done = wait_for_sweep(port, sweep, std::chrono::seconds(300));
+  ASSERT_EQ(done["status"], "succeeded") << done.dump();
+  EXPECT_EQ(done["counts"]["succeeded"], 2000) << done.dump();
+  for (const std::string& id : jobs) {
+    const json job = wait_for(port, id, {"succeeded", "failed", "canceled"},
+                              std::chrono::seconds(300));
+    EXPECT_EQ(job["status"], "succeeded") << id << " " << job.dump();
+  }
+  // Exactly one stored result each: no row left running or queued, and every point's and
+  // job's stored result is that of the claim that was current (what was attempted twice was
+  // taken back from the killed node).
+  const std::string dir = cluster.url().substr(cluster.url().find("host=") + 5,
+                                               cluster.url().find("&port") -
+                                                   cluster.url().find("host=") - 5);
+  EXPECT_EQ(psql_value(dir, "SELECT COUNT(*) FROM jobs WHERE status <> 'succeeded'"), "0");
+  EXPECT_EQ(psql_value(dir, "SELECT COUNT(*) FROM jobs"), "500");
+  EXPECT_EQ(psql_value(dir, "SELECT COUNT(*) FROM sweep_points WHERE status <> 'succeeded'"), "0");
+  EXPECT_EQ(psql_value(dir, "SELECT COUNT(*) FROM traces"), "500");
+  const std::string again = psql_value(
+      dir, "SELECT (SELECT COUNT(*) FROM jobs WHERE attempt > 1) + "
+           "(SELECT COUNT(*) FROM sweep_points WHERE attempt > 1)");
+  std::cout << "[ cluster  ] jobs and points attempted twice (taken back from the killed node): "
+            << again << "\n";
+  EXPECT_GE(std::stoi(again), 1) << "the killed node held nothing";
+  for (int i : {0, 1}) {
+    EXPECT_EQ(metric(nodes[static_cast<std::size_t>(i)]->port(),
+                     "smcsim_results_refused_total{kind=\"job\"}"), 0);
+  }
+}
+
+TEST(PostgresCluster, ANodeStalledPastItsLeaseIsOverruledByTheNodeThatTookOver) {
+  OwnCluster cluster;
+  ServerProcess a(node_args(cluster.url()));
+  const std::string id = submit(a.port(), kMinuteJob);
+  ASSERT_EQ(wait_for(a.port(), id, {"running"})["status"], "running");
+  ServerProcess b(node_args(cluster.url()));
+  ASSERT_EQ(::kill(a.pid(), SIGSTOP), 0);
+  // b takes it over once a's lease has run out, and stores it.
+  const json taken = wait_for(b.port(), id, {"succeeded", "failed", "canceled"},
+                              std::chrono::seconds(120));
+  ASSERT_EQ(taken["status"], "succeeded") << taken.dump();
+  ASSERT_EQ(::kill(a.pid(), SIGCONT), 0);
+  // a wakes, finds its claim gone, stops the run, and its late result is refused.
+  EXPECT_TRUE(wait_until([&] {
+    return metric(a.port(), "smcsim_results_refused_total{kind=\"job\"}") == 1;
+  }, std::chrono::seconds(60))) << a.log();
+  const json after = get_job(b.port(), id);
+  EXPECT_EQ(after["status"], "succeeded");
+  EXPECT_EQ(after["finished_at"], taken["finished_at"]);
+  EXPECT_EQ(after["metrics"], taken["metrics"]);
+  EXPECT_NE(a.log().find("lost the leases"), std::string::npos) << a.log();
+}
+
+TEST(PostgresCluster, AJobRunningOnOneNodeIsCanceledFromAnother) {
+  OwnCluster cluster;
+  ServerProcess a(node_args(cluster.url()));
+  const std::string id = submit(a.port(), kLongJob);
+  ASSERT_EQ(wait_for(a.port(), id, {"running"})["status"], "running");
+  ServerProcess b(node_args(cluster.url()));
+  const auto asked = std::chrono::steady_clock::now();
+  const HttpResponse r = http(b.port(), "DELETE", "/v1/jobs/" + id);
+  EXPECT_EQ(r.status, 202) << r.body;
+  const json job = wait_for(b.port(), id, {"canceled"}, std::chrono::seconds(30));
+  const auto took = std::chrono::duration_cast<std::chrono::milliseconds>(
+      std::chrono::steady_clock::now() - asked);
+  EXPECT_EQ(job["status"], "canceled") << job.dump();
+  std::cout << "[ cluster  ] canceled on the other node in " << took.count() << " ms\n";
+  // The design: a 200 ms watcher tick and the run's own check; generous for a loaded CI.
+  EXPECT_LT(took, std::chrono::seconds(5));
+}
+
+TEST(PostgresCluster, TwoNodesRacingOnOneIdempotencyKeyCreateOneJob) {
+  OwnCluster cluster;
+  ServerProcess a(node_args(cluster.url()));
+  ServerProcess b(node_args(cluster.url()));
+  for (int round = 0; round < 20; ++round) {
+    const std::map<std::string, std::string> key{
+        {"Idempotency-Key", "race-" + std::to_string(round)}};
+    HttpResponse ra;
+    HttpResponse rb;
+    std::thread ta([&] { ra = post_job(a.port(), kQuickJob, key); });
+    std::thread tb([&] { rb = post_job(b.port(), kQuickJob, key); });
+    ta.join();
+    tb.join();
+    ASSERT_TRUE(ra.status == 202 || ra.status == 200) << ra.status << " " << ra.body;
+    ASSERT_TRUE(rb.status == 202 || rb.status == 200) << rb.status << " " << rb.body;
+    EXPECT_EQ(body_json(ra)["id"], body_json(rb)["id"]) << "round " << round;
+  }
+  const json page = body_json(http(a.port(), "GET", "/v1/jobs?limit=100"));
+  EXPECT_EQ(page["jobs"].size(), 20U);
+}
+
+TEST(PostgresCluster, AStudyOnTwoNodesIsTheStudyOnOne) {
+  // Its generations' designs spread over both nodes; each next generation is planned once,
+  // under the sweep's row lock, by whichever node finished the last design.
+  const std::string body = R"({"mode": "optimize", "base": {"trajectory": {"period": 2}, "simulation": {"duration": 0.5}},
+    "vary": {"/controller/tau0": {"from": 20, "to": 2000, "scale": "log"},
+             "/controller/c/0": {"from": 1, "to": 40}},
+    "objectives": [{"metric": "torque_variation"}],
+    "constraints": [{"metric": "rms_ee_error", "max": 0.01}],
+    "algorithm": {"name": "cmaes", "population": 8, "seed": 4}, "budget": 48})";
+  json one;
+  {
+    OwnCluster cluster;
+    ServerProcess alone(node_args(cluster.url()));
+    const std::string id = submit_sweep(alone.port(), body);
+    one = wait_for_sweep(alone.port(), id, std::chrono::seconds(300));
+  }
+  OwnCluster cluster;
+  ServerProcess a(node_args(cluster.url()));
+  ServerProcess b(node_args(cluster.url()));
+  const std::string id = submit_sweep(a.port(), body);
+  const json two = wait_for_sweep(b.port(), id, std::chrono::seconds(300));
+  ASSERT_EQ(one["status"], "succeeded") << one.dump();
+  ASSERT_EQ(two["status"], "succeeded") << two.dump();
+  EXPECT_EQ(one["result"], two["result"]);
+  EXPECT_EQ(b.log().find("planner failed"), std::string::npos) << b.log();
+  EXPECT_EQ(a.log().find("planner failed"), std::string::npos) << a.log();
 }
 
 }  // namespace

@@ -89,12 +89,20 @@ const std::vector<Stage>& stages() {
 
 namespace fs = std::filesystem;
 
-// The repository root (the build context) and docker/nginx.Dockerfile next to the Dockerfile.
+// The repository root (the build context), and docker/nginx.Dockerfile and the cluster
+// profile's docker/postgres.Dockerfile next to the Dockerfile.
 const fs::path kRoot = fs::path(SMCSIM_DOCKERFILE).parent_path().parent_path();
 const fs::path kNginxDockerfile = fs::path(SMCSIM_DOCKERFILE).parent_path() / "nginx.Dockerfile";
+const fs::path kPostgresDockerfile =
+    fs::path(SMCSIM_DOCKERFILE).parent_path() / "postgres.Dockerfile";
 
 const std::vector<Stage>& nginx_stages() {
   static const std::vector<Stage> parsed = parse_stages(kNginxDockerfile.string());
+  return parsed;
+}
+
+const std::vector<Stage>& postgres_stages() {
+  static const std::vector<Stage> parsed = parse_stages(kPostgresDockerfile.string());
   return parsed;
 }
 
@@ -194,11 +202,14 @@ TEST(Dockerfile, RuntimeStageRunsAsNonRootWithVolumePortSignalAndHealthcheck) {
   }
 }
 
-TEST(Dockerfile, NginxImageIsOnTheSameBase) {
-  // One base image for both: `make docker-test` makes it itself when no registry is reachable.
+TEST(Dockerfile, NginxAndPostgresImagesAreOnTheSameBase) {
+  // One base image for all: `make docker-test` makes it itself when no registry is reachable.
   ASSERT_FALSE(nginx_stages().empty()) << kNginxDockerfile;
-  for (const Stage& stage : nginx_stages()) {
-    EXPECT_NE(stage.from.find("debian:bookworm-slim"), std::string::npos) << stage.from;
+  ASSERT_FALSE(postgres_stages().empty()) << kPostgresDockerfile;
+  for (const auto* stages : {&nginx_stages(), &postgres_stages()}) {
+    for (const Stage& stage : *stages) {
+      EXPECT_NE(stage.from.find("debian:bookworm-slim"), std::string::npos) << stage.from;
+    }
   }
 }
 
@@ -259,7 +270,8 @@ TEST(Dockerfile, BuildStageCopiesEveryFolderCMakeReads) {
 TEST(Dockerfile, DockerignoresSendOnlyWhatTheBuildsCopy) {
   const std::vector<std::pair<fs::path, std::set<std::string>>> files{
       {fs::path(SMCSIM_DOCKERFILE), context_sources(stages())},
-      {kNginxDockerfile, context_sources(nginx_stages())}};
+      {kNginxDockerfile, context_sources(nginx_stages())},
+      {kPostgresDockerfile, context_sources(postgres_stages())}};
   for (const auto& [dockerfile, sources] : files) {
     const fs::path ignore = dockerfile.string() + ".dockerignore";
     std::ifstream in(ignore);
@@ -290,8 +302,8 @@ TEST(Dockerfile, EveryInstalledPackageExistsInDebian) {
   ASSERT_EQ(run("apt-cache policy").exit_code, 0);
   std::set<std::string> all;
   for (const Stage& stage : stages()) all.insert(stage.packages.begin(), stage.packages.end());
-  for (const Stage& stage : nginx_stages()) {
-    all.insert(stage.packages.begin(), stage.packages.end());
+  for (const auto* extra : {&nginx_stages(), &postgres_stages()}) {
+    for (const Stage& stage : *extra) all.insert(stage.packages.begin(), stage.packages.end());
   }
   std::string command = "apt-cache show --no-all-versions";
   for (const std::string& package : all) command += " '" + package + "'";
