@@ -101,7 +101,12 @@ JobRunner::JobRunner(Store& store, Metrics& metrics, BoundsCache& bounds, int wo
     {
       std::lock_guard lock(mutex_);
       notified_ = true;
+      // Most notifications are a queued job: an idle worker claims at once, while the watcher
+      // looks for sweeps.
+      jobs_ready_ = true;
+      ++jobs_epoch_;
     }
+    wake_.notify_one();
     watch_wake_.notify_one();
   });
   // Counted before they start, so /readyz right after start-up does not race the threads.

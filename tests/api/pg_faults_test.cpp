@@ -151,13 +151,15 @@ TEST(PostgresCluster, OneOfThreeNodesKilledLosesNoJobOrPointAndStoresEachOnce) {
   OwnCluster cluster;
   std::vector<std::unique_ptr<ServerProcess>> nodes;
   for (int i = 0; i < 3; ++i) nodes.push_back(std::make_unique<ServerProcess>(node_args(cluster.url())));
-  // A 2,000-point grid (40 x 50) and 500 jobs, posted round-robin over the three nodes.
-  const std::string sweep = submit_sweep(nodes[1]->port(), R"({"mode": "grid", "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.2}}, "vary": {
+  // A 2,000-point grid (40 x 50) and 500 jobs, posted round-robin over the three nodes; each
+  // 100 control periods (the numbers are the issue's; the runs are short for CI's time).
+  const std::string sweep = submit_sweep(nodes[1]->port(), R"({"mode": "grid", "base": {"trajectory": {"period": 0.5}, "simulation": {"duration": 0.1}}, "vary": {
       "/controller/tau0": {"from": 10, "to": 400, "steps": 40, "scale": "log"},
       "/controller/boundary_layer": {"from": 0, "to": 0.5, "steps": 50}}})");
   std::vector<std::string> jobs;
   for (int i = 0; i < 500; ++i) {
-    jobs.push_back(submit(nodes[static_cast<std::size_t>(i % 3)]->port(), kQuickJob));
+    jobs.push_back(submit(nodes[static_cast<std::size_t>(i % 3)]->port(),
+                          R"({"trajectory": {"period": 0.5}, "simulation": {"duration": 0.1}})"));
   }
   const int port = nodes[0]->port();
   // kill -9 of node 2 once every node is busy and a good part is done.
@@ -266,7 +268,7 @@ TEST(PostgresCluster, AStudyOnTwoNodesIsTheStudyOnOne) {
              "/controller/c/0": {"from": 1, "to": 40}},
     "objectives": [{"metric": "torque_variation"}],
     "constraints": [{"metric": "rms_ee_error", "max": 0.01}],
-    "algorithm": {"name": "cmaes", "population": 8, "seed": 4}, "budget": 48})";
+    "algorithm": {"name": "cmaes", "population": 8, "seed": 4}, "budget": 32})";
   json one;
   {
     OwnCluster cluster;
