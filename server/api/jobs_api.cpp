@@ -259,14 +259,17 @@ Response list_jobs(Services& s, const Request& request) {
 Response delete_job(Services& s, const Request& request) {
   require_token(request, s.config);
   const std::string& id = request.param("id");
-  find_job(s, id);
-  switch (s.runner.cancel(id)) {
-    case JobRunner::CancelResult::kCanceledQueued:
-      return job_response(200, find_job(s, id), s.runner);
-    case JobRunner::CancelResult::kStopping:
-      return job_response(202, find_job(s, id), s.runner);
-    case JobRunner::CancelResult::kNotActive:
-      break;
+  // A job the store has finished is deleted, even in the moment its worker has stored it and
+  // not yet let go of it (the runner would still call it running).
+  if (!finished(find_job(s, id))) {
+    switch (s.runner.cancel(id)) {
+      case JobRunner::CancelResult::kCanceledQueued:
+        return job_response(200, find_job(s, id), s.runner);
+      case JobRunner::CancelResult::kStopping:
+        return job_response(202, find_job(s, id), s.runner);
+      case JobRunner::CancelResult::kNotActive:
+        break;
+    }
   }
   if (!s.store.remove(id)) throw ApiError(404, "", "no job with id '" + id + "'");
   s.changes.notify(id);  // its waiters answer 404, its streams close

@@ -602,7 +602,12 @@ JobRunner::PlanOutcome JobRunner::plan(ActiveSweep& sweep) {
   // planned its next points first.
   PlanOutcome outcome = PlanOutcome::kBusy;
   try {
-    store_.plan_points(sweep.id, [&](const std::vector<PointRecord>& stored) {
+    // A search plans from all its evaluations; a study from those since its planner's last
+    // batch (the earlier ones it has consumed).
+    const auto from = spec.mode == SweepMode::kSearch
+                          ? std::int64_t{0}
+                          : static_cast<std::int64_t>(sweep.planner->consumed());
+    store_.plan_points(sweep.id, from, [&](const std::vector<PointRecord>& stored) {
              outcome = PlanOutcome::kBusy;
              // Planned by another node meanwhile (not finished yet), or canceled: nothing.
              std::vector<std::string> values;
@@ -623,14 +628,14 @@ JobRunner::PlanOutcome JobRunner::plan(ActiveSweep& sweep) {
              // A study: the planner catches up on every evaluation since its last batch (some
              // may be of batches another node planned) and gives the batch after them.
              const std::optional<std::vector<DesignEvaluation>> fresh =
-                 study_evaluations(stored, sweep.planner->consumed());
+                 study_evaluations(stored, 0);
              if (!fresh) return values;
              const StudyStep step = sweep.planner->next(*fresh);
              if (step.kind == StudyStep::Kind::kDone) {
                outcome = PlanOutcome::kDone;
                return values;
              }
-             if (sweep.planner->consumed() != stored.size()) {
+             if (sweep.planner->consumed() != static_cast<std::size_t>(from) + stored.size()) {
                throw std::logic_error("the study planner's batch does not follow the stored points");
              }
              for (const std::vector<double>& design : step.designs) {

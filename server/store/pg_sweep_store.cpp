@@ -186,7 +186,8 @@ std::vector<std::string> PgStore::active_sweeps() {
   });
 }
 
-std::int64_t PgStore::plan_points(const std::string& sweep_id, const PlanPoints& plan) {
+std::int64_t PgStore::plan_points(const std::string& sweep_id, std::int64_t from,
+                                  const PlanPoints& plan) {
   // A retry after a commit unheard of calls `plan` again; it then finds the points it planned
   // (not finished yet) and plans none.
   return retrying([&](PgConnection& c) -> std::int64_t {
@@ -198,14 +199,18 @@ std::int64_t PgStore::plan_points(const std::string& sweep_id, const PlanPoints&
     if (active.rows() == 0) return 0;
     const std::int64_t seq = active.int64(0, 0);
     const PgResult r = c.exec(std::string("SELECT ") + kPointColumns +
-                                  " FROM sweep_points WHERE sweep_seq = $1::bigint ORDER BY n",
-                              {seq});
+                                  " FROM sweep_points WHERE sweep_seq = $1::bigint AND "
+                                  "n >= $2::bigint ORDER BY n",
+                              {seq, from});
     std::vector<PointRecord> stored;
     stored.reserve(static_cast<std::size_t>(r.rows()));
     for (int i = 0; i < r.rows(); ++i) stored.push_back(read_point(r, i));
+    const std::int64_t next =
+        c.exec("SELECT COUNT(*) FROM sweep_points WHERE sweep_seq = $1::bigint", {seq})
+            .int64(0, 0);
     const std::vector<std::string> values = plan(stored);
     if (values.empty()) return 0;
-    insert_points(c, seq, static_cast<std::int64_t>(stored.size()), values);
+    insert_points(c, seq, next, values);
     tx.commit();
     return static_cast<std::int64_t>(values.size());
   });

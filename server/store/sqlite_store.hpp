@@ -72,7 +72,8 @@ class SqliteStore final : public Store {
   std::vector<PointRecord> claim_points(const std::string& sweep_id,
                                         const std::optional<std::string>& started_at,
                                         int limit) override;
-  std::int64_t plan_points(const std::string& sweep_id, const PlanPoints& plan) override;
+  std::int64_t plan_points(const std::string& sweep_id, std::int64_t from,
+                           const PlanPoints& plan) override;
   std::size_t finish_points(const std::string& sweep_id,
                             const std::vector<PointResult>& results) override;
   void requeue_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt) override;

@@ -152,7 +152,8 @@ std::vector<std::string> SqliteStore::active_sweeps() {
   return ids;
 }
 
-std::int64_t SqliteStore::plan_points(const std::string& sweep_id, const PlanPoints& plan) {
+std::int64_t SqliteStore::plan_points(const std::string& sweep_id, std::int64_t from,
+                                      const PlanPoints& plan) {
   std::lock_guard lock(mutex_);
   // BEGIN IMMEDIATE takes the write lock: the planner reads the points no one else can change.
   Transaction tx(db_);
@@ -165,15 +166,20 @@ std::int64_t SqliteStore::plan_points(const std::string& sweep_id, const PlanPoi
     seq = active.column_int(0);
   }
   std::vector<PointRecord> stored;
+  std::int64_t next = 0;  // the n of the first point appended
   {
     Statement s(db_, std::string("SELECT ") + kPointColumns +
-                         " FROM sweep_points p WHERE p.sweep_seq = ? ORDER BY p.n");
-    s.bind(1, seq);
+                         " FROM sweep_points p WHERE p.sweep_seq = ? AND p.n >= ? ORDER BY p.n");
+    s.bind(1, seq).bind(2, from);
     while (s.step()) stored.push_back(read_point(s));
+    Statement count(db_, "SELECT COUNT(*) FROM sweep_points WHERE sweep_seq = ?");
+    count.bind(1, seq);
+    count.step();
+    next = count.column_int(0);
   }
   const std::vector<std::string> values = plan(stored);
   if (values.empty()) return 0;
-  insert_points(db_, seq, static_cast<std::int64_t>(stored.size()), values);
+  insert_points(db_, seq, next, values);
   tx.commit();
   return static_cast<std::int64_t>(values.size());
 }

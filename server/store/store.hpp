@@ -274,11 +274,12 @@ class Store {
     return std::move(claimed.front());
   }
   /// Plans a search's or a study's next points, one planner at a time across every node: under
-  /// the sweep's row lock, calls `plan` with all its points (in order of n) and appends the
-  /// values it returns as queued points n = points.size(), ... . Returns how many it appended
-  /// (0 when the sweep is no longer active).
+  /// the sweep's row lock, calls `plan` with its points n >= `from` (in order of n) and appends
+  /// the values it returns as queued points after the last. Returns how many it appended (0 when
+  /// the sweep is no longer active).
   using PlanPoints = std::function<std::vector<std::string>(const std::vector<PointRecord>&)>;
-  virtual std::int64_t plan_points(const std::string& sweep_id, const PlanPoints& plan) = 0;
+  virtual std::int64_t plan_points(const std::string& sweep_id, std::int64_t from,
+                                   const PlanPoints& plan) = 0;
   /// Stores the results of points of one sweep, in one transaction, each only while the point
   /// is running under its `attempt`. Returns how many it stored; the others were refused.
   virtual std::size_t finish_points(const std::string& sweep_id,

@@ -392,8 +392,13 @@ TEST_F(StoreContract, AStudyAppendsItsBatchesAndACancelStopsOnlyWhatIsQueued) {
 
   // The planner sees the stored points and appends after them.
   const auto plan = [&](std::vector<std::string> values) {
-    return store->plan_points("study", [&](const std::vector<PointRecord>& stored) {
-      EXPECT_EQ(stored.size(), static_cast<std::size_t>(store->points("study").size()));
+    return store->plan_points("study", 1, [&](const std::vector<PointRecord>& stored) {
+      // From point 1 on.
+      const std::size_t all = store->points("study").size();
+      EXPECT_EQ(stored.size(), all > 0 ? all - 1 : 0);
+      if (!stored.empty()) {
+        EXPECT_EQ(stored.front().n, 1);
+      }
       return values;
     });
   };
@@ -430,7 +435,7 @@ TEST_F(StoreContract, AStudyAppendsItsBatchesAndACancelStopsOnlyWhatIsQueued) {
   EXPECT_EQ(counts.at(kRunning), 2);  // points 0 and 1: their workers are told to stop
   EXPECT_EQ(counts.at(kCanceled), 2);
   EXPECT_EQ(store->stop_requests({{}, {{"study", 0, p0->attempt}}}).points.size(), 1U);
-  EXPECT_EQ(store->plan_points("study", [](const std::vector<PointRecord>&) {
+  EXPECT_EQ(store->plan_points("study", 0, [](const std::vector<PointRecord>&) {
     return std::vector<std::string>{"[9]"};
   }), 0);  // no longer active
   EXPECT_TRUE(store->active_sweeps().empty());
@@ -483,7 +488,7 @@ TEST_F(StoreContract, OnePlannerAtATimeAppendsToASweep) {
   for (int t = 0; t < 4; ++t) {
     planners.emplace_back([&] {
       for (int i = 0; i < 10; ++i) {
-        store->plan_points("s", [&](const std::vector<PointRecord>& stored) {
+        store->plan_points("s", 0, [&](const std::vector<PointRecord>& stored) {
           const int now = ++inside;
           most = std::max(most.load(), now);
           std::vector<std::string> values{"[" + std::to_string(stored.size()) + "]"};
