@@ -456,87 +456,84 @@ void SqliteStore::requeue(const std::string& id, std::int64_t attempt) {
   s.step();
 }
 
+// The watcher calls these every 200 ms to 3.3 s for as long as the server runs: prepared once
+// (a prepare allocates, and under ASan every freed byte waits in its quarantine), and without
+// an explicit transaction (each statement is its own; nothing needs them together).
 HeldWork SqliteStore::renew_leases(const HeldWork& held) {
+  static constexpr const char* kRenewJob =
+      "UPDATE jobs SET lease_until = ? WHERE id = ? AND status = 'running' AND attempt = ?";
+  static constexpr const char* kRenewPoint =
+      "UPDATE sweep_points SET lease_until = ? WHERE sweep_seq = "
+      "(SELECT seq FROM sweeps WHERE id = ?) AND n = ? AND status = 'running' AND attempt = ?";
   std::lock_guard lock(mutex_);
   HeldWork lost;
-  if (held.empty()) return lost;
   const std::int64_t until = lease_deadline();
-  Transaction tx(db_);
-  Statement job(db_,
-                "UPDATE jobs SET lease_until = ? WHERE id = ? AND status = 'running' "
-                "AND attempt = ?");
   for (const JobClaim& c : held.jobs) {
-    job.reset();
-    job.bind(1, until).bind(2, c.id).bind(3, c.attempt);
-    job.step();
+    StatementCache::Lease job = statements_.get(kRenewJob);
+    job->bind(1, until).bind(2, c.id).bind(3, c.attempt);
+    job->step();
     if (db_.changes() != 1) lost.jobs.push_back(c);
   }
-  Statement point(db_,
-                  "UPDATE sweep_points SET lease_until = ? WHERE sweep_seq = "
-                  "(SELECT seq FROM sweeps WHERE id = ?) AND n = ? AND status = 'running' "
-                  "AND attempt = ?");
   for (const PointClaim& c : held.points) {
-    point.reset();
-    point.bind(1, until).bind(2, c.sweep_id).bind(3, c.n).bind(4, c.attempt);
-    point.step();
+    StatementCache::Lease point = statements_.get(kRenewPoint);
+    point->bind(1, until).bind(2, c.sweep_id).bind(3, c.n).bind(4, c.attempt);
+    point->step();
     if (db_.changes() != 1) lost.points.push_back(c);
   }
-  tx.commit();
   return lost;
 }
 
 HeldWork SqliteStore::stop_requests(const HeldWork& held) {
+  static constexpr const char* kJobHeld =
+      "SELECT 1 FROM jobs WHERE id = ? AND status = 'running' AND attempt = ? "
+      "AND cancel_requested = 0";
+  static constexpr const char* kPointHeld =
+      "SELECT 1 FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
+      "WHERE w.id = ? AND p.n = ? AND p.status = 'running' AND p.attempt = ? "
+      "AND w.status IN ('queued', 'running')";
   std::lock_guard lock(read_mutex_);
   HeldWork stop;
-  if (held.empty()) return stop;
-  Statement job(read_db_,
-                "SELECT 1 FROM jobs WHERE id = ? AND status = 'running' AND attempt = ? "
-                "AND cancel_requested = 0");
   for (const JobClaim& c : held.jobs) {
-    job.reset();
-    job.bind(1, c.id).bind(2, c.attempt);
-    if (!job.step()) stop.jobs.push_back(c);
+    StatementCache::Lease job = read_statements_.get(kJobHeld);
+    job->bind(1, c.id).bind(2, c.attempt);
+    if (!job->step()) stop.jobs.push_back(c);
   }
-  Statement point(read_db_,
-                  "SELECT 1 FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
-                  "WHERE w.id = ? AND p.n = ? AND p.status = 'running' AND p.attempt = ? "
-                  "AND w.status IN ('queued', 'running')");
   for (const PointClaim& c : held.points) {
-    point.reset();
-    point.bind(1, c.sweep_id).bind(2, c.n).bind(3, c.attempt);
-    if (!point.step()) stop.points.push_back(c);
+    StatementCache::Lease point = read_statements_.get(kPointHeld);
+    point->bind(1, c.sweep_id).bind(2, c.n).bind(3, c.attempt);
+    if (!point->step()) stop.points.push_back(c);
   }
   return stop;
 }
 
 std::int64_t SqliteStore::reap_expired() {
+  static constexpr const char* kReapJobs =
+      "UPDATE jobs SET status = 'queued', started_at = NULL, lease_until = NULL "
+      "WHERE status = 'running' AND lease_until < ?";
+  static constexpr const char* kReapPoints =
+      "UPDATE sweep_points SET status = 'queued', lease_until = NULL "
+      "WHERE status = 'running' AND lease_until < ? AND sweep_seq IN "
+      "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))";
   std::lock_guard lock(mutex_);
   const auto now = std::chrono::duration_cast<std::chrono::milliseconds>(
                        std::chrono::system_clock::now().time_since_epoch())
                        .count();
-  Transaction tx(db_);
-  Statement jobs(db_,
-                 "UPDATE jobs SET status = 'queued', started_at = NULL, lease_until = NULL "
-                 "WHERE status = 'running' AND lease_until < ?");
-  jobs.bind(1, now);
-  jobs.step();
-  std::int64_t reaped = db_.changes();
-  Statement points(db_,
-                   "UPDATE sweep_points SET status = 'queued', lease_until = NULL "
-                   "WHERE status = 'running' AND lease_until < ? AND sweep_seq IN "
-                   "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");
-  points.bind(1, now);
-  points.step();
-  reaped += db_.changes();
-  tx.commit();
+  std::int64_t reaped = 0;
+  for (const char* sql : {kReapJobs, kReapPoints}) {
+    StatementCache::Lease s = statements_.get(sql);
+    s->bind(1, now);
+    s->step();
+    reaped += db_.changes();
+  }
   return reaped;
 }
 
 std::int64_t SqliteStore::count_queued() {
+  static constexpr const char* kCount = "SELECT COUNT(*) FROM jobs WHERE status = 'queued'";
   std::lock_guard lock(read_mutex_);
-  Statement s(read_db_, "SELECT COUNT(*) FROM jobs WHERE status = 'queued'");
-  s.step();
-  return s.column_int(0);
+  StatementCache::Lease s = read_statements_.get(kCount);
+  s->step();
+  return s->column_int(0);
 }
 
 bool SqliteStore::finish(const std::string& id, const JobOutcome& outcome) {

@@ -144,11 +144,13 @@ std::vector<PointRecord> SqliteStore::claim_points(const std::string& sweep_id,
 }
 
 std::vector<std::string> SqliteStore::active_sweeps() {
+  // Prepared once: the watcher asks every second.
+  static constexpr const char* kActive =
+      "SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq";
   std::lock_guard lock(read_mutex_);
-  Statement s(read_db_,
-              "SELECT id FROM sweeps WHERE status IN ('queued', 'running') ORDER BY seq");
+  StatementCache::Lease s = read_statements_.get(kActive);
   std::vector<std::string> ids;
-  while (s.step()) ids.push_back(s.column_text(0));
+  while (s->step()) ids.push_back(s->column_text(0));
   return ids;
 }
 

@@ -54,8 +54,12 @@ int readyz(int port) { return http(port, "GET", "/readyz").status; }
 
 TEST(PostgresFaults, ADatabaseStoppedAndStartedUnderLoadLosesNoAcceptedJob) {
   OwnCluster cluster;
-  ServerProcess server({"--db", cluster.url(), "--workers", "2"});
-  ASSERT_EQ(readyz(server.port()), 200);
+  // Two nodes of one worker each, posted to in turn: both report not-ready while the database
+  // is down, and both resume.
+  ServerProcess first({"--db", cluster.url(), "--workers", "1"});
+  ServerProcess second({"--db", cluster.url(), "--workers", "1"});
+  const std::vector<int> ports{first.port(), second.port()};
+  for (const int port : ports) ASSERT_EQ(readyz(port), 200);
 
   // One client posting jobs throughout: each answer is a 202 (recorded) or, while the database
   // is down, a 503 with Retry-After; nothing else.
@@ -66,7 +70,7 @@ TEST(PostgresFaults, ADatabaseStoppedAndStartedUnderLoadLosesNoAcceptedJob) {
   std::vector<std::string> unexpected;
   std::thread poster([&] {
     for (int i = 0; i < 400 && !done; ++i) {
-      const HttpResponse r = post_job(server.port(), kQuickJob);
+      const HttpResponse r = post_job(ports[static_cast<std::size_t>(i % 2)], kQuickJob);
       std::lock_guard lock(mutex);
       if (r.status == 202) {
         accepted.push_back(body_json(r)["id"]);
@@ -84,14 +88,18 @@ TEST(PostgresFaults, ADatabaseStoppedAndStartedUnderLoadLosesNoAcceptedJob) {
   // Down with jobs queued and running, up again while the client still posts.
   ASSERT_TRUE(wait_until([&] { return accepted_count() >= 40; }));
   cluster.pause();
-  EXPECT_TRUE(wait_until([&] { return readyz(server.port()) == 503; }, std::chrono::seconds(30)))
-      << "/readyz did not report the database gone";
+  for (const int port : ports) {
+    EXPECT_TRUE(wait_until([&] { return readyz(port) == 503; }, std::chrono::seconds(30)))
+        << "/readyz of the node on port " << port << " did not report the database gone";
+  }
   EXPECT_TRUE(wait_until([&] { return refused >= 2; }, std::chrono::seconds(60)))
       << "no POST was refused while the database was down";
   const std::size_t before_resume = accepted_count();
   cluster.resume();
-  EXPECT_TRUE(wait_until([&] { return readyz(server.port()) == 200; }, std::chrono::seconds(60)))
-      << "/readyz did not recover";
+  for (const int port : ports) {
+    EXPECT_TRUE(wait_until([&] { return readyz(port) == 200; }, std::chrono::seconds(60)))
+        << "/readyz of the node on port " << port << " did not recover";
+  }
   EXPECT_TRUE(wait_until([&] { return accepted_count() >= before_resume + 40; }))
       << "POSTs were not accepted again after the database came back";
   done = true;
@@ -102,14 +110,14 @@ TEST(PostgresFaults, ADatabaseStoppedAndStartedUnderLoadLosesNoAcceptedJob) {
   const std::set<std::string> ids(accepted.begin(), accepted.end());
   EXPECT_EQ(ids.size(), accepted.size());
   for (const std::string& id : ids) {
-    const json job = wait_for(server.port(), id);
+    const json job = wait_for(first.port(), id);
     EXPECT_EQ(job["status"], "succeeded") << id << " " << job.dump();
   }
   for (const char* left : {"queued", "running"}) {
-    const json page = body_json(http(server.port(), "GET", std::string("/v1/jobs?status=") + left));
+    const json page = body_json(http(first.port(), "GET", std::string("/v1/jobs?status=") + left));
     EXPECT_TRUE(page["jobs"].empty()) << left << ": " << page.dump();
   }
-  EXPECT_NE(server.log().find("store"), std::string::npos)
+  EXPECT_NE(first.log().find("store"), std::string::npos)
       << "the outage left no trace in the log";
 }
 
