@@ -379,13 +379,17 @@ void JobRunner::stop_runs(const HeldWork& stop) {
 }
 
 void JobRunner::poll_work() {
-  // The job queue first: an idle worker claims while the sweeps are looked up.
-  {
-    std::lock_guard lock(mutex_);
-    jobs_ready_ = true;
-    ++jobs_epoch_;
+  // The job queue first: an idle worker claims while the sweeps are looked up. Looked at here
+  // rather than by a worker's claim, so that idle workers stay asleep (and allocate nothing)
+  // while the queue is empty.
+  if (store_.count_queued() > 0) {
+    {
+      std::lock_guard lock(mutex_);
+      jobs_ready_ = true;
+      ++jobs_epoch_;
+    }
+    wake_.notify_all();
   }
-  wake_.notify_all();
   // Sweeps other nodes added; then every sweep is worth a look (another node may have planned
   // its next points, or its points come back from a node that died).
   for (const std::string& id : store_.active_sweeps()) submit_sweep(id);
