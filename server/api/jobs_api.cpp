@@ -219,7 +219,7 @@ Response post_job(Services& s, const Request& request) {
   const JobRecord record = s.store.insert(id, spec.name, resolved, key, now_rfc3339(),
                                          shape_key(loop_shape(spec.scenario)));
   if (record.id != id) return replay(record);  // a concurrent request with the same key won
-  s.runner.submit(id, std::move(*slot));
+  s.runner.submit(std::move(*slot));
   return job_response(202, record, s.runner).set_header("Location", "/v1/jobs/" + id);
 }
 

@@ -103,8 +103,7 @@ JobRunner::JobRunner(Store& store, Metrics& metrics, BoundsCache& bounds, int wo
       notified_ = true;
       // Most notifications are a queued job: an idle worker claims at once, while the watcher
       // looks for sweeps.
-      jobs_ready_ = true;
-      ++jobs_epoch_;
+      jobs_may_be_queued();
     }
     wake_.notify_one();
     watch_wake_.notify_one();
@@ -136,12 +135,15 @@ std::optional<JobRunner::QueueSlot> JobRunner::reserve(std::size_t limit) {
   return QueueSlot(*this);
 }
 
-void JobRunner::submit(const std::string& id, QueueSlot slot) {
+void JobRunner::jobs_may_be_queued() {
+  jobs_ready_ = true;
+  ++jobs_epoch_;
+}
+
+void JobRunner::submit(QueueSlot slot) {
   {
     std::lock_guard lock(mutex_);
-    (void)id;  // queued in the store already
-    jobs_ready_ = true;
-    ++jobs_epoch_;
+    jobs_may_be_queued();
     --reserved_;
     slot.runner_ = nullptr;
   }
@@ -202,20 +204,14 @@ std::optional<JobRunner::SweepSlot> JobRunner::reserve_sweep(std::int64_t simula
     return std::nullopt;
   }
   for (const std::string& id : active) {
+    // A sweep another node added is taken on here as the watcher would (its spec parsed once).
+    submit_sweep(id);
     std::shared_ptr<const SweepSpec> spec;
     {
       std::lock_guard lock(mutex_);
       if (const auto it = sweeps_.find(id); it != sweeps_.end()) spec = it->second->spec;
     }
-    if (!spec) {
-      const std::optional<SweepRecord> record = store_.find_sweep(id);
-      if (!record) continue;
-      try {
-        spec = std::make_shared<const SweepSpec>(parse_sweep_spec_text(record->spec, false));
-      } catch (const std::exception&) {
-        continue;  // its runner fails it
-      }
-    }
+    if (!spec) continue;  // finished meanwhile, or its stored spec unreadable (failed)
     const std::map<std::string, std::int64_t> counts = store_.point_counts(id);
     const std::int64_t finished = counts.at(kSucceeded) + counts.at(kFailed) + counts.at(kCanceled);
     queued += std::max<std::int64_t>(0, spec->total_points() - finished) *
@@ -385,8 +381,7 @@ void JobRunner::poll_work() {
   if (store_.count_queued() > 0) {
     {
       std::lock_guard lock(mutex_);
-      jobs_ready_ = true;
-      ++jobs_epoch_;
+      jobs_may_be_queued();
     }
     wake_.notify_all();
   }
@@ -497,8 +492,8 @@ void JobRunner::work() {
         // The next points, the next generation or the end: next_points() sees which.
         if (!sweep->done) {
           make_ready(sweep->id);
-        } else if (sweep->in_flight == 0) {
-          sweeps_.erase(sweep->id);
+        } else {
+          forget_sweep(sweep->id);
         }
       }
       changes_.notify(sweep->id);

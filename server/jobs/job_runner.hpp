@@ -63,9 +63,9 @@ class JobRunner {
   /// A slot while fewer than `limit` jobs are queued (in the store: on every node) or held;
   /// nullopt when the queue is full.
   [[nodiscard]] std::optional<QueueSlot> reserve(std::size_t limit);
-  /// A stored, queued job (at the back of the store's queue) takes the place `slot` held; a
-  /// worker wakes for it.
-  void submit(const std::string& id, QueueSlot slot);
+  /// A job the caller has stored queued (at the back of the store's queue) takes the place
+  /// `slot` held; a worker wakes for it.
+  void submit(QueueSlot slot);
 
   enum class CancelResult { kCanceledQueued, kStopping, kNotActive };
   /// A queued job is canceled at once; a running one is asked to stop: within 100 ms here, and
@@ -200,6 +200,9 @@ class JobRunner {
   void finish_sweep(ActiveSweep& sweep);
   void finish_search(ActiveSweep& sweep);
   void finish_study(ActiveSweep& sweep);
+  // Under mutex_: the store's queue may hold a job now (a submit, a notification, a poll):
+  // worth a worker's claim.
+  void jobs_may_be_queued();
   // Under mutex_: drops a sweep that is final.
   void forget_sweep(const std::string& id);
   // Under mutex_: re-adds a sweep to ready_sweeps_ unless it is there already.

@@ -409,10 +409,19 @@ std::vector<JobRecord> SqliteStore::list(const std::optional<std::string>& statu
   return out;
 }
 
+namespace {
+
+// The lease clock: ms since the Unix epoch, this process's (one process owns the file).
+std::int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
 std::int64_t SqliteStore::lease_deadline() const {
-  const auto now = std::chrono::duration_cast<std::chrono::milliseconds>(
-      std::chrono::system_clock::now().time_since_epoch());
-  return (now + lease_).count();
+  return now_ms() + lease_.count();
 }
 
 std::vector<JobClaim> SqliteStore::claim_jobs(const std::string& started_at, int limit) {
@@ -515,9 +524,7 @@ std::int64_t SqliteStore::reap_expired() {
       "WHERE status = 'running' AND lease_until < ? AND sweep_seq IN "
       "(SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))";
   std::lock_guard lock(mutex_);
-  const auto now = std::chrono::duration_cast<std::chrono::milliseconds>(
-                       std::chrono::system_clock::now().time_since_epoch())
-                       .count();
+  const std::int64_t now = now_ms();
   std::int64_t reaped = 0;
   for (const char* sql : {kReapJobs, kReapPoints}) {
     StatementCache::Lease s = statements_.get(sql);

@@ -8,7 +8,8 @@ Three phases, each on idle servers:
 - jobs/s: JOBS paper jobs posted by 8 clients spread round-robin over the nodes, from the first
   post until the database counts them all succeeded (any node's /metrics: smcsim_jobs is the
   database's count);
-- points/s: a 1,000-point grid of the paper scenario, from its POST until it has succeeded;
+- points/s: a 1,000-point grid of the paper scenario, from its POST until it has succeeded
+  (?wait=);
 - claim latency: LATENCY jobs posted one at a time (each waited for), round-robin over the
   nodes, with every worker idle: started_at - created_at (the server's clock, ms), which is the
   insert's commit, the wake-up (on another node: NOTIFY) and the claim.
@@ -81,22 +82,25 @@ def jobs_per_second(urls):
     return JOBS / elapsed
 
 
+def post_and_wait(conn, kind, body):
+    """POST /v1/{kind} (jobs or sweeps), then GET it with ?wait= until it has finished."""
+    status, text = request(conn, "POST", f"/v1/{kind}", body)
+    assert status == 202, text
+    rid = json.loads(text)["id"]
+    while True:
+        _, text = request(conn, "GET", f"/v1/{kind}/{rid}?wait=10")
+        r = json.loads(text)
+        if r["status"] in ("succeeded", "failed", "canceled"):
+            assert r["status"] == "succeeded", r
+            return r
+
+
 def points_per_second(urls):
     sweep = json.dumps({"mode": "grid", "base": {}, "vary": {
         "/controller/tau0": {"from": 10, "to": 400, "steps": 25, "scale": "log"},
         "/controller/boundary_layer": {"from": 0, "to": 0.5, "steps": 40}}}).encode()
-    conn = connect(urls[0])
     start = time.monotonic()
-    status, body = request(conn, "POST", "/v1/sweeps", sweep)
-    assert status == 202, body
-    sid = json.loads(body)["id"]
-    while True:
-        _, body = request(conn, "GET", f"/v1/sweeps/{sid}")
-        s = json.loads(body)
-        if s["status"] in ("succeeded", "failed", "canceled"):
-            break
-        time.sleep(0.02)
-    assert s["status"] == "succeeded", s
+    post_and_wait(connect(urls[0]), "sweeps", sweep)
     return 1000 / (time.monotonic() - start)
 
 
@@ -104,15 +108,7 @@ def claim_latencies(urls):
     out = []
     conns = [connect(u) for u in urls]
     for i in range(LATENCY):
-        conn = conns[i % len(conns)]
-        status, body = request(conn, "POST", "/v1/jobs", PAPER)
-        assert status == 202, body
-        jid = json.loads(body)["id"]
-        while True:
-            _, body = request(conn, "GET", f"/v1/jobs/{jid}?wait=10")
-            job = json.loads(body)
-            if job["status"] == "succeeded":
-                break
+        job = post_and_wait(conns[i % len(conns)], "jobs", PAPER)
         out.append(1000 * (stamp(job["started_at"]) - stamp(job["created_at"])))
     out.sort()
     return out

@@ -48,7 +48,7 @@ TEST_F(JobRunnerQueueTest, ASubmittedSlotCountsAsAQueuedJob) {
   store_->insert(id, std::nullopt, "{}", std::nullopt, "2026-12-14T00:00:00Z", std::nullopt);
   std::optional<JobRunner::QueueSlot> slot = runner_->reserve(2);
   ASSERT_TRUE(slot.has_value());
-  runner_->submit(id, std::move(*slot));
+  runner_->submit(std::move(*slot));
   EXPECT_EQ(runner_->queue_depth(), 1u);
   std::optional<JobRunner::QueueSlot> second = runner_->reserve(2);
   EXPECT_TRUE(second.has_value());

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "build_info.hpp"
+#include "store_claims.hpp"
 #include "temp_dir.hpp"
 
 #include <algorithm>
@@ -22,15 +23,6 @@ class JobStoreTest : public ::testing::Test {
                        std::optional<std::string> key = std::nullopt) {
     return store.insert(id, "name-" + id, "{\"spec\":\"" + id + "\"}", key, "2026-12-13T00:00:00Z",
                         std::nullopt);
-  }
-  // Claims the next queued job, which must be `id`; returns its attempt.
-  static std::int64_t claim(SqliteStore& store, const std::string& id) {
-    const std::vector<JobClaim> got = store.claim_jobs("t", 1);
-    if (got.size() != 1 || got.front().id != id) {
-      ADD_FAILURE() << "the next queued job is not " << id;
-      return 0;
-    }
-    return got.front().attempt;
   }
 
   testing::TempDir dir_;
@@ -114,7 +106,7 @@ TEST_F(JobStoreTest, AnIdempotencyKeyReturnsTheJobThatHoldsIt) {
 TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByStatus) {
   SqliteStore store(db());
   for (int i = 0; i < 7; ++i) add(store, "j" + std::to_string(i));
-  claim(store, "j0");
+  testing::claim_next(store, "j0");
   std::vector<std::string> seen;
   std::optional<std::int64_t> before;
   for (int page = 0; page < 4; ++page) {
@@ -133,7 +125,7 @@ TEST_F(JobStoreTest, AJobIsClaimedOrCanceledNeverBoth) {
   SqliteStore store(db());
   add(store, "a");
   add(store, "b");
-  EXPECT_EQ(claim(store, "a"), 1);
+  EXPECT_EQ(testing::claim_next(store, "a"), 1);
   EXPECT_FALSE(store.cancel_queued("a", "t"));
   EXPECT_TRUE(store.cancel_queued("b", "t"));
   EXPECT_TRUE(store.claim_jobs("t", 2).empty());
@@ -146,8 +138,8 @@ TEST_F(JobStoreTest, RecoverRequeuesEveryRunningJobWhateverItsLease) {
     add(store, "a");
     add(store, "b");
     add(store, "c");
-    claim(store, "a");
-    const std::int64_t b = claim(store, "b");
+    testing::claim_next(store, "a");
+    const std::int64_t b = testing::claim_next(store, "b");
     ASSERT_TRUE(store.finish("b", JobOutcome{b, kSucceeded, "t", "{}", "{}", std::nullopt, nullptr}));
   }
   // One process owns the file: a's lease (10 s) need not run out.
@@ -155,8 +147,8 @@ TEST_F(JobStoreTest, RecoverRequeuesEveryRunningJobWhateverItsLease) {
   EXPECT_EQ(after_crash.recover(), 1);
   EXPECT_EQ(after_crash.find("a")->status, kQueued);
   EXPECT_FALSE(after_crash.find("a")->started_at);
-  EXPECT_EQ(claim(after_crash, "a"), 2);
-  claim(after_crash, "c");
+  EXPECT_EQ(testing::claim_next(after_crash, "a"), 2);
+  testing::claim_next(after_crash, "c");
 }
 
 // Reads every block of a stored trace and decodes it.
@@ -173,7 +165,7 @@ Trace read_trace(SqliteStore& store, const std::string& id, const Scenario* scen
 TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
   SqliteStore store(db());
   add(store, "paper");
-  const std::int64_t attempt = claim(store, "paper");
+  const std::int64_t attempt = testing::claim_next(store, "paper");
   const Scenario scenario;
   const Result result = simulate(scenario);
   ASSERT_EQ(result.trace.size(), 5001u);
@@ -208,7 +200,7 @@ TEST_F(JobStoreTest, FinishStoresTheTraceCompactlyAndRemoveDeletesIt) {
 TEST_F(JobStoreTest, AnIncompleteTraceIsMarked) {
   SqliteStore store(db());
   add(store, "stopped");
-  const std::int64_t attempt = claim(store, "stopped");
+  const std::int64_t attempt = testing::claim_next(store, "stopped");
   Scenario s;
   const Result result = simulate(s, [](double done) { return done < 0.3; });
   ASSERT_EQ(result.outcome, Outcome::kCanceled);
@@ -318,11 +310,8 @@ std::int64_t blocks_of(const std::string& path, std::int64_t job_seq) {
 // Inserts, claims and finishes job `id` with `trace`.
 void finish_with(SqliteStore& store, const std::string& id, const EncodedTrace& trace) {
   store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt);
-  const std::vector<JobClaim> got = store.claim_jobs("t", 1);
-  ASSERT_EQ(got.size(), 1u);
-  ASSERT_EQ(got.front().id, id);
-  ASSERT_TRUE(store.finish(
-      id, JobOutcome{got.front().attempt, kSucceeded, "t", "{}", "{}", std::nullopt, &trace}));
+  const std::int64_t attempt = testing::claim_next(store, id);
+  ASSERT_TRUE(store.finish(id, JobOutcome{attempt, kSucceeded, "t", "{}", "{}", std::nullopt, &trace}));
 }
 
 TEST_F(JobStoreTest, RetentionEvictsTheOldestTracesKeepingTheirHeadersAndARunningTotal) {
@@ -335,7 +324,7 @@ TEST_F(JobStoreTest, RetentionEvictsTheOldestTracesKeepingTheirHeadersAndARunnin
   EXPECT_EQ(store.trace_retention(), b * 5 / 2);
   // j1 is inserted before j0 but finishes after it: eviction goes by seq, not finish order.
   store.insert("j1", std::nullopt, "{}", std::nullopt, "c", std::nullopt);
-  const std::int64_t j1 = claim(store, "j1");
+  const std::int64_t j1 = testing::claim_next(store, "j1");
   for (int i : {0, 2, 3, 4, 5}) {
     finish_with(store, "j" + std::to_string(i), encoded);
     if (i == 0) {
@@ -449,7 +438,7 @@ TEST_F(JobStoreTest, UnfinishedJobsCannotBeRemoved) {
   SqliteStore store(db());
   add(store, "a");
   EXPECT_FALSE(store.remove("a"));
-  claim(store, "a");
+  testing::claim_next(store, "a");
   EXPECT_FALSE(store.remove("a"));
   EXPECT_TRUE(store.find("a"));
 }
@@ -458,7 +447,7 @@ TEST_F(JobStoreTest, CountsEveryStatus) {
   SqliteStore store(db());
   add(store, "a");
   add(store, "b");
-  claim(store, "a");
+  testing::claim_next(store, "a");
   const auto counts = store.count_by_status();
   EXPECT_EQ(counts.size(), 5u);
   EXPECT_EQ(counts.at(kQueued), 1);

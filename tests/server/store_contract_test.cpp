@@ -14,6 +14,7 @@
 
 #include "smcsim/simulator.hpp"
 #include "store/trace_codec.hpp"
+#include "store_claims.hpp"
 #include "temp_dir.hpp"
 #include "test_db.hpp"
 
@@ -31,14 +32,16 @@ class StoreContract : public ::testing::Test {
     return store.insert(id, "name-" + id, R"({"spec":")" + id + R"("})", key,
                         "2026-12-16T00:00:00Z", shape);
   }
-  // The next queued job, claimed alone; its attempt (0 when none was queued).
-  static std::int64_t claim_one(Store& store, const std::string& expected_id) {
-    const std::vector<JobClaim> got = store.claim_jobs("t", 1);
-    if (got.size() != 1 || got.front().id != expected_id) {
-      ADD_FAILURE() << "expected to claim " << expected_id;
-      return 0;
-    }
-    return got.front().attempt;
+  // A queued sweep's record as the API would insert it.
+  static SweepRecord sweep_record(const std::string& id, const std::string& mode,
+                                  std::int64_t total, const std::string& spec = "{}") {
+    SweepRecord sweep;
+    sweep.id = id;
+    sweep.mode = mode;
+    sweep.spec = spec;
+    sweep.total = total;
+    sweep.created_at = "c";
+    return sweep;
   }
   // A short lease, so that a claim expires within a test.
   static StoreOptions short_lease() {
@@ -102,7 +105,7 @@ TEST_F(StoreContract, SixteenThreadsRacingOnOneIdempotencyKeyCreateOneJob) {
 TEST_F(StoreContract, ListPagesNewestFirstAndFiltersByStatus) {
   const auto store = open();
   for (int i = 0; i < 5; ++i) add(*store, "j" + std::to_string(i));
-  claim_one(*store, "j0");
+  testing::claim_next(*store, "j0");
   const std::vector<JobRecord> first = store->list(std::nullopt, 2, std::nullopt);
   ASSERT_EQ(first.size(), 2U);
   EXPECT_EQ(first[0].id, "j4");
@@ -173,11 +176,11 @@ TEST_F(StoreContract, AResultIsStoredOnlyUnderTheCurrentClaim) {
   const auto store = open(short_lease());
   EXPECT_EQ(store->lease(), std::chrono::milliseconds(300));
   add(*store, "a");
-  const std::int64_t first = claim_one(*store, "a");
+  const std::int64_t first = testing::claim_next(*store, "a");
   // The node stalls past its lease: the job goes back to the queue and another claims it.
   reap_until(*store, 1);
   EXPECT_EQ(store->find("a")->status, kQueued);
-  const std::int64_t second = claim_one(*store, "a");
+  const std::int64_t second = testing::claim_next(*store, "a");
   EXPECT_EQ(second, first + 1);
   // The stalled node wakes: its renewal and its result are refused.
   const HeldWork lost = store->renew_leases({{{"a", first}}, {}});
@@ -206,7 +209,7 @@ TEST_F(StoreContract, ACancelAskedOfARunningJobReachesItsHolder) {
   const auto store = open();
   add(*store, "a");
   EXPECT_FALSE(store->request_cancel("a"));  // queued: cancel_queued's case
-  const std::int64_t attempt = claim_one(*store, "a");
+  const std::int64_t attempt = testing::claim_next(*store, "a");
   const HeldWork held{{{"a", attempt}}, {}};
   EXPECT_TRUE(store->stop_requests(held).empty());
   EXPECT_TRUE(store->request_cancel("a"));
@@ -223,7 +226,7 @@ TEST_F(StoreContract, ReopenedAfterACrashExpiredClaimsAreQueuedAgainInSubmission
   {
     const auto store = open(short_lease());
     for (const char* id : {"a", "b", "c"}) add(*store, id);
-    first = claim_one(*store, "a");
+    first = testing::claim_next(*store, "a");
     store->requeue("b", 1);  // not running: unchanged
   }
   const auto store = open(short_lease());
@@ -237,15 +240,15 @@ TEST_F(StoreContract, ReopenedAfterACrashExpiredClaimsAreQueuedAgainInSubmission
   EXPECT_EQ(store->find("a")->status, kQueued);
   EXPECT_FALSE(store->find("a")->started_at);
   EXPECT_EQ(store->count_queued(), 3);
-  EXPECT_EQ(claim_one(*store, "a"), first + 1);
-  claim_one(*store, "b");
-  claim_one(*store, "c");
+  EXPECT_EQ(testing::claim_next(*store, "a"), first + 1);
+  testing::claim_next(*store, "b");
+  testing::claim_next(*store, "c");
 }
 
 TEST_F(StoreContract, AFinishedJobKeepsItsTraceBitForBitUntilRemoved) {
   const auto store = open();
   add(*store, "paper");
-  const std::int64_t attempt = claim_one(*store, "paper");
+  const std::int64_t attempt = testing::claim_next(*store, "paper");
   const Scenario scenario;
   const Result result = simulate(scenario);
   const EncodedTrace encoded = encode_trace(result.trace, &scenario);
@@ -285,7 +288,7 @@ TEST_F(StoreContract, RetentionEvictsTheOldestTracesKeepingTheirHeaders) {
   for (int i = 0; i < 4; ++i) {
     const std::string id = "j" + std::to_string(i);
     add(*store, id);
-    const std::int64_t attempt = claim_one(*store, id);
+    const std::int64_t attempt = testing::claim_next(*store, id);
     ASSERT_TRUE(
         store->finish(id, JobOutcome{attempt, kSucceeded, "t", "{}", "{}", std::nullopt, &encoded}));
     EXPECT_LE(store->retained_trace_bytes(), b * 5 / 2);
@@ -305,12 +308,7 @@ TEST_F(StoreContract, RetentionEvictsTheOldestTracesKeepingTheirHeaders) {
 
 TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
   const auto store = open();
-  SweepRecord sweep;
-  sweep.id = "s1";
-  sweep.mode = "grid";
-  sweep.spec = R"({"mode":"grid"})";
-  sweep.total = 200;
-  sweep.created_at = "c";
+  const SweepRecord sweep = sweep_record("s1", "grid", 200, R"({"mode":"grid"})");
   std::vector<std::string> values;
   for (int i = 0; i < sweep.total; ++i) values.push_back("[" + std::to_string(i) + "]");
   const SweepRecord stored = store->insert_sweep(sweep, values);
@@ -376,12 +374,7 @@ TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
 
 TEST_F(StoreContract, AStudyAppendsItsBatchesAndACancelStopsOnlyWhatIsQueued) {
   const auto store = open();
-  SweepRecord sweep;
-  sweep.id = "study";
-  sweep.mode = "optimize";
-  sweep.spec = "{}";
-  sweep.total = 10;
-  sweep.created_at = "c";
+  SweepRecord sweep = sweep_record("study", "optimize", 10);
   sweep.idempotency_key = "sk";
   store->insert_sweep(sweep, {});
   SweepRecord other = sweep;
@@ -445,12 +438,7 @@ TEST_F(StoreContract, AStudyAppendsItsBatchesAndACancelStopsOnlyWhatIsQueued) {
 
 TEST_F(StoreContract, AnExpiredPointIsClaimedAgainAndOnlyItsNewClaimStores) {
   const auto store = open(short_lease());
-  SweepRecord sweep;
-  sweep.id = "g";
-  sweep.mode = "grid";
-  sweep.spec = "{}";
-  sweep.total = 2;
-  sweep.created_at = "c";
+  const SweepRecord sweep = sweep_record("g", "grid", 2);
   store->insert_sweep(sweep, {"[0]", "[1]"});
   const std::vector<PointRecord> first = store->claim_points("g", std::string("t"), 2);
   ASSERT_EQ(first.size(), 2U);
@@ -473,12 +461,7 @@ TEST_F(StoreContract, AnExpiredPointIsClaimedAgainAndOnlyItsNewClaimStores) {
 
 TEST_F(StoreContract, OnePlannerAtATimeAppendsToASweep) {
   const auto store = open();
-  SweepRecord sweep;
-  sweep.id = "s";
-  sweep.mode = "optimize";
-  sweep.spec = "{}";
-  sweep.total = 40;
-  sweep.created_at = "c";
+  const SweepRecord sweep = sweep_record("s", "optimize", 40);
   store->insert_sweep(sweep, {});
   // Four planners race (as the nodes of a cluster do): each appends one point after those
   // it sees, so two inside at once would append at the same n.

@@ -12,6 +12,7 @@
 #include "scenarios.hpp"
 #include "jobs/job_spec.hpp"
 #include "store/sqlite_store.hpp"
+#include "store_claims.hpp"
 #include "temp_dir.hpp"
 #include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
@@ -128,11 +129,10 @@ TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpusThroughTheStore) {
     // And through the database, as the runner stores it and a download reads it.
     const std::string id = "job" + std::to_string(jobs);
     store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt);
-    const std::vector<JobClaim> claimed = store.claim_jobs("s", 1);
-    ASSERT_EQ(claimed.size(), 1u);
+    const std::int64_t attempt = testing::claim_next(store, id);
     const EncodedTrace encoded = encode_trace(r.trace, &spec.scenario);
-    ASSERT_TRUE(store.finish(id, JobOutcome{claimed.front().attempt, kSucceeded, "f", "{}", "{}",
-                                            std::nullopt, &encoded}));
+    ASSERT_TRUE(store.finish(
+        id, JobOutcome{attempt, kSucceeded, "f", "{}", "{}", std::nullopt, &encoded}));
     const std::optional<TraceInfo> info = store.trace_info(id);
     ASSERT_TRUE(info);
     std::vector<std::string> blocks;
