@@ -128,9 +128,19 @@ std::optional<JobRunner::QueueSlot> JobRunner::reserve(std::size_t limit) {
   // The count is the store's, so that the limit holds across nodes; concurrent POSTs on other
   // nodes may each pass it by the one job they insert.
   std::lock_guard admission(admission_);
+  // This node's reservations are read before the store's count: a slot submitted between the
+  // two reads is then in the count (its insert committed before it let go of its
+  // reservation). Read the other way round, a job committed after the count and released
+  // before the reservations were read was in neither, and the limit was passed by one. This
+  // way such a job is in both for an instant, which refuses one POST early, never one too many.
+  std::size_t reserved = 0;
+  {
+    std::lock_guard lock(mutex_);
+    reserved = reserved_;
+  }
   const auto queued = static_cast<std::size_t>(std::max<std::int64_t>(0, store_.count_queued()));
+  if (queued + reserved >= limit) return std::nullopt;
   std::lock_guard lock(mutex_);
-  if (queued + reserved_ >= limit) return std::nullopt;
   ++reserved_;
   return QueueSlot(*this);
 }
@@ -188,9 +198,9 @@ std::optional<JobRunner::SweepSlot> JobRunner::reserve_sweep(std::int64_t simula
                                                              std::int64_t max_simulations,
                                                              std::string& why) {
   std::lock_guard admission(admission_);
-  // The store's active sweeps, on every node; the simulations each has still to run from its
-  // stored point counts.
-  const std::vector<std::string> active = store_.active_sweeps();
+  // This node's reservations first, then the store's active sweeps (on every node) and the
+  // simulations each has still to run from its stored point counts: in this order a sweep
+  // submitted between the reads is counted once or twice, never missed (reserve()).
   std::size_t reserved_sweeps = 0;
   std::int64_t queued = 0;
   {
@@ -198,6 +208,7 @@ std::optional<JobRunner::SweepSlot> JobRunner::reserve_sweep(std::int64_t simula
     reserved_sweeps = reserved_sweeps_;
     queued = reserved_simulations_;
   }
+  const std::vector<std::string> active = store_.active_sweeps();
   if (active.size() + reserved_sweeps >= max_active) {
     why = std::to_string(active.size() + reserved_sweeps) + " sweeps are active, the limit (" +
           "--max-active-sweeps) is " + std::to_string(max_active);

@@ -3,6 +3,8 @@
 
 #include <atomic>
 #include <functional>
+#include <map>
+#include <mutex>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -296,20 +298,24 @@ TEST_F(JobsApiOneWorker, ConcurrentPostsNeverPassTheQueueLimit) {
   // The worker is busy with the long job, so nothing leaves the queue (limit 2) meanwhile.
   const std::string long_id = submit(port(), kLongJob);
   ASSERT_EQ(wait_for(port(), long_id, {"running"})["status"], "running");
-  std::atomic<int> accepted{0};
-  std::atomic<int> refused{0};
+  std::mutex mutex;
+  std::map<int, int> statuses;
+  std::string refusals;
   std::vector<std::thread> posters;
   for (int t = 0; t < 8; ++t) {
     posters.emplace_back([&] {
       for (int i = 0; i < 5; ++i) {
-        const int status = post_job(port(), kQuickJob).status;
-        (status == 202 ? accepted : refused) += (status == 202 || status == 503) ? 1 : 0;
+        const HttpResponse r = post_job(port(), kQuickJob);
+        std::lock_guard lock(mutex);
+        ++statuses[r.status];
+        if (r.status != 202 && r.status != 503) refusals += r.body.substr(0, 300) + "\n";
       }
     });
   }
   for (std::thread& t : posters) t.join();
-  EXPECT_EQ(accepted.load(), 2);
-  EXPECT_EQ(refused.load(), 38);
+  EXPECT_EQ(statuses[202], 2) << refusals;
+  EXPECT_EQ(statuses[503], 38) << refusals;
+  EXPECT_EQ(get_job(port(), long_id)["status"], "running");
   EXPECT_EQ(http(port(), "DELETE", "/v1/jobs/" + long_id).status, 202);
 }
 

@@ -39,7 +39,15 @@ TEST(Soak, TenThousandJobsLevelOffInMemoryAndLeakNothing) {
     }
   }
   ASSERT_EQ(wait_for(port, last)["status"], "succeeded");
-  const HttpResponse metrics = http(port, "GET", "/metrics");
+  // The last job posted is not the last to finish: two workers claim jobs in pairs, and the
+  // other worker's pair may still be running.
+  HttpResponse metrics;
+  wait_until(
+      [&] {
+        metrics = http(port, "GET", "/metrics");
+        return metrics.body.find("smcsim_jobs{status=\"succeeded\"} 10000") != std::string::npos;
+      },
+      std::chrono::seconds(60));
   EXPECT_NE(metrics.body.find("smcsim_jobs{status=\"succeeded\"} 10000"), std::string::npos)
       << metrics.body.substr(0, 600);
   const long rss_end = rss_kib(server.pid());
