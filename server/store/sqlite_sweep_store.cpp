@@ -44,14 +44,15 @@ PointRecord read_point(const Statement& s) {
 }
 
 // Queued points n = first, first + 1, ... of the sweep `seq` (inside the caller's transaction).
-void insert_points(Database& db, std::int64_t seq, std::int64_t first,
+void insert_points(StatementCache& statements, std::int64_t seq, std::int64_t first,
                    const std::vector<std::string>& values) {
-  Statement put(db,
-                "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'queued')");
+  static constexpr const char* kPut =
+      "INSERT INTO sweep_points (sweep_seq, n, vals, status) VALUES (?, ?, ?, 'queued')";
+  StatementCache::Lease put = statements.get(kPut);
   for (std::size_t i = 0; i < values.size(); ++i) {
-    put.reset();
-    put.bind(1, seq).bind(2, first + static_cast<std::int64_t>(i)).bind(3, values[i]);
-    put.step();
+    put->reset();
+    put->bind(1, seq).bind(2, first + static_cast<std::int64_t>(i)).bind(3, values[i]);
+    put->step();
   }
 }
 
@@ -76,7 +77,7 @@ SweepRecord SqliteStore::insert_sweep(const SweepRecord& sweep,
   const std::int64_t seq = s.column_int(0);
   while (s.step()) {
   }
-  insert_points(db_, seq, 0, values);
+  insert_points(statements_, seq, 0, values);
   Statement back(db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE seq = ?");
   back.bind(1, seq);
   back.step();
@@ -86,11 +87,15 @@ SweepRecord SqliteStore::insert_sweep(const SweepRecord& sweep,
 }
 
 std::optional<SweepRecord> SqliteStore::find_sweep(const std::string& id) {
+  // Prepared once: a worker asks at the end of every study generation, and GET and ?wait= of
+  // a sweep ask too.
+  static const std::string kFind =
+      std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = ?";
   std::lock_guard lock(read_mutex_);
-  Statement s(read_db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE id = ?");
-  s.bind(1, id);
-  if (!s.step()) return std::nullopt;
-  return read_sweep(s);
+  StatementCache::Lease s = read_statements_.get(kFind.c_str());
+  s->bind(1, id);
+  if (!s->step()) return std::nullopt;
+  return read_sweep(*s);
 }
 
 std::optional<SweepRecord> SqliteStore::find_sweep_by_key(const std::string& idempotency_key) {
@@ -159,29 +164,34 @@ std::int64_t SqliteStore::plan_points(const std::string& sweep_id, std::int64_t 
   std::lock_guard lock(mutex_);
   // BEGIN IMMEDIATE takes the write lock: the planner reads the points no one else can change.
   Transaction tx(db_);
+  // Prepared once: a study plans every generation.
+  static constexpr const char* kActive =
+      "SELECT seq FROM sweeps WHERE id = ? AND status IN ('queued', 'running')";
+  static const std::string kFrom = std::string("SELECT ") + kPointColumns +
+                                   " FROM sweep_points p WHERE p.sweep_seq = ? AND p.n >= ? "
+                                   "ORDER BY p.n";
+  static constexpr const char* kCount = "SELECT COUNT(*) FROM sweep_points WHERE sweep_seq = ?";
   std::int64_t seq = 0;
   {
-    Statement active(db_,
-                     "SELECT seq FROM sweeps WHERE id = ? AND status IN ('queued', 'running')");
-    active.bind(1, sweep_id);
-    if (!active.step()) return 0;
-    seq = active.column_int(0);
+    StatementCache::Lease active = statements_.get(kActive);
+    active->bind(1, sweep_id);
+    if (!active->step()) return 0;
+    seq = active->column_int(0);
   }
   std::vector<PointRecord> stored;
   std::int64_t next = 0;  // the n of the first point appended
   {
-    Statement s(db_, std::string("SELECT ") + kPointColumns +
-                         " FROM sweep_points p WHERE p.sweep_seq = ? AND p.n >= ? ORDER BY p.n");
-    s.bind(1, seq).bind(2, from);
-    while (s.step()) stored.push_back(read_point(s));
-    Statement count(db_, "SELECT COUNT(*) FROM sweep_points WHERE sweep_seq = ?");
-    count.bind(1, seq);
-    count.step();
-    next = count.column_int(0);
+    StatementCache::Lease s = statements_.get(kFrom.c_str());
+    s->bind(1, seq).bind(2, from);
+    while (s->step()) stored.push_back(read_point(*s));
+    StatementCache::Lease count = statements_.get(kCount);
+    count->bind(1, seq);
+    count->step();
+    next = count->column_int(0);
   }
   const std::vector<std::string> values = plan(stored);
   if (values.empty()) return 0;
-  insert_points(db_, seq, next, values);
+  insert_points(statements_, seq, next, values);
   tx.commit();
   return static_cast<std::int64_t>(values.size());
 }
@@ -296,13 +306,15 @@ std::vector<PointRecord> SqliteStore::points(const std::string& sweep_id, std::i
 }
 
 std::map<std::string, std::int64_t> SqliteStore::point_counts(const std::string& sweep_id) {
+  // Prepared once: a worker asks at the end of every study generation, GET of a sweep too.
+  static constexpr const char* kCounts =
+      "SELECT p.status, COUNT(*) FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
+      "WHERE w.id = ? GROUP BY p.status";
   std::lock_guard lock(read_mutex_);
   std::map<std::string, std::int64_t> counts = zero_status_counts();
-  Statement s(read_db_,
-              "SELECT p.status, COUNT(*) FROM sweep_points p JOIN sweeps w ON w.seq = p.sweep_seq "
-              "WHERE w.id = ? GROUP BY p.status");
-  s.bind(1, sweep_id);
-  while (s.step()) counts[s.column_text(0)] = s.column_int(1);
+  StatementCache::Lease s = read_statements_.get(kCounts);
+  s->bind(1, sweep_id);
+  while (s->step()) counts[s->column_text(0)] = s->column_int(1);
   return counts;
 }
 

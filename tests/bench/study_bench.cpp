@@ -28,8 +28,12 @@ const char* const kStudy = R"({"mode": "optimize",
   "algorithm": {"name": "pso", "population": 20, "seed": 1}, "budget": 1000})";
 
 void BM_Study(benchmark::State& state) {
-  run_sweeps(state, parse_sweep_spec_text(kStudy), {});
+  const double cpu = run_sweeps(state, parse_sweep_spec_text(kStudy), {});
   state.SetItemsProcessed(state.iterations() * kSimulations);  // simulations per second
+  // CPU seconds of the process (both workers, the planner, the store) per simulation: against
+  // the wall time it tells the work the machinery adds from the time the workers wait.
+  state.counters["cpu_per_simulation"] = benchmark::Counter(
+      cpu / static_cast<double>(state.iterations() * kSimulations));
 }
 BENCHMARK(BM_Study)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
