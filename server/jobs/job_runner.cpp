@@ -491,23 +491,37 @@ void JobRunner::work() {
         log_line("sweep " + sweep->id + ": points could not be claimed: " + e.what());
       }
       changes_.notify(sweep->id);  // a point claimed, or the sweep finished
-      if (points.empty()) continue;
-      run_points(points);
-      {
-        std::lock_guard lock(mutex_);
-        for (const PointTask& point : points) {
-          sweep->running.erase(point.point.n);
-          --sweep->in_flight;
-          --points_in_flight_;
+      while (!points.empty()) {
+        int go_on = 0;
+        {
+          std::lock_guard lock(mutex_);
+          go_on = points_to_go_on_with(*sweep);
         }
-        // The next points, the next generation or the end: next_points() sees which.
-        if (!sweep->done) {
-          make_ready(sweep->id);
-        } else {
-          forget_sweep(sweep->id);
+        // With no one else waiting for a worker, the next points come with these results (one
+        // commit instead of two).
+        const std::vector<PointRecord> next = run_points(points, go_on);
+        {
+          std::lock_guard lock(mutex_);
+          // The next points are held before these are let go: in_flight stays above zero, so
+          // no other worker takes the sweep for finished and plans or ends it meanwhile.
+          std::vector<PointTask> held = hold_points(sweep, next);
+          for (const PointTask& point : points) {
+            sweep->running.erase(point.point.n);
+            --sweep->in_flight;
+            --points_in_flight_;
+          }
+          points = std::move(held);
+          if (points.empty()) {
+            // The next points, the next generation or the end: next_points() sees which.
+            if (!sweep->done) {
+              make_ready(sweep->id);
+            } else {
+              forget_sweep(sweep->id);
+            }
+          }
         }
+        changes_.notify(sweep->id);
       }
-      changes_.notify(sweep->id);
     } else {
       // Two jobs when the next two can share a loop (advance_together(), Store::claim_jobs()).
       std::vector<JobClaim> claimed;
@@ -547,10 +561,7 @@ std::vector<JobRunner::PointTask> JobRunner::next_points(
   std::lock_guard claiming(sweep->claiming);
   const std::string& id = sweep->id;
   const bool search = sweep->spec->mode == SweepMode::kSearch;
-  // Two one-simulation points go together into simulate_pair()'s two lanes (a robust design
-  // pairs its own samples). A waiting single job then waits for the pair: about 1.3 times one
-  // point.
-  const int limit = !search && sweep->spec->simulations_per_point() == 1 ? 2 : 1;
+  const int limit = claim_limit(*sweep);
   const auto claim = [&] {
     std::vector<PointRecord> claimed =
         store_.claim_points(id, sweep->started ? std::nullopt : std::optional(now_rfc3339()),
@@ -587,8 +598,23 @@ std::vector<JobRunner::PointTask> JobRunner::next_points(
     claimed = claim();
     if (claimed.empty()) return {};
   }
-  std::vector<PointTask> tasks;
   std::lock_guard lock(mutex_);
+  std::vector<PointTask> tasks = hold_points(sweep, claimed);
+  // Points of a grid, random or study generation run in parallel; a search waits for each
+  // result. A worker asleep wakes for the rest.
+  if (!search && !sweep->done) make_ready(id);
+  return tasks;
+}
+
+int JobRunner::claim_limit(const ActiveSweep& sweep) {
+  // A waiting single job then waits for the pair: about 1.3 times one point.
+  return sweep.spec->mode != SweepMode::kSearch && sweep.spec->simulations_per_point() == 1 ? 2
+                                                                                             : 1;
+}
+
+std::vector<JobRunner::PointTask> JobRunner::hold_points(
+    const std::shared_ptr<ActiveSweep>& sweep, const std::vector<PointRecord>& claimed) {
+  std::vector<PointTask> tasks;
   for (const PointRecord& p : claimed) {
     PointTask task{sweep, p, std::make_shared<Running>(p.attempt)};
     // Canceled while the claim was on its way: stop at once. Claimed as the server began to
@@ -600,10 +626,16 @@ std::vector<JobRunner::PointTask> JobRunner::next_points(
     ++points_in_flight_;
     tasks.push_back(std::move(task));
   }
-  // Points of a grid, random or study generation run in parallel; a search waits for each
-  // result. A worker asleep wakes for the rest.
-  if (!search && !sweep->done) make_ready(id);
   return tasks;
+}
+
+int JobRunner::points_to_go_on_with(const ActiveSweep& sweep) const {
+  if (stopping_ || sweep.done || jobs_ready_ || sweep.spec->mode == SweepMode::kSearch) return 0;
+  // This sweep is in the ready list while its points run (other workers join it); another
+  // sweep there waits for its turn.
+  const bool other_waits = std::any_of(ready_sweeps_.begin(), ready_sweeps_.end(),
+                                       [&](const std::string& id) { return id != sweep.id; });
+  return other_waits ? 0 : claim_limit(sweep);
 }
 
 JobRunner::PlanOutcome JobRunner::plan(ActiveSweep& sweep) {
@@ -728,7 +760,7 @@ std::string point_error(const std::exception_ptr& thrown, const std::string& wha
 
 }  // namespace
 
-void JobRunner::run_points(const std::vector<PointTask>& tasks) {
+std::vector<PointRecord> JobRunner::run_points(const std::vector<PointTask>& tasks, int go_on) {
   // One entry per task: its simulations (a grid, random or search point is one job; a study's
   // design is one per robust sample, its metrics aggregated over them) and their results.
   struct Evaluation {
@@ -813,10 +845,19 @@ void JobRunner::run_points(const std::vector<PointTask>& tasks) {
                           failure(i), std::nullopt});
     }
   }
-  if (finished.empty()) return;
+  // All put back into the queue (a drain): nothing to store, nothing more to claim.
+  if (finished.empty()) return {};
   const std::string& sweep_id = tasks.front().sweep->id;  // the points of one sweep
+  std::vector<PointRecord> next;
   try {
-    const std::size_t stored = store_.finish_points(sweep_id, finished);
+    std::size_t stored = 0;
+    if (go_on > 0) {
+      Store::FinishedAndClaimed done = store_.finish_and_claim_points(sweep_id, finished, go_on);
+      stored = done.stored;
+      next = std::move(done.claimed);
+    } else {
+      stored = store_.finish_points(sweep_id, finished);
+    }
     if (stored < finished.size()) {
       // Taken over by another node after this one's lease ran out: its result stands.
       log_line("sweep " + sweep_id + ": " + std::to_string(finished.size() - stored) +
@@ -828,6 +869,7 @@ void JobRunner::run_points(const std::vector<PointTask>& tasks) {
              std::to_string(finished.size()) + " points: " + e.what());
   }
   for (const PointResult& r : finished) metrics_.observe_point(r.status);
+  return next;
 }
 
 std::optional<PointResult> JobRunner::point_result(

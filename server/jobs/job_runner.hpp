@@ -189,8 +189,23 @@ class JobRunner {
   // its budget or converged); kBusy when another node planned them first or it is not active.
   enum class PlanOutcome { kPlanned, kBusy, kDone };
   PlanOutcome plan(ActiveSweep& sweep);
-  // Simulates the points' runs two at a time and stores each point's result.
-  void run_points(const std::vector<PointTask>& tasks);
+  // Under mutex_: claimed points of `sweep` registered as in flight here (their leases renewed
+  // by the watcher, a cancel reaching their runs).
+  std::vector<PointTask> hold_points(const std::shared_ptr<ActiveSweep>& sweep,
+                                     const std::vector<PointRecord>& claimed);
+  // Under mutex_: how many points a worker that has just run some of `sweep` claims with their
+  // results (Store::finish_and_claim_points()): 0 when a job or another sweep waits for a worker
+  // (it then takes its turn, as before), the sweep is a search (one point at a time) or no
+  // longer active, or the runner stops.
+  int points_to_go_on_with(const ActiveSweep& sweep) const;
+  // How many points one claim of `sweep` takes: two one-simulation points go together into
+  // simulate_pair()'s two lanes; a robust design (it pairs its own samples) or a search point
+  // alone.
+  static int claim_limit(const ActiveSweep& sweep);
+  // Simulates the points' runs two at a time and stores each point's result; with
+  // `go_on` > 0, claims up to that many next points of the sweep in the same transaction and
+  // returns them.
+  std::vector<PointRecord> run_points(const std::vector<PointTask>& tasks, int go_on);
   // What a point stores from its runs' results (or `error`); nullopt when it was put back
   // into the queue instead (a drain).
   std::optional<PointResult> point_result(const PointTask& task, const std::vector<JobSpec>& jobs,

@@ -86,6 +86,9 @@ class PgStore final : public Store {
                            const PlanPoints& plan) override;
   std::size_t finish_points(const std::string& sweep_id,
                             const std::vector<PointResult>& results) override;
+  FinishedAndClaimed finish_and_claim_points(const std::string& sweep_id,
+                                             const std::vector<PointResult>& results,
+                                             int limit) override;
   void requeue_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt) override;
   bool finish_sweep(const std::string& sweep_id, const std::string& status,
                     const std::string& finished_at, const std::optional<std::string>& result,
@@ -123,6 +126,14 @@ class PgStore final : public Store {
       backoff = std::min(2 * backoff, std::chrono::milliseconds(1'000));
     }
   }
+  // The bodies of claim_points() and finish_points() on one connection, in the caller's
+  // transaction if any. `again`: this is a retry after a failure that may have committed
+  // (the claim then looks for the points taken under `token`, the finish for its results).
+  std::vector<PointRecord> claim_points_on(PgConnection& c, const std::string& sweep_id,
+                                           const std::optional<std::string>& started_at,
+                                           int limit, const std::string& token, bool again);
+  static std::size_t finish_points_on(PgConnection& c, const std::string& sweep_id,
+                                      const std::vector<PointResult>& results, bool again);
   // The listener thread's loop (subscribe()), and its call of the subscriber.
   void listen();
   void notify_subscriber();

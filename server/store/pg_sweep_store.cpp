@@ -140,40 +140,47 @@ std::vector<PointRecord> PgStore::claim_points(const std::string& sweep_id,
   const std::string token = claim_token();
   bool retry = false;
   return retrying([&](PgConnection& c) -> std::vector<PointRecord> {
-    std::vector<PointRecord> points;
-    const auto read_all = [&points](const PgResult& r) {
-      for (int i = 0; i < r.rows(); ++i) points.push_back(read_point(r, i));
-    };
-    if (std::exchange(retry, true)) {
-      read_all(c.exec(std::string("SELECT ") + kPointColumns +
-                          " FROM sweep_points WHERE claim = $1 AND status = 'running'",
-                      {token}));
-    }
-    if (points.empty()) {
-      // One statement; SKIP LOCKED: two workers claiming at once each take other points
-      // rather than the second waiting for the first's rows and then finding them taken.
-      read_all(c.exec(
-          std::string("UPDATE sweep_points SET status = 'running', claim = $2, "
-                      "attempt = attempt + 1, "
-                      "lease_until = now() + $4::bigint * interval '1 millisecond' "
-                      "WHERE (sweep_seq, n) IN (SELECT p.sweep_seq, p.n FROM sweep_points p "
-                      "JOIN sweeps w ON w.seq = p.sweep_seq WHERE w.id = $1 "
-                      "AND w.status IN ('queued', 'running') AND p.status = 'queued' "
-                      "ORDER BY p.n LIMIT $3::bigint FOR UPDATE OF p SKIP LOCKED) RETURNING ") +
-              kPointColumns,
-          {sweep_id, token, static_cast<std::int64_t>(limit),
-           static_cast<std::int64_t>(lease_.count())}));
-      if (points.empty()) return points;
-    }
-    std::sort(points.begin(), points.end(),
-              [](const PointRecord& a, const PointRecord& b) { return a.n < b.n; });
-    if (started_at) {
-      c.exec("UPDATE sweeps SET status = 'running', started_at = $1 "
-             "WHERE id = $2 AND status = 'queued'",
-             {*started_at, sweep_id});
-    }
-    return points;
+    return claim_points_on(c, sweep_id, started_at, limit, token, std::exchange(retry, true));
   });
+}
+
+std::vector<PointRecord> PgStore::claim_points_on(PgConnection& c, const std::string& sweep_id,
+                                                  const std::optional<std::string>& started_at,
+                                                  int limit, const std::string& token,
+                                                  bool again) {
+  std::vector<PointRecord> points;
+  const auto read_all = [&points](const PgResult& r) {
+    for (int i = 0; i < r.rows(); ++i) points.push_back(read_point(r, i));
+  };
+  if (again) {
+    read_all(c.exec(std::string("SELECT ") + kPointColumns +
+                        " FROM sweep_points WHERE claim = $1 AND status = 'running'",
+                    {token}));
+  }
+  if (points.empty()) {
+    // One statement; SKIP LOCKED: two workers claiming at once each take other points
+    // rather than the second waiting for the first's rows and then finding them taken.
+    read_all(c.exec(
+        std::string("UPDATE sweep_points SET status = 'running', claim = $2, "
+                    "attempt = attempt + 1, "
+                    "lease_until = now() + $4::bigint * interval '1 millisecond' "
+                    "WHERE (sweep_seq, n) IN (SELECT p.sweep_seq, p.n FROM sweep_points p "
+                    "JOIN sweeps w ON w.seq = p.sweep_seq WHERE w.id = $1 "
+                    "AND w.status IN ('queued', 'running') AND p.status = 'queued' "
+                    "ORDER BY p.n LIMIT $3::bigint FOR UPDATE OF p SKIP LOCKED) RETURNING ") +
+            kPointColumns,
+        {sweep_id, token, static_cast<std::int64_t>(limit),
+         static_cast<std::int64_t>(lease_.count())}));
+    if (points.empty()) return points;
+  }
+  std::sort(points.begin(), points.end(),
+            [](const PointRecord& a, const PointRecord& b) { return a.n < b.n; });
+  if (started_at) {
+    c.exec("UPDATE sweeps SET status = 'running', started_at = $1 "
+           "WHERE id = $2 AND status = 'queued'",
+           {*started_at, sweep_id});
+  }
+  return points;
 }
 
 std::vector<std::string> PgStore::active_sweeps() {
@@ -218,33 +225,56 @@ std::int64_t PgStore::plan_points(const std::string& sweep_id, std::int64_t from
 
 std::size_t PgStore::finish_points(const std::string& sweep_id,
                                    const std::vector<PointResult>& results) {
-  // Each point only while it runs under its claim (fencing). A retry after a commit unheard of
-  // finds its points finished as it says under their claims: stored.
+  // A retry after a commit unheard of finds its points finished as it says under their
+  // claims: stored.
   bool retry = false;
   return retrying([&](PgConnection& c) -> std::size_t {
     const bool again = std::exchange(retry, true);
     std::optional<PgTransaction> tx;
     if (results.size() > 1) tx.emplace(c);
-    std::size_t stored = 0;
-    for (const PointResult& r : results) {
-      if (c.exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4, "
-                 "lease_until = NULL WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) "
-                 "AND n = $6::bigint AND status = 'running' AND attempt = $7::bigint",
-                 {r.status, r.metrics, r.error, r.samples, sweep_id, r.n, r.attempt})
-              .affected() == 1) {
-        ++stored;
-      } else if (again &&
-                 c.exec("SELECT 1 FROM sweep_points WHERE sweep_seq = (SELECT seq FROM sweeps "
-                        "WHERE id = $1) AND n = $2::bigint AND status = $3 AND "
-                        "attempt = $4::bigint",
-                        {sweep_id, r.n, r.status, r.attempt})
-                         .rows() == 1) {
-        ++stored;
-      }
-    }
+    const std::size_t stored = finish_points_on(c, sweep_id, results, again);
     if (tx) tx->commit();
     return stored;
   });
+}
+
+Store::FinishedAndClaimed PgStore::finish_and_claim_points(const std::string& sweep_id,
+                                                           const std::vector<PointResult>& results,
+                                                           int limit) {
+  const std::string token = claim_token();
+  bool retry = false;
+  return retrying([&](PgConnection& c) -> FinishedAndClaimed {
+    const bool again = std::exchange(retry, true);
+    PgTransaction tx(c);
+    FinishedAndClaimed out;
+    out.stored = finish_points_on(c, sweep_id, results, again);
+    out.claimed = claim_points_on(c, sweep_id, std::nullopt, limit, token, again);
+    tx.commit();
+    return out;
+  });
+}
+
+std::size_t PgStore::finish_points_on(PgConnection& c, const std::string& sweep_id,
+                                      const std::vector<PointResult>& results, bool again) {
+  // Each point only while it runs under its claim (fencing).
+  std::size_t stored = 0;
+  for (const PointResult& r : results) {
+    if (c.exec("UPDATE sweep_points SET status = $1, metrics = $2, error = $3, samples = $4, "
+               "lease_until = NULL WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = $5) "
+               "AND n = $6::bigint AND status = 'running' AND attempt = $7::bigint",
+               {r.status, r.metrics, r.error, r.samples, sweep_id, r.n, r.attempt})
+            .affected() == 1) {
+      ++stored;
+    } else if (again &&
+               c.exec("SELECT 1 FROM sweep_points WHERE sweep_seq = (SELECT seq FROM sweeps "
+                      "WHERE id = $1) AND n = $2::bigint AND status = $3 AND "
+                      "attempt = $4::bigint",
+                      {sweep_id, r.n, r.status, r.attempt})
+                       .rows() == 1) {
+      ++stored;
+    }
+  }
+  return stored;
 }
 
 void PgStore::requeue_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt) {

@@ -61,6 +61,10 @@ std::int64_t Database::changes() const {
   return sqlite3_changes64(db_);
 }
 
+bool Database::in_transaction() const {
+  return sqlite3_get_autocommit(db_) == 0;
+}
+
 Statement::Statement(const Database& db, std::string_view sql) : db_(db.handle()) {
   if (sqlite3_prepare_v2(db_, sql.data(), static_cast<int>(sql.size()), &stmt_, nullptr) !=
       SQLITE_OK) {
@@ -147,13 +151,18 @@ std::string_view Statement::column_blob(int column) const {
 }
 
 Transaction::Transaction(Database& db) : db_(db) {
-  db_.exec("BEGIN IMMEDIATE");
+  run("BEGIN IMMEDIATE");
+}
+
+Transaction::Transaction(Database& db, StatementCache& statements)
+    : db_(db), statements_(&statements) {
+  run("BEGIN IMMEDIATE");
 }
 
 Transaction::~Transaction() {
   if (!done_) {
     try {
-      db_.exec("ROLLBACK");
+      run("ROLLBACK");
     } catch (...) {
       // A failed rollback leaves SQLite to roll back on close; nothing better to do here.
     }
@@ -161,8 +170,18 @@ Transaction::~Transaction() {
 }
 
 void Transaction::commit() {
-  db_.exec("COMMIT");
+  run("COMMIT");
   done_ = true;
+}
+
+void Transaction::run(const char* sql) {
+  if (statements_ == nullptr) {
+    db_.exec(sql);
+    return;
+  }
+  // Keyed by the literal's address: the same three statements every time.
+  StatementCache::Lease s = statements_->get(sql);
+  s->step();
 }
 
 }  // namespace smcsim::server

@@ -29,6 +29,8 @@ class Database {
   void limit_size(std::uint64_t bytes);
   /// Rows changed by the last INSERT, UPDATE or DELETE on this connection.
   [[nodiscard]] std::int64_t changes() const;
+  /// True inside BEGIN ... COMMIT (not in autocommit mode).
+  [[nodiscard]] bool in_transaction() const;
   [[nodiscard]] sqlite3* handle() const { return db_; }
 
  private:
@@ -100,11 +102,17 @@ class StatementCache {
 class Transaction {
  public:
   explicit Transaction(Database& db);
+  /// The same with BEGIN, COMMIT and ROLLBACK prepared once in `statements` (of `db`), for a
+  /// transaction taken once every point or two.
+  Transaction(Database& db, StatementCache& statements);
   ~Transaction();
   void commit();
 
  private:
+  void run(const char* sql);
+
   Database& db_;
+  StatementCache* statements_ = nullptr;
   bool done_ = false;
 };
 

@@ -76,6 +76,9 @@ class SqliteStore final : public Store {
                            const PlanPoints& plan) override;
   std::size_t finish_points(const std::string& sweep_id,
                             const std::vector<PointResult>& results) override;
+  FinishedAndClaimed finish_and_claim_points(const std::string& sweep_id,
+                                             const std::vector<PointResult>& results,
+                                             int limit) override;
   void requeue_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt) override;
   bool finish_sweep(const std::string& sweep_id, const std::string& status,
                     const std::string& finished_at, const std::optional<std::string>& result,
@@ -96,6 +99,13 @@ class SqliteStore final : public Store {
                           const std::optional<std::string>& idempotency_key,
                           const std::string& created_at, const std::optional<std::string>& shape);
   bool finish_locked(const std::string& id, const JobOutcome& outcome);
+  // The bodies of claim_points() and finish_points(), under mutex_: one statement each, so
+  // that alone it is its own transaction, and inside finish_and_claim_points()'s one part.
+  std::vector<PointRecord> claim_points_locked(const std::string& sweep_id,
+                                               const std::optional<std::string>& started_at,
+                                               int limit);
+  std::size_t finish_points_locked(const std::string& sweep_id,
+                                   const std::vector<PointResult>& results);
   // A lease deadline now + lease_, in ms since the Unix epoch (this process's clock: one
   // process owns the file).
   [[nodiscard]] std::int64_t lease_deadline() const;

@@ -121,6 +121,11 @@ std::vector<PointRecord> SqliteStore::claim_points(const std::string& sweep_id,
                                                    const std::optional<std::string>& started_at,
                                                    int limit) {
   std::lock_guard lock(mutex_);
+  return claim_points_locked(sweep_id, started_at, limit);
+}
+
+std::vector<PointRecord> SqliteStore::claim_points_locked(
+    const std::string& sweep_id, const std::optional<std::string>& started_at, int limit) {
   // One statement, so one implicit transaction and no BEGIN/COMMIT pair: a sweep runs this
   // and finish_points once every one or two points, and every prepare and commit saved is a
   // few per cent of a point (BM_SweepPoints).
@@ -199,6 +204,24 @@ std::int64_t SqliteStore::plan_points(const std::string& sweep_id, std::int64_t 
 std::size_t SqliteStore::finish_points(const std::string& sweep_id,
                                        const std::vector<PointResult>& results) {
   std::lock_guard lock(mutex_);
+  return finish_points_locked(sweep_id, results);
+}
+
+Store::FinishedAndClaimed SqliteStore::finish_and_claim_points(
+    const std::string& sweep_id, const std::vector<PointResult>& results, int limit) {
+  std::lock_guard lock(mutex_);
+  // The BEGIN and COMMIT are prepared once too: parsed by sqlite3_exec, they cost what the
+  // commit saved.
+  Transaction tx(db_, statements_);
+  FinishedAndClaimed out;
+  out.stored = finish_points_locked(sweep_id, results);
+  out.claimed = claim_points_locked(sweep_id, std::nullopt, limit);
+  tx.commit();
+  return out;
+}
+
+std::size_t SqliteStore::finish_points_locked(const std::string& sweep_id,
+                                              const std::vector<PointResult>& results) {
   // One statement for one point and for a pair, so one implicit transaction without a
   // BEGIN/COMMIT pair (each a statement parsed by sqlite3_exec: 4 % of BM_Study's CPU). Each
   // point is written only while it is running under its claim (fencing).
@@ -227,7 +250,7 @@ std::size_t SqliteStore::finish_points(const std::string& sweep_id,
     return static_cast<std::size_t>(db_.changes());
   }
   std::optional<Transaction> tx;
-  if (results.size() > 1) tx.emplace(db_);
+  if (results.size() > 1 && !db_.in_transaction()) tx.emplace(db_);
   std::size_t stored = 0;
   for (const PointResult& r : results) {
     StatementCache::Lease s = statements_.get(kFinish);

@@ -284,6 +284,17 @@ class Store {
   /// is running under its `attempt`. Returns how many it stored; the others were refused.
   virtual std::size_t finish_points(const std::string& sweep_id,
                                     const std::vector<PointResult>& results) = 0;
+  /// What finish_and_claim_points() did: how many results it stored, and the points it
+  /// claimed after them.
+  struct FinishedAndClaimed {
+    std::size_t stored = 0;
+    std::vector<PointRecord> claimed;
+  };
+  /// finish_points(), then claim_points(sweep_id, nullopt, limit), in one transaction: a worker
+  /// that goes on with the same sweep commits once a pair of points instead of twice.
+  virtual FinishedAndClaimed finish_and_claim_points(const std::string& sweep_id,
+                                                     const std::vector<PointResult>& results,
+                                                     int limit) = 0;
   /// finish_points() of one point; false when refused.
   bool finish_point(const std::string& sweep_id, std::int64_t n, std::int64_t attempt,
                     const std::string& status, const std::optional<std::string>& metrics,

@@ -34,7 +34,7 @@ void BM_SweepPoints(benchmark::State& state) {
   state.counters["cpu_per_point"] = benchmark::Counter(
       cpu / static_cast<double>(state.iterations() * points), benchmark::Counter::kDefaults);
 }
-BENCHMARK(BM_SweepPoints)->Arg(1000)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+BENCHMARK(BM_SweepPoints)->Arg(1000)->Unit(benchmark::kMillisecond)->UseManualTime()->Iterations(3);
 
 }  // namespace
 

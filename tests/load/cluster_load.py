@@ -2,7 +2,7 @@
 """Issue 16's throughput and claim latency, for one node or several on one database. A
 benchmark, not a test: run it against Release servers (README, "Running a cluster").
 
-    tests/load/cluster_load.py http://127.0.0.1:18081 [http://127.0.0.1:18082 ...]
+    tests/load/cluster_load.py [--latency-only] http://127.0.0.1:18081 [http://127.0.0.1:18082 ...]
 
 Three phases, each on idle servers:
 - jobs/s: JOBS paper jobs posted by 8 clients spread round-robin over the nodes, from the first
@@ -12,7 +12,8 @@ Three phases, each on idle servers:
   (?wait=);
 - claim latency: LATENCY jobs posted one at a time (each waited for), round-robin over the
   nodes, with every worker idle: started_at - created_at (the server's clock, ms), which is the
-  insert's commit, the wake-up (on another node: NOTIFY) and the claim.
+  insert's commit, the wake-up (on another node: NOTIFY) and the claim. --latency-only runs
+  this phase alone, on a database the other two have not just filled.
 """
 import http.client
 import json
@@ -22,7 +23,7 @@ import time
 import urllib.parse
 from datetime import datetime
 
-JOBS, LATENCY, CLIENTS = 2000, 200, 8
+JOBS, LATENCY, CLIENTS = 2000, 1000, 8
 PAPER = b'{"name": "load"}'
 
 
@@ -115,10 +116,13 @@ def claim_latencies(urls):
 
 
 def main():
-    urls = sys.argv[1:] or ["http://127.0.0.1:8080"]
+    args = sys.argv[1:]
+    latency_only = "--latency-only" in args
+    urls = [a for a in args if a != "--latency-only"] or ["http://127.0.0.1:8080"]
     print(f"nodes: {len(urls)}")
-    print(f"jobs/s ({JOBS} paper jobs, {CLIENTS} clients): {jobs_per_second(urls):.0f}")
-    print(f"sweep points/s (1,000-point grid): {points_per_second(urls):.0f}")
+    if not latency_only:
+        print(f"jobs/s ({JOBS} paper jobs, {CLIENTS} clients): {jobs_per_second(urls):.0f}")
+        print(f"sweep points/s (1,000-point grid): {points_per_second(urls):.0f}")
     lat = claim_latencies(urls)
     pick = lambda q: lat[min(len(lat) - 1, int(q * len(lat)))]
     print(f"claim latency over {len(lat)} jobs, ms (1 ms resolution): "

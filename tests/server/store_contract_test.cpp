@@ -328,11 +328,14 @@ TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
   std::vector<std::int64_t> claimed{0};
   std::vector<std::thread> workers;
   // Two workers claim one point at a time, two claim pairs (as the runner does for
-  // simulate_pair()) and store both results in one call.
+  // simulate_pair()) and store both results in one call. Two of them (one of each) take
+  // their next points with their results (finish_and_claim_points(), as a runner does when
+  // nothing else waits for it).
   for (int w = 0; w < 4; ++w) {
-    workers.emplace_back([&, pairs = w % 2 == 1] {
+    workers.emplace_back([&, pairs = w % 2 == 1, together = w >= 2] {
+      std::vector<PointRecord> got;
       for (;;) {
-        const std::vector<PointRecord> got = store->claim_points("s1", std::nullopt, pairs ? 2 : 1);
+        if (got.empty()) got = store->claim_points("s1", std::nullopt, pairs ? 2 : 1);
         if (got.empty()) return;
         EXPECT_LE(got.size(), pairs ? 2U : 1U);
         std::vector<PointResult> results;
@@ -346,9 +349,19 @@ TEST_F(StoreContract, FourWorkersClaimEveryPointOfASweepExactlyOnceInOrderOfN) {
         if (got.size() == 2) {
           EXPECT_LT(got[0].n, got[1].n);  // in order of n
         }
-        EXPECT_EQ(store->finish_points("s1", results), results.size());
-        std::lock_guard lock(mutex);
-        for (const PointRecord& p : got) claimed.push_back(p.n);
+        {
+          std::lock_guard lock(mutex);
+          for (const PointRecord& p : got) claimed.push_back(p.n);
+        }
+        if (together) {
+          Store::FinishedAndClaimed done =
+              store->finish_and_claim_points("s1", results, pairs ? 2 : 1);
+          EXPECT_EQ(done.stored, results.size());
+          got = std::move(done.claimed);
+        } else {
+          EXPECT_EQ(store->finish_points("s1", results), results.size());
+          got.clear();
+        }
       }
     });
   }
@@ -457,6 +470,43 @@ TEST_F(StoreContract, AnExpiredPointIsClaimedAgainAndOnlyItsNewClaimStores) {
   EXPECT_EQ(store->finish_points("g", current), 2U);
   EXPECT_EQ(store->point_counts("g").at(kSucceeded), 2);
   EXPECT_FALSE(store->point("g", 0)->error);
+}
+
+TEST_F(StoreContract, ResultsStoredWithTheNextClaimAreFencedAndStopAtTheSweepsEnd) {
+  const auto store = open();
+  store->insert_sweep(sweep_record("g", "grid", 6), {"[0]", "[1]", "[2]", "[3]", "[4]", "[5]"});
+  const std::vector<PointRecord> first = store->claim_points("g", std::string("t"), 2);
+  ASSERT_EQ(first.size(), 2U);
+  std::vector<PointResult> results;
+  for (const PointRecord& p : first) results.push_back({p.n, p.attempt, kSucceeded, "{}", {}, {}});
+  Store::FinishedAndClaimed done = store->finish_and_claim_points("g", results, 2);
+  EXPECT_EQ(done.stored, 2U);
+  ASSERT_EQ(done.claimed.size(), 2U);
+  EXPECT_EQ(done.claimed[0].n, 2);
+  EXPECT_EQ(done.claimed[1].n, 3);
+  EXPECT_EQ(done.claimed[0].status, kRunning);
+  EXPECT_EQ(done.claimed[0].attempt, 1);
+  auto counts = store->point_counts("g");
+  EXPECT_EQ(counts.at(kSucceeded), 2);
+  EXPECT_EQ(counts.at(kRunning), 2);
+  EXPECT_EQ(counts.at(kQueued), 2);
+  // Results under a claim that is not current are refused; the claim beside them still holds.
+  std::vector<PointResult> stale;
+  for (const PointRecord& p : done.claimed) stale.push_back({p.n, p.attempt + 5, kFailed, {}, "x", {}});
+  const Store::FinishedAndClaimed refused = store->finish_and_claim_points("g", stale, 1);
+  EXPECT_EQ(refused.stored, 0U);
+  ASSERT_EQ(refused.claimed.size(), 1U);
+  EXPECT_EQ(refused.claimed[0].n, 4);
+  // Canceled: the running points' results are still stored, and nothing more is claimed.
+  EXPECT_TRUE(store->cancel_sweep("g", "f"));
+  std::vector<PointResult> last;
+  for (const PointRecord& p : done.claimed) last.push_back({p.n, p.attempt, kSucceeded, "{}", {}, {}});
+  const Store::FinishedAndClaimed after = store->finish_and_claim_points("g", last, 2);
+  EXPECT_EQ(after.stored, 2U);
+  EXPECT_TRUE(after.claimed.empty());
+  counts = store->point_counts("g");
+  EXPECT_EQ(counts.at(kSucceeded), 4);
+  EXPECT_EQ(counts.at(kCanceled), 1);  // point 5, queued when the sweep was canceled
 }
 
 TEST_F(StoreContract, OnePlannerAtATimeAppendsToASweep) {
