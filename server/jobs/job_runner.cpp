@@ -97,17 +97,20 @@ JobRunner::JobRunner(Store& store, Metrics& metrics, BoundsCache& bounds, int wo
   const std::vector<std::string> sweeps = store_.recover_sweeps();
   for (const std::string& id : sweeps) submit_sweep(id);
   if (!sweeps.empty()) log_line("recovered " + std::to_string(sweeps.size()) + " active sweeps");
-  store_.subscribe([this] {
-    {
-      std::lock_guard lock(mutex_);
-      notified_ = true;
-      // Most notifications are a queued job: an idle worker claims at once, while the watcher
-      // looks for sweeps.
-      jobs_may_be_queued();
-    }
-    wake_.notify_one();
-    watch_wake_.notify_one();
-  });
+  store_.subscribe(
+      [this] {
+        {
+          std::lock_guard lock(mutex_);
+          notified_ = true;
+          // Most notifications are a queued job: an idle worker claims at once, while the
+          // watcher looks for sweeps.
+          jobs_may_be_queued();
+        }
+        wake_.notify_one();
+        watch_wake_.notify_one();
+      },
+      // A job or sweep stored by another node (or this one: its waiters look once more).
+      [this](const std::string& id) { changes_.notify(id); });
   // Counted before they start, so /readyz right after start-up does not race the threads.
   alive_ = workers;
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
@@ -345,7 +348,7 @@ void JobRunner::stop(std::chrono::milliseconds grace) {
   lock.unlock();
   for (std::thread& t : threads) t.join();
   // The watcher renewed the leases until the last run was stored or re-queued.
-  store_.subscribe(nullptr);
+  store_.subscribe(nullptr, nullptr);
   lock.lock();
   watch_stopping_ = true;
   lock.unlock();

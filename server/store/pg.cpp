@@ -89,7 +89,8 @@ PgConnection::~PgConnection() {
 
 bool PgConnection::broken() const { return PQstatus(conn_) != CONNECTION_OK; }
 
-int PgConnection::wait_for_notifications(std::chrono::milliseconds timeout) {
+std::vector<PgConnection::Notification> PgConnection::wait_for_notifications(
+    std::chrono::milliseconds timeout) {
   const int socket = PQsocket(conn_);
   if (socket < 0) throw StoreError("PostgreSQL: the connection has no socket", false, true);
   pollfd fd{socket, POLLIN, 0};
@@ -100,12 +101,12 @@ int PgConnection::wait_for_notifications(std::chrono::milliseconds timeout) {
   if (ready > 0 && PQconsumeInput(conn_) == 0) {
     throw StoreError("PostgreSQL: " + trimmed(PQerrorMessage(conn_)), false, true);
   }
-  int count = 0;
+  std::vector<Notification> got;
   while (PGnotify* n = PQnotifies(conn_)) {
+    got.push_back({n->relname, n->extra != nullptr ? n->extra : ""});
     PQfreemem(n);
-    ++count;
   }
-  return count;
+  return got;
 }
 
 std::string claim_token() {

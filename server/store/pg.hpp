@@ -102,9 +102,14 @@ class PgConnection {
   void script(const std::string& sql);
   /// The connection broke (the server restarted, the network failed): drop it.
   [[nodiscard]] bool broken() const;
-  /// Waits up to `timeout` for notifications of the channels this connection LISTENs on and
-  /// returns how many arrived (0 on a timeout). Throws StoreError when the connection broke.
-  int wait_for_notifications(std::chrono::milliseconds timeout);
+  /// A notification of a channel this connection LISTENs on.
+  struct Notification {
+    std::string channel;
+    std::string payload;
+  };
+  /// Waits up to `timeout` for notifications and returns those that arrived (none on a
+  /// timeout). Throws StoreError when the connection broke.
+  std::vector<Notification> wait_for_notifications(std::chrono::milliseconds timeout);
 
  private:
   PgResult run(const std::string& sql, const PgParam* params, std::size_t count,

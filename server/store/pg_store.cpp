@@ -123,6 +123,23 @@ CREATE TRIGGER sweeps_added AFTER INSERT ON sweeps
 CREATE TRIGGER sweeps_canceled AFTER UPDATE OF status ON sweeps
   FOR EACH ROW WHEN (NEW.status = 'canceled') EXECUTE FUNCTION smcsim_notify_work();
 )sql",
+    // Version 4: NOTIFY smcsim_change with the id of a job or sweep whose status changed, so
+    // that a ?wait= or an event stream on any node answers when the node that ran it stored it
+    // (it re-read only once a second before).
+    R"sql(
+CREATE FUNCTION smcsim_notify_change() RETURNS trigger LANGUAGE plpgsql AS $$
+BEGIN
+  PERFORM pg_notify('smcsim_change', NEW.id);
+  RETURN NULL;
+END
+$$;
+CREATE TRIGGER jobs_changed AFTER UPDATE OF status ON jobs
+  FOR EACH ROW WHEN (NEW.status IS DISTINCT FROM OLD.status)
+  EXECUTE FUNCTION smcsim_notify_change();
+CREATE TRIGGER sweeps_changed AFTER UPDATE OF status ON sweeps
+  FOR EACH ROW WHEN (NEW.status IS DISTINCT FROM OLD.status)
+  EXECUTE FUNCTION smcsim_notify_change();
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 static_assert(kMigrationCount == PgStore::kSchemaVersion);
@@ -201,19 +218,29 @@ PgStore::~PgStore() {
   if (listener_.joinable()) listener_.join();
 }
 
-void PgStore::subscribe(std::function<void()> on_work) {
+void PgStore::subscribe(std::function<void()> on_work,
+                        std::function<void(const std::string& id)> on_change) {
   {
-    // Under the mutex the listener calls it under: once this returns, the previous callback
-    // is not running and will not run again.
+    // Under the mutex the listener calls them under: once this returns, the previous
+    // callbacks are not running and will not run again.
     std::lock_guard lock(listen_mutex_);
     on_work_ = std::move(on_work);
+    on_change_ = std::move(on_change);
   }
   if (!listener_.joinable()) listener_ = std::thread([this] { listen(); });
 }
 
-void PgStore::notify_subscriber() {
+void PgStore::notify_subscriber(const std::vector<PgConnection::Notification>& got) {
   std::lock_guard lock(listen_mutex_);
-  if (on_work_) on_work_();
+  bool work = false;
+  for (const PgConnection::Notification& n : got) {
+    if (n.channel == "smcsim_change") {
+      if (on_change_) on_change_(n.payload);
+    } else {
+      work = true;  // one call for any number of them
+    }
+  }
+  if (work && on_work_) on_work_();
 }
 
 void PgStore::listen() {
@@ -224,11 +251,13 @@ void PgStore::listen() {
   while (!stopping_) {
     try {
       PgConnection c(url_);
-      c.script("LISTEN smcsim_work");
+      c.script("LISTEN smcsim_work; LISTEN smcsim_change");
       backoff = std::chrono::milliseconds(100);
-      notify_subscriber();
+      notify_subscriber({{"smcsim_work", ""}});
       while (!stopping_) {
-        if (c.wait_for_notifications(std::chrono::milliseconds(200)) > 0) notify_subscriber();
+        const std::vector<PgConnection::Notification> got =
+            c.wait_for_notifications(std::chrono::milliseconds(200));
+        if (!got.empty()) notify_subscriber(got);
       }
     } catch (const StoreError&) {
       const auto until = std::chrono::steady_clock::now() + backoff;

@@ -36,7 +36,7 @@ class PgStore final : public Store {
   ~PgStore() override;
 
   /// Current version of the schema (table smcsim_schema).
-  static constexpr int kSchemaVersion = 3;
+  static constexpr int kSchemaVersion = 4;
   /// Connections one node opens at most: its workers', its HTTP threads' and its own.
   static constexpr int kMaxConnections = 12;
 
@@ -61,7 +61,8 @@ class PgStore final : public Store {
   /// LISTENs on channel smcsim_work (NOTIFYed by triggers when work is queued, a sweep added
   /// or a cancel requested) on a connection and a thread of its own, reconnecting after a
   /// database restart; `on_work` runs on that thread.
-  void subscribe(std::function<void()> on_work) override;
+  void subscribe(std::function<void()> on_work,
+                 std::function<void(const std::string& id)> on_change) override;
   bool remove(const std::string& id) override;
   [[nodiscard]] std::int64_t retained_trace_bytes() const override {
     return retained_bytes_.load();
@@ -136,14 +137,15 @@ class PgStore final : public Store {
                                       const std::vector<PointResult>& results, bool again);
   // The listener thread's loop (subscribe()), and its call of the subscriber.
   void listen();
-  void notify_subscriber();
+  void notify_subscriber(const std::vector<PgConnection::Notification>& got);
   const std::string url_;
   PgPool pool_;
   const std::optional<std::int64_t> retention_;
   const std::chrono::milliseconds lease_;
   std::atomic<bool> stopping_{false};
   std::mutex listen_mutex_;
-  std::function<void()> on_work_;  // under listen_mutex_
+  std::function<void()> on_work_;                        // under listen_mutex_
+  std::function<void(const std::string& id)> on_change_;  // under listen_mutex_
   std::thread listener_;
   std::atomic<std::int64_t> retained_bytes_{0};
   std::atomic<std::int64_t> evicted_count_{0};

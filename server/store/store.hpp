@@ -215,9 +215,15 @@ class Store {
   /// Jobs queued now, on every node (the --queue-limit check).
   virtual std::int64_t count_queued() = 0;
   /// Calls `on_work` (from a thread of the store's) when another process may have added work:
-  /// a job or point queued, a sweep created, a cancel requested. Nothing on a store that only
-  /// this process writes.
-  virtual void subscribe(std::function<void()> on_work) { (void)on_work; }
+  /// a job or point queued, a sweep created, a cancel requested; and `on_change` with the id of
+  /// a job or sweep whose status another process (or this one) changed, so that requests
+  /// waiting here for it (?wait=, event streams) answer at once. Nothing on a store that only
+  /// this process writes. Empty functions unsubscribe.
+  virtual void subscribe(std::function<void()> on_work,
+                         std::function<void(const std::string& id)> on_change) {
+    (void)on_work;
+    (void)on_change;
+  }
 
   /// Bytes (TraceInfo::bytes) of the traces held in full, not evicted: a running total, summed
   /// once at open. Lock-free.

@@ -5,6 +5,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <mutex>
@@ -245,6 +246,46 @@ TEST(PostgresCluster, AJobRunningOnOneNodeIsCanceledFromAnother) {
   std::cout << "[ cluster  ] canceled on the other node in " << took.count() << " ms\n";
   // The design: a 200 ms watcher tick and the run's own check; generous for a loaded CI.
   EXPECT_LT(took, std::chrono::seconds(5));
+}
+
+TEST(PostgresCluster, AWaitOnOneNodeAnswersWhenAnotherNodeStoresTheJob) {
+  OwnCluster cluster;
+  ServerProcess a(node_args(cluster.url()));
+  ServerProcess b(node_args(cluster.url()));
+  // Five times: a job runs on a, a request waits for it on b, a cancels it and stores it. b
+  // hears of it from the database's NOTIFY; before, it read the job again once a second, which
+  // answered after 500 ms on average.
+  std::vector<std::int64_t> took;
+  for (int round = 0; round < 5; ++round) {
+    const std::string id = submit(a.port(), kLongJob);
+    ASSERT_EQ(wait_for(a.port(), id, {"running"})["status"], "running");
+    std::atomic<bool> waiting{false};
+    HttpResponse answer;
+    std::chrono::steady_clock::time_point answered;
+    std::thread waiter([&] {
+      waiting = true;
+      answer = http(b.port(), "GET", "/v1/jobs/" + id + "?wait=60");
+      answered = std::chrono::steady_clock::now();
+    });
+    // The waiter is registered on b once b counts it (smcsim_waiting_requests).
+    wait_until([&] {
+      return waiting &&
+             http(b.port(), "GET", "/metrics").body.find("smcsim_waiting_requests 1") !=
+                 std::string::npos;
+    });
+    ASSERT_EQ(http(a.port(), "DELETE", "/v1/jobs/" + id).status, 202);
+    const auto asked = std::chrono::steady_clock::now();
+    waiter.join();
+    EXPECT_EQ(body_json(answer)["status"], "canceled") << answer.body;
+    took.push_back(
+        std::chrono::duration_cast<std::chrono::milliseconds>(answered - asked).count());
+  }
+  std::sort(took.begin(), took.end());
+  std::cout << "[ cluster  ] a wait on the other node answered " << took[0] << " to "
+            << took.back() << " ms after the cancel on the node that ran the job\n";
+  // The median: one stall of a loaded CI machine does not decide it. The once-a-second
+  // re-read put it near 500 ms plus a's stop and store.
+  EXPECT_LT(took[2], 400);
 }
 
 TEST(PostgresCluster, TwoNodesRacingOnOneIdempotencyKeyCreateOneJob) {

@@ -4,6 +4,9 @@ benchmark, not a test: run it against Release servers (README, "Running a cluste
 
     tests/load/cluster_load.py [--latency-only] http://127.0.0.1:18081 [http://127.0.0.1:18082 ...]
 
+Start the nodes with --queue-limit above JOBS: the clients post faster than two cores run paper
+jobs, and a refused POST is not retried (it is reported, and left out of jobs/s).
+
 Three phases, each on idle servers:
 - jobs/s: JOBS paper jobs posted by 8 clients spread round-robin over the nodes, from the first
   post until the database counts them all succeeded (any node's /metrics: smcsim_jobs is the
@@ -79,8 +82,9 @@ def jobs_per_second(urls):
         time.sleep(0.02)
     elapsed = time.monotonic() - start
     if failures:
+        # The rate is of the jobs that ran; start the nodes with --queue-limit above JOBS.
         print(f"  {len(failures)} POSTs refused, first: {failures[0]}")
-    return JOBS / elapsed
+    return (JOBS - len(failures)) / elapsed
 
 
 def post_and_wait(conn, kind, body):
