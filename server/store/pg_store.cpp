@@ -142,6 +142,10 @@ CREATE TRIGGER sweeps_changed AFTER UPDATE OF status ON sweeps
 )sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
+// The channels the triggers above NOTIFY (their SQL names them as written when they were
+// added) and the listener LISTENs on.
+constexpr const char* kWorkChannel = "smcsim_work";
+constexpr const char* kChangeChannel = "smcsim_change";
 static_assert(kMigrationCount == PgStore::kSchemaVersion);
 
 // Advisory lock keys (any 64-bit numbers, "smcsim" in ASCII and a counter, one per use), each
@@ -234,7 +238,7 @@ void PgStore::notify_subscriber(const std::vector<PgConnection::Notification>& g
   std::lock_guard lock(listen_mutex_);
   bool work = false;
   for (const PgConnection::Notification& n : got) {
-    if (n.channel == "smcsim_change") {
+    if (n.channel == kChangeChannel) {
       if (on_change_) on_change_(n.payload);
     } else {
       work = true;  // one call for any number of them
@@ -251,9 +255,9 @@ void PgStore::listen() {
   while (!stopping_) {
     try {
       PgConnection c(url_);
-      c.script("LISTEN smcsim_work; LISTEN smcsim_change");
+      c.script(std::string("LISTEN ") + kWorkChannel + "; LISTEN " + kChangeChannel);
       backoff = std::chrono::milliseconds(100);
-      notify_subscriber({{"smcsim_work", ""}});
+      notify_subscriber({{kWorkChannel, ""}});
       while (!stopping_) {
         const std::vector<PgConnection::Notification> got =
             c.wait_for_notifications(std::chrono::milliseconds(200));

@@ -59,8 +59,10 @@ class PgStore final : public Store {
   std::int64_t reap_expired() override;
   std::int64_t count_queued() override;
   /// LISTENs on channel smcsim_work (NOTIFYed by triggers when work is queued, a sweep added
-  /// or a cancel requested) on a connection and a thread of its own, reconnecting after a
-  /// database restart; `on_work` runs on that thread.
+  /// or a cancel requested) and smcsim_change (a job's or sweep's id, when its status changed)
+  /// on a connection and a thread of its own, reconnecting after a database restart;
+  /// `on_work` (once for a batch of smcsim_work, and at every connection) and `on_change` (for
+  /// each id) run on that thread.
   void subscribe(std::function<void()> on_work,
                  std::function<void(const std::string& id)> on_change) override;
   bool remove(const std::string& id) override;

@@ -102,8 +102,10 @@ class StatementCache {
 class Transaction {
  public:
   explicit Transaction(Database& db);
-  /// The same with BEGIN, COMMIT and ROLLBACK prepared once in `statements` (of `db`), for a
-  /// transaction taken once every point or two.
+  /// The same with BEGIN, COMMIT and ROLLBACK prepared once in `statements` (of `db`), for the
+  /// transactions a running server takes (every job's insert and result, every point pair's):
+  /// parsed by sqlite3_exec each time, they were 4 % of BM_Study's CPU. The migrations, which
+  /// change the schema under the cache, use the constructor above.
   Transaction(Database& db, StatementCache& statements);
   ~Transaction();
   void commit();

@@ -352,7 +352,7 @@ JobRecord SqliteStore::insert_locked(const std::string& id, const std::optional<
                                   const std::optional<std::string>& idempotency_key,
                                   const std::string& created_at,
                                   const std::optional<std::string>& shape) {
-  Transaction tx(db_);
+  Transaction tx(db_, statements_);
   if (idempotency_key) {
     StatementCache::Lease existing = statements_.get(kSelectByKey.c_str());
     existing->bind(1, *idempotency_key);
@@ -566,7 +566,7 @@ bool SqliteStore::finish(const std::string& id, const JobOutcome& outcome) {
 }
 
 bool SqliteStore::finish_locked(const std::string& id, const JobOutcome& outcome) {
-  Transaction tx(db_);
+  Transaction tx(db_, statements_);
   StatementCache::Lease lease = statements_.get(kFinishJob);
   Statement& s = *lease;
   s.bind(1, outcome.status).bind(2, outcome.finished_at);
@@ -610,7 +610,7 @@ std::int64_t SqliteStore::evict_locked(std::int64_t target_bytes) {
     std::int64_t freed = 0;
     std::int64_t evicted = 0;
     {
-      Transaction tx(db_);
+      Transaction tx(db_, statements_);
       {
         Statement pick(db_,
                        "SELECT job_seq, bytes FROM traces WHERE evicted = 0 "
@@ -651,7 +651,7 @@ bool SqliteStore::make_room_locked(std::int64_t bytes) {
 
 bool SqliteStore::remove(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Transaction tx(db_);
+  Transaction tx(db_, statements_);
   std::int64_t held = 0;
   {
     Statement trace(db_,

@@ -61,7 +61,7 @@ void insert_points(StatementCache& statements, std::int64_t seq, std::int64_t fi
 SweepRecord SqliteStore::insert_sweep(const SweepRecord& sweep,
                                    const std::vector<std::string>& values) {
   std::lock_guard lock(mutex_);
-  Transaction tx(db_);
+  Transaction tx(db_, statements_);
   if (sweep.idempotency_key) {
     Statement existing(
         db_, std::string("SELECT ") + kSweepColumns + " FROM sweeps WHERE idempotency_key = ?");
@@ -168,7 +168,7 @@ std::int64_t SqliteStore::plan_points(const std::string& sweep_id, std::int64_t 
                                       const PlanPoints& plan) {
   std::lock_guard lock(mutex_);
   // BEGIN IMMEDIATE takes the write lock: the planner reads the points no one else can change.
-  Transaction tx(db_);
+  Transaction tx(db_, statements_);
   // Prepared once: a study plans every generation.
   static constexpr const char* kActive =
       "SELECT seq FROM sweeps WHERE id = ? AND status IN ('queued', 'running')";
@@ -210,8 +210,6 @@ std::size_t SqliteStore::finish_points(const std::string& sweep_id,
 Store::FinishedAndClaimed SqliteStore::finish_and_claim_points(
     const std::string& sweep_id, const std::vector<PointResult>& results, int limit) {
   std::lock_guard lock(mutex_);
-  // The BEGIN and COMMIT are prepared once too: parsed by sqlite3_exec, they cost what the
-  // commit saved.
   Transaction tx(db_, statements_);
   FinishedAndClaimed out;
   out.stored = finish_points_locked(sweep_id, results);
@@ -222,9 +220,9 @@ Store::FinishedAndClaimed SqliteStore::finish_and_claim_points(
 
 std::size_t SqliteStore::finish_points_locked(const std::string& sweep_id,
                                               const std::vector<PointResult>& results) {
-  // One statement for one point and for a pair, so one implicit transaction without a
-  // BEGIN/COMMIT pair (each a statement parsed by sqlite3_exec: 4 % of BM_Study's CPU). Each
-  // point is written only while it is running under its claim (fencing).
+  // One statement for one point and for a pair: alone, its own implicit transaction without
+  // a BEGIN/COMMIT pair; inside finish_and_claim_points(), part of that one. Each point is
+  // written only while it is running under its claim (fencing).
   static constexpr const char* kFinish =
       "UPDATE sweep_points SET status = ?, metrics = ?, error = ?, samples = ?, "
       "lease_until = NULL WHERE sweep_seq = (SELECT seq FROM sweeps WHERE id = ?) AND n = ? "
@@ -250,7 +248,7 @@ std::size_t SqliteStore::finish_points_locked(const std::string& sweep_id,
     return static_cast<std::size_t>(db_.changes());
   }
   std::optional<Transaction> tx;
-  if (results.size() > 1 && !db_.in_transaction()) tx.emplace(db_);
+  if (results.size() > 1 && !db_.in_transaction()) tx.emplace(db_, statements_);
   std::size_t stored = 0;
   for (const PointResult& r : results) {
     StatementCache::Lease s = statements_.get(kFinish);
@@ -291,7 +289,7 @@ bool SqliteStore::finish_sweep(const std::string& sweep_id, const std::string& s
 
 bool SqliteStore::cancel_sweep(const std::string& sweep_id, const std::string& finished_at) {
   std::lock_guard lock(mutex_);
-  Transaction tx(db_);
+  Transaction tx(db_, statements_);
   Statement s(db_,
               "UPDATE sweeps SET status = 'canceled', finished_at = ? "
               "WHERE id = ? AND status IN ('queued', 'running')");
@@ -343,7 +341,7 @@ std::map<std::string, std::int64_t> SqliteStore::point_counts(const std::string&
 
 std::vector<std::string> SqliteStore::recover_sweeps() {
   std::lock_guard lock(mutex_);
-  Transaction tx(db_);
+  Transaction tx(db_, statements_);
   db_.exec(
       "UPDATE sweep_points SET status = 'queued', lease_until = NULL WHERE status = 'running' "
       "AND sweep_seq IN (SELECT seq FROM sweeps WHERE status IN ('queued', 'running'))");

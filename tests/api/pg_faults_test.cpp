@@ -259,19 +259,16 @@ TEST(PostgresCluster, AWaitOnOneNodeAnswersWhenAnotherNodeStoresTheJob) {
   for (int round = 0; round < 5; ++round) {
     const std::string id = submit(a.port(), kLongJob);
     ASSERT_EQ(wait_for(a.port(), id, {"running"})["status"], "running");
-    std::atomic<bool> waiting{false};
     HttpResponse answer;
     std::chrono::steady_clock::time_point answered;
     std::thread waiter([&] {
-      waiting = true;
       answer = http(b.port(), "GET", "/v1/jobs/" + id + "?wait=60");
       answered = std::chrono::steady_clock::now();
     });
     // The waiter is registered on b once b counts it (smcsim_waiting_requests).
     wait_until([&] {
-      return waiting &&
-             http(b.port(), "GET", "/metrics").body.find("smcsim_waiting_requests 1") !=
-                 std::string::npos;
+      return http(b.port(), "GET", "/metrics").body.find("smcsim_waiting_requests 1") !=
+             std::string::npos;
     });
     ASSERT_EQ(http(a.port(), "DELETE", "/v1/jobs/" + id).status, 202);
     const auto asked = std::chrono::steady_clock::now();
