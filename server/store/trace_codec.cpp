@@ -22,6 +22,9 @@ constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ULL;
 constexpr std::uint64_t kFnvPrime = 0x100000001b3ULL;
 constexpr std::uint32_t kAllChannels = (1U << kChannelCount) - 1;
 constexpr std::int64_t kMaxBlockSamples = 65536;
+// Far above any trace a job can record (kMaxSamples) and low enough that blocks() cannot
+// overflow: a damaged count is refused rather than wrapped.
+constexpr std::int64_t kMaxStoredSamples = std::int64_t{1} << 40;
 
 constexpr std::size_t index(Channel c) { return static_cast<std::size_t>(c); }
 constexpr std::uint32_t bit(Channel c) { return 1U << index(c); }
@@ -208,7 +211,7 @@ TraceHeader TraceHeader::parse(std::string_view bytes) {
   h.stored = static_cast<std::uint32_t>(get(bytes, 24, 4));
   h.checksum = get(bytes, 28, 8);
   // Bounded so that a damaged header cannot make a decoder allocate more than a few MB a block.
-  if (h.samples < 0 || h.block_samples < 1 || h.block_samples > kMaxBlockSamples ||
+  if (h.samples < 0 || h.samples > kMaxStoredSamples || h.block_samples < 1 || h.block_samples > kMaxBlockSamples ||
       (h.stored & ~kAllChannels) != 0 || (!h.replayed && h.stored != kAllChannels) ||
       (h.replayed && (h.stored & kStateChannels) != kStateChannels)) {
     throw TraceCorrupt("inconsistent stored trace header");

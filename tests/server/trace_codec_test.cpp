@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <string>
 
 #include "controller_params.hpp"
@@ -181,6 +182,19 @@ TEST(TraceCodec, RefusesCorruptBlocksAndTheWrongScenario) {
   std::string header = e.header.serialize();
   header[4] = 9;  // format 9
   EXPECT_THROW(TraceHeader::parse(header), TraceCorrupt);
+}
+
+TEST(TraceCodec, RefusesASampleCountThatWouldOverflowTheBlockCount) {
+  // The fuzzer's find: samples = 2^63 - 14 made blocks() overflow (UB) instead of being refused.
+  TraceHeader h;
+  h.replayed = true;
+  h.stored = 0x1E;  // q1, q2, dq1, dq2 (Channel order, t is bit 0)
+  h.samples = std::numeric_limits<std::int64_t>::max() - 13;
+  EXPECT_THROW(TraceHeader::parse(h.serialize()), TraceCorrupt);
+  h.samples = std::int64_t{1} << 41;
+  EXPECT_THROW(TraceHeader::parse(h.serialize()), TraceCorrupt);
+  h.samples = 1'000'001;  // a trace as long as a job may record parses
+  EXPECT_EQ(TraceHeader::parse(h.serialize()).blocks(), 123);
 }
 
 }  // namespace
