@@ -29,6 +29,10 @@ endif()
 if(SMCSIM_SANITIZE)
   add_compile_options(-fsanitize=${SMCSIM_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${SMCSIM_SANITIZE})
+  # A sanitized Debug build is the test build: -O1, as ASan's and TSan's documentation advise
+  # for usable speed (the ASan suite, 570 tests on two cores: 483 s against 1,284-1,437 s at
+  # -O0, for 37 % more compile time). -g and the assertions stay.
+  add_compile_options($<$<CONFIG:Debug>:-O1>)
 endif()
 # Coverage instrumentation for libFuzzer in every library the fuzz targets link.
 if(SMCSIM_BUILD_FUZZERS)
@@ -47,6 +51,12 @@ function(smcsim_target_warnings target)
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12
      AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
     target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
+  # With the sanitizers' instrumentation at -O1, GCC 12 reports -Wmaybe-uninitialized inside
+  # libstdc++'s std::function (std::regex's state, in store.cpp): a false positive. The Release
+  # build (make run, the Docker image) keeps the warning as an error for our code.
+  if(SMCSIM_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
   endif()
 endfunction()
 

@@ -18,3 +18,9 @@ target_compile_definitions(smcsim_core_tests PRIVATE
   SMCSIM_CORE_DIR="${PROJECT_SOURCE_DIR}/core")
 
 smcsim_add_suite(smcsim_core_allocation_tests SOURCES allocation_test.cpp LIBS smcsim::core)
+# Its replacement operator new and delete are malloc and free: once inlined (-O1 and up), GCC
+# pairs a `new` with the `free` inside the replaced delete and warns of a mismatch that is the
+# point of the replacement.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(smcsim_core_allocation_tests PRIVATE -Wno-mismatched-new-delete)
+endif()
