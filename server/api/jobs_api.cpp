@@ -32,10 +32,11 @@ namespace {
 
 using nlohmann::json;
 
-// A run that stopped early (diverged, canceled) got as far as its last sample.
+// A run that stopped early (diverged, canceled) got as far as its last sample. A job running
+// on another node: as far as that node last published.
 double progress_of(const JobRecord& r, const json& spec, const JobRunner& runner) {
   if (r.status == kSucceeded) return 1.0;
-  if (r.status == kRunning) return runner.progress(r.id).value_or(0.0);
+  if (r.status == kRunning) return runner.progress(r.id).value_or(r.progress.value_or(0.0));
   if (results_complete(r) == false) {
     const double duration = spec.at("simulation").at("duration").get<double>();
     return std::clamp(last_sample_time(spec, r.samples) / duration, 0.0, 1.0);

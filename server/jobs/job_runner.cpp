@@ -78,6 +78,10 @@ constexpr auto kWatchTick = std::chrono::milliseconds(200);
 // The fallback for notifications (not replayed, and none on a store only this process writes):
 // how often the watcher makes the queue and every active sweep worth a claim.
 constexpr auto kPollEvery = std::chrono::milliseconds(1'000);
+// How often the progress of this node's running jobs is published for the other nodes' GETs
+// and event streams (Store::publish_progress): they show it this much late at most, plus
+// their own re-read.
+constexpr auto kPublishProgressEvery = std::chrono::milliseconds(400);
 
 }  // namespace
 
@@ -371,6 +375,14 @@ HeldWork JobRunner::held() const {
   return held;
 }
 
+std::vector<JobProgress> JobRunner::running_progress() const {
+  std::vector<JobProgress> out;
+  for (const auto& [id, running] : running_) {
+    out.push_back({{id, running->attempt}, running->progress.load()});
+  }
+  return out;
+}
+
 void JobRunner::stop_runs(const HeldWork& stop) {
   for (const JobClaim& job : stop.jobs) {
     if (const auto it = running_.find(job.id);
@@ -415,19 +427,28 @@ void JobRunner::watch() {
   const auto renew_every = store_.lease() / 3;
   auto next_renew = std::chrono::steady_clock::now() + renew_every;
   auto next_poll = std::chrono::steady_clock::now() + kPollEvery;
+  auto next_publish = std::chrono::steady_clock::now() + kPublishProgressEvery;
   bool failing = false;  // log a store failure once, not every tick
   for (;;) {
     HeldWork holding;
+    std::vector<JobProgress> running;
     bool notified = false;
+    bool publish = false;
     {
       std::unique_lock lock(mutex_);
       watch_wake_.wait_for(lock, kWatchTick, [this] { return watch_stopping_ || notified_; });
       if (watch_stopping_) break;
       notified = std::exchange(notified_, false);
       holding = held();
+      publish = std::chrono::steady_clock::now() >= next_publish;
+      if (publish) running = running_progress();
     }
     try {
       const auto now = std::chrono::steady_clock::now();
+      if (publish) {
+        next_publish = now + kPublishProgressEvery;
+        store_.publish_progress(running);
+      }
       if (!holding.empty()) {
         const HeldWork stop = store_.stop_requests(holding);
         if (!stop.empty()) {

@@ -164,6 +164,8 @@ class JobRunner {
   void watch();
   // Under mutex_: the claims this process holds.
   [[nodiscard]] HeldWork held() const;
+  // Under mutex_: how far each job this process runs has got (Store::publish_progress()).
+  [[nodiscard]] std::vector<JobProgress> running_progress() const;
   // Under mutex_: asks the runs of `stop` to stop.
   void stop_runs(const HeldWork& stop);
   // Makes every active sweep, this process's and those the store has from other nodes, ready,

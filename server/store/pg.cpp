@@ -2,10 +2,12 @@
 
 #include <libpq-fe.h>
 
+#include <charconv>
 #include <cstdlib>
 #include <cstring>
 #include <cerrno>
 #include <cstdio>
+#include <iterator>
 #include <random>
 
 #include <poll.h>
@@ -48,6 +50,18 @@ std::optional<std::string> PgResult::optional_text(int row, int column) const {
 
 std::int64_t PgResult::int64(int row, int column) const {
   return std::strtoll(PQgetvalue(r_, row, column), nullptr, 10);
+}
+
+std::optional<double> PgResult::optional_real(int row, int column) const {
+  if (is_null(row, column)) return std::nullopt;
+  // float8's text (extra_float_digits 1, PostgreSQL 12 on) is the shortest that reads back.
+  return std::strtod(PQgetvalue(r_, row, column), nullptr);
+}
+
+PgParam::PgParam(double value) : is_owned_(true) {
+  char text[32];
+  const auto end = std::to_chars(std::begin(text), std::end(text), value).ptr;
+  owned_.assign(text, end);
 }
 
 bool PgResult::boolean(int row, int column) const {

@@ -28,6 +28,8 @@ class PgParam {
   PgParam(const char* text) : view_(text) {}         // NOLINT
   PgParam(std::int64_t value) : owned_(std::to_string(value)), is_owned_(true) {}  // NOLINT
   PgParam(int value) : PgParam(static_cast<std::int64_t>(value)) {}                 // NOLINT
+  /// The shortest text that reads back as `value` (a double precision column).
+  PgParam(double value);  // NOLINT
   PgParam(const std::optional<std::string>& text)  // NOLINT
       : view_(text ? std::string_view(*text) : std::string_view()), null_(!text) {}
   /// Raw bytes, sent in binary format (bytea).
@@ -72,6 +74,7 @@ class PgResult {
   [[nodiscard]] std::string text(int row, int column) const;
   [[nodiscard]] std::optional<std::string> optional_text(int row, int column) const;
   [[nodiscard]] std::int64_t int64(int row, int column) const;
+  [[nodiscard]] std::optional<double> optional_real(int row, int column) const;
   [[nodiscard]] bool boolean(int row, int column) const;
   /// A bytea column of a text-format result (PostgreSQL's hex form), decoded.
   [[nodiscard]] std::string bytea(int row, int column) const;

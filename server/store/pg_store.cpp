@@ -140,6 +140,11 @@ CREATE TRIGGER sweeps_changed AFTER UPDATE OF status ON sweeps
   FOR EACH ROW WHEN (NEW.status IS DISTINCT FROM OLD.status)
   EXECUTE FUNCTION smcsim_notify_change();
 )sql",
+    // Version 5: a running job's progress as its node publishes it, so that a GET or an event
+    // stream on another node shows it (it showed 0 until the job ended).
+    R"sql(
+ALTER TABLE jobs ADD COLUMN progress DOUBLE PRECISION;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 // The channels the triggers above NOTIFY (their SQL names them as written when they were
@@ -159,7 +164,7 @@ constexpr std::int64_t kEvictBatch = 64;
 
 constexpr const char* kColumns =
     "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
-    "metrics, bounds, error, samples, software, software_commit";
+    "metrics, bounds, error, samples, software, software_commit, progress";
 const std::string kSelectById = std::string("SELECT ") + kColumns + " FROM jobs WHERE id = $1";
 const std::string kSelectByKey =
     std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = $1";
@@ -181,6 +186,7 @@ JobRecord read_record(const PgResult& r, int row) {
   j.samples = r.int64(row, 12);
   j.software = r.optional_text(row, 13);
   j.software_commit = r.optional_text(row, 14);
+  j.progress = r.optional_real(row, 15);
   return j;
 }
 
@@ -365,7 +371,8 @@ std::vector<JobClaim> PgStore::claim_jobs(const std::string& started_at, int lim
           "pick AS (SELECT seq FROM head WHERE seq = (SELECT MIN(seq) FROM head) OR "
           "(shape IS NOT NULL AND shape = (SELECT shape FROM head ORDER BY seq LIMIT 1))) "
           "UPDATE jobs j SET status = 'running', started_at = $1, attempt = j.attempt + 1, "
-          "lease_until = " + lease_from_now(2) + ", cancel_requested = false, claim = $4 "
+          "lease_until = " + lease_from_now(2) + ", cancel_requested = false, claim = $4, "
+          "progress = NULL "
           "FROM pick WHERE j.seq = pick.seq RETURNING j.seq, j.id, j.attempt",
           {started_at, static_cast<std::int64_t>(lease_.count()),
            static_cast<std::int64_t>(limit), token});
@@ -438,6 +445,17 @@ HeldWork PgStore::renew_leases(const HeldWork& held) {
     }
     tx.commit();
     return lost;
+  });
+}
+
+void PgStore::publish_progress(const std::vector<JobProgress>& running) {
+  if (running.empty()) return;
+  retrying([&](PgConnection& c) {
+    for (const JobProgress& j : running) {
+      c.exec("UPDATE jobs SET progress = $1::float8 WHERE id = $2 AND status = 'running' AND "
+             "attempt = $3::bigint",
+             {j.progress, j.claim.id, j.claim.attempt});
+    }
   });
 }
 

@@ -36,7 +36,7 @@ class PgStore final : public Store {
   ~PgStore() override;
 
   /// Current version of the schema (table smcsim_schema).
-  static constexpr int kSchemaVersion = 4;
+  static constexpr int kSchemaVersion = 5;
   /// Connections one node opens at most: its workers', its HTTP threads' and its own.
   static constexpr int kMaxConnections = 12;
 
@@ -56,6 +56,7 @@ class PgStore final : public Store {
   [[nodiscard]] std::chrono::milliseconds lease() const override { return lease_; }
   HeldWork renew_leases(const HeldWork& held) override;
   HeldWork stop_requests(const HeldWork& held) override;
+  void publish_progress(const std::vector<JobProgress>& running) override;
   std::int64_t reap_expired() override;
   std::int64_t count_queued() override;
   /// LISTENs on channel smcsim_work (NOTIFYed by triggers when work is queued, a sweep added

@@ -50,6 +50,8 @@ class SqliteStore final : public Store {
   [[nodiscard]] std::chrono::milliseconds lease() const override { return lease_; }
   HeldWork renew_leases(const HeldWork& held) override;
   HeldWork stop_requests(const HeldWork& held) override;
+  /// Nothing: one node serves a SQLite database, and its runner answers for its jobs.
+  void publish_progress(const std::vector<JobProgress>& /*running*/) override {}
   std::int64_t reap_expired() override;
   std::int64_t count_queued() override;
   bool remove(const std::string& id) override;

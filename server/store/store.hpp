@@ -69,6 +69,10 @@ struct JobRecord {
   std::optional<std::string> software;  ///< smcsim version that ran it (NULL before schema 4)
   /// git commit of the build that ran it (build_info.hpp; NULL before schema 5)
   std::optional<std::string> software_commit;
+  /// Of a running job: the fraction done (0..1) its node last published (publish_progress()),
+  /// for requests that another node answers. None before the first, and on a store that one
+  /// node serves (that node's runner knows).
+  std::optional<double> progress;
 };
 
 /// A job taken from the queue (Store::claim_jobs()): `attempt` is the claim token its result
@@ -77,6 +81,12 @@ struct JobRecord {
 struct JobClaim {
   std::string id;
   std::int64_t attempt = 0;
+};
+
+/// How far a running job has got (0..1 of its duration), as the node that runs it sees it.
+struct JobProgress {
+  JobClaim claim;
+  double progress = 0.0;
 };
 
 /// A running point held under a claim (PointRecord::attempt).
@@ -209,6 +219,10 @@ class Store {
   /// The claims of `held` whose work should stop: a job asked to cancel (request_cancel()), a
   /// point of a sweep that was canceled, or a claim no longer held. Reads only.
   virtual HeldWork stop_requests(const HeldWork& held) = 0;
+  /// Makes the progress of jobs this node runs readable from every node (JobRecord::progress),
+  /// each only under its current claim. A store that one node serves may keep nothing: GET
+  /// and event streams there read the runner's own.
+  virtual void publish_progress(const std::vector<JobProgress>& running) = 0;
   /// Running jobs and points of active sweeps whose lease expired -> queued, on any node.
   /// Returns how many.
   virtual std::int64_t reap_expired() = 0;

@@ -248,6 +248,36 @@ TEST(PostgresCluster, AJobRunningOnOneNodeIsCanceledFromAnother) {
   EXPECT_LT(took, std::chrono::seconds(5));
 }
 
+TEST(PostgresCluster, AJobRunningOnOneNodeShowsItsProgressOnAnother) {
+  OwnCluster cluster;
+  ServerProcess a(node_args(cluster.url()));
+  // A percent of it (the runner's progress step) every 0.4 s in the -O1 sanitizer build (the
+  // whole run about 40 s; 4 s with the default 4 substeps, too close to b's start), and
+  // canceled at the end.
+  const std::string id = submit(a.port(), R"({"name": "slow", "simulation": {"duration": 1000,
+      "substeps": 40, "record_every": 100}})");
+  ASSERT_EQ(wait_for(a.port(), id, {"running"})["status"], "running");
+  // b starts after a has claimed the job, so a runs it; b reads it from the database.
+  ServerProcess b(node_args(cluster.url()));
+  // -1 once the job is no longer running (nothing left to see).
+  const auto progress_on = [&](int port) {
+    const json job = get_job(port, id);
+    return job["status"] == "running" ? job["progress"].get<double>() : -1.0;
+  };
+  double first = 0;
+  ASSERT_TRUE(wait_until([&] { return (first = progress_on(b.port())) != 0; }))
+      << "b showed no progress of a job running on a";
+  ASSERT_GT(first, 0) << "the job ended before b saw it run";
+  // a publishes what its run has done: b is behind a, never ahead, and follows it.
+  EXPECT_LE(first, progress_on(a.port()));
+  EXPECT_LT(first, 1.0);
+  double later = first;
+  EXPECT_TRUE(wait_until([&] { return (later = progress_on(b.port())) != first; }));
+  EXPECT_GT(later, first) << "b's progress went from " << first << " to " << later;
+  EXPECT_LE(later, progress_on(a.port()));
+  EXPECT_EQ(http(b.port(), "DELETE", "/v1/jobs/" + id).status, 202);
+}
+
 TEST(PostgresCluster, AWaitOnOneNodeAnswersWhenAnotherNodeStoresTheJob) {
   OwnCluster cluster;
   ServerProcess a(node_args(cluster.url()));

@@ -205,6 +205,33 @@ TEST_F(StoreContract, AResultIsStoredOnlyUnderTheCurrentClaim) {
   EXPECT_EQ(store->find("a")->finished_at, "f");
 }
 
+TEST_F(StoreContract, ProgressIsPublishedOnlyUnderTheCurrentClaim) {
+  const auto store = open(short_lease());
+  add(*store, "a");
+  const std::int64_t first = testing::claim_next(*store, "a");
+  EXPECT_FALSE(store->find("a")->progress);  // nothing published yet
+  store->publish_progress({{{"a", first}, 0.25}});
+  // A store that several nodes serve keeps it for the others (PostgreSQL; the cluster test
+  // PostgresCluster.AJobRunningOnOneNodeShowsItsProgressOnAnother asserts that); a store one
+  // node serves may keep nothing, and must then never answer a value.
+  const bool keeps = store->find("a")->progress.has_value();
+  if (keeps) {
+    EXPECT_EQ(*store->find("a")->progress, 0.25);
+  }
+  // Its node stalls; the job is claimed again and starts from nothing, and the late node's
+  // publication is refused.
+  reap_until(*store, 1);
+  const std::int64_t second = testing::claim_next(*store, "a");
+  EXPECT_FALSE(store->find("a")->progress);
+  store->publish_progress({{{"a", first}, 0.75}});
+  EXPECT_FALSE(store->find("a")->progress);
+  store->publish_progress({{{"a", second}, 0.125}, {{"gone", 1}, 0.5}});
+  if (keeps) {
+    EXPECT_EQ(store->find("a")->progress, 0.125);
+  }
+  EXPECT_FALSE(store->find("gone"));
+}
+
 TEST_F(StoreContract, ACancelAskedOfARunningJobReachesItsHolder) {
   const auto store = open();
   add(*store, "a");
