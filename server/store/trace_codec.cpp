@@ -211,8 +211,9 @@ TraceHeader TraceHeader::parse(std::string_view bytes) {
   h.stored = static_cast<std::uint32_t>(get(bytes, 24, 4));
   h.checksum = get(bytes, 28, 8);
   // Bounded so that a damaged header cannot make a decoder allocate more than a few MB a block.
-  if (h.samples < 0 || h.samples > kMaxStoredSamples || h.block_samples < 1 || h.block_samples > kMaxBlockSamples ||
-      (h.stored & ~kAllChannels) != 0 || (!h.replayed && h.stored != kAllChannels) ||
+  if (h.samples < 0 || h.samples > kMaxStoredSamples || h.block_samples < 1 ||
+      h.block_samples > kMaxBlockSamples || (h.stored & ~kAllChannels) != 0 ||
+      (!h.replayed && h.stored != kAllChannels) ||
       (h.replayed && (h.stored & kStateChannels) != kStateChannels)) {
     throw TraceCorrupt("inconsistent stored trace header");
   }

@@ -186,14 +186,13 @@ TEST(TraceCodec, RefusesCorruptBlocksAndTheWrongScenario) {
 
 TEST(TraceCodec, RefusesASampleCountThatWouldOverflowTheBlockCount) {
   // The fuzzer's find: samples = 2^63 - 14 made blocks() overflow (UB) instead of being refused.
-  TraceHeader h;
-  h.replayed = true;
-  h.stored = 0x1E;  // q1, q2, dq1, dq2 (Channel order, t is bit 0)
+  const Scenario s;
+  TraceHeader h = encode_trace(simulate(s).trace, &s).header;
   h.samples = std::numeric_limits<std::int64_t>::max() - 13;
   EXPECT_THROW(TraceHeader::parse(h.serialize()), TraceCorrupt);
   h.samples = std::int64_t{1} << 41;
   EXPECT_THROW(TraceHeader::parse(h.serialize()), TraceCorrupt);
-  h.samples = 1'000'001;  // a trace as long as a job may record parses
+  h.samples = kMaxSamples;  // the longest trace a job may record parses: 10^6 / 8192 -> 123
   EXPECT_EQ(TraceHeader::parse(h.serialize()).blocks(), 123);
 }
 
