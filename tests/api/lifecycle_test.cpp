@@ -14,9 +14,11 @@ namespace {
 
 using nlohmann::json;
 
-/// About 2 s of work under sanitizers (2e4 control periods), well under 1 s in Release.
-const char* const kMediumJob =
-    R"({"name": "medium", "trajectory": {"period": 20}, "simulation": {"duration": 20}})";
+/// 2e6 RK4 steps (2e4 control periods of 100 substeps): measured at 1.5 s in the -O1 ASan
+/// build and 0.56 s under ThreadSanitizer, so a poll every 20 ms sees it running. With the
+/// default 4 substeps it took 0.09-0.25 s, too close to that.
+const char* const kMediumJob = R"({"name": "medium", "trajectory": {"period": 20},
+    "simulation": {"duration": 20, "substeps": 100}})";
 
 TEST(Lifecycle, KillDashNineLosesNoAcceptedJob) {
   TempDir dir;
@@ -78,16 +80,16 @@ TEST(Lifecycle, SigtermDrainsRefusesNewWorkAndRequeuesWhatCannotFinish) {
 }
 
 TEST(Lifecycle, SigtermLetsAShortRunningJobFinish) {
-  // The paper scenario: well under the 5 s grace in Release and ASan builds. Whether it finishes
-  // in time is not assumed (a ThreadSanitizer build is many times slower): the drain's length
-  // says which case happened, and each has its own invariant.
+  // Under the 5 s grace in the sanitizer builds (kMediumJob). Whether it finishes in time is not
+  // assumed (a loaded machine may be slower): the drain's length says which case happened, and
+  // each has its own invariant.
   TempDir dir;
   const std::string db = dir.path() + "/smcsim.db";
   std::string id;
   std::chrono::steady_clock::duration drain{};
   {
     ServerProcess server({"--db", db});
-    id = submit(server.port(), R"({"name": "paper"})");
+    id = submit(server.port(), kMediumJob);
     ASSERT_EQ(wait_for(server.port(), id, {"running", "succeeded"})["status"], "running");
     const auto start = std::chrono::steady_clock::now();
     EXPECT_EQ(server.stop(SIGTERM), 0);

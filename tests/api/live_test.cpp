@@ -24,12 +24,6 @@ namespace {
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-// A job that reports progress in small steps for seconds under the sanitizers (20,000 control
-// periods of 40 RK4 substeps, about 20 s of a core in the Debug ASan build, 0.4 s in
-// Release): tests cancel it once they have seen what they need.
-constexpr const char* kSteadyJob =
-    R"({"name": "steady", "simulation": {"duration": 20, "substeps": 40, "record_every": 100}})";
-
 // Holds a worker for minutes even in a Release build (2e8 RK4 steps), and stops within a
 // millisecond of a cancel: unlike kLongJob, its desired path (2e5 states) is computed at once,
 // and a cancel is seen every 4 control periods.
@@ -351,7 +345,9 @@ TEST_F(LiveApi, JobEventsSendTheStateThenTheEndWithMetrics) {
 }
 
 TEST_F(LiveApi, JobEventsReportProgressAndTheCancelation) {
-  const std::string id = submit(port(), kSteadyJob);
+  // The blocker, not a job of seconds: since the sanitizer builds compile at -O1, a 20 s job
+  // could end between the second progress event and the cancel (CI, stop 23).
+  const std::string id = submit(port(), kBlockerJob);
   EventReader reader(port(), "/v1/jobs/" + id + "/events");
   ASSERT_TRUE(reader.head(in(std::chrono::seconds(30))));
   std::vector<double> progress;
@@ -371,10 +367,7 @@ TEST_F(LiveApi, JobEventsReportProgressAndTheCancelation) {
   const std::vector<Event> rest = read_all(reader, in(std::chrono::seconds(60)));
   ASSERT_FALSE(rest.empty());
   EXPECT_EQ(rest.back().name, "end");
-  // Canceled, unless a fast (Release) build finished it first.
-  EXPECT_TRUE(rest.back().data["status"] == "canceled" ||
-              rest.back().data["status"] == "succeeded")
-      << rest.back().data["status"];
+  EXPECT_EQ(rest.back().data["status"], "canceled");
 }
 
 TEST_F(LiveApi, SweepEventsFollowThePointsAtMostTenEventsASecond) {
