@@ -208,20 +208,21 @@ Response post_job(Services& s, const Request& request) {
     if (const std::optional<JobRecord> existing = s.store.find_by_key(*key))
       return replay(*existing);
   }
-  // Held from here to submit: concurrent POSTs cannot pass the limit together.
-  std::optional<JobRunner::QueueSlot> slot = s.runner.reserve(s.config.queue_limit);
-  if (!slot) {
+  const std::string id = new_id();
+  // The store counts the queue and inserts in one step, on every node's behalf.
+  const std::optional<JobRecord> record =
+      s.store.insert(id, spec.name, resolved, key, now_rfc3339(),
+                     shape_key(loop_shape(spec.scenario)),
+                     static_cast<std::int64_t>(s.config.queue_limit));
+  if (!record) {
     throw ApiError(503, "",
                    "the job queue is full (" + std::to_string(s.config.queue_limit) +
                        " queued jobs); retry later")
         .with_header("Retry-After", "5");
   }
-  const std::string id = new_id();
-  const JobRecord record = s.store.insert(id, spec.name, resolved, key, now_rfc3339(),
-                                         shape_key(loop_shape(spec.scenario)));
-  if (record.id != id) return replay(record);  // a concurrent request with the same key won
-  s.runner.submit(std::move(*slot));
-  return job_response(202, record, s.runner).set_header("Location", "/v1/jobs/" + id);
+  if (record->id != id) return replay(*record);  // a concurrent request with the same key won
+  s.runner.submit();
+  return job_response(202, *record, s.runner).set_header("Location", "/v1/jobs/" + id);
 }
 
 Response get_job(Services& s, const Request& request) {

@@ -125,44 +125,15 @@ JobRunner::~JobRunner() {
   stop(std::chrono::milliseconds(0));
 }
 
-JobRunner::QueueSlot::~QueueSlot() {
-  if (runner_ == nullptr) return;
-  std::lock_guard lock(runner_->mutex_);
-  --runner_->reserved_;
-}
-
-std::optional<JobRunner::QueueSlot> JobRunner::reserve(std::size_t limit) {
-  // The count is the store's, so that the limit holds across nodes; concurrent POSTs on other
-  // nodes may each pass it by the one job they insert.
-  std::lock_guard admission(admission_);
-  // This node's reservations are read before the store's count: a slot submitted between the
-  // two reads is then in the count (its insert committed before it let go of its
-  // reservation). Read the other way round, a job committed after the count and released
-  // before the reservations were read was in neither, and the limit was passed by one. This
-  // way such a job is in both for an instant, which refuses one POST early, never one too many.
-  std::size_t reserved = 0;
-  {
-    std::lock_guard lock(mutex_);
-    reserved = reserved_;
-  }
-  const auto queued = static_cast<std::size_t>(std::max<std::int64_t>(0, store_.count_queued()));
-  if (queued + reserved >= limit) return std::nullopt;
-  std::lock_guard lock(mutex_);
-  ++reserved_;
-  return QueueSlot(*this);
-}
-
 void JobRunner::jobs_may_be_queued() {
   jobs_ready_ = true;
   ++jobs_epoch_;
 }
 
-void JobRunner::submit(QueueSlot slot) {
+void JobRunner::submit() {
   {
     std::lock_guard lock(mutex_);
     jobs_may_be_queued();
-    --reserved_;
-    slot.runner_ = nullptr;
   }
   wake_.notify_one();
 }
@@ -207,7 +178,8 @@ std::optional<JobRunner::SweepSlot> JobRunner::reserve_sweep(std::int64_t simula
   std::lock_guard admission(admission_);
   // This node's reservations first, then the store's active sweeps (on every node) and the
   // simulations each has still to run from its stored point counts: in this order a sweep
-  // submitted between the reads is counted once or twice, never missed (reserve()).
+  // submitted between the reads is counted once or twice, never missed: its insert committed
+  // before it gave back its reservation.
   std::size_t reserved_sweeps = 0;
   std::int64_t queued = 0;
   {

@@ -45,27 +45,9 @@ class JobRunner {
   JobRunner(const JobRunner&) = delete;
   JobRunner& operator=(const JobRunner&) = delete;
 
-  /// A place in the queue, held from the --queue-limit check until submit(), so that
-  /// concurrent POSTs cannot pass the limit together. Given back when dropped unused.
-  class QueueSlot {
-   public:
-    QueueSlot(QueueSlot&& other) noexcept : runner_(std::exchange(other.runner_, nullptr)) {}
-    QueueSlot& operator=(QueueSlot&&) = delete;
-    QueueSlot(const QueueSlot&) = delete;
-    QueueSlot& operator=(const QueueSlot&) = delete;
-    ~QueueSlot();
-
-   private:
-    friend class JobRunner;
-    explicit QueueSlot(JobRunner& runner) : runner_(&runner) {}
-    JobRunner* runner_;
-  };
-  /// A slot while fewer than `limit` jobs are queued (in the store: on every node) or held;
-  /// nullopt when the queue is full.
-  [[nodiscard]] std::optional<QueueSlot> reserve(std::size_t limit);
-  /// A job the caller has stored queued (at the back of the store's queue) takes the place
-  /// `slot` held; a worker wakes for it.
-  void submit(QueueSlot slot);
+  /// The caller has stored a queued job (Store::insert(), which keeps --queue-limit): a worker
+  /// wakes for it.
+  void submit();
 
   enum class CancelResult { kCanceledQueued, kStopping, kNotActive };
   /// A queued job is canceled at once; a running one is asked to stop: within 100 ms here, and
@@ -235,12 +217,11 @@ class JobRunner {
   std::condition_variable wake_;
   std::condition_variable idle_;
   std::condition_variable watch_wake_;
-  std::mutex admission_;  // one reserve() or reserve_sweep() count at a time
+  std::mutex admission_;  // one reserve_sweep() count at a time
   bool jobs_ready_ = true;        ///< the store's queue may hold a job: worth a claim
   std::uint64_t jobs_epoch_ = 0;  ///< counts the times jobs_ready_ was set
   bool notified_ = false;         ///< the store told of work from another process
   bool watch_stopping_ = false;
-  std::size_t reserved_ = 0;  // QueueSlots held, not yet submitted
   std::map<std::string, std::shared_ptr<Running>> running_;
   std::map<std::string, std::shared_ptr<ActiveSweep>> sweeps_;
   std::deque<std::string> ready_sweeps_;  ///< sweeps that can start a point, round-robin

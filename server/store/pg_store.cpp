@@ -158,6 +158,7 @@ static_assert(kMigrationCount == PgStore::kSchemaVersion);
 // serving node's session lock before the queue's leases.)
 constexpr std::int64_t kMigrationLock = 0x736d6373696d0001;
 constexpr std::int64_t kEvictionLock = 0x736d6373696d0003;
+constexpr std::int64_t kAdmissionLock = 0x736d6373696d0004;
 // A lease deadline from the database's clock: $n milliseconds from now.
 constexpr const char* kLeaseFromNow = "now() + $LEASE::bigint * interval '1 millisecond'";
 constexpr std::int64_t kEvictBatch = 64;
@@ -166,6 +167,7 @@ constexpr const char* kColumns =
     "seq, id, name, status, spec, idempotency_key, created_at, started_at, finished_at, "
     "metrics, bounds, error, samples, software, software_commit, progress";
 const std::string kSelectById = std::string("SELECT ") + kColumns + " FROM jobs WHERE id = $1";
+constexpr const char* kCountQueued = "SELECT COUNT(*) FROM jobs WHERE status = 'queued'";
 const std::string kSelectByKey =
     std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = $1";
 
@@ -300,26 +302,39 @@ void PgStore::migrate(PgConnection& c) {
   tx.commit();
 }
 
-JobRecord PgStore::insert(const std::string& id, const std::optional<std::string>& name,
-                          const std::string& spec,
-                          const std::optional<std::string>& idempotency_key,
-                          const std::string& created_at,
-                          const std::optional<std::string>& shape) {
-  return retrying([&](PgConnection& c) -> JobRecord {
-    // One statement: of two requests racing with one key (on any node) one inserts and the
-    // other finds the row, since ON CONFLICT waits for the first to commit. The id conflicts
-    // only with itself, on a retry of an insert that committed unheard: the job is there.
+std::optional<JobRecord> PgStore::insert(const std::string& id,
+                                         const std::optional<std::string>& name,
+                                         const std::string& spec,
+                                         const std::optional<std::string>& idempotency_key,
+                                         const std::string& created_at,
+                                         const std::optional<std::string>& shape,
+                                         std::int64_t queue_limit) {
+  return retrying([&](PgConnection& c) -> std::optional<JobRecord> {
+    PgTransaction tx(c);
+    // One admission at a time across the cluster, so that the count and the insert are one
+    // step: under READ COMMITTED alone, POSTs on two nodes would each count the queue without
+    // the other's job and pass the limit together. It also settles two requests racing with
+    // one key: the second finds the first's job below.
+    c.exec("SELECT pg_advisory_xact_lock($1::bigint)", {kAdmissionLock});
+    // The id is there only on a retry of an insert that committed unheard of: it was admitted.
+    if (const PgResult mine = c.exec(kSelectById, {id}); mine.rows() == 1) {
+      return read_record(mine, 0);
+    }
+    if (idempotency_key) {
+      if (const PgResult held = c.exec(kSelectByKey, {*idempotency_key}); held.rows() == 1) {
+        return read_record(held, 0);
+      }
+    }
+    if (c.exec(kCountQueued).int64(0, 0) >= queue_limit) {
+      return std::nullopt;
+    }
     const PgResult r = c.exec(
         std::string("INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at, "
-                    "shape) VALUES ($1, $2, 'queued', $3, $4, $5, $6) ON CONFLICT DO NOTHING "
-                    "RETURNING ") +
+                    "shape) VALUES ($1, $2, 'queued', $3, $4, $5, $6) RETURNING ") +
             kColumns,
         {id, name, spec, idempotency_key, created_at, shape});
-    if (r.rows() == 1) return read_record(r, 0);
-    const PgResult existing = idempotency_key ? c.exec(kSelectByKey, {*idempotency_key})
-                                              : c.exec(kSelectById, {id});
-    if (existing.rows() == 0) throw StoreError("job " + id + " could not be inserted");
-    return read_record(existing, 0);
+    tx.commit();
+    return read_record(r, 0);
   });
 }
 
@@ -504,7 +519,7 @@ std::int64_t PgStore::reap_expired() {
 
 std::int64_t PgStore::count_queued() {
   return retrying([&](PgConnection& c) -> std::int64_t {
-    return c.exec("SELECT COUNT(*) FROM jobs WHERE status = 'queued'").int64(0, 0);
+    return c.exec(kCountQueued).int64(0, 0);
   });
 }
 

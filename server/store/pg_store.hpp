@@ -41,9 +41,12 @@ class PgStore final : public Store {
   static constexpr int kMaxConnections = 12;
 
   // Store
-  JobRecord insert(const std::string& id, const std::optional<std::string>& name,
-                   const std::string& spec, const std::optional<std::string>& idempotency_key,
-                   const std::string& created_at, const std::optional<std::string>& shape) override;
+  std::optional<JobRecord> insert(const std::string& id, const std::optional<std::string>& name,
+                                  const std::string& spec,
+                                  const std::optional<std::string>& idempotency_key,
+                                  const std::string& created_at,
+                                  const std::optional<std::string>& shape,
+                                  std::int64_t queue_limit) override;
   std::optional<JobRecord> find(const std::string& id) override;
   std::optional<JobRecord> find_by_key(const std::string& idempotency_key) override;
   std::vector<JobRecord> list(const std::optional<std::string>& status, int limit,

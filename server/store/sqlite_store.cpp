@@ -174,6 +174,7 @@ constexpr const char* kColumns =
 const std::string kSelectById = std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?";
 const std::string kSelectByKey =
     std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?";
+constexpr const char* kCountQueued = "SELECT COUNT(*) FROM jobs WHERE status = 'queued'";
 constexpr const char* kInsertJob =
     "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at, shape) "
     "VALUES (?, ?, 'queued', ?, ?, ?, ?)";
@@ -330,33 +331,41 @@ void SqliteStore::migrate() {
   db_.exec("PRAGMA foreign_keys=ON");
 }
 
-JobRecord SqliteStore::insert(const std::string& id, const std::optional<std::string>& name,
-                           const std::string& spec,
-                           const std::optional<std::string>& idempotency_key,
-                           const std::string& created_at,
-                           const std::optional<std::string>& shape) {
+std::optional<JobRecord> SqliteStore::insert(const std::string& id,
+                                             const std::optional<std::string>& name,
+                                             const std::string& spec,
+                                             const std::optional<std::string>& idempotency_key,
+                                             const std::string& created_at,
+                                             const std::optional<std::string>& shape,
+                                             std::int64_t queue_limit) {
   std::lock_guard lock(mutex_);
   try {
-    return insert_locked(id, name, spec, idempotency_key, created_at, shape);
+    return insert_locked(id, name, spec, idempotency_key, created_at, shape, queue_limit);
   } catch (const StoreError& e) {
     // The failed transaction has rolled back by now.
     if (!e.full() || !make_room_locked(2 * static_cast<std::int64_t>(spec.size()) + kRoomSlack)) {
       throw;
     }
   }
-  return insert_locked(id, name, spec, idempotency_key, created_at, shape);
+  return insert_locked(id, name, spec, idempotency_key, created_at, shape, queue_limit);
 }
 
-JobRecord SqliteStore::insert_locked(const std::string& id, const std::optional<std::string>& name,
-                                  const std::string& spec,
-                                  const std::optional<std::string>& idempotency_key,
-                                  const std::string& created_at,
-                                  const std::optional<std::string>& shape) {
+std::optional<JobRecord> SqliteStore::insert_locked(
+    const std::string& id, const std::optional<std::string>& name, const std::string& spec,
+    const std::optional<std::string>& idempotency_key, const std::string& created_at,
+    const std::optional<std::string>& shape, std::int64_t queue_limit) {
+  // BEGIN IMMEDIATE holds the database's write lock from here to the commit: the count below
+  // is the queue this insert joins, whatever else writes.
   Transaction tx(db_, statements_);
   if (idempotency_key) {
     StatementCache::Lease existing = statements_.get(kSelectByKey.c_str());
     existing->bind(1, *idempotency_key);
     if (existing->step()) return read_record(*existing);
+  }
+  {
+    StatementCache::Lease count = statements_.get(kCountQueued);
+    count->step();
+    if (count->column_int(0) >= queue_limit) return std::nullopt;
   }
   {
     StatementCache::Lease s = statements_.get(kInsertJob);
@@ -536,9 +545,8 @@ std::int64_t SqliteStore::reap_expired() {
 }
 
 std::int64_t SqliteStore::count_queued() {
-  static constexpr const char* kCount = "SELECT COUNT(*) FROM jobs WHERE status = 'queued'";
   std::lock_guard lock(read_mutex_);
-  StatementCache::Lease s = read_statements_.get(kCount);
+  StatementCache::Lease s = read_statements_.get(kCountQueued);
   s->step();
   return s->column_int(0);
 }

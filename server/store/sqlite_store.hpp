@@ -35,9 +35,12 @@ class SqliteStore final : public Store {
   static constexpr int kSchemaVersion = 6;
 
   // Store
-  JobRecord insert(const std::string& id, const std::optional<std::string>& name,
-                   const std::string& spec, const std::optional<std::string>& idempotency_key,
-                   const std::string& created_at, const std::optional<std::string>& shape) override;
+  std::optional<JobRecord> insert(const std::string& id, const std::optional<std::string>& name,
+                                  const std::string& spec,
+                                  const std::optional<std::string>& idempotency_key,
+                                  const std::string& created_at,
+                                  const std::optional<std::string>& shape,
+                                  std::int64_t queue_limit) override;
   std::optional<JobRecord> find(const std::string& id) override;
   std::optional<JobRecord> find_by_key(const std::string& idempotency_key) override;
   std::vector<JobRecord> list(const std::optional<std::string>& status, int limit,
@@ -96,10 +99,13 @@ class SqliteStore final : public Store {
  private:
   void migrate();
   // The bodies of insert() and finish(), under mutex_, one transaction each.
-  JobRecord insert_locked(const std::string& id, const std::optional<std::string>& name,
-                          const std::string& spec,
-                          const std::optional<std::string>& idempotency_key,
-                          const std::string& created_at, const std::optional<std::string>& shape);
+  std::optional<JobRecord> insert_locked(const std::string& id,
+                                         const std::optional<std::string>& name,
+                                         const std::string& spec,
+                                         const std::optional<std::string>& idempotency_key,
+                                         const std::string& created_at,
+                                         const std::optional<std::string>& shape,
+                                         std::int64_t queue_limit);
   bool finish_locked(const std::string& id, const JobOutcome& outcome);
   // The bodies of claim_points() and finish_points(), under mutex_: one statement each, so
   // that alone it is its own transaction, and inside finish_and_claim_points()'s one part.

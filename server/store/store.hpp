@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -164,6 +165,10 @@ struct PointResult {
   std::optional<std::string> samples;
 };
 
+/// A `queue_limit` for Store::insert() that never refuses: for tools and tests (the server
+/// always passes its --queue-limit).
+inline constexpr std::int64_t kUnlimitedQueue = std::numeric_limits<std::int64_t>::max();
+
 /// The jobs and sweeps of one database, and its queue. Status changes are atomic (a claim is
 /// taken by one caller only, across every node on the database); what a method returns
 /// reflects every change committed before it was called.
@@ -176,14 +181,19 @@ class Store {
  public:
   virtual ~Store() = default;
 
-  /// Inserts a queued job. When `idempotency_key` is taken, inserts nothing and returns the
-  /// job that holds it. `shape` (LoopShape's key) lets claim_jobs() hand out two jobs that
-  /// can share one step loop; nullopt: the job is claimed alone.
-  virtual JobRecord insert(const std::string& id, const std::optional<std::string>& name,
-                           const std::string& spec,
-                           const std::optional<std::string>& idempotency_key,
-                           const std::string& created_at,
-                           const std::optional<std::string>& shape) = 0;
+  /// Inserts a queued job unless `queue_limit` jobs are queued already, on every node: nullopt
+  /// then (the --queue-limit refusal). The count and the insert are one step across all
+  /// connections and nodes, so concurrent inserts never pass the limit together. When
+  /// `idempotency_key` is taken, inserts nothing and returns the job that holds it, however
+  /// full the queue. `shape` (LoopShape's key) lets claim_jobs() hand out two jobs that can
+  /// share one step loop; nullopt: the job is claimed alone.
+  virtual std::optional<JobRecord> insert(const std::string& id,
+                                          const std::optional<std::string>& name,
+                                          const std::string& spec,
+                                          const std::optional<std::string>& idempotency_key,
+                                          const std::string& created_at,
+                                          const std::optional<std::string>& shape,
+                                          std::int64_t queue_limit) = 0;
 
   virtual std::optional<JobRecord> find(const std::string& id) = 0;
   virtual std::optional<JobRecord> find_by_key(const std::string& idempotency_key) = 0;
@@ -226,7 +236,7 @@ class Store {
   /// Running jobs and points of active sweeps whose lease expired -> queued, on any node.
   /// Returns how many.
   virtual std::int64_t reap_expired() = 0;
-  /// Jobs queued now, on every node (the --queue-limit check).
+  /// Jobs queued now, on every node.
   virtual std::int64_t count_queued() = 0;
   /// Calls `on_work` (from a thread of the store's) when another process may have added work:
   /// a job or point queued, a sweep created, a cancel requested; and `on_change` with the id of

@@ -152,9 +152,11 @@ std::vector<std::string> node_args(const std::string& url) {
   return {"--db", url, "--workers", "1", "--lease-ms", "1000", "--queue-limit", "10000"};
 }
 
-// About 4 s under sanitizers: 40,000 control periods.
-const char* const kMinuteJob =
-    R"({"name": "medium", "trajectory": {"period": 2}, "simulation": {"duration": 40}})";
+// Seconds under the -O1 sanitizers: 5e6 RK4 steps (50,000 control periods of 100 substeps, at
+// the 0.75-1.2 us a step measured in the ASan build). The 40,000 periods of 4 substeps it was
+// could end at 0.3-1.3 s, before the node that was to take it over had started.
+const char* const kSecondsJob = R"({"name": "seconds", "trajectory": {"period": 2},
+    "simulation": {"duration": 50, "substeps": 100, "record_every": 100}})";
 
 TEST(PostgresCluster, OneOfThreeNodesKilledLosesNoJobOrPointAndStoresEachOnce) {
   OwnCluster cluster;
@@ -210,10 +212,12 @@ TEST(PostgresCluster, OneOfThreeNodesKilledLosesNoJobOrPointAndStoresEachOnce) {
 TEST(PostgresCluster, ANodeStalledPastItsLeaseIsOverruledByTheNodeThatTookOver) {
   OwnCluster cluster;
   ServerProcess a(node_args(cluster.url()));
-  const std::string id = submit(a.port(), kMinuteJob);
+  const std::string id = submit(a.port(), kSecondsJob);
   ASSERT_EQ(wait_for(a.port(), id, {"running"})["status"], "running");
   ServerProcess b(node_args(cluster.url()));
   ASSERT_EQ(::kill(a.pid(), SIGSTOP), 0);
+  // Still a's when it stalled: otherwise there is nothing to take over.
+  ASSERT_EQ(get_job(b.port(), id)["status"], "running");
   // b takes it over once a's lease has run out, and stores it.
   const json taken = wait_for(b.port(), id, {"succeeded", "failed", "canceled"},
                               std::chrono::seconds(120));

@@ -154,7 +154,7 @@ TEST_F(StudiesApi, ASingleJobWaitsForAtMostAFewEvaluationsOfARunningStudy) {
   const std::string job = submit(port(), kQuickJob);
   ASSERT_EQ(wait_for(port(), job)["status"], "succeeded");
   const json during = get_sweep(port(), id);
-  EXPECT_EQ(during["status"], "running");
+  ASSERT_EQ(during["status"], "running");
   EXPECT_LT(during["progress"]["done"].get<int>(), 1000);
   const HttpResponse cancel = http(port(), "DELETE", "/v1/sweeps/" + id);
   EXPECT_TRUE(cancel.status == 200 || cancel.status == 202) << cancel.status;

@@ -261,7 +261,7 @@ TEST_F(SweepsApi, ASingleJobIsNotStarvedByABigSweepWhichThenCancels) {
   // Finished while the sweep still had most of its points ahead of it: interleaved, not queued
   // behind 2,000 points.
   const json during = get_sweep(port(), sweep);
-  EXPECT_EQ(during["status"], "running");
+  ASSERT_EQ(during["status"], "running");
   EXPECT_LT(during["progress"]["done"].get<int>(), 1000) << during["progress"].dump();
 
   const HttpResponse cancel = http(port(), "DELETE", "/v1/sweeps/" + sweep);
@@ -323,14 +323,17 @@ TEST(SweepsApiRestart, AnAcceptedSweepSurvivesKill9AndFinishesAfterRestart) {
     id =
         submit_sweep(server.port(),
                      R"({"mode": "grid", "base": )" + kQuickBase +
-                         R"(, "vary": {"/controller/tau0": {"from": 20, "to": 80, "steps": 60}}})");
+                         R"(, "vary": {"/controller/tau0": {"from": 20, "to": 80, "steps": 600}}})");
     wait_until([&] { return get_sweep(server.port(), id)["progress"]["done"].get<int>() >= 2; });
+    // Killed with most of it ahead (600 points: seconds even in the -O1 sanitizer builds; 60
+    // could all be done within a few polls), so the restart has something to resume.
+    ASSERT_EQ(get_sweep(server.port(), id)["status"], "running");
     EXPECT_EQ(server.stop(SIGKILL), 128 + SIGKILL);
   }
   ServerProcess server(args);
   const json sweep = wait_for_sweep(server.port(), id);
   EXPECT_EQ(sweep["status"], "succeeded");
-  EXPECT_EQ(sweep["counts"]["succeeded"], 60);
+  EXPECT_EQ(sweep["counts"]["succeeded"], 600);
 }
 
 TEST(SweepsApiWithToken, PostAndDeleteNeedTheToken) {

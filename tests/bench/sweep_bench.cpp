@@ -61,7 +61,8 @@ void BM_StoreJobWithTrace(benchmark::State& state) {
     for (auto _ : state) {
       char id[33];
       std::snprintf(id, sizeof id, "%032lld", static_cast<long long>(n++));
-      store.insert(id, std::nullopt, "{}", std::nullopt, now_rfc3339(), std::nullopt);
+      store.insert(id, std::nullopt, "{}", std::nullopt, now_rfc3339(), std::nullopt,
+                   kUnlimitedQueue);
       const std::vector<JobClaim> claimed = store.claim_jobs(now_rfc3339(), 1);
       JobOutcome outcome;
       outcome.attempt = claimed.at(0).attempt;

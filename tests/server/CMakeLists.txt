@@ -9,7 +9,6 @@ smcsim_add_suite(smcsim_server_tests
     checkpointer_test.cpp
     config_test.cpp
     desired_cache_test.cpp
-    job_runner_test.cpp
     job_spec_test.cpp
     job_store_test.cpp
     lifo_pool_test.cpp

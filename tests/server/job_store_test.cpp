@@ -21,8 +21,10 @@ class JobStoreTest : public ::testing::Test {
 
   static JobRecord add(SqliteStore& store, const std::string& id,
                        std::optional<std::string> key = std::nullopt) {
-    return store.insert(id, "name-" + id, "{\"spec\":\"" + id + "\"}", key, "2026-12-13T00:00:00Z",
-                        std::nullopt);
+    return store
+        .insert(id, "name-" + id, "{\"spec\":\"" + id + "\"}", key, "2026-12-13T00:00:00Z",
+                std::nullopt, kUnlimitedQueue)
+        .value();
   }
 
   testing::TempDir dir_;
@@ -309,7 +311,8 @@ std::int64_t blocks_of(const std::string& path, std::int64_t job_seq) {
 
 // Inserts, claims and finishes job `id` with `trace`.
 void finish_with(SqliteStore& store, const std::string& id, const EncodedTrace& trace) {
-  store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt);
+  store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt,
+                 kUnlimitedQueue);
   const std::int64_t attempt = testing::claim_next(store, id);
   ASSERT_TRUE(store.finish(id, JobOutcome{attempt, kSucceeded, "t", "{}", "{}", std::nullopt, &trace}));
 }
@@ -323,7 +326,8 @@ TEST_F(JobStoreTest, RetentionEvictsTheOldestTracesKeepingTheirHeadersAndARunnin
   SqliteStore store(db(), 0, b * 5 / 2);
   EXPECT_EQ(store.trace_retention(), b * 5 / 2);
   // j1 is inserted before j0 but finishes after it: eviction goes by seq, not finish order.
-  store.insert("j1", std::nullopt, "{}", std::nullopt, "c", std::nullopt);
+  store.insert("j1", std::nullopt, "{}", std::nullopt, "c", std::nullopt,
+                 kUnlimitedQueue);
   const std::int64_t j1 = testing::claim_next(store, "j1");
   for (int i : {0, 2, 3, 4, 5}) {
     finish_with(store, "j" + std::to_string(i), encoded);
@@ -426,7 +430,7 @@ TEST_F(JobStoreTest, AFullDatabaseEvictsTheOldestTracesAndRetriesOnceWithARetent
   const std::string big(2u << 20, 'x');
   try {
     store.insert("huge", std::nullopt, "{\"pad\":\"" + big + "\"}", std::nullopt, "c",
-                 std::nullopt);
+                 std::nullopt, kUnlimitedQueue);
     ADD_FAILURE() << "a 2 MiB job fitted into 1 MiB";
   } catch (const StoreError& e) {
     EXPECT_TRUE(e.full()) << e.what();

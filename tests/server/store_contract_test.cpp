@@ -29,8 +29,15 @@ class StoreContract : public ::testing::Test {
   static JobRecord add(Store& store, const std::string& id,
                        std::optional<std::string> key = std::nullopt,
                        std::optional<std::string> shape = std::nullopt) {
-    return store.insert(id, "name-" + id, R"({"spec":")" + id + R"("})", key,
-                        "2026-12-16T00:00:00Z", shape);
+    return store
+        .insert(id, "name-" + id, R"({"spec":")" + id + R"("})", key, "2026-12-16T00:00:00Z",
+                shape, kUnlimitedQueue)
+        .value();
+  }
+  // The insert of a POST under --queue-limit `limit`: nullopt when refused.
+  static std::optional<JobRecord> admit(Store& store, const std::string& id, std::int64_t limit,
+                                        std::optional<std::string> key = std::nullopt) {
+    return store.insert(id, std::nullopt, "{}", key, "2026-12-16T00:00:00Z", std::nullopt, limit);
   }
   // A queued sweep's record as the API would insert it.
   static SweepRecord sweep_record(const std::string& id, const std::string& mode,
@@ -100,6 +107,46 @@ TEST_F(StoreContract, SixteenThreadsRacingOnOneIdempotencyKeyCreateOneJob) {
   for (std::thread& t : threads) t.join();
   EXPECT_EQ(std::set<std::string>(got.begin(), got.end()).size(), 1U);
   EXPECT_EQ(store->count_by_status()[kQueued], 1);
+}
+
+TEST_F(StoreContract, AnInsertIsRefusedOnceTheQueueHoldsItsLimit) {
+  const auto store = open();
+  for (const char* id : {"a", "b", "c"}) ASSERT_TRUE(admit(*store, id, 3, std::string("k-") + id));
+  EXPECT_FALSE(admit(*store, "d", 3));
+  EXPECT_FALSE(store->find("d"));
+  // A taken key still answers with its job: a client's retry of a POST that was accepted.
+  const std::optional<JobRecord> replayed = admit(*store, "e", 3, "k-a");
+  ASSERT_TRUE(replayed);
+  EXPECT_EQ(replayed->id, "a");
+  // Only queued jobs count: a claimed job makes room, a canceled one too.
+  ASSERT_EQ(store->claim_jobs("t", 1).size(), 1U);
+  EXPECT_TRUE(admit(*store, "f", 3));
+  EXPECT_FALSE(admit(*store, "g", 3));
+  ASSERT_TRUE(store->cancel_queued("b", "t"));
+  EXPECT_TRUE(admit(*store, "h", 3));
+  EXPECT_EQ(store->count_queued(), 3);
+}
+
+TEST_F(StoreContract, ConcurrentInsertsNeverPassTheQueueLimit) {
+  // Eight threads, each its own connection on PostgreSQL as a POST on another node would be.
+  // A count read apart from its insert let them pass the limit together: by one job per
+  // concurrent POST.
+  const auto store = open();
+  constexpr std::int64_t kLimit = 40;
+  std::atomic<int> admitted{0};
+  std::vector<std::thread> posters;
+  for (int t = 0; t < 8; ++t) {
+    posters.emplace_back([&, t] {
+      for (int i = 0; i < 25; ++i) {
+        if (admit(*store, "job-" + std::to_string(t) + "-" + std::to_string(i), kLimit)) {
+          ++admitted;
+        }
+      }
+    });
+  }
+  for (std::thread& t : posters) t.join();
+  EXPECT_EQ(admitted.load(), kLimit);
+  EXPECT_EQ(store->count_queued(), kLimit);
 }
 
 TEST_F(StoreContract, ListPagesNewestFirstAndFiltersByStatus) {

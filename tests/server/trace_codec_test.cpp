@@ -129,7 +129,8 @@ TEST(TraceCodec, RoundTripsEveryValidJobOfTheSchemaCorpusThroughTheStore) {
     expect_round_trip(spec.scenario, r.trace);
     // And through the database, as the runner stores it and a download reads it.
     const std::string id = "job" + std::to_string(jobs);
-    store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt);
+    store.insert(id, std::nullopt, "{}", std::nullopt, "c", std::nullopt,
+                 kUnlimitedQueue);
     const std::int64_t attempt = testing::claim_next(store, id);
     const EncodedTrace encoded = encode_trace(r.trace, &spec.scenario);
     ASSERT_TRUE(store.finish(
