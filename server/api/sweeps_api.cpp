@@ -266,14 +266,6 @@ Response post_sweep(Services& s, const Request& request) {
       return replay(*existing);
     }
   }
-  std::string why;
-  std::optional<JobRunner::SweepSlot> slot =
-      s.runner.reserve_sweep(spec.total_points() * spec.simulations_per_point(),
-                             s.config.max_active_sweeps, s.config.max_queued_simulations, why);
-  if (!slot) {
-    throw ApiError(503, "Too many sweeps", "the server runs enough sweeps now: " + why)
-        .with_header("Retry-After", "10");
-  }
   std::vector<std::string> values;
   for (const json& v : expand_points(spec)) values.push_back(v.dump());
   SweepRecord record;
@@ -284,10 +276,22 @@ Response post_sweep(Services& s, const Request& request) {
   record.idempotency_key = key;
   record.total = spec.total_points();
   record.created_at = now_rfc3339();
-  const SweepRecord stored = s.store.insert_sweep(record, values);
-  if (stored.id != record.id) return replay(stored);  // a concurrent request with the key won
-  s.runner.submit_sweep(stored.id, std::move(*slot));
-  return sweep_response(s, 202, stored).set_header("Location", "/v1/sweeps/" + stored.id);
+  std::optional<SweepRecord> stored;
+  // The check and the insert as one step on every node's behalf.
+  s.store.admit_sweep([&] {
+    std::string why;
+    std::optional<JobRunner::SweepSlot> slot =
+        s.runner.reserve_sweep(spec.total_points() * spec.simulations_per_point(),
+                               s.config.max_active_sweeps, s.config.max_queued_simulations, why);
+    if (!slot) {
+      throw ApiError(503, "Too many sweeps", "the server runs enough sweeps now: " + why)
+          .with_header("Retry-After", "10");
+    }
+    stored = s.store.insert_sweep(record, values);
+    if (stored->id == record.id) s.runner.submit_sweep(stored->id, std::move(*slot));
+  });
+  if (stored->id != record.id) return replay(*stored);  // a concurrent request with the key won
+  return sweep_response(s, 202, *stored).set_header("Location", "/v1/sweeps/" + stored->id);
 }
 
 Response get_sweep(Services& s, const Request& request) {

@@ -158,7 +158,7 @@ static_assert(kMigrationCount == PgStore::kSchemaVersion);
 // serving node's session lock before the queue's leases.)
 constexpr std::int64_t kMigrationLock = 0x736d6373696d0001;
 constexpr std::int64_t kEvictionLock = 0x736d6373696d0003;
-constexpr std::int64_t kAdmissionLock = 0x736d6373696d0004;
+constexpr std::int64_t kAdmissionLock = 0x736d6373696d0004;  // 0005: pg_sweep_store.cpp
 // A lease deadline from the database's clock: $n milliseconds from now.
 constexpr const char* kLeaseFromNow = "now() + $LEASE::bigint * interval '1 millisecond'";
 constexpr std::int64_t kEvictBatch = 64;

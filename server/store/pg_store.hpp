@@ -86,6 +86,7 @@ class PgStore final : public Store {
   std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key) override;
   std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq) override;
   std::vector<std::string> active_sweeps() override;
+  void admit_sweep(const std::function<void()>& admit) override;
   std::vector<PointRecord> claim_points(const std::string& sweep_id,
                                         const std::optional<std::string>& started_at,
                                         int limit) override;
@@ -150,6 +151,10 @@ class PgStore final : public Store {
   const std::chrono::milliseconds lease_;
   std::atomic<bool> stopping_{false};
   std::mutex listen_mutex_;
+  // One admit_sweep() of this node at a time: each holds a pooled connection while it waits
+  // for the database's lock, and more waiters than the pool has connections would leave the
+  // holder none to insert with.
+  std::mutex admission_mutex_;
   std::function<void()> on_work_;                        // under listen_mutex_
   std::function<void(const std::string& id)> on_change_;  // under listen_mutex_
   std::thread listener_;

@@ -33,6 +33,9 @@ SweepRecord read_sweep(const PgResult& r, int row) {
 
 constexpr const char* kPointColumns = "n, vals, status, metrics, error, samples, attempt";
 
+// admit_sweep()'s advisory lock (pg_store.cpp has 0001 to 0004).
+constexpr std::int64_t kSweepAdmissionLock = 0x736d6373696d0005;
+
 PointRecord read_point(const PgResult& r, int row) {
   PointRecord p;
   p.n = r.int64(row, 0);
@@ -101,6 +104,27 @@ SweepRecord PgStore::insert_sweep(const SweepRecord& sweep,
     tx.commit();
     return record;
   });
+}
+
+void PgStore::admit_sweep(const std::function<void()>& admit) {
+  std::lock_guard node(admission_mutex_);
+  // A session lock on a connection of its own, held while `admit` reads the bounds and
+  // inserts through others: the check spans several statements and the runner's
+  // reservations, more than one transaction's lock could cover. A node that dies holding it
+  // lets go with its session.
+  PgPool::Lease held = pool_.acquire();
+  held->exec("SELECT pg_advisory_lock($1::bigint)", {kSweepAdmissionLock});
+  struct Unlock {
+    PgConnection& c;
+    ~Unlock() {
+      try {
+        c.exec("SELECT pg_advisory_unlock($1::bigint)", {kSweepAdmissionLock});
+      } catch (const StoreError&) {
+        // The connection broke: the pool drops it, and its session's lock goes with it.
+      }
+    }
+  } unlock{*held};
+  admit();
 }
 
 std::optional<SweepRecord> PgStore::find_sweep(const std::string& id) {

@@ -289,6 +289,11 @@ class Store {
                                                std::optional<std::int64_t> before_seq) = 0;
   /// The ids of the queued and running sweeps, oldest first.
   virtual std::vector<std::string> active_sweeps() = 0;
+  /// Runs `admit` (a new sweep's check against the sweep bounds, and its insert_sweep()) while
+  /// no other process admits one, so that sweeps posted on several nodes at once cannot pass
+  /// the bounds together. Here: at once, for a store that one process writes (its runner
+  /// orders its own admissions).
+  virtual void admit_sweep(const std::function<void()>& admit) { admit(); }
   /// The lowest `limit` (>= 1) queued points of an active sweep -> running, each under a new
   /// attempt and lease, in order of n; none when nothing is queued. With `started_at`, a queued
   /// sweep -> running too: a runner gives it until its first claim of the sweep succeeds, and

@@ -340,6 +340,41 @@ TEST(PostgresCluster, TwoNodesRacingOnOneIdempotencyKeyCreateOneJob) {
   EXPECT_EQ(page["jobs"].size(), 20U);
 }
 
+TEST(PostgresCluster, SweepsPostedOnTwoNodesAtOnceNeverPassTheActiveSweepBound) {
+  OwnCluster cluster;
+  std::vector<std::string> args = node_args(cluster.url());
+  args.insert(args.end(), {"--max-active-sweeps", "3"});
+  ServerProcess a(args);
+  ServerProcess b(args);
+  // Sweeps of two long points: each stays active until canceled.
+  const std::string body = R"({"mode": "grid", "base": {"simulation": {"duration": 2000,
+      "substeps": 100, "record_every": 1000}}, "vary": {"/controller/tau0": [40, 60]}})";
+  for (int round = 0; round < 3; ++round) {
+    std::vector<HttpResponse> got(12);
+    std::vector<std::thread> posters;
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      posters.emplace_back([&, i] {
+        got[i] = http((i % 2 == 0 ? a : b).port(), "POST", "/v1/sweeps", body);
+      });
+    }
+    for (std::thread& t : posters) t.join();
+    std::vector<std::string> accepted;
+    for (const HttpResponse& r : got) {
+      if (r.status == 202) {
+        accepted.push_back(body_json(r)["id"]);
+      } else {
+        EXPECT_EQ(r.status, 503) << r.body;
+      }
+    }
+    EXPECT_EQ(accepted.size(), 3U) << "round " << round;
+    for (const std::string& id : accepted) {
+      const int canceled = http(a.port(), "DELETE", "/v1/sweeps/" + id).status;
+      EXPECT_TRUE(canceled == 200 || canceled == 202) << canceled;
+      EXPECT_EQ(wait_for_sweep(b.port(), id)["status"], "canceled");
+    }
+  }
+}
+
 TEST(PostgresCluster, AStudyOnTwoNodesIsTheStudyOnOne) {
   // Its generations' designs spread over both nodes; each next generation is planned once,
   // under the sweep's row lock, by whichever node finished the last design.
