@@ -145,6 +145,29 @@ CREATE TRIGGER sweeps_changed AFTER UPDATE OF status ON sweeps
     R"sql(
 ALTER TABLE jobs ADD COLUMN progress DOUBLE PRECISION;
 )sql",
+    // Version 6: a job's admission (insert()) as one call: under the advisory lock p_lock, the
+    // job with this id or key if there is one, else nothing when p_limit jobs are queued, else
+    // the new job. In one statement the lock is held for the server's work alone, not for
+    // round trips to the node: the same check as three statements in a transaction halved
+    // the POSTs two nodes took a second.
+    R"sql(
+CREATE FUNCTION smcsim_admit_job(p_lock BIGINT, p_id TEXT, p_name TEXT, p_spec TEXT,
+                                 p_key TEXT, p_created_at TEXT, p_shape TEXT, p_limit BIGINT)
+  RETURNS SETOF jobs LANGUAGE plpgsql AS $$
+BEGIN
+  PERFORM pg_advisory_xact_lock(p_lock);
+  RETURN QUERY SELECT * FROM jobs WHERE id = p_id OR idempotency_key = p_key LIMIT 1;
+  IF FOUND THEN
+    RETURN;
+  END IF;
+  IF (SELECT COUNT(*) FROM jobs WHERE status = 'queued') >= p_limit THEN
+    RETURN;
+  END IF;
+  RETURN QUERY INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at, shape)
+    VALUES (p_id, p_name, 'queued', p_spec, p_key, p_created_at, p_shape) RETURNING *;
+END
+$$;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(std::size(kMigrations));
 // The channels the triggers above NOTIFY (their SQL names them as written when they were
@@ -310,30 +333,17 @@ std::optional<JobRecord> PgStore::insert(const std::string& id,
                                          const std::optional<std::string>& shape,
                                          std::int64_t queue_limit) {
   return retrying([&](PgConnection& c) -> std::optional<JobRecord> {
-    PgTransaction tx(c);
-    // One admission at a time across the cluster, so that the count and the insert are one
-    // step: under READ COMMITTED alone, POSTs on two nodes would each count the queue without
-    // the other's job and pass the limit together. It also settles two requests racing with
-    // one key: the second finds the first's job below.
-    c.exec("SELECT pg_advisory_xact_lock($1::bigint)", {kAdmissionLock});
-    // The id is there only on a retry of an insert that committed unheard of: it was admitted.
-    if (const PgResult mine = c.exec(kSelectById, {id}); mine.rows() == 1) {
-      return read_record(mine, 0);
-    }
-    if (idempotency_key) {
-      if (const PgResult held = c.exec(kSelectByKey, {*idempotency_key}); held.rows() == 1) {
-        return read_record(held, 0);
-      }
-    }
-    if (c.exec(kCountQueued).int64(0, 0) >= queue_limit) {
-      return std::nullopt;
-    }
-    const PgResult r = c.exec(
-        std::string("INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at, "
-                    "shape) VALUES ($1, $2, 'queued', $3, $4, $5, $6) RETURNING ") +
-            kColumns,
-        {id, name, spec, idempotency_key, created_at, shape});
-    tx.commit();
+    // One admission at a time across the cluster (smcsim_admit_job, schema version 6), so that
+    // the count and the insert are one step: under READ COMMITTED alone, POSTs on two nodes
+    // would each count the queue without the other's job and pass the limit together. It also
+    // settles two requests racing with one key, and a retry of an insert that committed
+    // unheard of finds its job by the id.
+    const PgResult r = c.exec(std::string("SELECT ") + kColumns +
+                                  " FROM smcsim_admit_job($1::bigint, $2, $3, $4, $5, $6, $7, "
+                                  "$8::bigint)",
+                              {kAdmissionLock, id, name, spec, idempotency_key, created_at, shape,
+                               queue_limit});
+    if (r.rows() == 0) return std::nullopt;
     return read_record(r, 0);
   });
 }

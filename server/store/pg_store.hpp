@@ -36,7 +36,7 @@ class PgStore final : public Store {
   ~PgStore() override;
 
   /// Current version of the schema (table smcsim_schema).
-  static constexpr int kSchemaVersion = 5;
+  static constexpr int kSchemaVersion = 6;
   /// Connections one node opens at most: its workers', its HTTP threads' and its own.
   static constexpr int kMaxConnections = 12;
 
