@@ -629,17 +629,23 @@ std::int64_t PgStore::evict_traces_over(std::int64_t target_bytes) {
 }
 
 bool PgStore::remove(const std::string& id) {
+  bool retry = false;
+  std::int64_t held = 0;  // the trace's bytes, as the first attempt that read them found
   return retrying([&](PgConnection& c) -> bool {
+    const bool again = std::exchange(retry, true);
     PgTransaction tx(c);
     const PgResult trace = c.exec(
         "SELECT t.bytes FROM traces t JOIN jobs j ON j.seq = t.job_seq "
         "WHERE j.id = $1 AND NOT t.evicted",
         {id});
-    const std::int64_t held = trace.rows() == 1 ? trace.int64(0, 0) : 0;
-    const bool removed =
+    if (trace.rows() == 1) held = trace.int64(0, 0);
+    bool removed =
         c.exec("DELETE FROM jobs WHERE id = $1 AND status IN ('succeeded', 'failed', 'canceled')",
                 {id})
             .affected() == 1;
+    // A retry may follow a delete that committed unheard of: the job is gone then, by this
+    // call or by a concurrent DELETE, which is the same answer. (It answered 404 before.)
+    if (!removed && again) removed = c.exec(kSelectById, {id}).rows() == 0;
     tx.commit();
     if (removed) retained_bytes_ -= held;
     return removed;

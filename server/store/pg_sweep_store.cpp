@@ -348,11 +348,18 @@ bool PgStore::cancel_sweep(const std::string& sweep_id, const std::string& finis
 }
 
 bool PgStore::remove_sweep(const std::string& sweep_id) {
+  bool retry = false;
   return retrying([&](PgConnection& c) -> bool {
-    return c.exec("DELETE FROM sweeps WHERE id = $1 "
-                   "AND status IN ('succeeded', 'failed', 'canceled')",
-                   {sweep_id})
-               .affected() == 1;
+    const bool again = std::exchange(retry, true);
+    if (c.exec("DELETE FROM sweeps WHERE id = $1 "
+               "AND status IN ('succeeded', 'failed', 'canceled')",
+               {sweep_id})
+            .affected() == 1) {
+      return true;
+    }
+    // As remove(): on a retry, gone means deleted (by the attempt whose commit went unheard).
+    return again &&
+           c.exec("SELECT 1 FROM sweeps WHERE id = $1", {sweep_id}).rows() == 0;
   });
 }
 

@@ -218,7 +218,8 @@ class Store {
   /// first evicts the oldest traces, at least twice this trace's bytes, and tries once more; it
   /// throws when that is not enough.
   virtual bool finish(const std::string& id, const JobOutcome& outcome) = 0;
-  /// Deletes a finished job and its trace; false when absent or not finished.
+  /// Deletes a finished job and its trace; false when absent or not finished. A call retried
+  /// inside the store after a commit it did not hear of answers true when the job is gone.
   virtual bool remove(const std::string& id) = 0;
 
   /// How long a claim is held without renewal (StoreOptions::lease).
@@ -347,7 +348,8 @@ class Store {
                             const std::optional<std::string>& error) = 0;
   /// An active sweep and its queued points -> canceled; false when it was not active.
   virtual bool cancel_sweep(const std::string& sweep_id, const std::string& finished_at) = 0;
-  /// Deletes a finished sweep and its points; false when absent or still active.
+  /// Deletes a finished sweep and its points; false when absent or still active (as remove()
+  /// after a commit unheard of).
   virtual bool remove_sweep(const std::string& sweep_id) = 0;
   /// Points in order; `from`/`limit` page them.
   virtual std::vector<PointRecord> points(const std::string& sweep_id, std::int64_t from = 0,
