@@ -278,7 +278,7 @@ Response post_sweep(Services& s, const Request& request) {
   record.created_at = now_rfc3339();
   std::optional<SweepRecord> stored;
   // The check and the insert as one step on every node's behalf.
-  s.store.admit_sweep([&] {
+  const bool admitted = s.store.admit_sweep([&] {
     std::string why;
     std::optional<JobRunner::SweepSlot> slot =
         s.runner.reserve_sweep(spec.total_points() * spec.simulations_per_point(),
@@ -290,6 +290,11 @@ Response post_sweep(Services& s, const Request& request) {
     stored = s.store.insert_sweep(record, values);
     if (stored->id == record.id) s.runner.submit_sweep(stored->id, std::move(*slot));
   });
+  if (!admitted) {
+    throw ApiError(503, "",
+                   "another node has been admitting a sweep for seconds (stalled?); retry")
+        .with_header("Retry-After", "1");
+  }
   if (stored->id != record.id) return replay(*stored);  // a concurrent request with the key won
   return sweep_response(s, 202, *stored).set_header("Location", "/v1/sweeps/" + stored->id);
 }

@@ -94,7 +94,11 @@ PgConnection::PgConnection(const std::string& conninfo) : conn_(PQconnectdb(conn
   }
   // Timestamps are kept as RFC 3339 text, as on SQLite; the session's own settings must not
   // change what a statement means.
-  script("SET client_min_messages = warning; SET TIME ZONE 'UTC'");
+  // READ COMMITTED whatever the database's default: statements that wait for a lock
+  // (smcsim_admit_job, claims) must see what the lock's last holder committed.
+  script(
+      "SET client_min_messages = warning; SET TIME ZONE 'UTC'; "
+      "SET default_transaction_isolation = 'read committed'");
 }
 
 PgConnection::~PgConnection() {

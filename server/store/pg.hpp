@@ -157,6 +157,9 @@ class PgPool {
     Lease& operator=(const Lease&) = delete;
     PgConnection* operator->() const { return c_.get(); }
     PgConnection& operator*() const { return *c_; }
+    /// Closes the connection instead of giving it back (its session holds what it must not
+    /// pass on, such as a lock that could not be let go).
+    void discard() { c_.reset(); }
 
    private:
     PgPool& pool_;

@@ -177,11 +177,12 @@ constexpr const char* kChangeChannel = "smcsim_change";
 static_assert(kMigrationCount == PgStore::kSchemaVersion);
 
 // Advisory lock keys (any 64-bit numbers, "smcsim" in ASCII and a counter, one per use), each
-// held for its transaction: the migration's and an eviction's. (0x...0002 was the single
-// serving node's session lock before the queue's leases.)
+// held for its transaction: the migration's, an eviction's and a job's admission
+// (smcsim_admit_job). 0x...0005 is a sweep's admission, a session lock (pg_sweep_store.cpp);
+// 0x...0002 was the single serving node's session lock before the queue's leases.
 constexpr std::int64_t kMigrationLock = 0x736d6373696d0001;
 constexpr std::int64_t kEvictionLock = 0x736d6373696d0003;
-constexpr std::int64_t kAdmissionLock = 0x736d6373696d0004;  // 0005: pg_sweep_store.cpp
+constexpr std::int64_t kAdmissionLock = 0x736d6373696d0004;
 // A lease deadline from the database's clock: $n milliseconds from now.
 constexpr const char* kLeaseFromNow = "now() + $LEASE::bigint * interval '1 millisecond'";
 constexpr std::int64_t kEvictBatch = 64;

@@ -86,7 +86,7 @@ class PgStore final : public Store {
   std::optional<SweepRecord> find_sweep_by_key(const std::string& idempotency_key) override;
   std::vector<SweepRecord> list_sweeps(int limit, std::optional<std::int64_t> before_seq) override;
   std::vector<std::string> active_sweeps() override;
-  void admit_sweep(const std::function<void()>& admit) override;
+  bool admit_sweep(const std::function<void()>& admit) override;
   std::vector<PointRecord> claim_points(const std::string& sweep_id,
                                         const std::optional<std::string>& started_at,
                                         int limit) override;

@@ -33,8 +33,10 @@ SweepRecord read_sweep(const PgResult& r, int row) {
 
 constexpr const char* kPointColumns = "n, vals, status, metrics, error, samples, attempt";
 
-// admit_sweep()'s advisory lock (pg_store.cpp has 0001 to 0004).
+// admit_sweep()'s advisory lock, a session's (pg_store.cpp has 0001 to 0004), and how long a
+// POST tries for it.
 constexpr std::int64_t kSweepAdmissionLock = 0x736d6373696d0005;
+constexpr std::chrono::seconds kSweepAdmissionWait{5};
 
 PointRecord read_point(const PgResult& r, int row) {
   PointRecord p;
@@ -106,25 +108,41 @@ SweepRecord PgStore::insert_sweep(const SweepRecord& sweep,
   });
 }
 
-void PgStore::admit_sweep(const std::function<void()>& admit) {
+bool PgStore::admit_sweep(const std::function<void()>& admit) {
   std::lock_guard node(admission_mutex_);
   // A session lock on a connection of its own, held while `admit` reads the bounds and
   // inserts through others: the check spans several statements and the runner's
   // reservations, more than one transaction's lock could cover. A node that dies holding it
   // lets go with its session.
   PgPool::Lease held = pool_.acquire();
-  held->exec("SELECT pg_advisory_lock($1::bigint)", {kSweepAdmissionLock});
+  // Tried, not waited for: a holder that stalled (SIGSTOP, a partition) must not hold every
+  // other node's sweep POSTs, nor their HTTP threads, for as long as it stalls.
+  const auto deadline = std::chrono::steady_clock::now() + kSweepAdmissionWait;
+  while (held->exec("SELECT pg_try_advisory_lock($1::bigint)::int", {kSweepAdmissionLock})
+             .int64(0, 0) != 1) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
   struct Unlock {
-    PgConnection& c;
+    PgPool::Lease& held;
     ~Unlock() {
       try {
-        c.exec("SELECT pg_advisory_unlock($1::bigint)", {kSweepAdmissionLock});
+        if (held->exec("SELECT pg_advisory_unlock($1::bigint)::int", {kSweepAdmissionLock})
+                .int64(0, 0) == 1) {
+          held->script("SET idle_session_timeout = 0");
+          return;
+        }
       } catch (const StoreError&) {
-        // The connection broke: the pool drops it, and its session's lock goes with it.
+        // Below: whatever failed, the session may still hold the lock.
       }
+      held.discard();  // closed, so its session lets go of the lock
     }
-  } unlock{*held};
+  } unlock{held};
+  // And the holder's own stall: the database ends a session idle this long, lock and all. It
+  // is idle while `admit` works on other connections, milliseconds normally.
+  held->script("SET idle_session_timeout = '10s'");
   admit();
+  return true;
 }
 
 std::optional<SweepRecord> PgStore::find_sweep(const std::string& id) {

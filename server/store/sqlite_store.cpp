@@ -357,6 +357,12 @@ std::optional<JobRecord> SqliteStore::insert_locked(
   // BEGIN IMMEDIATE holds the database's write lock from here to the commit: the count below
   // is the queue this insert joins, whatever else writes.
   Transaction tx(db_, statements_);
+  {
+    // As on PostgreSQL, where a retry after a commit unheard of finds its job so.
+    StatementCache::Lease mine = statements_.get(kSelectById.c_str());
+    mine->bind(1, id);
+    if (mine->step()) return read_record(*mine);
+  }
   if (idempotency_key) {
     StatementCache::Lease existing = statements_.get(kSelectByKey.c_str());
     existing->bind(1, *idempotency_key);

@@ -183,9 +183,9 @@ class Store {
 
   /// Inserts a queued job unless `queue_limit` jobs are queued already, on every node: nullopt
   /// then (the --queue-limit refusal). The count and the insert are one step across all
-  /// connections and nodes, so concurrent inserts never pass the limit together. When
-  /// `idempotency_key` is taken, inserts nothing and returns the job that holds it, however
-  /// full the queue. `shape` (LoopShape's key) lets claim_jobs() hand out two jobs that can
+  /// connections and nodes, so concurrent inserts never pass the limit together. When `id` is
+  /// there already (a retry) or `idempotency_key` is taken, inserts nothing and returns that
+  /// job, however full the queue. `shape` (LoopShape's key) lets claim_jobs() hand out two jobs that can
   /// share one step loop; nullopt: the job is claimed alone.
   virtual std::optional<JobRecord> insert(const std::string& id,
                                           const std::optional<std::string>& name,
@@ -292,9 +292,13 @@ class Store {
   virtual std::vector<std::string> active_sweeps() = 0;
   /// Runs `admit` (a new sweep's check against the sweep bounds, and its insert_sweep()) while
   /// no other process admits one, so that sweeps posted on several nodes at once cannot pass
-  /// the bounds together. Here: at once, for a store that one process writes (its runner
-  /// orders its own admissions).
-  virtual void admit_sweep(const std::function<void()>& admit) { admit(); }
+  /// the bounds together; false, without running it, when another process held the admission
+  /// for longer than a few seconds (a node stalled in it). Here: at once, for a store that one
+  /// process writes (its runner orders its own admissions).
+  virtual bool admit_sweep(const std::function<void()>& admit) {
+    admit();
+    return true;
+  }
   /// The lowest `limit` (>= 1) queued points of an active sweep -> running, each under a new
   /// attempt and lease, in order of n; none when nothing is queued. With `started_at`, a queued
   /// sweep -> running too: a runner gives it until its first claim of the sweep succeeds, and
@@ -348,8 +352,8 @@ class Store {
                             const std::optional<std::string>& error) = 0;
   /// An active sweep and its queued points -> canceled; false when it was not active.
   virtual bool cancel_sweep(const std::string& sweep_id, const std::string& finished_at) = 0;
-  /// Deletes a finished sweep and its points; false when absent or still active (as remove()
-  /// after a commit unheard of).
+  /// Deletes a finished sweep and its points; false when absent or still active. As remove(), a
+  /// call retried after a commit it did not hear of answers true when the sweep is gone.
   virtual bool remove_sweep(const std::string& sweep_id) = 0;
   /// Points in order; `from`/`limit` page them.
   virtual std::vector<PointRecord> points(const std::string& sweep_id, std::int64_t from = 0,

@@ -125,12 +125,20 @@ TEST_F(StoreContract, AnInsertIsRefusedOnceTheQueueHoldsItsLimit) {
   ASSERT_TRUE(store->cancel_queued("b", "t"));
   EXPECT_TRUE(admit(*store, "h", 3));
   EXPECT_EQ(store->count_queued(), 3);
+  // An id inserted already answers its job, full or not: what a retry of an insert whose
+  // commit went unheard of finds (PostgreSQL).
+  const std::optional<JobRecord> again = admit(*store, "h", 3);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->id, "h");
+  EXPECT_EQ(again->status, kQueued);
+  EXPECT_EQ(store->count_queued(), 3);
 }
 
 TEST_F(StoreContract, ConcurrentInsertsNeverPassTheQueueLimit) {
-  // Eight threads, each its own connection on PostgreSQL as a POST on another node would be.
+  // Eight threads, each its own connection on PostgreSQL as a POST on another node would be
+  // (the database's lock is what is tested; on SQLite the store's own mutex orders them too).
   // A count read apart from its insert let them pass the limit together: by one job per
-  // concurrent POST.
+  // concurrent POST (42 of 40 with the lock taken out).
   const auto store = open();
   constexpr std::int64_t kLimit = 40;
   std::atomic<int> admitted{0};
