@@ -48,6 +48,9 @@ TEST(Lifecycle, SigtermDrainsRefusesNewWorkAndRequeuesWhatCannotFinish) {
     ServerProcess server({"--db", db, "--workers", "1"});
     long_id = submit(server.port(), kLongJob);
     ASSERT_EQ(wait_for(server.port(), long_id, {"running"})["status"], "running");
+    // Simulating, not only claimed: a SIGTERM between the claim and the worker's taking it on
+    // re-queues it at once, with no drain to see.
+    ASSERT_TRUE(wait_until([&] { return get_job(server.port(), long_id)["progress"] > 0.0; }));
     queued_id = submit(server.port(), kQuickJob);
     ::kill(server.pid(), SIGTERM);
     // During the grace period the server still answers, but is not ready and takes no jobs.

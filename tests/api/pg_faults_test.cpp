@@ -38,6 +38,7 @@ class OwnCluster {
   OwnCluster(const OwnCluster&) = delete;
   OwnCluster& operator=(const OwnCluster&) = delete;
 
+  [[nodiscard]] const std::string& dir() const { return dir_; }
   [[nodiscard]] std::string url() const {
     return "postgresql:///faults?host=" + dir_ + "&port=5432&user=postgres";
   }
@@ -373,6 +374,46 @@ TEST(PostgresCluster, SweepsPostedOnTwoNodesAtOnceNeverPassTheActiveSweepBound) 
       EXPECT_EQ(wait_for_sweep(b.port(), id)["status"], "canceled");
     }
   }
+}
+
+TEST(PostgresCluster, ASweepPostBehindAStalledAdmissionIsRefusedAfterSecondsNotHeld) {
+  OwnCluster cluster;
+  ServerProcess a(node_args(cluster.url()));
+  // A session that holds the sweep admission's lock, as a node stalled inside it would (the
+  // key is server/store/pg_sweep_store.cpp's kSweepAdmissionLock), until it is terminated
+  // below; its minute is only a backstop.
+  std::thread holder([&] {
+    const std::string sql = "/usr/bin/psql -X -q -h " + cluster.dir() +
+                            " -p 5432 -U postgres -d faults -c 'SELECT pg_advisory_lock(" +
+                            std::to_string(0x736d6373696d0005LL) +
+                            ")' -c 'SELECT pg_sleep(60)' > /dev/null 2>&1";
+    (void)std::system(sql.c_str());  // fails once terminated, as it should
+  });
+  ASSERT_TRUE(wait_until([&] {
+    return psql_value(cluster.dir(),
+                      "SELECT COUNT(*) FROM pg_locks WHERE locktype = 'advisory' AND granted") ==
+           "1";
+  }));
+  const std::string body =
+      R"({"mode": "grid", "base": {"simulation": {"duration": 0.1}}, "vary": {"/controller/tau0": [40]}})";
+  const auto start = std::chrono::steady_clock::now();
+  const HttpResponse refused = http(a.port(), "POST", "/v1/sweeps", body);
+  const auto waited = std::chrono::steady_clock::now() - start;
+  EXPECT_EQ(refused.status, 503) << refused.body;
+  EXPECT_EQ(refused.header("retry-after"), "1");
+  EXPECT_NE(body_json(refused)["detail"].get<std::string>().find("admitting a sweep"),
+            std::string::npos);
+  // It tried for its 5 s, then answered (the holder still holds it).
+  EXPECT_GE(waited, std::chrono::seconds(5));
+  EXPECT_EQ(http(a.port(), "GET", "/healthz").status, 200);
+  // The holder's session ends, and the lock with it.
+  EXPECT_EQ(psql_value(cluster.dir(), "SELECT COUNT(pg_terminate_backend(pid)) FROM pg_locks "
+                                      "WHERE locktype = 'advisory' AND granted"),
+            "1");
+  holder.join();
+  const HttpResponse accepted = http(a.port(), "POST", "/v1/sweeps", body);
+  ASSERT_EQ(accepted.status, 202) << accepted.body;
+  EXPECT_EQ(wait_for_sweep(a.port(), body_json(accepted)["id"])["status"], "succeeded");
 }
 
 TEST(PostgresCluster, AStudyOnTwoNodesIsTheStudyOnOne) {

@@ -1099,7 +1099,11 @@ def drain(run, local):
     ident = (r.json() or {}).get("id") if r else None
     if not ident:
         return
-    run.wait("getJob", ident, lambda b: b.get("status") == "running", "the drain job running")
+    # Running in the runner, not only claimed in the store: a SIGTERM between the claim and the
+    # worker's taking it on sends the job back to the queue at once, and the server exits
+    # without a drain to check (CI, 55fb227). Progress comes from the worker.
+    run.wait("getJob", ident, lambda b: b.get("status") == "running" and b.get("progress", 0) > 0,
+             "the drain job running")
     local.proc.send_signal(signal.SIGTERM)
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline:
