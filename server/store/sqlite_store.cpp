@@ -174,6 +174,10 @@ constexpr const char* kColumns =
 const std::string kSelectById = std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?";
 const std::string kSelectByKey =
     std::string("SELECT ") + kColumns + " FROM jobs WHERE idempotency_key = ?";
+// The job an insert finds there already: its own id (a retry) or its key (a NULL key matches
+// none), as smcsim_admit_job does on PostgreSQL.
+const std::string kSelectByIdOrKey =
+    std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?1 OR idempotency_key = ?2";
 constexpr const char* kCountQueued = "SELECT COUNT(*) FROM jobs WHERE status = 'queued'";
 constexpr const char* kInsertJob =
     "INSERT INTO jobs (id, name, status, spec, idempotency_key, created_at, shape) "
@@ -358,14 +362,9 @@ std::optional<JobRecord> SqliteStore::insert_locked(
   // is the queue this insert joins, whatever else writes.
   Transaction tx(db_, statements_);
   {
-    // As on PostgreSQL, where a retry after a commit unheard of finds its job so.
-    StatementCache::Lease mine = statements_.get(kSelectById.c_str());
-    mine->bind(1, id);
-    if (mine->step()) return read_record(*mine);
-  }
-  if (idempotency_key) {
-    StatementCache::Lease existing = statements_.get(kSelectByKey.c_str());
-    existing->bind(1, *idempotency_key);
+    StatementCache::Lease existing = statements_.get(kSelectByIdOrKey.c_str());
+    existing->bind(1, id);
+    existing->bind_optional(2, idempotency_key);
     if (existing->step()) return read_record(*existing);
   }
   {

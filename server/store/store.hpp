@@ -185,8 +185,8 @@ class Store {
   /// then (the --queue-limit refusal). The count and the insert are one step across all
   /// connections and nodes, so concurrent inserts never pass the limit together. When `id` is
   /// there already (a retry) or `idempotency_key` is taken, inserts nothing and returns that
-  /// job, however full the queue. `shape` (LoopShape's key) lets claim_jobs() hand out two jobs that can
-  /// share one step loop; nullopt: the job is claimed alone.
+  /// job, however full the queue. `shape` (LoopShape's key) lets claim_jobs() hand out two
+  /// jobs that can share one step loop; nullopt: the job is claimed alone.
   virtual std::optional<JobRecord> insert(const std::string& id,
                                           const std::optional<std::string>& name,
                                           const std::string& spec,
