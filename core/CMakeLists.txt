@@ -1,11 +1,14 @@
 add_library(smcsim_core
+  src/actuator.cpp
   src/arm.cpp
   src/bounds.cpp
+  src/chattering.cpp
   src/controllers.cpp
   src/desired_path.cpp
   src/errors.cpp
   src/kinematics.cpp
   src/metrics.cpp
+  src/sensor.cpp
   src/simulator.cpp
   src/trace.cpp
   src/trace_replay.cpp

@@ -40,4 +40,15 @@ inline Sample make_sample(double t, const Eigen::Vector2d& q, const Eigen::Vecto
           u.s[0], u.s[1], tau[0], tau[1], tip[0], tip[1], d.x[0], d.x[1]};
 }
 
+/// The channels past kIdealChannelCount: the command and what the controller read.
+inline void add_measured(Sample& sample, const Eigen::Vector2d& command,
+                         const Eigen::Vector2d& q_m, const Eigen::Vector2d& dq_m) {
+  sample[static_cast<std::size_t>(Channel::kTauCmd1)] = command[0];
+  sample[static_cast<std::size_t>(Channel::kTauCmd2)] = command[1];
+  sample[static_cast<std::size_t>(Channel::kQ1Meas)] = q_m[0];
+  sample[static_cast<std::size_t>(Channel::kQ2Meas)] = q_m[1];
+  sample[static_cast<std::size_t>(Channel::kDq1Meas)] = dq_m[0];
+  sample[static_cast<std::size_t>(Channel::kDq2Meas)] = dq_m[1];
+}
+
 }  // namespace smcsim::detail

@@ -78,6 +78,37 @@ Chattering chattering(const TorqueSpectrum& spectrum, double cutoff) {
 
 }  // namespace
 
+TorqueSpectrum torque_spectrum(const Trace& trace, TorqueSignal signal);
+
+namespace {
+
+// The *_cmd measures: compute_metrics()'s torque terms over tau_cmd, in the same order.
+void command_chattering(const Trace& trace, const MetricOptions& options, Metrics& m) {
+  const std::size_t n = trace.size();
+  const auto t = trace[Channel::kT];
+  const auto tau1 = trace[Channel::kTauCmd1], tau2 = trace[Channel::kTauCmd2];
+  double variation = 0.0;
+  double rate_sq = 0.0;
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    const double step = t[k + 1] - t[k];
+    const double d1 = tau1[k + 1] - tau1[k];
+    const double d2 = tau2[k + 1] - tau2[k];
+    variation += std::abs(d1) + std::abs(d2);
+    rate_sq += (d1 * d1 + d2 * d2) / (step * step);
+  }
+  const double span = t[n - 1] - t[0];
+  if (span > 0.0) {
+    m.torque_variation_cmd = variation / span;
+    m.rms_torque_rate_cmd = std::sqrt(rate_sq / (static_cast<double>(n) - 1.0));
+  }
+  const Chattering c =
+      chattering(torque_spectrum(trace, TorqueSignal::kCommand), options.chattering_cutoff);
+  m.chattering_power_cmd = c.power;
+  m.chattering_frequency_cmd = c.frequency;
+}
+
+}  // namespace
+
 std::size_t spectrum_length(std::size_t n) {
   for (std::size_t m = std::max<std::size_t>(4, (n + 3) / 4 * 4);; m += 4) {
     std::size_t r = m;
@@ -89,6 +120,13 @@ std::size_t spectrum_length(std::size_t n) {
 }
 
 TorqueSpectrum torque_spectrum(const Trace& trace) {
+  return torque_spectrum(trace, TorqueSignal::kApplied);
+}
+
+TorqueSpectrum torque_spectrum(const Trace& trace, TorqueSignal signal) {
+  const bool command = signal == TorqueSignal::kCommand && trace.has(Channel::kTauCmd2);
+  const Channel first = command ? Channel::kTauCmd1 : Channel::kTau1;
+  const Channel second = command ? Channel::kTauCmd2 : Channel::kTau2;
   TorqueSpectrum out;
   const std::size_t n = trace.size();
   if (n < 2) return out;
@@ -117,7 +155,7 @@ TorqueSpectrum torque_spectrum(const Trace& trace) {
   std::vector<std::complex<double>> transform(bins);
   const double scale = dt / static_cast<double>(n);
   for (const auto& [channel, psd] :
-       {std::pair{Channel::kTau1, &out.psd1}, std::pair{Channel::kTau2, &out.psd2}}) {
+       {std::pair{first, &out.psd1}, std::pair{second, &out.psd2}}) {
     const auto tau = trace[channel];
     std::copy(tau.begin(), tau.end(), padded.begin());
     kept.fft.fwd(transform.data(), padded.data(), static_cast<Eigen::Index>(size));
@@ -195,6 +233,14 @@ Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
   const Chattering c = chattering(torque_spectrum(trace), options.chattering_cutoff);
   m.chattering_power = c.power;
   m.chattering_frequency = c.frequency;
+  if (trace.has(Channel::kTauCmd2)) {
+    command_chattering(trace, options, m);
+  } else {
+    m.torque_variation_cmd = m.torque_variation;
+    m.rms_torque_rate_cmd = m.rms_torque_rate;
+    m.chattering_power_cmd = m.chattering_power;
+    m.chattering_frequency_cmd = m.chattering_frequency;
+  }
   return m;
 }
 

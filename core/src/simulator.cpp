@@ -121,11 +121,22 @@ void Scenario::validate() const {
   }
   if (o.q0) require_finite(*o.q0, "/simulation/initial_state/q");
   if (o.dq0) require_finite(*o.dq0, "/simulation/initial_state/dq");
+  actuator.validate();
+  sensor.validate(o.control_period);
   check_reachable(robot, trajectory);
 }
 
 Simulation::Simulation(const Scenario& scenario, const DesiredPath* desired)
-    : scenario_(scenario), desired_(desired), plant_(), steps_(0), disturbed_(false), cursor_() {
+    : scenario_(scenario),
+      desired_(desired),
+      plant_(),
+      steps_(0),
+      disturbed_(false),
+      measured_(false),
+      lagged_(false),
+      inverse_t_(Eigen::Vector2d::Zero()),
+      alpha_(1.0),
+      cursor_() {
   scenario.validate();
   if (desired != nullptr && !matches(*desired, scenario)) {
     throw std::invalid_argument(
@@ -139,6 +150,13 @@ Simulation::Simulation(const Scenario& scenario, const DesiredPath* desired)
   const SimulationOptions& o = scenario.simulation;
   cursor_.x << o.q0.value_or(cursor_.d.q), o.dq0.value_or(cursor_.d.dq);
   cursor_.k = 0;
+  measured_ = !scenario.ideal_loop();
+  lagged_ = scenario.actuator.lagged();
+  inverse_t_ = inverse_time_constants(scenario.actuator);
+  alpha_ = filter_gain(scenario.sensor, o.control_period);
+  delay_line_.assign(static_cast<std::size_t>(scenario.actuator.delay_periods),
+                     Eigen::Vector2d::Zero());
+  cursor_.tau_a = Eigen::Vector2d::Zero();  // tau_a(0) = 0 on a lagged joint
 }
 
 bool Simulation::advance(Trace& out, std::int64_t max_samples, const ProgressHook& hook) {
@@ -169,12 +187,16 @@ template <class Out>
     return false;
   }
   if (k > 0) c.d = detail::next_desired(scenario, desired_, k, c.d);
-  const ControlOutput u =
-      control(scenario.controller, scenario.robot, c.controller_state, q, dq, c.d,
-              o.control_period);
-  tau = apply_torque_limit(u.tau, scenario.torque_limit);
-  if (k % o.record_every == 0 || k == steps_) {
-    out.push_back(detail::make_sample(t, q, dq, c.d, u, tau, forward_kinematics(plant_, q)));
+  if (measured_) {
+    measured_instant(c, out, t, tau);
+  } else {
+    const ControlOutput u =
+        control(scenario.controller, scenario.robot, c.controller_state, q, dq, c.d,
+                o.control_period);
+    tau = apply_torque_limit(u.tau, scenario.torque_limit);
+    if (k % o.record_every == 0 || k == steps_) {
+      out.push_back(detail::make_sample(t, q, dq, c.d, u, tau, forward_kinematics(plant_, q)));
+    }
   }
   if (k == steps_) {
     ended_ = true;
@@ -189,6 +211,73 @@ template <class Out>
     return false;
   }
   return true;
+}
+
+template <class Out>
+void Simulation::measured_instant(Cursor& c, Out& out, double t, Eigen::Vector2d& tau) {
+  const Scenario& scenario = scenario_;
+  const SimulationOptions& o = scenario.simulation;
+  const std::int64_t k = c.k;
+  const Eigen::Vector2d q = c.x.head<2>();
+  const Eigen::Vector2d dq = c.x.tail<2>();
+  const Measurement m =
+      measure(scenario.sensor, alpha_, c.sensor, k, q, dq, o.control_period);
+  const ControlOutput u = control(scenario.controller, scenario.robot, c.controller_state, m.q,
+                                  m.dq, c.d, o.control_period);
+  const Eigen::Vector2d command = apply_torque_limit(u.tau, scenario.torque_limit);
+  // The command of instant k - d reaches the actuator now; nothing before the first arrives.
+  Eigen::Vector2d at_actuator = command;
+  if (!delay_line_.empty()) {
+    const auto d = static_cast<std::int64_t>(delay_line_.size());
+    Eigen::Vector2d& slot = delay_line_[static_cast<std::size_t>(k % d)];
+    at_actuator = k >= d ? slot : Eigen::Vector2d::Zero();
+    slot = command;
+  }
+  // A joint without lag receives the command at the actuator at once; a lagged one's torque is
+  // its state, integrated by lagged_hold().
+  for (Eigen::Index i = 0; i < 2; ++i) {
+    if (inverse_t_[i] == 0.0) c.tau_a[i] = at_actuator[i];
+  }
+  if (k % o.record_every == 0 || k == steps_) {
+    Sample sample =
+        detail::make_sample(t, q, dq, c.d, u, c.tau_a, forward_kinematics(plant_, q));
+    detail::add_measured(sample, command, m.q, m.dq);
+    out.push_back(sample);
+  }
+  tau = at_actuator;
+}
+
+void Simulation::lagged_hold(Cursor& c, const Eigen::Vector2d& u) const {
+  using LaggedState = Eigen::Matrix<double, 8, 1>;  // PlantState, then tau_a
+  const Scenario& scenario = scenario_;
+  const SimulationOptions& o = scenario.simulation;
+  const double h = o.control_period / o.substeps;
+  const double t = detail::instant_time(c.k, o.control_period);
+  const bool disturbed = disturbed_;
+  const InertiaConstants<double> inertia = inertia_constants(plant_);
+  const Actuator& actuator = scenario.actuator;
+  const Eigen::Vector2d inverse_t = inverse_t_;
+  const auto rhs = [&](double time, const LaggedState& s) __attribute__((always_inline))
+                       -> LaggedState {
+    const Eigen::Vector2d tau_a = s.tail<2>();
+    Eigen::Vector2d applied = tau_a;
+    if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
+    LaggedState dx;
+    dx[0] = s[2];
+    dx[1] = s[3];
+    joint_accelerations(inertia, s[4], s[5], s[2], s[3], applied[0], applied[1], dx[2], dx[3]);
+    dx[4] = -s[5] * s[3];
+    dx[5] = s[4] * s[3];
+    dx.tail<2>() = actuator_rate(actuator, inverse_t, u, tau_a);
+    return dx;
+  };
+  const SinCos elbow = sin_cos(c.x[1]);
+  LaggedState p;
+  p << c.x, elbow.cos, elbow.sin, c.tau_a;
+  for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
+  c.x = p.head<4>();
+  c.tau_a = p.tail<2>();
+  ++c.k;
 }
 
 [[gnu::always_inline]] inline void Simulation::hold(Cursor& c, const Eigen::Vector2d& tau) const {
@@ -234,9 +323,16 @@ bool Simulation::run(Out& out, std::int64_t max_samples, const ProgressHook& hoo
   Cursor c = cursor_;
   Eigen::Vector2d tau;
   // A pause only before instant k is looked at: the state is that of t_k.
-  while (static_cast<std::int64_t>(out.size()) - before < max_samples &&
-         instant(c, out, hook, tau)) {
-    hold(c, tau);
+  if (lagged_) {
+    while (static_cast<std::int64_t>(out.size()) - before < max_samples &&
+           instant(c, out, hook, tau)) {
+      lagged_hold(c, tau);
+    }
+  } else {
+    while (static_cast<std::int64_t>(out.size()) - before < max_samples &&
+           instant(c, out, hook, tau)) {
+      hold(c, tau);
+    }
   }
   cursor_ = c;
   report_end(hook);
@@ -251,7 +347,8 @@ LoopShape loop_shape(const Scenario& scenario) {
   const Disturbance& d = scenario.disturbance;
   return {scenario.simulation.control_period, scenario.simulation.substeps,
           d.constant.squaredNorm() > 0.0 ||
-              (d.amplitude.squaredNorm() > 0.0 && d.frequency > 0.0)};
+              (d.amplitude.squaredNorm() > 0.0 && d.frequency > 0.0),
+          scenario.actuator.lagged()};
 }
 
 bool can_advance_together(const Simulation& a, const Simulation& b) {
@@ -344,7 +441,7 @@ Result result_of(const Simulation& run, Trace trace) {
 
 Result simulate(const Scenario& scenario, const ProgressHook& hook, const DesiredPath* desired) {
   Simulation run(scenario, desired);
-  Trace trace(static_cast<std::size_t>(scenario.sample_count()));
+  Trace trace(static_cast<std::size_t>(scenario.sample_count()), scenario.channel_count());
   run.advance(trace, std::numeric_limits<std::int64_t>::max(), hook);
   return result_of(run, std::move(trace));
 }
@@ -354,8 +451,8 @@ std::array<Result, 2> simulate_pair(const Scenario& a, const Scenario& b,
                                     const DesiredPath* desired_a, const DesiredPath* desired_b) {
   Simulation run_a(a, desired_a);
   Simulation run_b(b, desired_b);
-  Trace trace_a(static_cast<std::size_t>(a.sample_count()));
-  Trace trace_b(static_cast<std::size_t>(b.sample_count()));
+  Trace trace_a(static_cast<std::size_t>(a.sample_count()), a.channel_count());
+  Trace trace_b(static_cast<std::size_t>(b.sample_count()), b.channel_count());
   advance_together(run_a, trace_a, hook_a, run_b, trace_b, hook_b);
   const auto all = std::numeric_limits<std::int64_t>::max();
   run_a.advance(trace_a, all, hook_a);

@@ -1,5 +1,7 @@
 #include "smcsim/trace_replay.hpp"
 
+#include <stdexcept>
+
 #include <algorithm>
 
 #include "instant.hpp"
@@ -13,7 +15,13 @@ TraceReplay::TraceReplay(const Scenario& scenario, const DesiredPath* desired)
     : scenario_(scenario),
       desired_(desired),
       plant_(with_payload(scenario.robot, scenario.payload)),
-      steps_(scenario.control_steps()) {}
+      steps_(scenario.control_steps()) {
+  // The law read a measurement and the arm an actuator's torque, neither of which the state
+  // alone gives back: such a trace is kept whole (trace_codec.hpp), never replayed.
+  if (!scenario.ideal_loop()) {
+    throw std::invalid_argument("TraceReplay: a run with an actuator or sensor section");
+  }
+}
 
 std::int64_t TraceReplay::step_of(std::int64_t j) const {
   return std::min<std::int64_t>(j * scenario_.simulation.record_every, steps_);

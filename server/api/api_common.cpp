@@ -15,6 +15,7 @@
 #include "build_info.hpp"
 #include "jobs/job_spec.hpp"
 #include "plots/animation.hpp"
+#include "smcsim/chattering.hpp"
 #include "smcsim/controllers.hpp"
 
 namespace smcsim::server {
@@ -265,6 +266,10 @@ plots::PlotContext plot_context(const JobRecord& job) {
   }
   ctx.reach_threshold = sc.simulation.reach_threshold;
   ctx.chattering_cutoff = sc.simulation.chattering_cutoff;
+  const ChatteringPrediction predicted = predict_chattering(sc);
+  for (std::size_t j = 0; j < 2; ++j) {
+    if (predicted.joints[j]) ctx.predicted_frequency[j] = predicted.joints[j]->frequency;
+  }
   if (metrics.is_object()) {
     if (metrics["reaching_time"].is_number())
       ctx.reaching_time = metrics["reaching_time"].get<double>();

@@ -24,6 +24,7 @@
 #include "plots/plots.hpp"
 #include "schemas.hpp"
 #include "smcsim/bounds.hpp"
+#include "smcsim/chattering.hpp"
 #include "smcsim/controllers.hpp"
 #include "store/store.hpp"
 
@@ -67,9 +68,20 @@ json software_json(const JobRecord& r) {
           {"commit", r.software_commit ? json(*r.software_commit) : json(nullptr)}};
 }
 
+// What the describing function predicts of the job's chattering (smcsim/chattering.hpp): a
+// function of the spec, so computed where it is answered rather than stored.
+json chattering_prediction_json(const json& spec) {
+  try {
+    return to_json(predict_chattering(parse_job_spec(spec).scenario));
+  } catch (const std::exception&) {
+    return nullptr;  // a spec this build no longer reads
+  }
+}
+
 json job_json(const JobRecord& r, const JobRunner& runner) {
   const std::string self = "/v1/jobs/" + r.id;
   json spec = json::parse(r.spec);
+  json prediction = chattering_prediction_json(spec);
   const double progress = progress_of(r, spec, runner);
   const std::optional<bool> complete = results_complete(r);
   return {{"id", r.id},
@@ -84,6 +96,7 @@ json job_json(const JobRecord& r, const JobRunner& runner) {
           {"complete", complete ? json(*complete) : json(nullptr)},
           {"metrics", optional_json(r.metrics)},
           {"bounds", optional_json(r.bounds)},
+          {"chattering_prediction", std::move(prediction)},
           {"units", units_json()},
           {"error", optional_json(r.error)},
           {"software", software_json(r)},
@@ -408,7 +421,11 @@ Response get_compare(Services& s, const Request& request) {
 Response post_bounds(Services& s, const Request& request) {
   require_json_body(request);
   const BoundsRequest b = parse_bounds_request(parse_body_json(request.body));
-  return json_response(200, to_json(s.bounds.get(b.robot, b.trajectory, b.xi)));
+  nlohmann::json answer = to_json(s.bounds.get(b.robot, b.trajectory, b.xi));
+  if (const std::optional<std::string> assumes = bounds_assumption(b.actuator)) {
+    answer["assumes"] = *assumes;
+  }
+  return json_response(200, answer);
 }
 
 Response get_schema(const Request& request) {

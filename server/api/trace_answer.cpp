@@ -8,6 +8,7 @@
 #include "api/api_common.hpp"
 #include "api/problem.hpp"
 #include "api/trace_source.hpp"
+#include "jobs/job_spec.hpp"
 #include "jobs/units.hpp"
 
 namespace smcsim::server {
@@ -28,7 +29,16 @@ struct TraceQuery {
   std::int64_t every = 1;
 };
 
-TraceQuery parse_query(const Request& request) {
+// The channels of `run`'s trace: its spec says whether it has an actuator or sensor section.
+std::size_t channel_count_of(const JobRecord& run) {
+  try {
+    return parse_job_spec(nlohmann::json::parse(run.spec)).scenario.channel_count();
+  } catch (const std::exception&) {
+    return kIdealChannelCount;  // a spec that no longer parses has no trace to answer with
+  }
+}
+
+TraceQuery parse_query(const Request& request, std::size_t channel_count) {
   TraceQuery q;
   if (const std::optional<std::string> list = request.query_param("channels")) {
     for (const std::string& name : split_list(*list)) {
@@ -41,12 +51,20 @@ TraceQuery parse_query(const Request& request) {
                        {{"/channels", "unknown channel '" + name + "'"}});
       }
       const auto c = static_cast<std::size_t>(at - kChannelNames.begin());
+      if (c >= channel_count) {
+        throw ApiError(400, "",
+                       "channel '" + name +
+                           "' is recorded only for runs with an actuator or sensor section; "
+                           "this run's actuator and sensor are ideal (tau is the command, q and "
+                           "dq what the controller read)",
+                       {{"/channels", "'" + name + "' is not in this run's trace"}});
+      }
       if (std::find(q.channels.begin(), q.channels.end(), c) == q.channels.end()) {
         q.channels.push_back(c);
       }
     }
   } else {
-    for (std::size_t c = 0; c < kChannelCount; ++c) q.channels.push_back(c);
+    for (std::size_t c = 0; c < channel_count; ++c) q.channels.push_back(c);
   }
   const plots::TimeWindow window = time_window(request);
   q.t0 = window.t0.value_or(q.t0);
@@ -266,7 +284,7 @@ Response trace_answer(Services& s, const Request& request, const JobRecord& run,
                       const TraceSourceFactory& open) {
   const std::string& id = run.id;
   const std::string format = csv_or_json(request);
-  const TraceQuery query = parse_query(request);
+  const TraceQuery query = parse_query(request, channel_count_of(run));
   const std::string etag = etag_for({&run}, request);
   const auto headers = [&](Response& r, const SampleSource& from) {
     immutable(r, etag);

@@ -27,6 +27,7 @@ class StoredSamples final : public SampleSource {
         decoder_(info.header, scenario_ ? &*scenario_ : nullptr) {}
 
   [[nodiscard]] std::int64_t samples() const override { return info_.header.samples; }
+  [[nodiscard]] std::size_t channel_count() const override { return info_.header.channels; }
   [[nodiscard]] bool complete() const override { return info_.complete; }
 
   bool next(std::vector<Sample>& out) override {
@@ -54,6 +55,7 @@ class MemorySamples final : public SampleSource {
   [[nodiscard]] std::int64_t samples() const override {
     return static_cast<std::int64_t>(trace_->size());
   }
+  [[nodiscard]] std::size_t channel_count() const override { return trace_->channel_count(); }
   [[nodiscard]] bool complete() const override { return complete_; }
   bool next(std::vector<Sample>& out) override {
     out.clear();
@@ -246,6 +248,9 @@ class RerunSamples final : public SampleSource {
         complete_(complete),
         provenance_(std::move(provenance)) {}
   [[nodiscard]] std::int64_t samples() const override { return samples_; }
+  [[nodiscard]] std::size_t channel_count() const override {
+    return input_->scenario.channel_count();
+  }
   [[nodiscard]] bool complete() const override { return complete_; }
   bool next(std::vector<Sample>& out) override {
     out.clear();
@@ -276,7 +281,7 @@ Resimulation resimulate(const JobRecord& job, const TraceInfo& info, DesiredCach
   const std::shared_ptr<const RerunInput> input = rerun_input(job, info, desired, why);
   Resimulation out;
   out.complete = info.complete;
-  out.trace = Trace(static_cast<std::size_t>(input->wanted));
+  out.trace = Trace(static_cast<std::size_t>(input->wanted), input->scenario.channel_count());
   const std::int64_t given = run_again(*input, job, why, [&](const std::vector<Sample>& block) {
     for (const Sample& sample : block) out.trace.push_back(sample);
   });
@@ -289,7 +294,7 @@ StreamedResimulation resimulate_streamed(const JobRecord& job, const TraceInfo& 
   StreamedResimulation out;
   out.input = rerun_input(job, info, nullptr, why);
   out.complete = info.complete;
-  TraceChecksum checksum;
+  TraceChecksum checksum(out.input->scenario.channel_count());
   out.samples = run_again(*out.input, job, why, [&](const std::vector<Sample>& block) {
     for (const Sample& sample : block) checksum.add(sample);
   });
@@ -312,7 +317,7 @@ std::unique_ptr<SampleSource> StreamedResimulation::open() const {
 }
 
 Trace read_all(SampleSource& source) {
-  Trace trace(static_cast<std::size_t>(source.samples()));
+  Trace trace(static_cast<std::size_t>(source.samples()), source.channel_count());
   std::vector<Sample> block;
   while (source.next(block)) {
     for (const Sample& s : block) trace.push_back(s);

@@ -45,6 +45,9 @@ class SampleSource {
   virtual ~SampleSource() = default;
   /// Samples the source holds in all.
   [[nodiscard]] virtual std::int64_t samples() const = 0;
+  /// Channels of each sample: kIdealChannelCount, or kChannelCount for a run with an actuator
+  /// or sensor section (the rest of a Sample is 0).
+  [[nodiscard]] virtual std::size_t channel_count() const = 0;
   /// false when the run stopped early (diverged, canceled): the samples up to there.
   [[nodiscard]] virtual bool complete() const = 0;
   /// The next block of samples into `out` (replaced); false, with `out` empty, at the end.

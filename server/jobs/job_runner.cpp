@@ -86,7 +86,8 @@ constexpr auto kPublishProgressEvery = std::chrono::milliseconds(400);
 }  // namespace
 
 std::optional<std::string> shape_key(const LoopShape& shape) {
-  if (shape.disturbed) return std::nullopt;
+  // Neither a disturbance nor an actuator's lag pairs with anything (LoopShape::pairs_with).
+  if (shape.disturbed || shape.lagged) return std::nullopt;
   // Exact: two periods pair only when equal (LoopShape::pairs_with), so the key is the bits.
   char text[64];
   std::snprintf(text, sizeof text, "%a/%d", shape.control_period, shape.substeps);
@@ -1011,8 +1012,8 @@ void JobRunner::run_jobs(const std::vector<JobTask>& tasks) {
     const std::size_t b = runnable[1];
     std::optional<Simulation> run_a;
     std::optional<Simulation> run_b;
-    Trace trace_a;
-    Trace trace_b;
+    Trace trace_a(0, jobs[a].spec->scenario.channel_count());
+    Trace trace_b(0, jobs[b].spec->scenario.channel_count());
     try {
       run_a.emplace(jobs[a].spec->scenario, jobs[a].desired.get());
       run_b.emplace(jobs[b].spec->scenario, jobs[b].desired.get());
@@ -1061,7 +1062,11 @@ bool JobRunner::complete_job(const std::string& id, const Running& running, cons
   };
   const auto keep_metrics = [&] {
     outcome.metrics = to_json(result.metrics).dump();
-    outcome.bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory)).dump();
+    nlohmann::json bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory));
+    if (const std::optional<std::string> assumes = bounds_assumption(spec.scenario.actuator)) {
+      bounds["assumes"] = *assumes;
+    }
+    outcome.bounds = bounds.dump();
   };
   switch (result.outcome) {
     case Outcome::kSucceeded:

@@ -1,6 +1,7 @@
 #include "jobs/job_spec.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <initializer_list>
 #include <limits>
 #include <span>
@@ -246,6 +247,72 @@ void read_simulation(Reader& r, const json& body, Scenario& s) {
   }
 }
 
+// "actuator": {"time_constant": [T1, T2], "delay_periods": d, "rate_limit": [r1, r2] | null}
+void read_actuator(Reader& r, const json& body, Actuator& a) {
+  const json* o =
+      r.object(body, "actuator", "/actuator", {"time_constant", "delay_periods", "rate_limit"});
+  r.vec2(o, "time_constant", "/actuator/time_constant", a.time_constant);
+  r.integer(o, "delay_periods", "/actuator/delay_periods", a.delay_periods);
+  if (!o) return;
+  if (const auto it = o->find("rate_limit"); it != o->end() && !it->is_null()) {
+    Eigen::Vector2d limit;
+    if (r.read_vec2(*it, "/actuator/rate_limit", limit)) a.rate_limit = limit;
+  }
+}
+
+// noise.seed: a JSON integer >= 0 (4.0 included, as JSON Schema's "integer"), or null. A
+// fraction, a negative number or another type is a shape error; an integer above 2^53 is a
+// range error (422): here when it came as a double, else from Sensor::validate().
+void read_seed(Reader& r, const json* noise, std::optional<std::uint64_t>& out) {
+  if (!noise) return;
+  const auto it = noise->find("seed");
+  if (it == noise->end() || it->is_null()) return;
+  const std::string path = "/sensor/noise/seed";
+  const auto wrong = [&] {
+    r.fail(path, "must be an integer >= 0 or null, got " +
+                     (it->is_number() ? it->dump() : json_type_name(*it)));
+  };
+  if (it->is_number_unsigned()) {
+    out = it->get<std::uint64_t>();
+  } else if (it->is_number_integer()) {
+    const std::int64_t v = it->get<std::int64_t>();
+    if (v < 0) return wrong();
+    out = static_cast<std::uint64_t>(v);
+  } else if (it->is_number_float()) {
+    const double v = it->get<double>();
+    if (v != std::floor(v) || v < 0.0) return wrong();
+    if (v > static_cast<double>(kMaxNoiseSeed)) {
+      r.range_errors.push_back({path, "must be an integer in [0, 2^53], got " + it->dump()});
+      return;
+    }
+    out = static_cast<std::uint64_t>(v);
+  } else {
+    wrong();
+  }
+}
+
+// "sensor": {"resolution": [r1, r2], "velocity": "exact" | "difference",
+//            "velocity_cutoff": f | null, "noise": {"q": [..], "dq": [..], "seed": n | null}}
+void read_sensor(Reader& r, const json& body, Sensor& s) {
+  const json* o = r.object(body, "sensor", "/sensor",
+                           {"resolution", "velocity", "velocity_cutoff", "noise"});
+  r.vec2(o, "resolution", "/sensor/resolution", s.resolution);
+  const int velocity = r.choice(o, "velocity", "/sensor/velocity", {"exact", "difference"}, 0);
+  if (velocity == 1) s.velocity = VelocityEstimate::kDifference;
+  if (!o) return;
+  if (const auto it = o->find("velocity_cutoff"); it != o->end() && !it->is_null()) {
+    if (!it->is_number()) {
+      r.fail("/sensor/velocity_cutoff", "must be a number or null, got " + json_type_name(*it));
+    } else {
+      s.velocity_cutoff = it->get<double>();
+    }
+  }
+  const json* noise = r.object(*o, "noise", "/sensor/noise", {"q", "dq", "seed"});
+  r.vec2(noise, "q", "/sensor/noise/q", s.noise.q);
+  r.vec2(noise, "dq", "/sensor/noise/dq", s.noise.dq);
+  read_seed(r, noise, s.noise.seed);
+}
+
 [[noreturn]] void throw_shape_errors(const std::vector<FieldError>& errors) {
   throw ApiError(400, "Invalid request body",
                  std::to_string(errors.size()) + " field" + (errors.size() == 1 ? "" : "s") +
@@ -267,6 +334,18 @@ json vec(const Eigen::Vector2d& v) {
 
 const char* elbow_name(Elbow e) {
   return e == Elbow::kUp ? "up" : "down";
+}
+
+json optional_number(const std::optional<double>& v) {
+  return v ? json(*v) : json(nullptr);
+}
+
+// "5 s", or "(0.01, 0) s" when the joints differ.
+std::string per_joint(const Eigen::Vector2d& v, const char* unit) {
+  const std::string both =
+      v[0] == v[1] ? format_number(v[0])
+                   : "(" + format_number(v[0]) + ", " + format_number(v[1]) + ")";
+  return both + " " + unit;
 }
 
 }  // namespace
@@ -301,7 +380,7 @@ JobSpec parse_job_spec(const json& body) {
   }
   r.as_object(body, "",
               {"name", "robot", "plant", "trajectory", "controller", "torque_limit", "disturbance",
-               "simulation"});
+               "actuator", "sensor", "simulation"});
   if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
     if (!it->is_string()) {
       r.fail("/name", "must be a string or null, got " + json_type_name(*it));
@@ -326,6 +405,8 @@ JobSpec parse_job_spec(const json& body) {
   r.vec2(d, "constant", "/disturbance/constant", s.disturbance.constant);
   r.vec2(d, "amplitude", "/disturbance/amplitude", s.disturbance.amplitude);
   r.number(d, "frequency", "/disturbance/frequency", s.disturbance.frequency);
+  read_actuator(r, body, s.actuator);
+  read_sensor(r, body, s.sensor);
   read_simulation(r, body, s);
 
   if (!r.errors.empty()) throw_shape_errors(r.errors);
@@ -404,6 +485,19 @@ json to_json(const JobSpec& spec) {
   j["disturbance"] = {{"constant", vec(s.disturbance.constant)},
                       {"amplitude", vec(s.disturbance.amplitude)},
                       {"frequency", s.disturbance.frequency}};
+  const Actuator& a = s.actuator;
+  j["actuator"] = {{"time_constant", vec(a.time_constant)},
+                   {"delay_periods", a.delay_periods},
+                   {"rate_limit", a.rate_limit ? vec(*a.rate_limit) : json(nullptr)}};
+  const Sensor& se = s.sensor;
+  j["sensor"] = {
+      {"resolution", vec(se.resolution)},
+      {"velocity", se.velocity == VelocityEstimate::kDifference ? "difference" : "exact"},
+      {"velocity_cutoff", optional_number(se.velocity_cutoff)},
+      {"noise",
+       {{"q", vec(se.noise.q)},
+        {"dq", vec(se.noise.dq)},
+        {"seed", se.noise.seed ? json(*se.noise.seed) : json(nullptr)}}}};
   const SimulationOptions& o = s.simulation;
   json init = json::object();
   if (o.q0) init["q"] = vec(*o.q0);
@@ -424,12 +518,35 @@ BoundsRequest parse_bounds_request(const json& body) {
   if (!body.is_object()) {
     throw_shape_errors({{"", "the body must be a JSON object, got " + json_type_name(body)}});
   }
-  r.as_object(body, "", {"robot", "trajectory", "xi"});
+  r.as_object(body, "", {"robot", "trajectory", "xi", "actuator"});
   read_robot(r, body, request.robot);
   read_trajectory(r, body, request.trajectory);
   r.number(&body, "xi", "/xi", request.xi);
+  read_actuator(r, body, request.actuator);
   if (!r.errors.empty()) throw_shape_errors(r.errors);
+  if (!r.range_errors.empty()) {
+    throw ApiError(422, "", r.range_errors.front().message, r.range_errors);
+  }
+  request.actuator.validate();  // InputError: 422 with its pointer, as resolve()'s
   return request;
+}
+
+std::optional<std::string> bounds_assumption(const Actuator& a) {
+  if (a.ideal()) return std::nullopt;
+  std::vector<std::string> parts;
+  if (a.lagged()) parts.push_back("a lag of T = " + per_joint(a.time_constant, "s"));
+  if (a.delay_periods > 0) {
+    parts.push_back("a delay of " + std::to_string(a.delay_periods) + " control period" +
+                    (a.delay_periods == 1 ? "" : "s"));
+  }
+  if (a.rate_limit) parts.push_back("a rate limit of " + per_joint(*a.rate_limit, "N·m/s"));
+  std::string joined;
+  for (std::size_t i = 0; i < parts.size(); ++i) {
+    joined += (i == 0 ? "" : i + 1 == parts.size() ? " and " : ", ") + parts[i];
+  }
+  return "tau0_min is the sufficient condition for an ideal actuator (the torque reaches the arm "
+         "at once); with " +
+         joined + " it is not a guarantee: the loop can chatter or lose the manifold";
 }
 
 json to_json(const Bounds& b) {
@@ -454,7 +571,22 @@ json to_json(const smcsim::Metrics& m) {
           {"chattering_power", m.chattering_power},
           {"chattering_frequency",
            m.chattering_frequency ? json(*m.chattering_frequency) : json(nullptr)},
-          {"switching_rate", m.switching_rate}};
+          {"switching_rate", m.switching_rate},
+          {"torque_variation_cmd", m.torque_variation_cmd},
+          {"rms_torque_rate_cmd", m.rms_torque_rate_cmd},
+          {"chattering_power_cmd", m.chattering_power_cmd},
+          {"chattering_frequency_cmd", optional_number(m.chattering_frequency_cmd)}};
+}
+
+json to_json(const ChatteringPrediction& p) {
+  json joints = json::array();
+  for (const std::optional<JointChattering>& joint : p.joints) {
+    joints.push_back(joint ? json{{"frequency", joint->frequency},
+                                  {"torque_amplitude", joint->torque_amplitude},
+                                  {"s_amplitude", joint->s_amplitude}}
+                           : json(nullptr));
+  }
+  return {{"joints", joints}, {"reason", p.reason.empty() ? json(nullptr) : json(p.reason)}};
 }
 
 const json& units_json() {

@@ -6,7 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "smcsim/actuator.hpp"
 #include "smcsim/bounds.hpp"
+#include "smcsim/chattering.hpp"
 #include "smcsim/metrics.hpp"
 #include "smcsim/simulator.hpp"
 
@@ -45,19 +47,33 @@ nlohmann::json parse_body_json(const std::string& text);
 void resolve(JobSpec& spec);
 
 /// The fully resolved specification as JSON: every field present, parse_job_spec() of it
-/// gives the same scenario back.
+/// gives the same scenario back. The actuator and sensor sections are always written out, with
+/// their defaults when the body had none (so that a sweep can vary /actuator/time_constant/0 of
+/// any base); optional values absent are null (rate_limit, velocity_cutoff, noise.seed).
 nlohmann::json to_json(const JobSpec& spec);
 
-/// Body of POST /v1/bounds: {robot, trajectory, xi}, same rules as the job spec.
+/// Body of POST /v1/bounds: {robot, trajectory, xi, actuator}, same rules as the job spec.
+/// The actuator changes no bound; it only qualifies what tau0_min means (bounds_assumption()).
 struct BoundsRequest {
   ArmModel robot;
   Trajectory trajectory = Circle{};
   double xi = 0.0;
+  Actuator actuator;
 };
+/// Shape errors are 400 as for a job; an actuator outside its range (Actuator::validate())
+/// throws InputError (422 at the router) once the shape is right.
 BoundsRequest parse_bounds_request(const nlohmann::json& body);
+
+/// What tau0_min assumes, for the answer's "assumes": null (nullopt) for an ideal actuator;
+/// for one with a lag, a delay or a rate limit, a sentence saying that the sufficient condition
+/// is derived for an ideal actuator and is no guarantee with this one.
+std::optional<std::string> bounds_assumption(const Actuator& actuator);
 
 nlohmann::json to_json(const Bounds& bounds);
 nlohmann::json to_json(const smcsim::Metrics& metrics);
+/// {"joints": [{"frequency", "torque_amplitude", "s_amplitude"} | null, ... joint 2],
+///  "reason": string | null (null when empty)}: Hz, N·m, rad/s.
+nlohmann::json to_json(const ChatteringPrediction& prediction);
 /// The unit of every key of to_json(Metrics) and to_json(Bounds) (jobs/units.hpp), "1" for a
 /// ratio: a job's `units`.
 const nlohmann::json& units_json();

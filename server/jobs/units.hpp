@@ -42,6 +42,12 @@ inline constexpr std::array<Unit, kChannelCount> kChannels = {{
     {"y", "m", "m"},
     {"xd", "m", "m"},
     {"yd", "m", "m"},
+    {"tau_cmd1", "N·m", "N_m"},
+    {"tau_cmd2", "N·m", "N_m"},
+    {"q1_meas", "rad", "rad"},
+    {"q2_meas", "rad", "rad"},
+    {"dq1_meas", "rad/s", "rad_per_s"},
+    {"dq2_meas", "rad/s", "rad_per_s"},
 }};
 
 static_assert(
@@ -54,7 +60,8 @@ static_assert(
     "units::kChannels follows kChannelNames");
 
 /// The keys of a job's `metrics` (smcsim::Metrics as jobs/job_spec.hpp's to_json writes it).
-inline constexpr std::array<Unit, 15> kMetrics = {{
+/// The *_cmd ones are those of the controller's command tau_cmd, in the units of their twins.
+inline constexpr std::array<Unit, 19> kMetrics = {{
     {"rms_joint_error", "rad", "rad"},
     {"max_joint_error", "rad", "rad"},
     {"rms_ee_error", "m", "m"},
@@ -70,6 +77,10 @@ inline constexpr std::array<Unit, 15> kMetrics = {{
     {"chattering_power", "1", "1"},
     {"chattering_frequency", "Hz", "Hz"},
     {"switching_rate", "1/s", "per_s"},
+    {"torque_variation_cmd", "N·m/s", "N_m_per_s"},
+    {"rms_torque_rate_cmd", "N·m/s", "N_m_per_s"},
+    {"chattering_power_cmd", "1", "1"},
+    {"chattering_frequency_cmd", "Hz", "Hz"},
 }};
 
 /// The keys of a job's `bounds` (smcsim::Bounds).
@@ -132,6 +143,18 @@ inline constexpr Field kFields[] = {
     {"/disturbance/constant", "constant disturbance", "N·m"},
     {"/disturbance/amplitude", "disturbance amplitude", "N·m"},
     {"/disturbance/frequency", "disturbance frequency", "Hz"},
+    {"/actuator", "actuator", ""},
+    {"/actuator/time_constant", "actuator lag T", "s"},
+    {"/actuator/delay_periods", "delay", "control periods"},
+    {"/actuator/rate_limit", "torque rate limit", "N·m/s"},
+    {"/sensor", "sensor", ""},
+    {"/sensor/resolution", "encoder resolution", "rad"},
+    {"/sensor/velocity", "velocity estimate", ""},
+    {"/sensor/velocity_cutoff", "velocity cutoff", "Hz"},
+    {"/sensor/noise", "sensor noise", ""},
+    {"/sensor/noise/q", "angle noise σ", "rad"},
+    {"/sensor/noise/dq", "velocity noise σ", "rad/s"},
+    {"/sensor/noise/seed", "noise seed", ""},
     {"/trajectory", "trajectory", ""},
     {"/trajectory/center", "centre", "m"},
     {"/trajectory/radius", "radius", "m"},

@@ -35,8 +35,8 @@ class View {
   [[nodiscard]] bool whole() const { return begin_ == 0 && end_ == trace_->size(); }
   // The window as a trace of its own (a copy unless it is the whole trace).
   [[nodiscard]] Trace copy() const {
-    std::array<std::vector<double>, kChannelCount> columns;
-    for (std::size_t c = 0; c < kChannelCount; ++c) {
+    std::vector<std::vector<double>> columns(trace_->channel_count());
+    for (std::size_t c = 0; c < columns.size(); ++c) {
       const auto col = (*this)[static_cast<C>(c)];
       columns[c].assign(col.begin(), col.end());
     }
@@ -186,10 +186,20 @@ Chart torque_chart(const View& tr, const PlotContext& ctx, int joint, double wid
   c.title = joint == 0 ? "Torque, joint 1" : "Torque, joint 2";
   c.x_label = "t (s)";
   c.y_label = joint == 0 ? "tau1 (N·m)" : "tau2 (N·m)";
+  // With an actuator or sensor section the command differs from the torque the arm receives:
+  // drawn first, in grey, so that the applied torque lies over it.
+  const bool command = tr.trace().has(C::kTauCmd2);
+  if (command) {
+    Series cmd = timeline(tr, channel(tr, joint == 0 ? C::kTauCmd1 : C::kTauCmd2), width,
+                          joint == 0 ? "tau_cmd1 (command)" : "tau_cmd2 (command)", "#999999");
+    cmd.width = 0.8;
+    c.series.push_back(std::move(cmd));
+  }
   // Chattering must look like chattering: thin lines, every column's extremes kept.
-  Series s =
-      timeline(tr, channel(tr, joint == 0 ? C::kTau1 : C::kTau2), width,
-               name.empty() ? (joint == 0 ? "tau1" : "tau2") : name, kPalette[joint == 0 ? 0 : 1]);
+  const std::string applied = joint == 0 ? (command ? "tau1 (applied)" : "tau1")
+                                         : (command ? "tau2 (applied)" : "tau2");
+  Series s = timeline(tr, channel(tr, joint == 0 ? C::kTau1 : C::kTau2), width,
+                      name.empty() ? applied : name, kPalette[joint == 0 ? 0 : 1]);
   s.width = 0.8;
   c.series.push_back(std::move(s));
   if (ctx.torque_ref) {
@@ -298,6 +308,12 @@ Chart spectrum_chart(const View& tr, const PlotContext& ctx, double width) {
     c.series.push_back(std::move(s));
   }
   c.ref_lines.push_back({ctx.chattering_cutoff, "cutoff " + hertz(ctx.chattering_cutoff), true});
+  for (std::size_t joint = 0; joint < 2; ++joint) {
+    if (const std::optional<double> f = ctx.predicted_frequency[joint]) {
+      c.ref_lines.push_back(
+          {*f, "predicted " + hertz(*f) + " (joint " + std::to_string(joint + 1) + ")", true});
+    }
+  }
   if (ctx.chattering_frequency && bins > 1) {
     const double f = *ctx.chattering_frequency;
     const auto j = static_cast<std::size_t>(

@@ -31,6 +31,8 @@ struct PlotContext {
   std::optional<double> reaching_time;  ///< s, the metric: within the threshold from then on
   double chattering_cutoff = 10.0;                  ///< Hz, marked on the spectrum
   std::optional<double> chattering_frequency;       ///< Hz, the metric, marked on the spectrum
+  /// Hz per joint, the describing-function prediction (chattering.hpp), marked beside it
+  std::array<std::optional<double>, 2> predicted_frequency;
   std::vector<std::string> key_metrics;             ///< "rms_ee_error = 1.19 mm", for the dashboard
 };
 

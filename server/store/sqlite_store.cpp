@@ -250,8 +250,9 @@ void convert_schema3_traces(Database& db) {
   }
   Statement read(db, "SELECT channel, data FROM trace_channels WHERE job_seq = ?");
   for (const std::int64_t seq : seqs) {
-    std::array<std::vector<double>, kChannelCount> columns;
-    std::array<bool, kChannelCount> found{};
+    // Schema 3 stored the 17 channels of the ideal loop, the only one there was.
+    std::array<std::vector<double>, kIdealChannelCount> columns;
+    std::array<bool, kIdealChannelCount> found{};
     read.reset();
     read.bind(1, seq);
     while (read.step()) {
@@ -259,6 +260,7 @@ void convert_schema3_traces(Database& db) {
       const auto at = std::find(kChannelNames.begin(), kChannelNames.end(), name);
       if (at == kChannelNames.end()) continue;
       const auto c = static_cast<std::size_t>(at - kChannelNames.begin());
+      if (c >= kIdealChannelCount) continue;
       const std::string_view blob = read.column_blob(1);
       columns[c].resize(blob.size() / sizeof(double));
       if (!columns[c].empty()) std::memcpy(columns[c].data(), blob.data(), blob.size());

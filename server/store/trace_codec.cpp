@@ -20,7 +20,8 @@ constexpr char kMagic[4] = {'S', 'M', 'T', 'R'};
 constexpr std::size_t kHeaderBytes = 4 + 1 + 1 + 2 + 8 + 8 + 4 + 8;
 constexpr std::uint64_t kFnvOffset = 0xcbf29ce484222325ULL;
 constexpr std::uint64_t kFnvPrime = 0x100000001b3ULL;
-constexpr std::uint32_t kAllChannels = (1U << kChannelCount) - 1;
+// Every channel of a trace of `channels` channels.
+constexpr std::uint32_t all_channels(std::size_t channels) { return (1U << channels) - 1; }
 constexpr std::int64_t kMaxBlockSamples = 65536;
 // Far above any trace a job can record (kMaxSamples) and low enough that blocks() cannot
 // overflow: a damaged count is refused rather than wrapped.
@@ -109,8 +110,10 @@ class Predictor {
   Eigen::Vector2d dq_ = Eigen::Vector2d::Zero();
 };
 
-std::uint64_t checksum_sample(std::uint64_t h, const Sample& sample) {
-  for (const double v : sample) h = (h ^ bits(v)) * kFnvPrime;
+// Over the trace's own channels only, so that a 17-channel trace's checksum is what it was
+// before there were more.
+std::uint64_t checksum_sample(std::uint64_t h, const Sample& sample, std::size_t channels) {
+  for (std::size_t c = 0; c < channels; ++c) h = (h ^ bits(sample[c])) * kFnvPrime;
   return h;
 }
 
@@ -145,8 +148,8 @@ bool encode_state_only(const Trace& trace, const Scenario& scenario, const Desir
   TraceReplay replay(scenario, desired);
   TraceHeader& h = out.header;
   h.stored = kStateChannels;
-  std::array<const double*, kChannelCount> column{};
-  for (std::size_t c = 0; c < kChannelCount; ++c) column[c] = trace.column(c).data();
+  std::array<const double*, kIdealChannelCount> column{};
+  for (std::size_t c = 0; c < kIdealChannelCount; ++c) column[c] = trace.column(c).data();
   Predictor predict(&replay, scenario.simulation.control_period);
   std::uint64_t checksum = kFnvOffset;
   // Samples g and g - 1 as replayed, which the check makes equal to the trace's, alternating.
@@ -165,9 +168,11 @@ bool encode_state_only(const Trace& trace, const Scenario& scenario, const Desir
       const Eigen::Vector2d dq(column[index(Channel::kDq1)][g], column[index(Channel::kDq2)][g]);
       sample = replay.next(q, dq);
       std::uint64_t differs = 0;
-      for (std::size_t c = 0; c < kChannelCount; ++c) differs |= bits(sample[c]) ^ bits(column[c][g]);
+      for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
+        differs |= bits(sample[c]) ^ bits(column[c][g]);
+      }
       if (differs != 0) return false;
-      checksum = checksum_sample(checksum, sample);
+      checksum = checksum_sample(checksum, sample, kIdealChannelCount);
       // The decoder's predictions, from the same Predictor.
       predict.start(static_cast<std::int64_t>(g), previous);
       const Eigen::Vector2d q_predicted = predict.q(previous, dq);
@@ -189,7 +194,8 @@ std::string TraceHeader::serialize() const {
   std::string out(kMagic, sizeof kMagic);
   put(out, kFormat, 1);
   put(out, replayed ? 1 : 0, 1);
-  put(out, 0, 2);
+  // 0 for 17, as every header wrote this field before traces had more channels.
+  put(out, channels == kIdealChannelCount ? 0 : channels, 2);
   put(out, static_cast<std::uint64_t>(samples), 8);
   put(out, static_cast<std::uint64_t>(block_samples), 8);
   put(out, stored, 4);
@@ -206,15 +212,20 @@ TraceHeader TraceHeader::parse(std::string_view bytes) {
   }
   TraceHeader h;
   h.replayed = get(bytes, 5, 1) != 0;
+  const std::uint64_t channels = get(bytes, 6, 2);
+  h.channels = channels == 0 ? kIdealChannelCount : static_cast<std::size_t>(channels);
   h.samples = static_cast<std::int64_t>(get(bytes, 8, 8));
   h.block_samples = static_cast<std::int64_t>(get(bytes, 16, 8));
   h.stored = static_cast<std::uint32_t>(get(bytes, 24, 4));
   h.checksum = get(bytes, 28, 8);
   // Bounded so that a damaged header cannot make a decoder allocate more than a few MB a block.
   if (h.samples < 0 || h.samples > kMaxStoredSamples || h.block_samples < 1 ||
-      h.block_samples > kMaxBlockSamples || (h.stored & ~kAllChannels) != 0 ||
-      (!h.replayed && h.stored != kAllChannels) ||
-      (h.replayed && (h.stored & kStateChannels) != kStateChannels)) {
+      h.block_samples > kMaxBlockSamples ||
+      (h.channels != kIdealChannelCount && h.channels != kChannelCount) ||
+      (h.stored & ~all_channels(h.channels)) != 0 ||
+      (!h.replayed && h.stored != all_channels(h.channels)) ||
+      (h.replayed && (h.channels != kIdealChannelCount ||
+                      (h.stored & kStateChannels) != kStateChannels))) {
     throw TraceCorrupt("inconsistent stored trace header");
   }
   return h;
@@ -231,8 +242,12 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
   EncodedTrace out;
   TraceHeader& h = out.header;
   h.samples = static_cast<std::int64_t>(trace.size());
+  h.channels = trace.channel_count();
+  // The replay recomputes a sample from the true state, which a measured or actuated run's
+  // controller never saw: such a trace is stored whole.
+  if (h.channels != kIdealChannelCount) scenario = nullptr;
   h.replayed = scenario != nullptr;
-  h.stored = kAllChannels;
+  h.stored = all_channels(h.channels);
   if (scenario != nullptr && encode_state_only(trace, *scenario, desired, out)) return out;
   std::optional<TraceReplay> replay;
   if (scenario != nullptr) {
@@ -243,7 +258,7 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
     for (std::size_t j = 0; j < trace.size(); ++j) {
       const Sample again = replay->next({trace[Channel::kQ1][j], trace[Channel::kQ2][j]},
                                         {trace[Channel::kDq1][j], trace[Channel::kDq2][j]});
-      for (std::size_t c = 0; c < kChannelCount; ++c) {
+      for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
         if (bits(again[c]) != bits(trace.column(c)[j])) h.stored |= 1U << c;
       }
     }
@@ -260,7 +275,7 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
     for (std::size_t j = 0; j < m; ++j) {
       const std::int64_t g = first + static_cast<std::int64_t>(j);
       const Sample sample = trace.sample(static_cast<std::size_t>(g));
-      checksum = checksum_sample(checksum, sample);
+      checksum = checksum_sample(checksum, sample, h.channels);
       predict.start(g, previous);
       const Eigen::Vector2d q_predicted =
           h.replayed ? predict.q(previous, {sample[index(Channel::kDq1)],
@@ -286,14 +301,14 @@ EncodedTrace encode_trace(const Trace& trace, const Scenario* scenario,
 }
 
 std::uint64_t trace_checksum(const Trace& trace) {
-  TraceChecksum checksum;
+  TraceChecksum checksum(trace.channel_count());
   for (std::size_t j = 0; j < trace.size(); ++j) checksum.add(trace.sample(j));
   return checksum.value();
 }
 
 void TraceChecksum::add(const Sample& sample) {
   static_assert(kFnvOffset == 0xcbf29ce484222325ULL);
-  h_ = checksum_sample(h_, sample);
+  h_ = checksum_sample(h_, sample, channels_);
 }
 
 TraceDecoder::TraceDecoder(const TraceHeader& header, const Scenario* scenario)
@@ -360,7 +375,7 @@ void TraceDecoder::next_block(std::string_view data, std::vector<Sample>& out) {
         sample[c] = value(i, j, predict.generic(c, previous_, before_previous_));
       }
     }
-    checksum_ = checksum_sample(checksum_, sample);
+    checksum_ = checksum_sample(checksum_, sample, header_.channels);
     out[j] = sample;
     before_previous_ = previous_;
     previous_ = sample;
@@ -379,7 +394,7 @@ Trace decode_trace(const TraceHeader& header, const std::vector<std::string>& bl
     throw TraceCorrupt("a stored trace is missing blocks");
   }
   TraceDecoder decoder(header, scenario);
-  Trace trace(static_cast<std::size_t>(header.samples));
+  Trace trace(static_cast<std::size_t>(header.samples), header.channels);
   std::vector<Sample> samples;
   for (const std::string& block : blocks) {
     decoder.next_block(block, samples);

@@ -7,8 +7,9 @@
 // recomputed by TraceReplay, which calls what the simulation called. The encoder checks that
 // recomputation bit for bit and stores any channel it cannot reproduce (super-twisting's s and
 // tau with record_every > 1), so the format is lossless whatever the run. Without a scenario
-// (traces migrated from schema 3) all 17 channels are stored, each against a linear
-// extrapolation of its last two samples. A checksum of every sample's bits is kept and checked
+// (traces migrated from schema 3), and for the 23-channel trace of a run with an actuator or
+// sensor section (whose controller saw a measurement the replay cannot recompute), every
+// channel is stored, each against a linear extrapolation of its last two samples. A checksum of every sample's bits is kept and checked
 // once the last block is decoded, so a core whose rounding changed cannot serve a trace that
 // differs from the one simulated.
 
@@ -40,6 +41,9 @@ struct TraceHeader {
   std::int64_t samples = 0;
   std::int64_t block_samples = kTraceBlockSamples;
   std::uint32_t stored = 0;  ///< bit c set: channel c (Channel order) is stored
+  /// Channels of the trace: kIdealChannelCount, or kChannelCount for a run with an actuator or
+  /// sensor section (stored whole: never replayed). Bytes 6-7 of the header, 0 for 17.
+  std::size_t channels = kIdealChannelCount;
   bool replayed = false;     ///< the rest is recomputed: decoding needs the scenario
   std::uint64_t checksum = 0;
 
@@ -70,11 +74,14 @@ std::uint64_t trace_checksum(const Trace& trace);
 /// trace_checksum() accumulated a sample at a time, for samples never held together.
 class TraceChecksum {
  public:
+  /// Over the first `channels` channels of each sample (the trace's channel_count()).
+  explicit TraceChecksum(std::size_t channels = kIdealChannelCount) : channels_(channels) {}
   void add(const Sample& sample);
   [[nodiscard]] std::uint64_t value() const { return h_; }
 
  private:
   std::uint64_t h_ = 0xcbf29ce484222325ULL;  // FNV-1a's offset basis
+  std::size_t channels_;
 };
 
 /// Decodes a stored trace block by block, in order.

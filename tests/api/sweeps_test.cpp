@@ -102,10 +102,12 @@ TEST_F(SweepsApi, GridPointsAsJsonAndCsvAndPointTracesAreSimulatedAgain) {
   // Metric columns name their units as the trace's do; a ratio goes by its name alone.
   EXPECT_EQ(header,
             "n,/controller/tau0,/controller/c/0,/controller/c/1,status,chattering_frequency_Hz,"
-            "chattering_power,control_energy_N2_m2_s,final_ee_error_m,first_reach_time_s,"
+            "chattering_frequency_cmd_Hz,chattering_power,chattering_power_cmd,"
+            "control_energy_N2_m2_s,final_ee_error_m,first_reach_time_s,"
             "max_abs_tau_N_m,max_ee_error_m,max_joint_error_rad,on_manifold_fraction,"
             "reaching_time_s,rms_ee_error_m,rms_joint_error_rad,rms_torque_rate_N_m_per_s,"
-            "switching_rate_per_s,torque_variation_N_m_per_s,error");
+            "rms_torque_rate_cmd_N_m_per_s,switching_rate_per_s,torque_variation_N_m_per_s,"
+            "torque_variation_cmd_N_m_per_s,error");
   // And the JSON says the unit of every metric and parameter beside them.
   const json listed = body_json(http(port(), "GET", "/v1/sweeps/" + id + "/points"));
   for (const json& body : {listed, sweep}) {

@@ -1213,7 +1213,11 @@ TEST_F(TraceApi, StreamingAMillionSampleTraceKeepsTheServersMemoryBounded) {
   const Phase b = download_all(*server_, id, four, fresh_server());
   for (const Download& d : four) expect_whole(d);
   report("four", b, four.size());
-  EXPECT_LT(b.growth(), 32 * kMiB) << "four downloads grew the RSS by " << mib(b.growth());
+  // 36 MiB: a decoded block is 8,192 Samples of 23 doubles (1.5 MB) since traces can carry the
+  // command and measurement channels, against 17 (1.1 MB) before, and each download holds a few;
+  // measured 30-33 MiB here under ASan, whose quarantine keeps freed blocks a while. A trace
+  // held whole would be 136 MB.
+  EXPECT_LT(b.growth(), 36 * kMiB) << "four downloads grew the RSS by " << mib(b.growth());
 
   // (c) Sixteen at once: CSV with all channels and with subsets, JSON of one channel each.
   std::vector<Download> sixteen;

@@ -165,6 +165,53 @@ void BM_PaperScenarioPairSharedDesired(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperScenarioPairSharedDesired)->Unit(benchmark::kMillisecond);
 
+// Issue 26: the paper scenario on a plant that chatters for real reasons, as the README's worked
+// study models it: a 5 ms first-order actuator on both joints, 16-bit encoders, the velocity by
+// differencing through a 100 Hz low-pass. Budget: at most 1.5 times BM_PaperScenario (23
+// channels recorded, the lag integrated in every RK4 stage, and a second pair of spectra for the
+// *_cmd metrics).
+Scenario measured_scenario() {
+  Scenario s;
+  s.controller = UnitVector{{10.0, 10.0}, 50.0, 0.2};
+  s.actuator.time_constant = {0.005, 0.005};
+  s.sensor.resolution = {2.0 * 3.141592653589793 / 65536.0, 2.0 * 3.141592653589793 / 65536.0};
+  s.sensor.velocity = VelocityEstimate::kDifference;
+  s.sensor.velocity_cutoff = 100.0;
+  return s;
+}
+
+void BM_MeasuredScenario(benchmark::State& state) {
+  const Scenario scenario = measured_scenario();
+  for (auto _ : state) {
+    Result r = simulate(scenario);
+    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
+  }
+  state.SetItemsProcessed(state.iterations() * scenario.control_steps() *
+                          scenario.simulation.substeps);
+}
+BENCHMARK(BM_MeasuredScenario)->Unit(benchmark::kMillisecond);
+
+// The same sensor with seeded noise on q (Box-Muller per angle per instant) and a 3-period delay
+// instead of the lag: these runs still pair (no lag), so this is a pair's per_run.
+void BM_NoisyDelayedPairSharedDesired(benchmark::State& state) {
+  Scenario a = measured_scenario();
+  a.actuator.time_constant = {0.0, 0.0};
+  a.actuator.delay_periods = 3;
+  a.sensor.noise.q = {1e-5, 1e-5};
+  a.sensor.noise.seed = 1;
+  Scenario b = a;
+  b.sensor.noise.seed = 2;
+  const DesiredPath path = precompute_desired_path(a);
+  for (auto _ : state) {
+    std::array<Result, 2> r = simulate_pair(a, b, {}, {}, &path, &path);
+    benchmark::DoNotOptimize(r[1].metrics.rms_ee_error);
+  }
+  state.counters["per_run"] = benchmark::Counter(static_cast<double>(state.iterations() * 2),
+                                                 benchmark::Counter::kIsRate |
+                                                     benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_NoisyDelayedPairSharedDesired)->Unit(benchmark::kMillisecond);
+
 // compute_metrics as simulate() calls it at the end of every run: the paper scenario's 5001
 // samples, two real FFTs of 8192 points for the chattering metrics included.
 void BM_ComputeMetrics(benchmark::State& state) {

@@ -828,6 +828,21 @@ def exercise(run, local):
     run.header_cases("postSweep", grid_sweep(QUICK_BASE, "contract header probe"))
     run.call("computeBounds", body={})
     run.call("computeBounds", body={"robot": {"m2": 2}, "xi": 5})
+    run.call("computeBounds", body={"actuator": {"time_constant": [0.005, 0.005]}},
+             note="with an actuator: assumes")
+    # A job on a real arm (an actuator and a sensor section): 23 trace channels, a prediction.
+    real = {"name": "contract real arm", **QUICK_BASE,
+            "controller": {"type": "componentwise"},
+            "actuator": {"time_constant": [0.005, 0.005], "delay_periods": 1},
+            "sensor": {"resolution": [1e-4, 1e-4], "velocity": "difference",
+                       "velocity_cutoff": 100, "noise": {"q": [1e-5, 1e-5], "seed": 3}}}
+    r = run.call("createJob", body=real, expect=frozenset({202}), note="actuator and sensor")
+    real_job = (r.json() or {}).get("id") if r else None
+    run.body_cases("createJob", real, [{"sensor": {"velocity": "fast"}},
+                                       {"actuator": {"delay_periods": 1.5}},
+                                       {"sensor": {"noise": {"seed": -1}}}],
+                   [{"sensor": {"velocity_cutoff": 500}}, {"actuator": {"rate_limit": [1, 1]}},
+                    {"sensor": {"noise": {"q": [1e-4, 0]}}}])
     run.body_cases("computeBounds", {}, [{"robot": {"m1": "heavy"}}], [{"robot": {"m1": -1}}])
     run.query_cases("computeBounds", None, unknown=False)
     run.call("computeBounds", query={UNKNOWN_PARAMETER: "1"}, body={}, expect=frozenset({400}),
@@ -861,6 +876,12 @@ def exercise(run, local):
     run.query_cases("getSchema", {"name": "job"})
 
     run.wait("getJob", job, finished, "the quick job finished")
+    if real_job:
+        run.wait("getJob", real_job, finished, "the real-arm job finished")
+        run.call("getJob", {"id": real_job}, note="actuator and sensor")
+        run.call("getTrace", {"id": real_job}, note="23 channels")
+        run.call("getTrace", {"id": real_job}, {"channels": "t,tau1,tau_cmd1,q1_meas,dq2_meas"},
+                 note="command and measurement channels")
     if grid:
         run.wait("getSweep", grid, finished, "the grid finished")
     if study:

@@ -1,13 +1,16 @@
 smcsim_add_suite(smcsim_core_tests
   SOURCES
+    actuator_test.cpp
     arm_test.cpp
     bounds_test.cpp
+    chattering_test.cpp
     controllers_test.cpp
     desired_path_test.cpp
     integrator_test.cpp
     kinematics_test.cpp
     metrics_test.cpp
     purity_test.cpp
+    sensor_test.cpp
     simulator_test.cpp
     trace_test.cpp
     trace_replay_test.cpp

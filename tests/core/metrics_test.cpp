@@ -13,7 +13,7 @@ namespace {
 
 Trace three_samples() {
   // t = 0, 0.5, 1; joint errors (0.1, 0), (0, -0.2), (0, 0); tip errors 0.3, 0, 0.4 m.
-  std::array<std::vector<double>, kChannelCount> columns;
+  std::array<std::vector<double>, kIdealChannelCount> columns;
   const auto set = [&](Channel c, std::vector<double> v) {
     columns[static_cast<std::size_t>(c)] = std::move(v);
   };
@@ -68,7 +68,7 @@ TEST(Metrics, NoReachingTimeWhenTheThresholdIsNeverMet) {
 
 // Samples 0.5 s apart with s = (norms[k], 0): ||s|| is norms[k].
 Trace sliding_norms(const std::vector<double>& norms) {
-  std::array<std::vector<double>, kChannelCount> columns;
+  std::array<std::vector<double>, kIdealChannelCount> columns;
   for (auto& c : columns) c.assign(norms.size(), 0.0);
   for (std::size_t k = 0; k < norms.size(); ++k) {
     columns[static_cast<std::size_t>(Channel::kT)][k] = 0.5 * static_cast<double>(k);
@@ -124,7 +124,7 @@ TEST(Metrics, EmptyTraceGivesZeros) {
 using Signal = std::function<double(std::size_t k)>;
 Trace signals(std::size_t n, double dt, const Signal& tau1, const Signal& tau2,
               const Signal& s1 = {}, const Signal& s2 = {}) {
-  std::array<std::vector<double>, kChannelCount> columns;
+  std::array<std::vector<double>, kIdealChannelCount> columns;
   for (auto& c : columns) c.assign(n, 0.0);
   const auto fill = [&](Channel c, const Signal& f) {
     for (std::size_t k = 0; k < n; ++k) {

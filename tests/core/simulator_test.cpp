@@ -10,6 +10,7 @@
 
 #include "smcsim/desired_path.hpp"
 #include "smcsim/errors.hpp"
+#include "test_util.hpp"
 #include "smcsim/integrator.hpp"
 
 namespace smcsim {
@@ -29,14 +30,7 @@ Scenario diverging() {
   return s;
 }
 
-std::string input_error_path(const Scenario& s) {
-  try {
-    s.validate();
-  } catch (const InputError& e) {
-    return e.path();
-  }
-  return "";
-}
+using testing::input_error_path;
 
 TEST(Simulator, PaperScenarioRecordsEveryPeriodFromZeroToDurationInclusive) {
   const Result r = simulate(paper());
@@ -513,7 +507,7 @@ TEST(Simulator, DivergenceEndsTheRunWithAMessageAndNoNonFiniteSample) {
   const Result r = simulate(diverging());
   EXPECT_EQ(r.outcome, Outcome::kDiverged);
   EXPECT_NE(r.message.find("diverged"), std::string::npos);
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
+  for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
     for (const double v : r.trace.column(c)) ASSERT_TRUE(std::isfinite(v)) << kChannelNames[c];
   }
 }

@@ -1,8 +1,12 @@
 #pragma once
 
 #include <random>
+#include <string>
 
 #include <Eigen/Core>
+
+#include "smcsim/errors.hpp"
+#include "smcsim/simulator.hpp"
 
 namespace smcsim::testing {
 
@@ -18,5 +22,15 @@ class StateSampler {
   std::uniform_real_distribution<double> angle_{-3.14159, 3.14159};
   std::uniform_real_distribution<double> speed_{-3.0, 3.0};
 };
+
+/// The JSON Pointer that Scenario::validate() names, or "" when the scenario is valid.
+inline std::string input_error_path(const Scenario& s) {
+  try {
+    s.validate();
+  } catch (const InputError& e) {
+    return e.path();
+  }
+  return "";
+}
 
 }  // namespace smcsim::testing

@@ -22,11 +22,11 @@ Eigen::Vector2d pair(const Trace& trace, Channel a, Channel b, std::size_t j) {
 std::vector<std::string_view> replay_mismatches(const Scenario& s, const Trace& trace,
                                                 const DesiredPath* path = nullptr) {
   TraceReplay replay(s, path);
-  std::array<bool, kChannelCount> differs{};
+  std::array<bool, kIdealChannelCount> differs{};
   for (std::size_t j = 0; j < trace.size(); ++j) {
     const Sample sample = replay.next(pair(trace, Channel::kQ1, Channel::kQ2, j),
                                       pair(trace, Channel::kDq1, Channel::kDq2, j));
-    for (std::size_t c = 0; c < kChannelCount; ++c) {
+    for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
       if (std::bit_cast<std::uint64_t>(sample[c]) !=
           std::bit_cast<std::uint64_t>(trace.column(c)[j])) {
         differs[c] = true;
@@ -34,7 +34,7 @@ std::vector<std::string_view> replay_mismatches(const Scenario& s, const Trace& 
     }
   }
   std::vector<std::string_view> names;
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
+  for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
     if (differs[c]) names.push_back(kChannelNames[c]);
   }
   return names;

@@ -12,13 +12,13 @@ namespace {
 // Sample k of a test trace: channel c holds 100 c + k, so a mixed-up channel or index shows.
 Sample sample(std::size_t k) {
   Sample s{};
-  for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = 100.0 * static_cast<double>(c) + static_cast<double>(k);
+  for (std::size_t c = 0; c < kIdealChannelCount; ++c) s[c] = 100.0 * static_cast<double>(c) + static_cast<double>(k);
   return s;
 }
 
 void expect_samples(const Trace& trace, std::size_t n) {
   ASSERT_EQ(trace.size(), n);
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
+  for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
     ASSERT_EQ(trace.column(c).size(), n);
     for (std::size_t k = 0; k < n; ++k) {
       ASSERT_EQ(trace.column(c)[k], sample(k)[c]) << kChannelNames[c] << " at " << k;
@@ -43,13 +43,50 @@ TEST(Trace, ReservedCapacityIsKeptUntilFull) {
 }
 
 TEST(Trace, FromColumnsRoundTripsAndRejectsUnequalLengths) {
-  std::array<std::vector<double>, kChannelCount> columns;
+  std::array<std::vector<double>, kIdealChannelCount> columns;
   for (std::size_t k = 0; k < 5; ++k) {
-    for (std::size_t c = 0; c < kChannelCount; ++c) columns[c].push_back(sample(k)[c]);
+    for (std::size_t c = 0; c < kIdealChannelCount; ++c) columns[c].push_back(sample(k)[c]);
   }
   expect_samples(Trace::from_columns(columns), 5);
   columns[static_cast<std::size_t>(Channel::kYd)].pop_back();
   EXPECT_THROW(Trace::from_columns(columns), std::invalid_argument);
+}
+
+// The 23 channels of a run with an actuator or sensor section.
+Sample full_sample(std::size_t k) {
+  Sample s{};
+  for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = 100.0 * static_cast<double>(c) + static_cast<double>(k);
+  return s;
+}
+
+TEST(Trace, AFullTraceKeepsItsCommandAndMeasurementChannelsThroughCopiesAndGrowth) {
+  Trace trace(4, kChannelCount);
+  for (std::size_t k = 0; k < 100; ++k) trace.push_back(full_sample(k));
+  ASSERT_EQ(trace.channel_count(), kChannelCount);
+  EXPECT_TRUE(trace.has(Channel::kDq2Meas));
+  const Trace copy = trace;
+  EXPECT_TRUE(copy == trace);
+  for (std::size_t k = 0; k < 100; ++k) {
+    ASSERT_EQ(copy.sample(k), full_sample(k)) << k;
+    ASSERT_EQ(copy[Channel::kTauCmd1][k], full_sample(k)[static_cast<std::size_t>(Channel::kTauCmd1)]);
+  }
+  // The same first 17 channels, fewer channels: not the same trace.
+  Trace ideal;
+  for (std::size_t k = 0; k < 100; ++k) ideal.push_back(full_sample(k));
+  EXPECT_FALSE(ideal.has(Channel::kTauCmd1));
+  EXPECT_FALSE(ideal == trace);
+  EXPECT_EQ(ideal.sample(3)[static_cast<std::size_t>(Channel::kTauCmd1)], 0.0)
+      << "past its channels a sample reads 0";
+}
+
+TEST(Trace, FromColumnsTakesSeventeenOrTwentyThreeColumns) {
+  std::vector<std::vector<double>> columns(kChannelCount, std::vector<double>{1.0, 2.0});
+  EXPECT_EQ(Trace::from_columns(columns).channel_count(), kChannelCount);
+  columns.resize(kIdealChannelCount);
+  EXPECT_EQ(Trace::from_columns(columns).channel_count(), kIdealChannelCount);
+  columns.resize(18);
+  EXPECT_THROW(Trace::from_columns(columns), std::invalid_argument);
+  EXPECT_THROW(Trace(10, 18), std::invalid_argument);
 }
 
 TEST(Trace, CopiesAreEqualAndIndependent) {

@@ -259,7 +259,7 @@ TEST_F(JobStoreTest, ADatabaseOfSchema3UpgradesInPlaceAndKeepsEveryTraceBitForBi
       Statement put(old,
                     "INSERT INTO trace_channels (job_seq, channel, data) "
                     "VALUES ((SELECT seq FROM jobs WHERE id = ?), ?, ?)");
-      for (std::size_t c = 0; c < kChannelCount; ++c) {
+      for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
         put.reset();
         put.bind(1, id).bind(2, kChannelNames[c]);
         put.bind_blob(3, traces[j].column(c).data(), traces[j].size() * sizeof(double));

@@ -60,7 +60,7 @@ TEST(Plots, DivergedConstantAndEmptyTracesStillRender) {
   wild.controller = ComputedTorque{{1e9, 1e9}, {1e5, 1e5}};  // unstable at Ts = 1 ms
   const Result diverged = simulate(wild);
   ASSERT_EQ(diverged.outcome, Outcome::kDiverged);
-  std::array<std::vector<double>, kChannelCount> columns;
+  std::array<std::vector<double>, kIdealChannelCount> columns;
   for (auto& column : columns) column.assign(50, 0.25);
   const Trace constant = Trace::from_columns(columns);
   const Trace empty;
@@ -87,7 +87,7 @@ TEST(Plots, SpectrumMarksTheCutoffAndTheChatteringFrequency) {
   EXPECT_NE(svg.find("PSD"), std::string::npos);
 
   // Zero torque (nothing to take a logarithm of) and a single sample (no spectrum at all).
-  std::array<std::vector<double>, kChannelCount> columns;
+  std::array<std::vector<double>, kIdealChannelCount> columns;
   for (auto& column : columns) column.assign(5001, 0.0);
   for (std::size_t k = 0; k < 5001; ++k) {
     columns[static_cast<std::size_t>(Channel::kT)][k] = 1e-3 * static_cast<double>(k);

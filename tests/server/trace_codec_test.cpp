@@ -154,8 +154,8 @@ TEST(TraceCodec, TraceChecksumIsTheHeadersWithoutEncoding) {
   EXPECT_EQ(trace_checksum(trace), encode_trace(trace, nullptr).header.checksum);
   EXPECT_EQ(trace_checksum(Trace{}), encode_trace(Trace{}, &paper).header.checksum);
   // One bit of one sample changes it.
-  std::array<std::vector<double>, kChannelCount> columns;
-  for (std::size_t c = 0; c < kChannelCount; ++c) {
+  std::array<std::vector<double>, kIdealChannelCount> columns;
+  for (std::size_t c = 0; c < kIdealChannelCount; ++c) {
     columns[c].assign(trace.column(c).begin(), trace.column(c).end());
   }
   columns[static_cast<std::size_t>(Channel::kTau1)][2500] =

@@ -52,8 +52,18 @@ struct Metrics {
   std::optional<double> chattering_frequency;
   /// 1/s, (number of sign changes of s_1 + those of s_2) / (t_last - t_0). A sign change is a
   /// sample whose sign differs from the last non-zero sign before it: exact zeros are skipped,
-  /// so +, 0, - is one change and +, 0, + none. 0 with fewer than 2 samples.
+  /// so +, 0, - is one change and +, 0, + none. 0 with fewer than 2 samples. s is what the
+  /// controller computed (from the measurement), the same for the command and the arm.
   double switching_rate = 0.0;
+
+  /// The chattering measures above are of tau, the torque acting on the arm (motor and gear
+  /// wear, what excites the links). These are the same of tau_cmd, the controller's command
+  /// (amplifier switching), defined alike over the tau_cmd channels. Equal to the ones above
+  /// for a trace without them (an ideal actuator: the command is the torque).
+  double torque_variation_cmd = 0.0;  ///< N·m/s
+  double rms_torque_rate_cmd = 0.0;   ///< N·m/s
+  double chattering_power_cmd = 0.0;  ///< 1
+  std::optional<double> chattering_frequency_cmd;  ///< Hz
 };
 
 /// What compute_metrics needs besides the trace (SimulationOptions holds both for a job).
@@ -87,6 +97,14 @@ struct TorqueSpectrum {
 /// Allocates its result; each thread keeps the FFT plan of the last length it used (up to
 /// 65536 points).
 TorqueSpectrum torque_spectrum(const Trace& trace);
+
+/// Which torque a spectrum is of.
+enum class TorqueSignal {
+  kApplied,  ///< tau1, tau2: acting on the arm
+  kCommand,  ///< tau_cmd1, tau_cmd2: the controller's command (tau1, tau2 in a trace without)
+};
+/// torque_spectrum() of the chosen torque.
+TorqueSpectrum torque_spectrum(const Trace& trace, TorqueSignal signal);
 
 /// The FFT length for n samples: the smallest multiple of 4 that is >= n and has no prime
 /// factor above 5 (5001 -> 5120). kissfft has butterflies for 2, 3, 4 and 5 and its real-input

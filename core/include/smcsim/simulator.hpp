@@ -9,9 +9,11 @@
 
 #include <Eigen/Core>
 
+#include "smcsim/actuator.hpp"
 #include "smcsim/arm.hpp"
 #include "smcsim/controllers.hpp"
 #include "smcsim/metrics.hpp"
+#include "smcsim/sensor.hpp"
 #include "smcsim/trace.hpp"
 #include "smcsim/trajectory.hpp"
 
@@ -48,15 +50,31 @@ inline constexpr std::int64_t kMaxSamples = 1'000'000;
 inline constexpr double kMaxJointSpeed = 1e4;
 
 /// Everything one run needs. `robot` is the nominal model the controller is designed with;
-/// the plant is `with_payload(robot, payload)`.
+/// the plant is `with_payload(robot, payload)`. The loop, at each control instant t_k:
+///
+///   (q_m, dq_m) = sensor(q, dq)                    (sensor.hpp; exact by default)
+///   tau_c       = torque_limit(law(q_m, dq_m, q_d)) (controllers.hpp)
+///   tau_a       = actuator(tau_c delayed)          (actuator.hpp; tau_c at once by default)
+///
+/// and the plant M(q) q'' + N(q, q') + F q' = tau_a + tau_dist over the hold interval.
 struct Scenario {
   ArmModel robot;
   double payload = 0.0;  ///< kg at the tip, plant only, >= 0
   Trajectory trajectory = Circle{};
   Controller controller = UnitVector{};
-  std::optional<Eigen::Vector2d> torque_limit;  ///< N·m per joint, > 0
+  std::optional<Eigen::Vector2d> torque_limit;  ///< N·m per joint, > 0, on the command
   Disturbance disturbance;
+  Actuator actuator;
+  Sensor sensor;
   SimulationOptions simulation;
+
+  /// Whether the actuator and the sensor are both ideal (the paper's loop): the trace then has
+  /// kIdealChannelCount channels and is exactly what it was before they existed.
+  [[nodiscard]] bool ideal_loop() const { return actuator.ideal() && sensor.ideal(); }
+  /// Channels of this run's trace: kIdealChannelCount for an ideal loop, else kChannelCount.
+  [[nodiscard]] std::size_t channel_count() const {
+    return ideal_loop() ? kIdealChannelCount : kChannelCount;
+  }
 
   /// Throws InputError (with the JSON Pointer of the field) for anything that cannot be
   /// simulated: invalid numbers, a path outside the reachable workspace, a run above
@@ -136,6 +154,10 @@ class Simulation {
     Eigen::Matrix<double, 4, 1> x;
     ControllerState controller_state;
     std::int64_t k;
+    // Only with an actuator or a sensor section: the torque acting on the arm at t_k (a state
+    // when lagged) and what the sensor remembers.
+    Eigen::Vector2d tau_a;
+    SensorState sensor;
   };
   template <class Out>
   bool run(Out& out, std::int64_t max_samples, const ProgressHook& hook);
@@ -143,8 +165,14 @@ class Simulation {
   // run ends there; else `tau` is the torque held until t_(k+1).
   template <class Out>
   bool instant(Cursor& c, Out& out, const ProgressHook& hook, Eigen::Vector2d& tau);
+  // instant()'s law and sample through the sensor, the delay and the actuator: `tau` is the
+  // command at the actuator for the hold (the applied torque unless lagged).
+  template <class Out>
+  void measured_instant(Cursor& c, Out& out, double t, Eigen::Vector2d& tau);
   // Integrates the hold interval from t_k with `tau`; c.k becomes k + 1.
   void hold(Cursor& c, const Eigen::Vector2d& tau) const;
+  // hold() with the actuator's lag integrated beside the arm, `u` at the actuator.
+  void lagged_hold(Cursor& c, const Eigen::Vector2d& u) const;
   // Once a run has ended at t = duration, `hook` hears the fraction 1.
   void report_end(const ProgressHook& hook) const;
 
@@ -153,6 +181,12 @@ class Simulation {
   ArmModel plant_;
   std::int64_t steps_;
   bool disturbed_;
+  bool measured_;  // an actuator or sensor section: measured_instant()
+  bool lagged_;    // lagged_hold()
+  Eigen::Vector2d inverse_t_;  // inverse_time_constants(actuator)
+  double alpha_;               // filter_gain(sensor, Ts)
+  // The last delay_periods commands, command k at k % delay_periods: allocated once, here.
+  std::vector<Eigen::Vector2d> delay_line_;
   Cursor cursor_;
   bool ended_ = false;
   Outcome outcome_ = Outcome::kSucceeded;
@@ -160,16 +194,18 @@ class Simulation {
 };
 
 /// What two runs must have in common for advance_together() to step them in one loop: the
-/// same control_period and substeps, and no disturbance (its torque is a function of the
-/// stage time, kept out of the lanes). Durations, laws, plants and recording may differ.
+/// same control_period and substeps, no disturbance (its torque is a function of the stage
+/// time, kept out of the lanes) and no actuator lag (its torque is state the lanes do not
+/// carry). Durations, laws, plants, sensors, delays and recording may differ.
 struct LoopShape {
   double control_period = 0.0;  ///< s
   int substeps = 0;
   bool disturbed = false;
+  bool lagged = false;  ///< Actuator::lagged()
   /// Whether runs of these shapes can share a loop.
   [[nodiscard]] bool pairs_with(const LoopShape& other) const {
-    return !disturbed && !other.disturbed && control_period == other.control_period &&
-           substeps == other.substeps;
+    return !disturbed && !other.disturbed && !lagged && !other.lagged &&
+           control_period == other.control_period && substeps == other.substeps;
   }
 };
 LoopShape loop_shape(const Scenario& scenario);

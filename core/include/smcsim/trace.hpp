@@ -10,7 +10,10 @@
 namespace smcsim {
 
 /// Recorded channels, in storage order. Units: t s; q, qd rad; dq, dqd rad/s; s rad/s;
-/// tau N·m; x, y (actual tip) and xd, yd (desired tip) m.
+/// tau N·m; x, y (actual tip) and xd, yd (desired tip) m. tau is the torque acting on the arm
+/// (after the actuator). The last six exist only in the trace of a run with an actuator or
+/// sensor section (Scenario::channel_count()): tau_cmd, the controller's command after the
+/// torque limit, N·m; q_meas, dq_meas, what the controller read, rad and rad/s.
 enum class Channel : std::size_t {
   kT,
   kQ1,
@@ -29,13 +32,24 @@ enum class Channel : std::size_t {
   kY,
   kXd,
   kYd,
+  kTauCmd1,
+  kTauCmd2,
+  kQ1Meas,
+  kQ2Meas,
+  kDq1Meas,
+  kDq2Meas,
 };
-inline constexpr std::size_t kChannelCount = 17;
+/// Every channel a trace can hold.
+inline constexpr std::size_t kChannelCount = 23;
+/// The channels of a run with the ideal actuator and sensor (the paper's): t through yd.
+inline constexpr std::size_t kIdealChannelCount = 17;
 inline constexpr std::array<std::string_view, kChannelCount> kChannelNames = {
     "t",  "q1", "q2",   "dq1",  "dq2", "qd1", "qd2", "dqd1", "dqd2",
-    "s1", "s2", "tau1", "tau2", "x",   "y",   "xd",  "yd"};
+    "s1", "s2", "tau1", "tau2", "x",   "y",   "xd",  "yd", "tau_cmd1", "tau_cmd2",
+    "q1_meas", "q2_meas", "dq1_meas", "dq2_meas"};
 
-/// One sample: a value per channel, in Channel order.
+/// One sample: a value per channel, in Channel order; a trace of kIdealChannelCount channels
+/// uses the first kIdealChannelCount (the rest are 0).
 using Sample = std::array<double, kChannelCount>;
 
 /// Sampled signals: kChannelCount channels of the same length. The sample at t_k holds the
@@ -48,11 +62,12 @@ using Sample = std::array<double, kChannelCount>;
 class Trace {
  public:
   Trace() = default;
-  /// Empty, with room for `capacity` samples before push_back reallocates.
-  explicit Trace(std::size_t capacity);
-  /// From whole columns in Channel order; throws std::invalid_argument unless all have the
-  /// same length.
-  static Trace from_columns(const std::array<std::vector<double>, kChannelCount>& columns);
+  /// Empty, of `channels` channels (kIdealChannelCount or kChannelCount), with room for
+  /// `capacity` samples before push_back reallocates.
+  explicit Trace(std::size_t capacity, std::size_t channels = kIdealChannelCount);
+  /// From whole columns in Channel order, kIdealChannelCount or kChannelCount of them; throws
+  /// std::invalid_argument unless all have the same length.
+  static Trace from_columns(std::span<const std::vector<double>> columns);
 
   Trace(const Trace& other);
   Trace& operator=(const Trace& other);
@@ -63,6 +78,9 @@ class Trace {
   [[nodiscard]] std::size_t size() const { return size_; }
   [[nodiscard]] bool empty() const { return size_ == 0; }
   [[nodiscard]] std::size_t capacity() const { return capacity_; }
+  /// Channels held: kIdealChannelCount, or kChannelCount with the command and measurement.
+  [[nodiscard]] std::size_t channel_count() const { return channels_; }
+  [[nodiscard]] bool has(Channel c) const { return static_cast<std::size_t>(c) < channels_; }
 
   /// Channel c's samples, oldest first.
   [[nodiscard]] std::span<const double> operator[](Channel c) const {
@@ -73,10 +91,10 @@ class Trace {
     return {data_.get() + c * capacity_, size_};
   }
 
-  /// Sample k (k < size()), every channel in Channel order.
+  /// Sample k (k < size()), every channel in Channel order (0 past channel_count()).
   [[nodiscard]] Sample sample(std::size_t k) const {
-    Sample s;
-    for (std::size_t c = 0; c < kChannelCount; ++c) s[c] = data_[c * capacity_ + k];
+    Sample s{};
+    for (std::size_t c = 0; c < channels_; ++c) s[c] = data_[c * capacity_ + k];
     return s;
   }
 
@@ -85,13 +103,18 @@ class Trace {
   void push_back(const Sample& sample) {
     if (size_ == capacity_) reserve(capacity_ == 0 ? 16 : 2 * capacity_);
     double* at = data_.get() + size_;
-    for (std::size_t c = 0; c < kChannelCount; ++c) at[c * capacity_] = sample[c];
+    if (channels_ == kIdealChannelCount) {
+      // A constant count: the stores unrolled, as in the step loop before extra channels.
+      for (std::size_t c = 0; c < kIdealChannelCount; ++c) at[c * capacity_] = sample[c];
+    } else {
+      for (std::size_t c = 0; c < kChannelCount; ++c) at[c * capacity_] = sample[c];
+    }
     ++size_;
   }
   /// Room for at least n samples; keeps the samples.
   void reserve(std::size_t n);
 
-  /// Same samples, bit for bit (so -0.0 differs from 0.0 and a NaN equals itself).
+  /// Same channels and samples, bit for bit (so -0.0 differs from 0.0 and a NaN equals itself).
   friend bool operator==(const Trace& a, const Trace& b);
 
  private:
@@ -102,6 +125,7 @@ class Trace {
   std::unique_ptr<double[]> data_;
   std::size_t capacity_ = 0;
   std::size_t size_ = 0;
+  std::size_t channels_ = kIdealChannelCount;
 };
 
 }  // namespace smcsim

@@ -24,7 +24,8 @@ namespace smcsim {
 /// Owns its state; the scenario and the desired path must outlive it.
 class TraceReplay {
  public:
-  /// For a validated scenario (Scenario::validate()); `desired` as for simulate().
+  /// For a validated scenario (Scenario::validate()) with an ideal loop (ideal_loop(); else
+  /// std::invalid_argument); `desired` as for simulate().
   explicit TraceReplay(const Scenario& scenario, const DesiredPath* desired = nullptr);
 
   /// Sample j of the record, j = 0, 1, ... in order, given its state; q and dq are copied.

@@ -1,0 +1,90 @@
+// Chattering predicted by harmonic balance: the relay's describing function against one joint's
+// linearised loop with the actuator's lag and the command's delay (chattering.hpp).
+#include "smcsim/chattering.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <variant>
+
+#include "smcsim/arm.hpp"
+#include "smcsim/kinematics.hpp"
+
+namespace smcsim {
+namespace {
+
+// The phase balance's residual: positive below the root, negative above it.
+double phase_residual(double w, double c, double delay, double time_constant) {
+  return std::atan(w / c) - w * delay - std::atan(w * time_constant);
+}
+
+}  // namespace
+
+std::optional<double> relay_crossover(double c, double delay, double time_constant) {
+  // The residual's slope at 0 is 1/c - T - D: the zero's phase lead must beat the lags there.
+  if (!(1.0 / c > time_constant + delay) || !(delay > 0.0)) return std::nullopt;
+  // It is positive just above 0 and tends to -inf (D > 0): bracket the root by doubling.
+  double lo = 0.0;
+  double hi = 1.0 / (time_constant + delay + 1.0 / c);
+  while (phase_residual(hi, c, delay, time_constant) > 0.0) {
+    lo = hi;
+    hi *= 2.0;
+  }
+  // Bisection to the double's resolution: 200 halvings are far more than the bracket needs.
+  for (int i = 0; i < 200 && hi - lo > 1e-15 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (phase_residual(mid, c, delay, time_constant) > 0.0 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+ChatteringPrediction predict_chattering(const Scenario& scenario) {
+  ChatteringPrediction out;
+  const auto* law = std::get_if<Componentwise>(&scenario.controller);
+  if (law == nullptr) {
+    out.reason = std::holds_alternative<UnitVector>(scenario.controller)
+                     ? "the unit vector law couples the joints through ||s||: it is not a relay "
+                       "per joint (use the componentwise law without a boundary layer)"
+                     : "a continuous law (super-twisting, computed torque) has no relay to "
+                       "balance";
+    return out;
+  }
+  const Actuator& a = scenario.actuator;
+  if (!a.lagged() && a.delay_periods == 0) {
+    out.reason =
+        "an ideal actuator: the relay switches at the sampling rate (a period of 2 control "
+        "periods), set by the hold rather than by a limit cycle";
+    return out;
+  }
+  const double ts = scenario.simulation.control_period;
+  const double delay = a.delay_periods * ts + 0.5 * ts;
+  const ArmModel plant = with_payload(scenario.robot, scenario.payload);
+  const Eigen::Matrix2d m =
+      mass_matrix(plant, desired_state(scenario.robot, scenario.trajectory, 0.0).q);
+  for (Eigen::Index j = 0; j < 2; ++j) {
+    const std::string joint = "joint " + std::to_string(j + 1);
+    if (law->boundary_layer[j] > 0.0) {
+      out.reason += (out.reason.empty() ? "" : "; ") + joint +
+                    ": a boundary layer makes the law linear near s = 0, not a relay";
+      continue;
+    }
+    const double c = law->c[j];
+    const double t = a.time_constant[j];
+    const std::optional<double> w = relay_crossover(c, delay, t);
+    if (!w) {
+      out.reason += (out.reason.empty() ? "" : "; ") + joint +
+                    ": 1/c <= T + D, the loop's phase stays below -180 degrees (no fast limit "
+                    "cycle: expect a slow, large oscillation)";
+      continue;
+    }
+    const double tau0 = law->tau0[j];
+    const double relay = 4.0 * tau0 / std::numbers::pi;
+    // |G(jω)| = √(ω² + c²) / (M_jj ω² √(1 + ω² T²)): the delay changes the phase only.
+    const double lag = std::sqrt(1.0 + *w * *w * t * t);
+    const double gain = std::sqrt(*w * *w + c * c) / (m(j, j) * *w * *w * lag);
+    out.joints[static_cast<std::size_t>(j)] =
+        JointChattering{*w / (2.0 * std::numbers::pi), relay / lag, relay * gain};
+  }
+  return out;
+}
+
+}  // namespace smcsim

@@ -1,0 +1,157 @@
+// The describing-function prediction: its root against the loop's transfer function evaluated
+// independently (complex arithmetic), against the simulator's spectrum for several designs,
+// and the cases it does not apply to.
+#include "smcsim/chattering.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <complex>
+#include <numbers>
+
+#include "smcsim/arm.hpp"
+#include "smcsim/metrics.hpp"
+#include "smcsim/simulator.hpp"
+
+namespace smcsim {
+namespace {
+
+// G(jω) = -(jω + c) e^(-jωD) / (m (jω)² (jωT + 1)), the loop of one joint from tau_c to s
+// (s = c q_e + q_e' falls as the torque rises: q_e = q_d - q).
+std::complex<double> loop(double w, double c, double d, double t, double m) {
+  const std::complex<double> p(0.0, w);
+  return -(p + c) * std::exp(-p * d) / (m * p * p * (t * p + 1.0));
+}
+
+TEST(Chattering, TheCrossoverIsWhereTheLoopIsMinusOneOverTheRelaysGain) {
+  for (const double c : {2.0, 10.0, 40.0}) {
+    for (const double t : {0.0, 0.002, 0.01}) {
+      for (const double d : {0.0005, 0.0035}) {
+        const std::optional<double> w = relay_crossover(c, d, t);
+        ASSERT_TRUE(w) << c << " " << t << " " << d;
+        // The relay closes the loop as tau_c = +N(a) s (it pushes s towards 0 through G's
+        // minus sign): the balance is G(jω) N(a) = 1, G(jω) on the positive real axis.
+        const std::complex<double> g = loop(*w, c, d, t, 1.0);
+        EXPECT_GT(g.real(), 0.0);
+        EXPECT_NEAR(g.imag() / std::abs(g), 0.0, 1e-9) << c << " " << t << " " << d;
+      }
+    }
+  }
+}
+
+TEST(Chattering, TheAmplitudesAreTheRelaysFirstHarmonicThroughTheLoop) {
+  Scenario s;
+  s.controller = Componentwise{{10.0, 20.0}, {100.0, 30.0}, {0.0, 0.0}};
+  s.actuator.time_constant = {0.005, 0.002};
+  s.actuator.delay_periods = 2;
+  const ChatteringPrediction p = predict_chattering(s);
+  ASSERT_TRUE(p.any()) << p.reason;
+  const Eigen::Matrix2d m = mass_matrix(with_payload(s.robot, s.payload),
+                                        desired_state(s.robot, s.trajectory, 0.0).q);
+  const double d = 2.5 * s.simulation.control_period;
+  for (Eigen::Index j = 0; j < 2; ++j) {
+    const JointChattering& x = *p.joints[static_cast<std::size_t>(j)];
+    const double w = 2.0 * std::numbers::pi * x.frequency;
+    const auto& law = std::get<Componentwise>(s.controller);
+    const double t = s.actuator.time_constant[j];
+    const double relay = 4.0 * law.tau0[j] / std::numbers::pi;
+    // The applied torque: the relay's first harmonic through 1 / (jωT + 1).
+    EXPECT_NEAR(x.torque_amplitude, relay / std::abs(std::complex<double>(1.0, w * t)),
+                1e-9 * relay);
+    // s: the relay's first harmonic through the whole loop.
+    EXPECT_NEAR(x.s_amplitude, relay * std::abs(loop(w, law.c[j], d, t, m(j, j))),
+                1e-9 * x.s_amplitude);
+  }
+}
+
+TEST(Chattering, ALoopWhoseLagsOutweighTheSlidingLinesLeadHasNoCrossover) {
+  // 1/c = 0.01 s against T + D = 0.0105 s.
+  EXPECT_FALSE(relay_crossover(100.0, 0.0005, 0.01));
+  EXPECT_TRUE(relay_crossover(90.0, 0.0005, 0.01));
+}
+
+// The strongest frequency above 10 Hz of joint j's applied torque, and the first-harmonic
+// amplitude of the power within ±20 % of it (the cycle's period wanders by a sample, which
+// spreads its line over several bins).
+struct Measured {
+  double frequency = 0.0;
+  double amplitude = 0.0;
+};
+Measured measured(const Trace& trace, std::size_t j) {
+  const TorqueSpectrum s = torque_spectrum(trace);
+  const std::vector<double>& psd = j == 0 ? s.psd1 : s.psd2;
+  std::size_t peak = 0;
+  for (std::size_t i = 0; i < psd.size(); ++i) {
+    if (s.frequency(i) > 10.0 && (peak == 0 || psd[i] > psd[peak])) peak = i;
+  }
+  double power = 0.0;
+  for (std::size_t i = 0; i < psd.size(); ++i) {
+    if (std::abs(s.frequency(i) - s.frequency(peak)) <= 0.2 * s.frequency(peak)) {
+      power += psd[i] * s.bin_width;
+    }
+  }
+  return {s.frequency(peak), std::sqrt(2.0 * power)};  // a sine of amplitude A: A² / 2
+}
+
+TEST(Chattering, ThePredictedLimitCycleIsTheSimulatedOneWithinFifteenPercent) {
+  struct Design {
+    double c;
+    double t;
+    int d;
+  };
+  for (const Design& design : {Design{5.0, 0.005, 0}, Design{10.0, 0.002, 1},
+                               Design{20.0, 0.01, 3}, Design{40.0, 0.005, 1},
+                               Design{10.0, 0.0, 3}}) {
+    Scenario s;
+    s.controller = Componentwise{{design.c, design.c}, {100.0, 30.0}, {0.0, 0.0}};
+    s.actuator.time_constant = {design.t, design.t};
+    s.actuator.delay_periods = design.d;
+    const Result r = simulate(s);
+    ASSERT_EQ(r.outcome, Outcome::kSucceeded);
+    const ChatteringPrediction p = predict_chattering(s);
+    for (std::size_t j = 0; j < 2; ++j) {
+      ASSERT_TRUE(p.joints[j]) << p.reason;
+      const Measured m = measured(r.trace, j);
+      const std::string what = "c = " + std::to_string(design.c) + ", T = " +
+                               std::to_string(design.t) + ", d = " + std::to_string(design.d) +
+                               ", joint " + std::to_string(j + 1);
+      // The describing function keeps the first harmonic only and treats the hold as a
+      // delay of Ts/2; the sampled relay switches on the grid of Ts. 15 %: the bound,
+      // measured 1-12 % over 36 designs.
+      EXPECT_NEAR(m.frequency, p.joints[j]->frequency, 0.15 * p.joints[j]->frequency) << what;
+      EXPECT_NEAR(m.amplitude, p.joints[j]->torque_amplitude,
+                  0.15 * p.joints[j]->torque_amplitude)
+          << what;
+    }
+  }
+}
+
+TEST(Chattering, ThePredictionSaysWhyItDoesNotApply) {
+  Scenario s;  // unit vector law
+  s.actuator.time_constant = {0.005, 0.005};
+  ChatteringPrediction p = predict_chattering(s);
+  EXPECT_FALSE(p.any());
+  EXPECT_NE(p.reason.find("unit vector"), std::string::npos) << p.reason;
+
+  s.controller = Componentwise{{10.0, 10.0}, {50.0, 50.0}, {0.0, 0.0}};
+  s.actuator = Actuator{};
+  p = predict_chattering(s);
+  EXPECT_FALSE(p.any());
+  EXPECT_NE(p.reason.find("ideal actuator"), std::string::npos) << p.reason;
+
+  s.actuator.time_constant = {0.005, 0.005};
+  s.controller = Componentwise{{10.0, 200.0}, {50.0, 50.0}, {0.0, 0.0}};
+  p = predict_chattering(s);
+  EXPECT_TRUE(p.joints[0]);
+  EXPECT_FALSE(p.joints[1]) << "1/c = 5 ms <= T + D = 5.5 ms";
+  EXPECT_NE(p.reason.find("joint 2"), std::string::npos) << p.reason;
+
+  s.controller = Componentwise{{10.0, 10.0}, {50.0, 50.0}, {0.2, 0.0}};
+  p = predict_chattering(s);
+  EXPECT_FALSE(p.joints[0]) << "a boundary layer is not a relay";
+  EXPECT_TRUE(p.joints[1]);
+  EXPECT_NE(p.reason.find("boundary layer"), std::string::npos) << p.reason;
+}
+
+}  // namespace
+}  // namespace smcsim
