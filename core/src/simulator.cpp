@@ -358,9 +358,8 @@ bool can_advance_together(const Simulation& a, const Simulation& b) {
 
 namespace {
 
-// Two plants' states, lane by lane: column i is component i of PlantState, row l lane l, so
-// each column is one SSE2 register and rk4_step's vector arithmetic is per lane.
-using PlantStates = Eigen::Matrix<double, 2, 6>;
+// One value of each of two runs: a lane each, one SSE2 register, so that rk4_step's vector
+// arithmetic is per lane.
 using Lanes = Eigen::Array2d;
 
 InertiaConstants<Lanes> lanes_of(const InertiaConstants<double>& a,
@@ -373,60 +372,101 @@ InertiaConstants<Lanes> lanes_of(const InertiaConstants<double>& a,
 
 void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a, Simulation& b,
                       Trace& out_b, const ProgressHook& hook_b) {
-  if (can_advance_together(a, b)) {
-    const SimulationOptions& o = a.scenario_.simulation;
-    const double h = o.control_period / o.substeps;
-    const InertiaConstants<Lanes> inertia =
-        lanes_of(inertia_constants(a.plant_), inertia_constants(b.plant_));
-    Simulation::Cursor ca = a.cursor_;
-    Simulation::Cursor cb = b.cursor_;
-    Eigen::Vector2d tau_a;
-    Eigen::Vector2d tau_b;
-    while (true) {
-      const bool more_a = a.instant(ca, out_a, hook_a, tau_a);
-      const bool more_b = b.instant(cb, out_b, hook_b, tau_b);
-      if (!more_a || !more_b) {
-        // The one still running has looked at instant k: it integrates that interval and
-        // pauses at k + 1, where its advance() goes on.
-        if (more_a) a.hold(ca, tau_a);
-        if (more_b) b.hold(cb, tau_b);
-        break;
-      }
-      const Lanes tau1(tau_a[0], tau_b[0]);
-      const Lanes tau2(tau_a[1], tau_b[1]);
-      // As Simulation::hold(), lane by lane (no disturbance: can_advance_together()).
-      const auto rhs = [&](double, const PlantStates& s) __attribute__((always_inline))
-                           -> PlantStates {
-        PlantStates dx;
-        Lanes ddq1;
-        Lanes ddq2;
+  if (!can_advance_together(a, b)) return;
+  if (a.lagged_) {
+    Simulation::advance_pair<true>(a, out_a, hook_a, b, out_b, hook_b);
+  } else {
+    Simulation::advance_pair<false>(a, out_a, hook_a, b, out_b, hook_b);
+  }
+}
+
+template <bool kLagged>
+void Simulation::advance_pair(Simulation& a, Trace& out_a, const ProgressHook& hook_a,
+                              Simulation& b, Trace& out_b, const ProgressHook& hook_b) {
+  // Two states lane by lane: column i is component i of the state (PlantState, then tau_a
+  // when lagged), row l lane l, so each column is one SSE2 register.
+  using States = Eigen::Matrix<double, 2, kLagged ? 8 : 6>;
+  const SimulationOptions& o = a.scenario_.simulation;
+  const double h = o.control_period / o.substeps;
+  const InertiaConstants<Lanes> inertia =
+      lanes_of(inertia_constants(a.plant_), inertia_constants(b.plant_));
+  // The lag's factors per joint, lane by lane; a lane without a rate limit clamps to ±inf,
+  // which leaves every finite rate as it is (the scalar run does not clamp).
+  constexpr double kNoLimit = std::numeric_limits<double>::infinity();
+  const auto limit = [&](const Simulation& run, Eigen::Index joint) {
+    const std::optional<Eigen::Vector2d>& r = run.scenario_.actuator.rate_limit;
+    return r ? (*r)[joint] : kNoLimit;
+  };
+  const Lanes inverse_t1(a.inverse_t_[0], b.inverse_t_[0]);
+  const Lanes inverse_t2(a.inverse_t_[1], b.inverse_t_[1]);
+  const Lanes limit1(limit(a, 0), limit(b, 0));
+  const Lanes limit2(limit(a, 1), limit(b, 1));
+  Cursor ca = a.cursor_;
+  Cursor cb = b.cursor_;
+  Eigen::Vector2d tau_a;
+  Eigen::Vector2d tau_b;
+  while (true) {
+    const bool more_a = a.instant(ca, out_a, hook_a, tau_a);
+    const bool more_b = b.instant(cb, out_b, hook_b, tau_b);
+    if (!more_a || !more_b) {
+      // The one still running has looked at instant k: it integrates that interval and
+      // pauses at k + 1, where its advance() goes on.
+      if (more_a) kLagged ? a.lagged_hold(ca, tau_a) : a.hold(ca, tau_a);
+      if (more_b) kLagged ? b.lagged_hold(cb, tau_b) : b.hold(cb, tau_b);
+      break;
+    }
+    // The torque at the actuator (held), or acting on the arm when there is no lag.
+    const Lanes u1(tau_a[0], tau_b[0]);
+    const Lanes u2(tau_a[1], tau_b[1]);
+    // As Simulation::hold() and lagged_hold(), lane by lane (no disturbance:
+    // can_advance_together()).
+    const auto rhs = [&](double, const States& s) __attribute__((always_inline)) -> States {
+      States dx;
+      Lanes ddq1;
+      Lanes ddq2;
+      if constexpr (kLagged) {
         joint_accelerations<Lanes>(inertia, s.col(4).array(), s.col(5).array(),
-                                   s.col(2).array(), s.col(3).array(), tau1, tau2, ddq1, ddq2);
-        dx.col(0) = s.col(2);
-        dx.col(1) = s.col(3);
-        dx.col(2) = ddq1.matrix();
-        dx.col(3) = ddq2.matrix();
-        dx.col(4) = (-s.col(5).array() * s.col(3).array()).matrix();
-        dx.col(5) = (s.col(4).array() * s.col(3).array()).matrix();
-        return dx;
-      };
-      const SinCos elbow_a = sin_cos(ca.x[1]);
-      const SinCos elbow_b = sin_cos(cb.x[1]);
-      PlantStates p;
+                                   s.col(2).array(), s.col(3).array(), s.col(6).array(),
+                                   s.col(7).array(), ddq1, ddq2);
+        dx.col(6) = ((u1 - s.col(6).array()) * inverse_t1).max(-limit1).min(limit1).matrix();
+        dx.col(7) = ((u2 - s.col(7).array()) * inverse_t2).max(-limit2).min(limit2).matrix();
+      } else {
+        joint_accelerations<Lanes>(inertia, s.col(4).array(), s.col(5).array(),
+                                   s.col(2).array(), s.col(3).array(), u1, u2, ddq1, ddq2);
+      }
+      dx.col(0) = s.col(2);
+      dx.col(1) = s.col(3);
+      dx.col(2) = ddq1.matrix();
+      dx.col(3) = ddq2.matrix();
+      dx.col(4) = (-s.col(5).array() * s.col(3).array()).matrix();
+      dx.col(5) = (s.col(4).array() * s.col(3).array()).matrix();
+      return dx;
+    };
+    const SinCos elbow_a = sin_cos(ca.x[1]);
+    const SinCos elbow_b = sin_cos(cb.x[1]);
+    States p;
+    if constexpr (kLagged) {
+      p.row(0) << ca.x.transpose(), elbow_a.cos, elbow_a.sin, ca.tau_a.transpose();
+      p.row(1) << cb.x.transpose(), elbow_b.cos, elbow_b.sin, cb.tau_a.transpose();
+    } else {
       p.row(0) << ca.x.transpose(), elbow_a.cos, elbow_a.sin;
       p.row(1) << cb.x.transpose(), elbow_b.cos, elbow_b.sin;
-      const double t = detail::instant_time(ca.k, o.control_period);
-      for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
-      ca.x = p.row(0).head<4>().transpose();
-      cb.x = p.row(1).head<4>().transpose();
-      ++ca.k;
-      ++cb.k;
     }
-    a.cursor_ = ca;
-    b.cursor_ = cb;
-    a.report_end(hook_a);
-    b.report_end(hook_b);
+    const double t = detail::instant_time(ca.k, o.control_period);
+    for (int i = 0; i < o.substeps; ++i) p = rk4_step(rhs, t + i * h, p, h);
+    ca.x = p.row(0).template head<4>().transpose();
+    cb.x = p.row(1).template head<4>().transpose();
+    if constexpr (kLagged) {
+      ca.tau_a = p.row(0).template tail<2>().transpose();
+      cb.tau_a = p.row(1).template tail<2>().transpose();
+    }
+    ++ca.k;
+    ++cb.k;
   }
+  a.cursor_ = ca;
+  b.cursor_ = cb;
+  a.report_end(hook_a);
+  b.report_end(hook_b);
 }
 
 Result result_of(const Simulation& run, Trace trace) {

@@ -37,6 +37,10 @@ constexpr Quantity kMetrics[] = {
     {"chattering_power", "torque power above the cutoff (fraction)"},
     {"chattering_frequency", "strongest torque frequency above the cutoff"},
     {"switching_rate", "sign changes of s1 and s2 per second"},
+    {"torque_variation_cmd", "torque variation of the command"},
+    {"rms_torque_rate_cmd", "RMS rate of the command"},
+    {"chattering_power_cmd", "command power above the cutoff (fraction)"},
+    {"chattering_frequency_cmd", "strongest command frequency above the cutoff"},
 };
 
 constexpr Quantity kBounds[] = {
@@ -162,6 +166,28 @@ std::string render_report(const JobRecord& job, const Trace& trace,
                                    : "below the sufficient value; the simulation shows whether it "
                                      "tracks anyway");
     out += "<p class=\"verdict\">" + xml_escape(line) + "</p>\n";
+    if (bounds.contains("assumes") && bounds["assumes"].is_string()) {
+      out += "<p class=\"meta\">" + xml_escape(bounds["assumes"].get<std::string>()) + "</p>\n";
+    }
+  }
+  // What the describing function expects of a relay on a slow drive, before any simulation.
+  if (context.predicted_frequency[0] || context.predicted_frequency[1]) {
+    std::string line = "chattering predicted (describing function):";
+    for (std::size_t j = 0; j < 2; ++j) {
+      if (context.predicted_frequency[j]) {
+        char text[96];
+        std::snprintf(text, sizeof text, " joint %zu at %.4g Hz;", j + 1,
+                      *context.predicted_frequency[j]);
+        line += text;
+      }
+    }
+    char measured[96];
+    if (metrics.is_object() && metrics.value("chattering_frequency", json()).is_number()) {
+      std::snprintf(measured, sizeof measured, " simulated %.4g Hz",
+                    metrics["chattering_frequency"].get<double>());
+      line += measured;
+    }
+    out += "<p class=\"meta\" id=\"prediction\">" + xml_escape(line) + "</p>\n";
   }
 
   out += "<div class=\"tables\">\n<section>\n<h2>Metrics</h2>\n" +
@@ -193,7 +219,7 @@ std::string render_report(const JobRecord& job, const Trace& trace,
 
   out += "<h2>Trace</h2>\n<p>" + link(self + "/trace", "JSON") + " · " +
          link(self + "/trace?format=csv", "CSV") + " (" + std::to_string(job.samples) +
-         " samples, 17 channels)</p>\n";
+         " samples, " + std::to_string(trace.channel_count()) + " channels)</p>\n";
   out +=
       "<h2>Resolved specification</h2>\n<p>Every field, defaults filled in: POST it to "
       "<code>/v1/jobs</code> on the same version to run the job again (the core is "

@@ -86,11 +86,12 @@ constexpr auto kPublishProgressEvery = std::chrono::milliseconds(400);
 }  // namespace
 
 std::optional<std::string> shape_key(const LoopShape& shape) {
-  // Neither a disturbance nor an actuator's lag pairs with anything (LoopShape::pairs_with).
-  if (shape.disturbed || shape.lagged) return std::nullopt;
-  // Exact: two periods pair only when equal (LoopShape::pairs_with), so the key is the bits.
+  if (shape.disturbed) return std::nullopt;
+  // Exact: two periods pair only when equal (LoopShape::pairs_with), so the key is the bits;
+  // a lagged run pairs with lagged runs only.
   char text[64];
-  std::snprintf(text, sizeof text, "%a/%d", shape.control_period, shape.substeps);
+  std::snprintf(text, sizeof text, "%a/%d%s", shape.control_period, shape.substeps,
+                shape.lagged ? "/lag" : "");
   return std::string(text);
 }
 

@@ -38,6 +38,34 @@ void BM_PaperScenario(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperScenario)->Unit(benchmark::kMillisecond);
 
+// Issue 26: the paper scenario on a plant that chatters for real reasons, as the README's worked
+// study models it: a 5 ms first-order actuator on both joints, 16-bit encoders, the velocity by
+// differencing through a 100 Hz low-pass. Budget: at most 1.5 times BM_PaperScenario (23
+// channels recorded, the lag integrated in every RK4 stage, and a second pair of spectra for the
+// *_cmd metrics). Registered right after it, so that both run on the same heap settings (the
+// pair benchmarks below change them, and a trace that is trimmed and faulted in again on every
+// run costs a fifth more).
+Scenario measured_scenario() {
+  Scenario s;
+  s.controller = UnitVector{{10.0, 10.0}, 50.0, 0.2};
+  s.actuator.time_constant = {0.005, 0.005};
+  s.sensor.resolution = {2.0 * 3.141592653589793 / 65536.0, 2.0 * 3.141592653589793 / 65536.0};
+  s.sensor.velocity = VelocityEstimate::kDifference;
+  s.sensor.velocity_cutoff = 100.0;
+  return s;
+}
+
+void BM_MeasuredScenario(benchmark::State& state) {
+  const Scenario scenario = measured_scenario();
+  for (auto _ : state) {
+    Result r = simulate(scenario);
+    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
+  }
+  state.SetItemsProcessed(state.iterations() * scenario.control_steps() *
+                          scenario.simulation.substeps);
+}
+BENCHMARK(BM_MeasuredScenario)->Unit(benchmark::kMillisecond);
+
 // Issue 12: the paper scenario as one point of a sweep runs it, with the desired states
 // precomputed once (outside the timed loop) and shared.
 void BM_PaperScenarioSharedDesired(benchmark::State& state) {
@@ -165,38 +193,13 @@ void BM_PaperScenarioPairSharedDesired(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperScenarioPairSharedDesired)->Unit(benchmark::kMillisecond);
 
-// Issue 26: the paper scenario on a plant that chatters for real reasons, as the README's worked
-// study models it: a 5 ms first-order actuator on both joints, 16-bit encoders, the velocity by
-// differencing through a 100 Hz low-pass. Budget: at most 1.5 times BM_PaperScenario (23
-// channels recorded, the lag integrated in every RK4 stage, and a second pair of spectra for the
-// *_cmd metrics).
-Scenario measured_scenario() {
-  Scenario s;
-  s.controller = UnitVector{{10.0, 10.0}, 50.0, 0.2};
-  s.actuator.time_constant = {0.005, 0.005};
-  s.sensor.resolution = {2.0 * 3.141592653589793 / 65536.0, 2.0 * 3.141592653589793 / 65536.0};
-  s.sensor.velocity = VelocityEstimate::kDifference;
-  s.sensor.velocity_cutoff = 100.0;
-  return s;
-}
-
-void BM_MeasuredScenario(benchmark::State& state) {
-  const Scenario scenario = measured_scenario();
-  for (auto _ : state) {
-    Result r = simulate(scenario);
-    benchmark::DoNotOptimize(r.metrics.rms_ee_error);
-  }
-  state.SetItemsProcessed(state.iterations() * scenario.control_steps() *
-                          scenario.simulation.substeps);
-}
-BENCHMARK(BM_MeasuredScenario)->Unit(benchmark::kMillisecond);
-
-// The same sensor with seeded noise on q (Box-Muller per angle per instant) and a 3-period delay
-// instead of the lag: these runs still pair (no lag), so this is a pair's per_run.
-void BM_NoisyDelayedPairSharedDesired(benchmark::State& state) {
+// Two runs of the measured scenario with seeded noise on q (Box-Muller per angle per instant)
+// in one loop, the lag in two more columns of lanes; per_run against
+// BM_PaperScenarioPairSharedDesired's, on the same heap settings.
+void BM_NoisyPairSharedDesired(benchmark::State& state) {
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024 * 1024);
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
   Scenario a = measured_scenario();
-  a.actuator.time_constant = {0.0, 0.0};
-  a.actuator.delay_periods = 3;
   a.sensor.noise.q = {1e-5, 1e-5};
   a.sensor.noise.seed = 1;
   Scenario b = a;
@@ -206,11 +209,12 @@ void BM_NoisyDelayedPairSharedDesired(benchmark::State& state) {
     std::array<Result, 2> r = simulate_pair(a, b, {}, {}, &path, &path);
     benchmark::DoNotOptimize(r[1].metrics.rms_ee_error);
   }
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024);
   state.counters["per_run"] = benchmark::Counter(static_cast<double>(state.iterations() * 2),
                                                  benchmark::Counter::kIsRate |
                                                      benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_NoisyDelayedPairSharedDesired)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_NoisyPairSharedDesired)->Unit(benchmark::kMillisecond);
 
 // compute_metrics as simulate() calls it at the end of every run: the paper scenario's 5001
 // samples, two real FFTs of 8192 points for the chattering metrics included.

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <string>
 
@@ -125,6 +126,36 @@ TEST(Actuator, TheLaggedLoopConvergesAtFourthOrderInTheSubstep) {
   EXPECT_LT(order_a, 4.4) << e4 << " " << e8;
   EXPECT_GT(order_b, 3.6) << e8 << " " << e16;
   EXPECT_LT(order_b, 4.4) << e8 << " " << e16;
+}
+
+TEST(Actuator, TwoLaggedRunsAdvancedTogetherAreEachTheRunAloneBitForBit) {
+  // Other laws, time constants (one joint without lag), a rate limit on one run only, a delay
+  // and a sensor on the other: lane by lane the scalar run's operations.
+  Scenario a;
+  a.actuator.time_constant = {0.005, 0.0};
+  a.actuator.delay_periods = 2;
+  a.sensor.resolution = {1e-4, 1e-4};
+  Scenario b;
+  b.controller = Componentwise{{20.0, 10.0}, {80.0, 30.0}, {0.0, 0.1}};
+  b.actuator.time_constant = {0.003, 0.008};
+  b.actuator.rate_limit = Eigen::Vector2d(20000.0, 5000.0);
+  b.simulation.duration = 3.0;
+  ASSERT_TRUE(loop_shape(a).pairs_with(loop_shape(b)));
+  const Result alone_a = simulate(a);
+  const Result alone_b = simulate(b);
+  ASSERT_EQ(alone_b.outcome, Outcome::kSucceeded);
+  Simulation run_a(a);
+  Simulation run_b(b);
+  ASSERT_TRUE(can_advance_together(run_a, run_b));
+  const std::array<Result, 2> pair = simulate_pair(a, b);
+  EXPECT_EQ(pair[0].trace, alone_a.trace);
+  EXPECT_EQ(pair[1].trace, alone_b.trace);
+  // A lagged run and an unlagged one do not share a loop (and still give their own runs).
+  Scenario c;
+  EXPECT_FALSE(loop_shape(a).pairs_with(loop_shape(c)));
+  const std::array<Result, 2> apart = simulate_pair(a, c);
+  EXPECT_EQ(apart[0].trace, alone_a.trace);
+  EXPECT_EQ(apart[1].trace, simulate(c).trace);
 }
 
 TEST(Actuator, AnIdealActuatorLeavesTheTraceAtSeventeenChannels) {

@@ -146,6 +146,10 @@ class Simulation {
   friend void advance_together(Simulation& a, Trace& out_a, const ProgressHook& hook_a,
                                Simulation& b, Trace& out_b, const ProgressHook& hook_b);
   friend Result result_of(const Simulation& run, Trace trace);
+  // advance_together()'s loop, the lag's state in two more lanes of columns when kLagged.
+  template <bool kLagged>
+  static void advance_pair(Simulation& a, Trace& out_a, const ProgressHook& hook_a,
+                           Simulation& b, Trace& out_b, const ProgressHook& hook_b);
   // The loop's state, kept in a local while the loop runs and stored back at a pause:
   // members would be reloaded after every call the compiler cannot see through (recording a
   // sample), in the step loop's dependency chain.
@@ -195,8 +199,9 @@ class Simulation {
 
 /// What two runs must have in common for advance_together() to step them in one loop: the
 /// same control_period and substeps, no disturbance (its torque is a function of the stage
-/// time, kept out of the lanes) and no actuator lag (its torque is state the lanes do not
-/// carry). Durations, laws, plants, sensors, delays and recording may differ.
+/// time, kept out of the lanes), and a lag on both or on neither (a lagged run's state carries
+/// the applied torque: two more columns of lanes). Durations, laws, plants, time constants,
+/// rate limits, sensors, delays and recording may differ.
 struct LoopShape {
   double control_period = 0.0;  ///< s
   int substeps = 0;
@@ -204,7 +209,7 @@ struct LoopShape {
   bool lagged = false;  ///< Actuator::lagged()
   /// Whether runs of these shapes can share a loop.
   [[nodiscard]] bool pairs_with(const LoopShape& other) const {
-    return !disturbed && !other.disturbed && !lagged && !other.lagged &&
+    return !disturbed && !other.disturbed && lagged == other.lagged &&
            control_period == other.control_period && substeps == other.substeps;
   }
 };
