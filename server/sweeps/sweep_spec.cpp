@@ -134,7 +134,12 @@ std::string format_value(const json& v) {
 }
 
 // The `draw` object of random mode and of a study's robust samples: JSON Pointer ->
-// {"uniform": [a, b]} or {"normal": [mean, sd]}.
+// {"uniform": [a, b]}, {"normal": [mean, sd]} or {"integers": [lo, hi]}.
+constexpr const char* kDistributions =
+    "must be {\"uniform\": [a, b]}, {\"normal\": [mean, sd]} or {\"integers\": [lo, hi]}";
+// Integers a draw can give exactly, as doubles and as JSON numbers: |n| <= 2^53.
+constexpr double kMaxDrawnInteger = 9007199254740992.0;
+
 void parse_draws(const ordered_json& body, const std::string& path, const json& full,
                  std::vector<SweepParameter>& parameters, std::vector<Draw>& draws) {
   const auto draw = body.find("draw");
@@ -144,9 +149,7 @@ void parse_draws(const ordered_json& body, const std::string& path, const json& 
   for (const auto& [key, dist] : draw->items()) {
     const std::string at = path + "/" + pointer_token(key);
     pointer_of(ordered_json(key), at, full);
-    if (!dist.is_object() || dist.size() != 1) {
-      shape_error(at, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
-    }
+    if (!dist.is_object() || dist.size() != 1) shape_error(at, kDistributions);
     Draw d;
     if (dist.contains("uniform")) {
       d.kind = Draw::Kind::kUniform;
@@ -160,8 +163,20 @@ void parse_draws(const ordered_json& body, const std::string& path, const json& 
       for (const double sd : d.b) {
         if (!(sd >= 0.0)) value_error(at + "/normal", "needs a standard deviation >= 0");
       }
+    } else if (dist.contains("integers")) {
+      d.kind = Draw::Kind::kIntegers;
+      d.vector = read_pair(dist["integers"], at + "/integers", d.a, d.b);
+      for (std::size_t i = 0; i < d.a.size(); ++i) {
+        for (const double v : {d.a[i], d.b[i]}) {
+          if (v != std::floor(v) || std::abs(v) > kMaxDrawnInteger) {
+            value_error(at + "/integers", "needs integers of at most 2^53 in magnitude, got " +
+                                              format_value(json(v)));
+          }
+        }
+        if (!(d.a[i] <= d.b[i])) value_error(at + "/integers", "needs lo <= hi");
+      }
     } else {
-      shape_error(at, "must be {\"uniform\": [a, b]} or {\"normal\": [mean, sd]}");
+      shape_error(at, kDistributions);
     }
     parameters.push_back({key});
     draws.push_back(d);
@@ -179,9 +194,22 @@ std::vector<json> draw_values(const std::vector<Draw>& draws, std::int64_t sampl
     for (const Draw& d : draws) {
       json drawn = json::array();
       for (std::size_t i = 0; i < d.a.size(); ++i) {
-        drawn.push_back(d.kind == Draw::Kind::kUniform
-                            ? d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01()
-                            : d.a[i] + d.b[i] * rng.normal());
+        switch (d.kind) {
+          case Draw::Kind::kUniform:
+            drawn.push_back(d.a[i] + (d.b[i] - d.a[i]) * rng.uniform01());
+            break;
+          case Draw::Kind::kNormal:
+            drawn.push_back(d.a[i] + d.b[i] * rng.normal());
+            break;
+          case Draw::Kind::kIntegers: {
+            // lo + floor(u (hi - lo + 1)), u in [0, 1); clamped, since the product can round up
+            // to hi + 1 when the span nears 2^53. An integer JSON number, as a seed needs.
+            const double span = d.b[i] - d.a[i] + 1.0;
+            const double k = std::min(d.b[i], d.a[i] + std::floor(rng.uniform01() * span));
+            drawn.push_back(static_cast<std::int64_t>(k));
+            break;
+          }
+        }
       }
       values.push_back(d.vector ? drawn : drawn[0]);
     }

@@ -31,7 +31,9 @@ struct SweepParameter {
 
 /// A draw of Monte Carlo mode: uniform [a, b] or normal [mean, sd], scalar or per component.
 struct Draw {
-  enum class Kind { kUniform, kNormal } kind = Kind::kUniform;
+  /// uniform on [a, b]; normal (a, b); an integer uniform on {a, ..., b} (seeds: each robust
+  /// sample's noise its own)
+  enum class Kind { kUniform, kNormal, kIntegers } kind = Kind::kUniform;
   std::vector<double> a;  ///< lower ends or means
   std::vector<double> b;  ///< upper ends or standard deviations
   bool vector = false;    ///< given as arrays: the drawn value is an array of a.size()

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <initializer_list>
 
@@ -147,6 +148,38 @@ TEST(SweepSpec, RandomDrawsAreReproducibleFromTheSeed) {
   }
   // The mean of 50 standard normals has sd 1/sqrt(50) = 0.14: 5 sd is 0.71.
   EXPECT_LT(std::abs(mean), 0.71);
+}
+
+TEST(SweepSpec, IntegerDrawsGiveEachSampleASeedOfItsOwnWithinTheRange) {
+  const std::string body =
+      R"({"mode": "random", "samples": 400, "seed": 5,
+          "base": {"sensor": {"noise": {"q": [1e-5, 1e-5], "seed": 0}}},
+          "draw": {"/sensor/noise/seed": {"integers": [3, 12]}}})";
+  const SweepSpec spec = parse_sweep_spec_text(body);
+  const std::vector<json> points = expand_points(spec);
+  ASSERT_EQ(points.size(), 400u);
+  std::array<int, 10> seen{};
+  for (const json& p : points) {
+    ASSERT_TRUE(p[0].is_number_integer()) << p.dump() << ": a seed must be an integer";
+    const std::int64_t seed = p[0].get<std::int64_t>();
+    ASSERT_GE(seed, 3);
+    ASSERT_LE(seed, 12);
+    ++seen[static_cast<std::size_t>(seed - 3)];
+  }
+  // Uniform on ten values: 40 each expected, sd 6; every value between 15 and 65 (4 sd).
+  for (const int n : seen) {
+    EXPECT_GT(n, 15);
+    EXPECT_LT(n, 65);
+  }
+  // Each point is a valid job with that seed.
+  EXPECT_EQ(point_job(spec, points[0]).scenario.sensor.noise.seed,
+            static_cast<std::uint64_t>(points[0][0].get<std::int64_t>()));
+  EXPECT_EQ(rejection(R"({"mode": "random", "samples": 2, "seed": 1,
+                          "draw": {"/sensor/noise/seed": {"integers": [0.5, 3]}}})"),
+            std::make_pair(422, std::string("/draw/~1sensor~1noise~1seed/integers")));
+  EXPECT_EQ(rejection(R"({"mode": "random", "samples": 2, "seed": 1,
+                          "draw": {"/sensor/noise/seed": {"integers": [9, 3]}}})"),
+            std::make_pair(422, std::string("/draw/~1sensor~1noise~1seed/integers")));
 }
 
 // The planner against a metric with a known threshold: below 37.5 it misses, from it on it meets.
