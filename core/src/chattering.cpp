@@ -3,6 +3,7 @@
 #include "smcsim/chattering.hpp"
 
 #include <cmath>
+#include <complex>
 #include <numbers>
 #include <variant>
 
@@ -15,6 +16,46 @@ namespace {
 // The phase balance's residual: positive below the root, negative above it.
 double phase_residual(double w, double c, double delay, double time_constant) {
   return std::atan(w / c) - w * delay - std::atan(w * time_constant);
+}
+
+// What the law's s makes of the joint's motion at ω: s_m = -(c + jω F(jω)) q, where F is the
+// velocity estimate's response to the true velocity (1 for an exact sensor): the backward
+// difference (1 - e^(-jωTs)) / (jωTs) and the low-pass α / (1 - (1 - α) e^(-jωTs)), both
+// evaluated on the unit circle (they are discrete-time filters). Quantisation and noise, being
+// no linear part of the loop, are left out.
+std::complex<double> sliding_response(const Sensor& sensor, double alpha, double ts, double c,
+                                      double w) {
+  const std::complex<double> jw(0.0, w);
+  const std::complex<double> z_inv = std::exp(-jw * ts);
+  std::complex<double> f = 1.0;
+  if (sensor.velocity == VelocityEstimate::kDifference) f *= (1.0 - z_inv) / (jw * ts);
+  if (sensor.velocity_cutoff) f *= alpha / (1.0 - (1.0 - alpha) * z_inv);
+  return c + jw * f;
+}
+
+// The phase balance with the sensor in the loop: arg(c + jω F) - ω D - atan(ω T), positive
+// below the crossover. Searched on a geometric grid up to the Nyquist frequency π / Ts (the
+// loop is sampled: nothing above it exists), then bisected: its first fall through zero.
+std::optional<double> sensed_crossover(const Sensor& sensor, double alpha, double ts, double c,
+                                       double delay, double time_constant) {
+  const auto residual = [&](double w) {
+    return std::arg(sliding_response(sensor, alpha, ts, c, w)) - w * delay -
+           std::atan(w * time_constant);
+  };
+  const double nyquist = std::numbers::pi / ts;
+  double lo = 1e-3 * std::min(c, nyquist);
+  if (!(residual(lo) > 0.0)) return std::nullopt;
+  double hi = lo;
+  while (residual(hi) > 0.0) {
+    lo = hi;
+    hi *= 1.05;
+    if (hi >= nyquist) return std::nullopt;
+  }
+  for (int i = 0; i < 200 && hi - lo > 1e-15 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (residual(mid) > 0.0 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 }  // namespace
@@ -57,6 +98,7 @@ ChatteringPrediction predict_chattering(const Scenario& scenario) {
   }
   const double ts = scenario.simulation.control_period;
   const double delay = a.delay_periods * ts + 0.5 * ts;
+  const double alpha = filter_gain(scenario.sensor, ts);
   const ArmModel plant = with_payload(scenario.robot, scenario.payload);
   const Eigen::Matrix2d m =
       mass_matrix(plant, desired_state(scenario.robot, scenario.trajectory, 0.0).q);
@@ -69,18 +111,23 @@ ChatteringPrediction predict_chattering(const Scenario& scenario) {
     }
     const double c = law->c[j];
     const double t = a.time_constant[j];
-    const std::optional<double> w = relay_crossover(c, delay, t);
+    const std::optional<double> w =
+        scenario.sensor.velocity == VelocityEstimate::kExact && !scenario.sensor.velocity_cutoff
+            ? relay_crossover(c, delay, t)
+            : sensed_crossover(scenario.sensor, alpha, ts, c, delay, t);
     if (!w) {
       out.reason += (out.reason.empty() ? "" : "; ") + joint +
-                    ": 1/c <= T + D, the loop's phase stays below -180 degrees (no fast limit "
-                    "cycle: expect a slow, large oscillation)";
+                    ": the loop's phase stays below -180 degrees up to the Nyquist frequency "
+                    "(1/c <= T + D with an exact sensor): no fast limit cycle, expect a slow, "
+                    "large oscillation";
       continue;
     }
     const double tau0 = law->tau0[j];
     const double relay = 4.0 * tau0 / std::numbers::pi;
-    // |G(jω)| = √(ω² + c²) / (M_jj ω² √(1 + ω² T²)): the delay changes the phase only.
+    // |G(jω)| = |c + jω F| / (M_jj ω² √(1 + ω² T²)): the delay changes the phase only.
     const double lag = std::sqrt(1.0 + *w * *w * t * t);
-    const double gain = std::sqrt(*w * *w + c * c) / (m(j, j) * *w * *w * lag);
+    const double gain =
+        std::abs(sliding_response(scenario.sensor, alpha, ts, c, *w)) / (m(j, j) * *w * *w * lag);
     out.joints[static_cast<std::size_t>(j)] =
         JointChattering{*w / (2.0 * std::numbers::pi), relay / lag, relay * gain};
   }

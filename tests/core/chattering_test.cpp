@@ -8,6 +8,7 @@
 #include <cmath>
 #include <complex>
 #include <numbers>
+#include <string>
 
 #include "smcsim/arm.hpp"
 #include "smcsim/metrics.hpp"
@@ -123,6 +124,46 @@ TEST(Chattering, ThePredictedLimitCycleIsTheSimulatedOneWithinFifteenPercent) {
                   0.15 * p.joints[j]->torque_amplitude)
           << what;
     }
+  }
+}
+
+TEST(Chattering, WithASensorThePredictionTakesItsFiltersIntoTheLoop) {
+  // The velocity by differencing, through a low-pass, with and without an encoder's steps.
+  struct Design {
+    double c;
+    double t;
+    int d;
+    double cutoff;
+    double resolution;
+  };
+  for (const Design& design :
+       {Design{10.0, 0.005, 0, 100.0, 0.0}, Design{5.0, 0.002, 2, 50.0, 0.0},
+        Design{20.0, 0.005, 0, 100.0, 2.0 * std::numbers::pi / 65536.0}}) {
+    Scenario s;
+    s.controller = Componentwise{{design.c, design.c}, {100.0, 30.0}, {0.0, 0.0}};
+    s.actuator.time_constant = {design.t, design.t};
+    s.actuator.delay_periods = design.d;
+    s.sensor.velocity = VelocityEstimate::kDifference;
+    s.sensor.velocity_cutoff = design.cutoff;
+    s.sensor.resolution = {design.resolution, design.resolution};
+    const Result r = simulate(s);
+    ASSERT_EQ(r.outcome, Outcome::kSucceeded);
+    const ChatteringPrediction p = predict_chattering(s);
+    ASSERT_TRUE(p.any()) << p.reason;
+    const std::string what = "c = " + std::to_string(design.c) + ", fc = " +
+                             std::to_string(design.cutoff) + " Hz";
+    for (std::size_t j = 0; j < 2; ++j) {
+      ASSERT_TRUE(p.joints[j]) << p.reason;
+      // 15 %, as for an exact sensor; measured 1-6 % over 36 such designs.
+      EXPECT_NEAR(measured(r.trace, j).frequency, p.joints[j]->frequency,
+                  0.15 * p.joints[j]->frequency)
+          << what;
+    }
+    // The exact sensor's prediction, which ignores the filters, lies higher: the filters'
+    // phase lag lowers the frequency at which the loop balances.
+    Scenario exact = s;
+    exact.sensor = Sensor{};
+    EXPECT_GT(predict_chattering(exact).joints[0]->frequency, p.joints[0]->frequency) << what;
   }
 }
 

@@ -41,6 +41,15 @@ struct ChatteringPrediction {
 /// harmonic 4 τ0 / (π √(1 + ω² T²)). M_jj is the plant's inertia at the start of the desired
 /// path (m22 is constant; m11 depends on q2).
 ///
+/// With a velocity estimate other than the exact one, the law's s sees the velocity through the
+/// sensor's filters, and the loop becomes s = -(c + p F(p)) / (M_jj p²) · ... with F the
+/// backward difference (1 - z⁻¹) / (p Ts) and the low-pass α / (1 - (1 - α) z⁻¹) at
+/// z = e^(p Ts): the phase balance arg(c + jω F(jω)) = ω D + atan(ω T) is then solved
+/// numerically below the Nyquist frequency. Leaving F out would put the frequency 39 % too high
+/// for a 100 Hz low-pass on a differenced 16-bit encoder (40.2 Hz predicted, 28.9 Hz simulated);
+/// with it, 1-6 % over 36 such designs (tests/core/chattering_test.cpp). Quantisation and noise
+/// are not linear parts of the loop and are left out.
+///
 /// Applies to the componentwise law without a boundary layer on that joint, with a lag or a
 /// delay on it. Otherwise none, with the reason: a boundary layer is not a relay, the unit
 /// vector law couples the joints through ||s||, super-twisting and computed torque are
