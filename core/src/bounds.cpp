@@ -3,10 +3,32 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <string>
+#include <utility>
 
 #include "smcsim/errors.hpp"
 
 namespace smcsim {
+namespace {
+
+// The field to blame when the bounds overflow: the mass or length farthest from 1 in orders of
+// magnitude (their products are what overflows), or ξ when the arm's numbers are finite.
+std::string overflowing_field(const ArmModel& model, const Bounds& b) {
+  if (std::isfinite(b.m_plus) && std::isfinite(b.m_minus) && std::isfinite(b.n_plus) &&
+      std::isfinite(b.a_plus) && b.m_minus > 0.0) {
+    return "/xi";
+  }
+  const std::pair<const char*, double> fields[] = {
+      {"/robot/m1", model.m1}, {"/robot/m2", model.m2}, {"/robot/l1", model.l1},
+      {"/robot/l2", model.l2}};
+  const auto* worst = &fields[0];
+  for (const auto& f : fields) {
+    if (std::abs(std::log(f.second)) > std::abs(std::log(worst->second))) worst = &f;
+  }
+  return worst->first;
+}
+
+}  // namespace
 
 MassEigenvalues mass_eigenvalues(const ArmModel& model, double q2) {
   const Eigen::Matrix2d m = mass_matrix(model, Eigen::Vector2d(0.0, q2));
@@ -40,6 +62,15 @@ Bounds compute_bounds(const ArmModel& model, const Trajectory& trajectory, doubl
   }
   b.xi = xi;
   b.tau0_min = b.m_plus * (b.n_plus / b.m_minus + b.a_plus) + xi;
+  // Masses, lengths or a margin so large (or so small) that M or the sufficient value leave the
+  // doubles: no number to answer with, rather than an infinity or a NaN reported as a bound.
+  if (!std::isfinite(b.tau0_min) || !(b.m_minus > 0.0)) {
+    const std::string field = overflowing_field(model, b);
+    throw InputError(field, "the bounds overflow a double (m_plus = " + format_number(b.m_plus) +
+                                ", m_minus = " + format_number(b.m_minus) + ", tau0_min = " +
+                                format_number(b.tau0_min) + "): " + field.substr(1) +
+                                " is too large or too small for them");
+  }
   return b;
 }
 

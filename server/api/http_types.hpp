@@ -20,6 +20,9 @@ struct Request {
   std::string method;
   std::string path;
   std::multimap<std::string, std::string> query;
+  /// Names of query pairs whose raw text was not name=value (a second '=', or no name): the
+  /// router refuses them rather than guess which part was meant.
+  std::vector<std::string> malformed_query;
   std::map<std::string, std::string, HeaderLess> headers;
   std::string body;
   std::map<std::string, std::string> path_params;  ///< filled in by the router ("{id}")

@@ -50,6 +50,10 @@ void reject_unknown_query(const Request& request, std::span<const std::string> a
       names.empty() ? "this resource takes no query parameters" : "accepted: " + names;
   std::vector<FieldError> errors;
   std::set<std::string> seen;
+  for (const std::string& name : request.malformed_query) {
+    errors.push_back({"/" + name, "is not name=value: a second '=' (write %3D in a value) or "
+                                  "no name"});
+  }
   for (const auto& [name, value] : request.query) {
     if (std::find(accepted.begin(), accepted.end(), name) == accepted.end()) {
       errors.push_back({"/" + name, "unknown query parameter (" + takes + ")"});

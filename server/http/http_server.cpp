@@ -6,6 +6,9 @@
 #include <memory>
 #include <regex>
 #include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
 
 #include "api/problem.hpp"
 #include "http/lifo_pool.hpp"
@@ -13,6 +16,29 @@
 
 namespace smcsim::server {
 namespace {
+
+// The query pairs of a raw request target that are not name=value: "limit=abc=2" has a second
+// '=', which httplib splits somewhere and a client meant otherwise ("=" in a value is %3D);
+// "=5" has no name. Named by their text before the first '=' (percent-decoding is not needed
+// to refuse them).
+std::vector<std::string> malformed_query_pairs(const std::string& target) {
+  std::vector<std::string> out;
+  const std::size_t q = target.find('?');
+  if (q == std::string::npos) return out;
+  std::size_t at = q + 1;
+  while (at <= target.size()) {
+    std::size_t end = target.find('&', at);
+    if (end == std::string::npos) end = target.size();
+    const std::string_view pair(target.data() + at, end - at);
+    const std::size_t eq = pair.find('=');
+    if (!pair.empty() && (eq == 0 || (eq != std::string_view::npos &&
+                                      pair.find('=', eq + 1) != std::string_view::npos))) {
+      out.emplace_back(pair.substr(0, eq));
+    }
+    at = end + 1;
+  }
+  return out;
+}
 
 void write_response(const Response& from, httplib::Response& to) {
   to.status = from.status;
@@ -106,6 +132,7 @@ struct HttpServer::Impl {
     request.path = req.path;
     request.body = req.body;
     for (const auto& [name, value] : req.params) request.query.emplace(name, value);
+    request.malformed_query = malformed_query_pairs(req.target);
     for (const auto& [name, value] : req.headers) request.headers[name] = value;
     // The service layer chooses the Content-Encoding (api/compression.hpp) and caches the
     // compressed bodies; httplib would compress every answer again, per request, whatever

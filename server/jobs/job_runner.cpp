@@ -1063,11 +1063,16 @@ bool JobRunner::complete_job(const std::string& id, const Running& running, cons
   };
   const auto keep_metrics = [&] {
     outcome.metrics = to_json(result.metrics).dump();
-    nlohmann::json bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory));
-    if (const std::optional<std::string> assumes = bounds_assumption(spec.scenario.actuator)) {
-      bounds["assumes"] = *assumes;
+    try {
+      nlohmann::json bounds = to_json(bounds_.get(spec.scenario.robot, spec.scenario.trajectory));
+      if (const std::optional<std::string> assumes = bounds_assumption(spec.scenario.actuator)) {
+        bounds["assumes"] = *assumes;
+      }
+      outcome.bounds = bounds.dump();
+    } catch (const InputError&) {
+      // An arm whose bounds overflow a double still ran: its result is stored without them.
+      outcome.bounds.reset();
     }
-    outcome.bounds = bounds.dump();
   };
   switch (result.outcome) {
     case Outcome::kSucceeded:

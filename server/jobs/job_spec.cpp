@@ -1,6 +1,7 @@
 #include "jobs/job_spec.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdint>
 #include <initializer_list>
 #include <limits>
@@ -9,6 +10,7 @@
 #include <vector>
 
 #include "api/problem.hpp"
+#include "jobs/strict_json.hpp"
 #include "jobs/units.hpp"
 #include "smcsim/errors.hpp"
 
@@ -350,6 +352,27 @@ std::string per_joint(const Eigen::Vector2d& v, const char* unit) {
 
 }  // namespace
 
+std::optional<std::string> name_problem(const std::string& name) {
+  if (code_points(name) > kMaxNameLength) {
+    return "must be at most " + std::to_string(kMaxNameLength) + " characters";
+  }
+  for (std::size_t i = 0; i < name.size(); ++i) {
+    const auto c = static_cast<unsigned char>(name[i]);
+    // C1 controls U+0080..U+009F are 0xC2 0x80..0x9F in UTF-8.
+    const bool c1 = c == 0xC2 && i + 1 < name.size() &&
+                    static_cast<unsigned char>(name[i + 1]) >= 0x80 &&
+                    static_cast<unsigned char>(name[i + 1]) <= 0x9F;
+    if (c < 0x20 || c == 0x7F || c1) {
+      char code[16];
+      std::snprintf(code, sizeof code, "U+%04X",
+                    c1 ? static_cast<unsigned>(static_cast<unsigned char>(name[i + 1])) : c);
+      return std::string("must not contain control characters (") + code + " at byte " +
+             std::to_string(i) + ")";
+    }
+  }
+  return std::nullopt;
+}
+
 std::string pointer_token(const std::string& key) {
   std::string out;
   for (const char c : key) {
@@ -384,8 +407,8 @@ JobSpec parse_job_spec(const json& body) {
   if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
     if (!it->is_string()) {
       r.fail("/name", "must be a string or null, got " + json_type_name(*it));
-    } else if (code_points(it->get<std::string>()) > kMaxNameLength) {
-      r.fail("/name", "must be at most " + std::to_string(kMaxNameLength) + " characters");
+    } else if (const std::optional<std::string> problem = name_problem(it->get<std::string>())) {
+      r.fail("/name", *problem);
     } else {
       spec.name = it->get<std::string>();
     }
@@ -419,7 +442,10 @@ JobSpec parse_job_spec(const json& body) {
 json parse_body_json(const std::string& text) {
   try {
     // nlohmann rejects NaN and Infinity literals and numbers beyond double range.
-    return json::parse(text);
+    return parse_without_duplicate_keys<json>(text);
+  } catch (const DuplicateKey& e) {
+    throw ApiError(400, "Invalid request body", std::string(e.what()) + " (at " + e.pointer() + ")",
+                   {{e.pointer(), e.what()}});
   } catch (const json::exception& e) {
     // e.what() names the byte offset and the token, not anything internal.
     throw ApiError(400, "Malformed JSON", std::string("the body is not valid JSON: ") + e.what());

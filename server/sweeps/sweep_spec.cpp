@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "api/problem.hpp"
+#include "jobs/strict_json.hpp"
 #include "smcsim/errors.hpp"
 
 namespace smcsim::server {
@@ -218,6 +219,28 @@ std::vector<json> draw_values(const std::vector<Draw>& draws, std::int64_t sampl
   return points;
 }
 
+// Whether the field at pointer `a` lies within the one at `b` (or is it).
+bool inside(const std::string& a, const std::string& b) {
+  return a == b || a.rfind(b + "/", 0) == 0;
+}
+
+// A grid's or a draw's pointers, none within another: {"/controller/tau0", "/controller"} would
+// set tau0 twice, and report for each point a value that is not the one run.
+void refuse_overlaps(const std::vector<SweepParameter>& parameters, const std::string& section) {
+  for (std::size_t j = 1; j < parameters.size(); ++j) {
+    for (std::size_t i = 0; i < j; ++i) {
+      const std::string& a = parameters[i].pointer;
+      const std::string& b = parameters[j].pointer;
+      if (inside(a, b) || inside(b, a)) {
+        value_error(section + "/" + pointer_token(b),
+                    "'" + b + "' overlaps '" + a +
+                        "': a field would be set twice, and the value reported for a point "
+                        "would not be the one it ran with");
+      }
+    }
+  }
+}
+
 // A metric name at `path` (objectives, constraints).
 std::string metric_at(const ordered_json& object, const std::string& path) {
   const auto it = object.find("metric");
@@ -321,11 +344,9 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
           integer_at(*robust, "seed", "/robust/seed", 0, (std::int64_t{1} << 53)));
     }
     parse_draws(*robust, "/robust/draw", full, r.parameters, r.draws);
+    refuse_overlaps(r.parameters, "/robust/draw");
     for (const SweepParameter& d : r.parameters) {
       for (const SweepParameter& v : spec.parameters) {
-        const auto inside = [](const std::string& a, const std::string& b) {
-          return a == b || a.rfind(b + "/", 0) == 0;
-        };
         if (inside(d.pointer, v.pointer) || inside(v.pointer, d.pointer)) {
           value_error("/robust/draw/" + pointer_token(d.pointer),
                       "'" + d.pointer + "' overlaps the varied '" + v.pointer +
@@ -493,7 +514,10 @@ std::int64_t SweepSpec::total_points() const {
 SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
   ordered_json body;
   try {
-    body = ordered_json::parse(text);
+    body = parse_without_duplicate_keys<ordered_json>(text);
+  } catch (const DuplicateKey& e) {
+    throw ApiError(400, "Invalid request body", std::string(e.what()) + " (at " + e.pointer() + ")",
+                   {{e.pointer(), e.what()}});
   } catch (const ordered_json::exception& e) {
     throw ApiError(400, "Malformed JSON", std::string("the body is not valid JSON: ") + e.what());
   }
@@ -525,13 +549,9 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
 
   if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
     if (!it->is_string()) shape_error("/name", "must be a string or null");
-    const std::string& label = it->get_ref<const std::string&>();
-    // Characters as JSON Schema's maxLength counts them: code points, not UTF-8 bytes.
-    const auto code_points = std::count_if(label.begin(), label.end(), [](char c) {
-      return (static_cast<unsigned char>(c) & 0xC0) != 0x80;
-    });
-    if (static_cast<std::size_t>(code_points) > kMaxNameLength) {
-      shape_error("/name", "must be at most " + std::to_string(kMaxNameLength) + " characters");
+    if (const std::optional<std::string> problem =
+            name_problem(it->get_ref<const std::string&>())) {
+      shape_error("/name", *problem);
     }
     spec.name = it->get<std::string>();
   }
@@ -623,6 +643,7 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
                                (count > kMaxSweepPoints ? " or more" : "") +
                                " points, above the limit of " + std::to_string(kMaxSweepPoints));
     }
+    refuse_overlaps(spec.parameters, "/vary");
     request["vary"] = vary_out;
   } else if (spec.mode == SweepMode::kRandom) {
     spec.samples = integer_at(body, "samples", "/samples", 1, kMaxSweepPoints);
@@ -631,6 +652,7 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
           static_cast<std::uint64_t>(integer_at(body, "seed", "/seed", 0, (std::int64_t{1} << 53)));
     }
     parse_draws(body, "/draw", full, spec.parameters, spec.draws);
+    refuse_overlaps(spec.parameters, "/draw");
     request["samples"] = spec.samples;
     request["seed"] = spec.seed;
     request["draw"] = body["draw"];

@@ -16,7 +16,7 @@ smcsim_add_suite(smcsim_api_tests
           report_test.cpp hostile_test.cpp sweeps_test.cpp study_test.cpp disk_full_test.cpp
           nginx_test.cpp backup_cli_test.cpp retention_test.cpp trace_api_test.cpp
           soak_test.cpp live_test.cpp python_client_test.cpp pg_faults_test.cpp
-          schema_corpus_test.cpp measured_loop_test.cpp
+          schema_corpus_test.cpp measured_loop_test.cpp strict_input_test.cpp
   LIBS smcsim_api_harness SQLite::SQLite3 ZLIB::ZLIB)
 add_dependencies(smcsim_api_tests smcsim)
 target_compile_definitions(smcsim_api_tests PRIVATE

@@ -18,6 +18,7 @@ smcsim_add_suite(smcsim_server_tests
     study_test.cpp
     sweep_plots_test.cpp
     store_contract_test.cpp
+    strict_json_test.cpp
     sweep_spec_test.cpp
     ticks_test.cpp
     trace_codec_test.cpp

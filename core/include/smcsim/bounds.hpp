@@ -26,7 +26,8 @@ MassEigenvalues mass_eigenvalues(const ArmModel& model, double q2);
 /// Bounds for `model` along `trajectory`. M is affine in cos q2, so λmax is convex and λmin
 /// concave in cos q2: their extremes over the configuration space are at cos q2 = ±1, exactly.
 /// n_plus, a_plus, v_plus are maxima over kTrajectorySamples + 1 instants in [0, T].
-/// Throws InputError for an invalid model, trajectory or ξ, or an unreachable path.
+/// Throws InputError for an invalid model, trajectory or ξ, an unreachable path, or numbers
+/// whose bounds overflow a double (naming the mass, length or ξ to blame).
 Bounds compute_bounds(const ArmModel& model, const Trajectory& trajectory, double xi = 0.0);
 
 }  // namespace smcsim
