@@ -8,6 +8,7 @@
 #include <variant>
 
 #include "smcsim/arm.hpp"
+#include "smcsim/errors.hpp"
 #include "smcsim/kinematics.hpp"
 
 namespace smcsim {
@@ -47,9 +48,9 @@ std::optional<double> sensed_crossover(const Sensor& sensor, double alpha, doubl
   if (!(residual(lo) > 0.0)) return std::nullopt;
   double hi = lo;
   while (residual(hi) > 0.0) {
+    if (hi == nyquist) return std::nullopt;  // positive up to Nyquist: no balance below it
     lo = hi;
-    hi *= 1.05;
-    if (hi >= nyquist) return std::nullopt;
+    hi = std::min(hi * 1.05, nyquist);  // the last step lands on Nyquist, not past a root
   }
   for (int i = 0; i < 200 && hi - lo > 1e-15 * hi; ++i) {
     const double mid = 0.5 * (lo + hi);
@@ -90,12 +91,9 @@ ChatteringPrediction predict_chattering(const Scenario& scenario) {
     return out;
   }
   const Actuator& a = scenario.actuator;
-  if (!a.lagged() && a.delay_periods == 0) {
-    out.reason =
-        "an ideal actuator: the relay switches at the sampling rate (a period of 2 control "
-        "periods), set by the hold rather than by a limit cycle";
-    return out;
-  }
+  const Sensor& sensor = scenario.sensor;
+  const bool exact_velocity =
+      sensor.velocity == VelocityEstimate::kExact && !sensor.velocity_cutoff;
   const double ts = scenario.simulation.control_period;
   const double delay = a.delay_periods * ts + 0.5 * ts;
   const double alpha = filter_gain(scenario.sensor, ts);
@@ -111,10 +109,16 @@ ChatteringPrediction predict_chattering(const Scenario& scenario) {
     }
     const double c = law->c[j];
     const double t = a.time_constant[j];
-    const std::optional<double> w =
-        scenario.sensor.velocity == VelocityEstimate::kExact && !scenario.sensor.velocity_cutoff
-            ? relay_crossover(c, delay, t)
-            : sensed_crossover(scenario.sensor, alpha, ts, c, delay, t);
+    if (t == 0.0 && a.delay_periods == 0 && exact_velocity) {
+      out.reason += (out.reason.empty() ? "" : "; ") + joint +
+                    ": nothing lags the relay (ideal actuator, exact velocity): it switches at "
+                    "the sampling rate (a period of 2 control periods), set by the hold rather "
+                    "than by a limit cycle";
+      continue;
+    }
+    const std::optional<double> w = exact_velocity
+                                        ? relay_crossover(c, delay, t)
+                                        : sensed_crossover(sensor, alpha, ts, c, delay, t);
     if (!w) {
       out.reason += (out.reason.empty() ? "" : "; ") + joint +
                     ": the loop's phase stays below -180 degrees up to the Nyquist frequency "
@@ -122,8 +126,19 @@ ChatteringPrediction predict_chattering(const Scenario& scenario) {
                     "large oscillation";
       continue;
     }
-    const double tau0 = law->tau0[j];
-    const double relay = 4.0 * tau0 / std::numbers::pi;
+    // The relay's level: tau0, or the torque limit when that clips the command.
+    const double level =
+        scenario.torque_limit ? std::min(law->tau0[j], (*scenario.torque_limit)[j]) : law->tau0[j];
+    // A rate limit below the lag's fastest slope (a switch of 2 levels through T) makes the
+    // drive a different nonlinearity, which this balance does not model.
+    if (a.rate_limit && t > 0.0 && (*a.rate_limit)[j] < 2.0 * level / t) {
+      out.reason += (out.reason.empty() ? "" : "; ") + joint + ": the rate limit of " +
+                    format_number((*a.rate_limit)[j]) + " N·m/s binds (the lag alone reaches " +
+                    format_number(2.0 * level / t) +
+                    " N·m/s at a switch): the drive is then no linear lag";
+      continue;
+    }
+    const double relay = 4.0 * level / std::numbers::pi;
     // |G(jω)| = |c + jω F| / (M_jj ω² √(1 + ω² T²)): the delay changes the phase only.
     const double lag = std::sqrt(1.0 + *w * *w * t * t);
     const double gain =

@@ -122,6 +122,28 @@ void Scenario::validate() const {
   if (o.q0) require_finite(*o.q0, "/simulation/initial_state/q");
   if (o.dq0) require_finite(*o.dq0, "/simulation/initial_state/dq");
   actuator.validate();
+  // RK4 on the lag dtau_a/dt = -tau_a / T is stable for h / T <= 2.785 only, and accurate (2 %
+  // a step) for h <= T: a shorter lag is a drive faster than the integration can follow.
+  const double h = o.control_period / o.substeps;
+  for (Eigen::Index i = 0; i < 2; ++i) {
+    const double t = actuator.time_constant[i];
+    if (t > 0.0 && t < h) {
+      throw InputError("/actuator/time_constant/" + std::to_string(i),
+                       "a lag of " + format_number(t) + " s is shorter than the RK4 step " +
+                           "control_period / substeps = " + format_number(h) +
+                           " s: raise simulation.substeps to at least " +
+                           std::to_string(static_cast<long long>(
+                               std::ceil(o.control_period / t))) +
+                           ", or set 0 (no lag)");
+    }
+  }
+  // A command that never reaches the arm within the run is a mistake, not a scenario.
+  if (actuator.delay_periods >= control_steps()) {
+    throw InputError("/actuator/delay_periods",
+                     std::to_string(actuator.delay_periods) + " control periods of delay is the "
+                         "whole run (" + std::to_string(control_steps()) +
+                         " periods): no command would reach the arm");
+  }
   sensor.validate(o.control_period);
   check_reachable(robot, trajectory);
 }

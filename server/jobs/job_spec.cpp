@@ -466,7 +466,15 @@ void resolve(JobSpec& spec) {
   }
 }
 
-json to_json(const JobSpec& spec) {
+json with_every_section(json job) {
+  static const json defaults = to_json(JobSpec{}, IdealSections::kWritten);
+  for (const char* section : {"actuator", "sensor"}) {
+    if (job.is_object() && !job.contains(section)) job[section] = defaults[section];
+  }
+  return job;
+}
+
+json to_json(const JobSpec& spec, IdealSections ideal) {
   const Scenario& s = spec.scenario;
   json j;
   j["name"] = spec.name ? json(*spec.name) : json(nullptr);
@@ -511,12 +519,15 @@ json to_json(const JobSpec& spec) {
   j["disturbance"] = {{"constant", vec(s.disturbance.constant)},
                       {"amplitude", vec(s.disturbance.amplitude)},
                       {"frequency", s.disturbance.frequency}};
+  const bool write_ideal = ideal == IdealSections::kWritten;
   const Actuator& a = s.actuator;
-  j["actuator"] = {{"time_constant", vec(a.time_constant)},
-                   {"delay_periods", a.delay_periods},
-                   {"rate_limit", a.rate_limit ? vec(*a.rate_limit) : json(nullptr)}};
+  if (write_ideal || !a.ideal()) {
+    j["actuator"] = {{"time_constant", vec(a.time_constant)},
+                     {"delay_periods", a.delay_periods},
+                     {"rate_limit", a.rate_limit ? vec(*a.rate_limit) : json(nullptr)}};
+  }
   const Sensor& se = s.sensor;
-  j["sensor"] = {
+  if (write_ideal || !se.ideal()) j["sensor"] = {
       {"resolution", vec(se.resolution)},
       {"velocity", se.velocity == VelocityEstimate::kDifference ? "difference" : "exact"},
       {"velocity_cutoff", optional_number(se.velocity_cutoff)},

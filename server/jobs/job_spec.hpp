@@ -51,11 +51,22 @@ nlohmann::json parse_body_json(const std::string& text);
 /// with q_d(0), q_d'(0) when not given, so that the stored spec says exactly what ran.
 void resolve(JobSpec& spec);
 
+/// Which optional sections to_json() writes when they hold their defaults.
+enum class IdealSections {
+  kOmitted,  ///< the stored and answered spec: a job without them reads as it did before they
+             ///< existed (older nodes parse it, an idempotent retry of an older POST matches)
+  kWritten,  ///< every field, for a sweep whose points set /actuator/... or /sensor/... of any base
+};
+
 /// The fully resolved specification as JSON: every field present, parse_job_spec() of it
-/// gives the same scenario back. The actuator and sensor sections are always written out, with
-/// their defaults when the body had none (so that a sweep can vary /actuator/time_constant/0 of
-/// any base); optional values absent are null (rate_limit, velocity_cutoff, noise.seed).
-nlohmann::json to_json(const JobSpec& spec);
+/// gives the same scenario back. The actuator and sensor sections are written out whole when
+/// they are not ideal, and when they are only with IdealSections::kWritten (absent, they are
+/// ideal); optional values absent are null (rate_limit, velocity_cutoff, noise.seed).
+nlohmann::json to_json(const JobSpec& spec, IdealSections ideal = IdealSections::kOmitted);
+
+/// `job` (a spec as JSON) with the actuator and sensor sections it lacks written out with their
+/// defaults: a base a sweep point sets a field of those sections in.
+nlohmann::json with_every_section(nlohmann::json job);
 
 /// Body of POST /v1/bounds: {robot, trajectory, xi, actuator}, same rules as the job spec.
 /// The actuator changes no bound; it only qualifies what tau0_min means (bounds_assumption()).

@@ -581,7 +581,9 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
   } catch (const InputError& e) {
     throw ApiError(422, "", std::string("base: ") + e.what(), {{"/base" + e.path(), e.what()}});
   }
-  full = to_json(base);  // initial_state filled: every pointer a point may set exists here
+  // initial_state filled, the optional sections written out: every pointer a point may set
+  // exists here.
+  full = to_json(base, IdealSections::kWritten);
   request["base"] = ordered_json::parse(spec.base.dump());
   request["mode"] = mode;
 
@@ -787,7 +789,7 @@ std::vector<json> expand_points(const SweepSpec& spec) {
 }
 
 JobSpec point_job(const SweepSpec& spec, const json& values) {
-  json job = spec.base;
+  json job = with_every_section(spec.base);
   for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
     job[json::json_pointer(spec.parameters[p].pointer)] = values.at(p);
   }
@@ -804,7 +806,7 @@ std::vector<json> robust_draws(const SweepSpec& spec) {
 std::vector<JobSpec> design_jobs(const SweepSpec& spec, const json& values,
                                  const std::vector<json>& draws) {
   if (!spec.robust) return {point_job(spec, values)};
-  json design = spec.base;
+  json design = with_every_section(spec.base);
   for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
     design[json::json_pointer(spec.parameters[p].pointer)] = values.at(p);
   }

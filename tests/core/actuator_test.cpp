@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "smcsim/errors.hpp"
 #include "test_util.hpp"
@@ -147,9 +148,21 @@ TEST(Actuator, TwoLaggedRunsAdvancedTogetherAreEachTheRunAloneBitForBit) {
   Simulation run_a(a);
   Simulation run_b(b);
   ASSERT_TRUE(can_advance_together(run_a, run_b));
-  const std::array<Result, 2> pair = simulate_pair(a, b);
+  // The hooks say the runs advanced in one loop: their calls interleave (alone, every call of
+  // the first would come before any of the second's).
+  std::vector<int> order;
+  const auto hook = [&order](int which) {
+    return [&order, which](double) {
+      order.push_back(which);
+      return true;
+    };
+  };
+  const std::array<Result, 2> pair = simulate_pair(a, b, hook(0), hook(1));
   EXPECT_EQ(pair[0].trace, alone_a.trace);
   EXPECT_EQ(pair[1].trace, alone_b.trace);
+  ASSERT_GT(order.size(), 4u);
+  EXPECT_EQ(order[0], 0);
+  EXPECT_EQ(order[1], 1) << "the second run's hook comes in before the first has ended";
   // A lagged run and an unlagged one do not share a loop (and still give their own runs).
   Scenario c;
   EXPECT_FALSE(loop_shape(a).pairs_with(loop_shape(c)));
@@ -183,6 +196,20 @@ TEST(Actuator, ValidationNamesTheField) {
   s.actuator.rate_limit = Eigen::Vector2d(10.0, 0.0);
   EXPECT_EQ(input_error_path(s), "/actuator/rate_limit/1");
   s.actuator.rate_limit = Eigen::Vector2d(10.0, 10.0);
+  EXPECT_EQ(input_error_path(s), "");
+  // A lag shorter than the RK4 step (Ts / substeps = 0.25 ms) cannot be integrated: RK4 on it
+  // is unstable past h / T = 2.785 (measured: T = 1e-5 s diverged after 3 samples).
+  s = Scenario{};
+  s.actuator.time_constant = {0.005, 1e-4};
+  EXPECT_EQ(input_error_path(s), "/actuator/time_constant/1");
+  s.simulation.substeps = 10;  // h = 0.1 ms
+  EXPECT_EQ(input_error_path(s), "");
+  // A delay as long as the run: no command would ever reach the arm.
+  s = Scenario{};
+  s.simulation.duration = 0.5;
+  s.actuator.delay_periods = 500;
+  EXPECT_EQ(input_error_path(s), "/actuator/delay_periods");
+  s.actuator.delay_periods = 499;
   EXPECT_EQ(input_error_path(s), "");
 }
 

@@ -167,6 +167,116 @@ TEST(Chattering, WithASensorThePredictionTakesItsFiltersIntoTheLoop) {
   }
 }
 
+// The velocity estimator's complex gain at ω, measured by running its recursion (the
+// sensor's own measure()) on a sampled sine and fitting the output's sine and cosine parts:
+// an independent check of the filters the prediction writes in closed form.
+std::complex<double> measured_velocity_gain(const Sensor& sensor, double ts, double w) {
+  SensorState state;
+  const double alpha = filter_gain(sensor, ts);
+  double ss = 0.0, sc = 0.0, cc = 0.0, ys = 0.0, yc = 0.0;
+  const int n = 200000;
+  for (int k = 0; k < n; ++k) {
+    const double t = k * ts;
+    const Eigen::Vector2d q(std::sin(w * t), 0.0);
+    const Eigen::Vector2d dq(w * std::cos(w * t), 0.0);
+    const Measurement m = measure(sensor, alpha, state, k, q, dq, ts);
+    if (k < n / 10) continue;  // the filter's transient
+    const double s = std::sin(w * t), c = std::cos(w * t);
+    ss += s * s;
+    sc += s * c;
+    cc += c * c;
+    ys += m.dq[0] * s;
+    yc += m.dq[0] * c;
+  }
+  // y = A cos + B sin in the least-squares sense. The true velocity is w cos(w t), and a gain
+  // F = |F| e^(-jφ) gives y = |F| w cos(w t - φ): A = |F| w cos φ, B = |F| w sin φ, so
+  // F = (A - jB) / w.
+  const double det = cc * ss - sc * sc;
+  const double a = (yc * ss - ys * sc) / det;
+  const double b = (ys * cc - yc * sc) / det;
+  return std::complex<double>(a, -b) / w;
+}
+
+TEST(Chattering, TheSensedBalanceHoldsForTheFiltersAsTheyRun) {
+  Scenario s;
+  s.controller = Componentwise{{10.0, 20.0}, {100.0, 30.0}, {0.0, 0.0}};
+  s.actuator.time_constant = {0.005, 0.002};
+  s.actuator.delay_periods = 1;
+  s.sensor.velocity = VelocityEstimate::kDifference;
+  s.sensor.velocity_cutoff = 80.0;
+  const ChatteringPrediction p = predict_chattering(s);
+  ASSERT_TRUE(p.any()) << p.reason;
+  const double ts = s.simulation.control_period;
+  const double d = 1.5 * ts;
+  const auto& law = std::get<Componentwise>(s.controller);
+  for (Eigen::Index j = 0; j < 2; ++j) {
+    const double w = 2.0 * std::numbers::pi * p.joints[static_cast<std::size_t>(j)]->frequency;
+    const std::complex<double> f = measured_velocity_gain(s.sensor, ts, w);
+    const std::complex<double> zero = law.c[j] + std::complex<double>(0.0, w) * f;
+    const double residual = std::arg(zero) - w * d - std::atan(w * s.actuator.time_constant[j]);
+    // The fit's error over 180,000 samples is far below 1e-4 rad.
+    EXPECT_NEAR(residual, 0.0, 1e-4) << "joint " << j + 1;
+  }
+}
+
+TEST(Chattering, ASensorAloneLagsTheRelayEnoughForALimitCycle) {
+  // An ideal actuator, but the velocity through a difference and a 50 Hz low-pass: the relay
+  // is late by the filters, and chatters well below the sampling rate (114 Hz measured).
+  Scenario s;
+  s.controller = Componentwise{{10.0, 10.0}, {100.0, 30.0}, {0.0, 0.0}};
+  s.sensor.velocity = VelocityEstimate::kDifference;
+  s.sensor.velocity_cutoff = 50.0;
+  const ChatteringPrediction p = predict_chattering(s);
+  ASSERT_TRUE(p.any()) << p.reason;
+  const Result r = simulate(s);
+  ASSERT_EQ(r.outcome, Outcome::kSucceeded);
+  for (std::size_t j = 0; j < 2; ++j) {
+    ASSERT_TRUE(p.joints[j]);
+    EXPECT_LT(p.joints[j]->frequency, 250.0);
+    EXPECT_NEAR(measured(r.trace, j).frequency, p.joints[j]->frequency,
+                0.15 * p.joints[j]->frequency);
+  }
+}
+
+TEST(Chattering, ARootJustBelowNyquistIsFound) {
+  // Joint 2 without lag or delay, read through a 450 Hz low-pass: it balances within a few Hz
+  // of the 500 Hz Nyquist frequency, where a grid stepping past it would find nothing.
+  Scenario s;
+  s.controller = Componentwise{{10.0, 10.0}, {100.0, 30.0}, {0.0, 0.0}};
+  s.actuator.time_constant = {0.005, 0.0};
+  s.sensor.velocity_cutoff = 450.0;
+  const ChatteringPrediction p = predict_chattering(s);
+  ASSERT_TRUE(p.joints[1]) << p.reason;
+  EXPECT_GT(p.joints[1]->frequency, 400.0);
+  EXPECT_LE(p.joints[1]->frequency, 500.0);
+}
+
+TEST(Chattering, TheTorqueLimitSetsTheRelaysLevelAndABindingRateLimitStopsThePrediction) {
+  Scenario s;
+  s.controller = Componentwise{{10.0, 10.0}, {100.0, 30.0}, {0.0, 0.0}};
+  s.actuator.time_constant = {0.005, 0.005};
+  const double free = predict_chattering(s).joints[0]->torque_amplitude;
+  s.torque_limit = Eigen::Vector2d(20.0, 50.0);
+  const ChatteringPrediction limited = predict_chattering(s);
+  EXPECT_NEAR(limited.joints[0]->torque_amplitude, free * 20.0 / 100.0, 1e-12 * free);
+  EXPECT_NEAR(limited.joints[1]->torque_amplitude,
+              predict_chattering(Scenario{s.robot, s.payload, s.trajectory, s.controller,
+                                          std::nullopt, s.disturbance, s.actuator, s.sensor,
+                                          s.simulation})
+                  .joints[1]
+                  ->torque_amplitude,
+              1e-9)
+      << "a limit above tau0 clips nothing";
+  const Result r = simulate(s);
+  EXPECT_LE(r.metrics.max_abs_tau, 50.0);
+  // 2 x 20 N·m through 5 ms is 8,000 N·m/s at a switch: a limit of 1,000 binds.
+  s.actuator.rate_limit = Eigen::Vector2d(1000.0, 1e6);
+  const ChatteringPrediction bound = predict_chattering(s);
+  EXPECT_FALSE(bound.joints[0]);
+  EXPECT_TRUE(bound.joints[1]);
+  EXPECT_NE(bound.reason.find("rate limit"), std::string::npos) << bound.reason;
+}
+
 TEST(Chattering, ThePredictionSaysWhyItDoesNotApply) {
   Scenario s;  // unit vector law
   s.actuator.time_constant = {0.005, 0.005};

@@ -264,11 +264,29 @@ TEST(JobSpec, ActuatorAndSensorRoundTripThroughTheResolvedSpec) {
   EXPECT_TRUE(resolved["sensor"]["noise"]["seed"].is_number_integer());
 }
 
+TEST(JobSpec, TheResolvedSpecOfAnIdealLoopHasNoActuatorOrSensorSection) {
+  // As before the sections existed: older nodes read it, and an older POST retried with its
+  // Idempotency-Key matches the stored spec.
+  JobSpec spec = parse_job_spec_text("{}");
+  resolve(spec);
+  const json stored = to_json(spec);
+  EXPECT_FALSE(stored.contains("actuator"));
+  EXPECT_FALSE(stored.contains("sensor"));
+  // One non-ideal field writes its section whole, and only that one.
+  JobSpec lagged = parse_job_spec_text(R"({"actuator": {"delay_periods": 2}})");
+  resolve(lagged);
+  const json with_actuator = to_json(lagged);
+  EXPECT_EQ(with_actuator["actuator"], json::parse(R"({"time_constant": [0, 0],
+                                                       "delay_periods": 2, "rate_limit": null})"));
+  EXPECT_FALSE(with_actuator.contains("sensor"));
+  EXPECT_EQ(with_every_section(stored), to_json(spec, IdealSections::kWritten));
+}
+
 TEST(JobSpec, TheResolvedSpecWritesOutTheIdealActuatorAndSensorWithEveryDefault) {
   JobSpec spec = parse_job_spec_text("{}");
   EXPECT_TRUE(spec.scenario.ideal_loop());
   resolve(spec);
-  const json resolved = to_json(spec);
+  const json resolved = to_json(spec, IdealSections::kWritten);
   EXPECT_EQ(resolved["actuator"], json::parse(R"({"time_constant": [0, 0], "delay_periods": 0,
                                                   "rate_limit": null})"));
   EXPECT_EQ(resolved["sensor"], json::parse(R"({"resolution": [0, 0], "velocity": "exact",

@@ -42,6 +42,56 @@ void expect_round_trip(const Scenario& s, const Trace& trace) {
   EXPECT_TRUE(decode_trace(alone.header, alone.blocks, nullptr) == trace);
 }
 
+// The 23-channel trace of a run with an actuator and a sensor: stored whole (the replay cannot
+// recompute what a measured loop did), the channel count in header bytes 6-7.
+Scenario measured_loop() {
+  Scenario s;
+  s.simulation.duration = 0.5;
+  s.actuator.time_constant = {0.005, 0.005};
+  s.sensor.resolution = {1e-4, 1e-4};
+  s.sensor.velocity = VelocityEstimate::kDifference;
+  s.sensor.noise.q = {1e-5, 1e-5};
+  s.sensor.noise.seed = 9;
+  return s;
+}
+
+TEST(TraceCodec, AMeasuredLoopsTraceIsStoredWholeWithItsChannelCount) {
+  const Scenario s = measured_loop();
+  const Result r = simulate(s);
+  ASSERT_EQ(r.trace.channel_count(), kChannelCount);
+  const EncodedTrace e = encode_trace(r.trace, &s);
+  EXPECT_FALSE(e.header.replayed) << "a scenario does not make it replayable";
+  EXPECT_EQ(e.header.channels, kChannelCount);
+  EXPECT_EQ(e.header.stored, (1U << kChannelCount) - 1);
+  const std::string bytes = e.header.serialize();
+  EXPECT_EQ(static_cast<unsigned char>(bytes[6]), kChannelCount);
+  EXPECT_EQ(static_cast<unsigned char>(bytes[7]), 0);
+  const TraceHeader again = TraceHeader::parse(bytes);
+  EXPECT_EQ(again.channels, kChannelCount);
+  const Trace decoded = decode_trace(again, e.blocks, nullptr);
+  EXPECT_EQ(decoded.channel_count(), kChannelCount);
+  EXPECT_TRUE(decoded == r.trace);
+  EXPECT_EQ(trace_checksum(r.trace), e.header.checksum);
+}
+
+TEST(TraceCodec, AnIdealTracesHeaderStillWritesZeroForItsSeventeenChannels) {
+  // Every header before the extra channels had 0 in bytes 6-7: 0 reads as 17, and 17 is
+  // written as 0, so an old trace's header and a new ideal one's are byte for byte alike.
+  const Scenario s;
+  const EncodedTrace e = encode_trace(simulate(s).trace, &s);
+  const std::string bytes = e.header.serialize();
+  EXPECT_EQ(bytes[6], 0);
+  EXPECT_EQ(bytes[7], 0);
+  EXPECT_EQ(TraceHeader::parse(bytes).channels, kIdealChannelCount);
+  // 18 channels, or 23 replayed, is no header this build writes.
+  std::string eighteen = bytes;
+  eighteen[6] = 18;
+  EXPECT_THROW(TraceHeader::parse(eighteen), TraceCorrupt);
+  std::string replayed_full = bytes;
+  replayed_full[6] = static_cast<char>(kChannelCount);
+  EXPECT_THROW(TraceHeader::parse(replayed_full), TraceCorrupt);
+}
+
 TEST(TraceCodec, StoresThePaperJobInAtMost100kBAndDecodesItBitForBit) {
   const Scenario s;
   const Result r = simulate(s);

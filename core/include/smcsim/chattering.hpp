@@ -50,11 +50,13 @@ struct ChatteringPrediction {
 /// with it, 1-6 % over 36 such designs (tests/core/chattering_test.cpp). Quantisation and noise
 /// are not linear parts of the loop and are left out.
 ///
-/// Applies to the componentwise law without a boundary layer on that joint, with a lag or a
-/// delay on it. Otherwise none, with the reason: a boundary layer is not a relay, the unit
-/// vector law couples the joints through ||s||, super-twisting and computed torque are
-/// continuous, and with an ideal actuator the relay switches at the sampling rate (a period of
-/// 2 Ts), which is the hold, not a limit cycle the loop chooses.
+/// Applies to the componentwise law without a boundary layer on that joint, with something
+/// lagging its relay: the actuator's lag or delay, or a filtered velocity estimate. The relay's
+/// level is tau0, or the torque limit where it clips the command. Otherwise none, with the
+/// reason: a boundary layer is not a relay, the unit vector law couples the joints through
+/// ||s||, super-twisting and computed torque are continuous, with nothing lagging the relay
+/// switches at the sampling rate (a period of 2 Ts, the hold's, not a limit cycle the loop
+/// chooses), and a rate limit that binds makes the drive another nonlinearity.
 ChatteringPrediction predict_chattering(const Scenario& scenario);
 
 /// ω > 0, rad/s, solving atan(ω / c) = ω D + atan(ω T), or none when 1/c <= T + D (the loop's
