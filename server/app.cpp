@@ -2,6 +2,7 @@
 
 #include <filesystem>
 
+#include "api/api_common.hpp"
 #include "api/compression.hpp"
 #include "api/jobs_api.hpp"
 #include "api/sweeps_api.hpp"
@@ -61,6 +62,15 @@ App::App(const Config& config) : state_(std::make_unique<State>(config)) {
   router_.set_encoder([this](const std::optional<std::string>& accept_encoding, Response r) {
     return ResponseEncoder(state_->responses).encode(accept_encoding, std::move(r));
   });
+  // --token-reads: the token on every route but the probes an orchestrator calls unauthenticated.
+  if (config.token_reads) {
+    router_.set_guard([&config = state_->config](const Request& request) {
+      if (request.path == "/healthz" || request.path == "/livez" || request.path == "/readyz") {
+        return;
+      }
+      require_token(request, config);
+    });
+  }
   add_routes(router_, state_->services);
   add_sweep_routes(router_, state_->services);
 }

@@ -41,6 +41,9 @@ constexpr Option kOptions[] = {
      "may start N threads more for them (default 64)"},
     {"--token", "SMCSIM_TOKEN", "TOKEN",
      "require 'Authorization: Bearer TOKEN' on mutating requests"},
+    {"--token-reads", "SMCSIM_TOKEN_READS", "on|off",
+     "with on, every request but the health probes (/healthz, /livez, /readyz) needs the "
+     "--token too: a server on a shared network (default off)"},
     {"--max-db-mb", "SMCSIM_MAX_DB_MB", "MIB",
      "cap the database at MIB MiB; writes beyond it fail with 507 (default 0: no cap)"},
     {"--trace-retention", "SMCSIM_TRACE_RETENTION", "MIB|off",
@@ -126,6 +129,9 @@ void apply(Config& config, const std::string& flag, const std::string& name,
     config.lease_ms = parse_integer(name, value, 300, 600'000);
   } else if (flag == "--token") {
     config.token = value;
+  } else if (flag == "--token-reads") {
+    if (value != "on" && value != "off") throw ConfigError(name + ": expected on or off");
+    config.token_reads = value == "on";
   } else if (flag == "--max-db-mb") {
     config.max_db_mb = static_cast<std::uint64_t>(parse_integer(name, value, 0, 1LL << 30));
   } else if (flag == "--trace-retention") {
@@ -190,6 +196,9 @@ Config parse_config(const std::vector<std::string>& args, const EnvLookup& env) 
       throw ConfigError("'backup' must be the first argument: smcsim backup [--db PATH] DEST");
     }
     if (!known) throw ConfigError("unknown argument '" + arg + "' (see --help)");
+  }
+  if (config.token_reads && config.token.empty()) {
+    throw ConfigError("--token-reads: needs --token (the token reads are checked against)");
   }
   if (is_postgres_url(config.db) && config.max_db_mb > 0) {
     throw ConfigError("--max-db-mb: caps a SQLite database file only; a PostgreSQL database's "

@@ -26,6 +26,8 @@ struct Config {
   std::size_t max_waiters = 64;
   std::size_t max_event_streams = 64;
   std::string token;                           ///< empty: no authentication
+  /// Reads need the token too, all but the health probes (/healthz, /livez, /readyz).
+  bool token_reads = false;
   std::uint64_t max_db_mb = 0;                 ///< database size cap, MiB; 0: none
   /// --trace-retention: the traces held in full take at most this many MiB, the oldest jobs'
   /// evicted past it (simulated again when asked for); nullopt: off, every trace kept.

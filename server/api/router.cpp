@@ -115,6 +115,7 @@ Response Router::dispatch_unobserved(Request request) const {
         continue;
       }
       request.path_params = std::move(*params);
+      if (guard_) guard_(request);
       reject_unknown_query(request, r.query_of ? r.query_of(request)
                                                : std::span<const std::string>(r.query));
       return r.handler(request);

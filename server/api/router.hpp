@@ -43,6 +43,10 @@ class Router {
   /// Applied to every response with the request's Accept-Encoding (api/compression.hpp).
   using Encoder = std::function<Response(const std::optional<std::string>&, Response)>;
   void set_encoder(Encoder encoder) { encoder_ = std::move(encoder); }
+  /// Called with every request that matched a route, before its query is checked and its
+  /// handler runs; it throws ApiError to refuse it (authentication of reads).
+  using Guard = std::function<void(const Request&)>;
+  void set_guard(Guard guard) { guard_ = std::move(guard); }
 
   /// The route pattern a path matches ("/v1/jobs/{id}"), or "unmatched": a metrics label of
   /// bounded cardinality.
@@ -63,6 +67,7 @@ class Router {
   Logger log_;
   Observer observer_;
   Encoder encoder_;
+  Guard guard_;
 };
 
 }  // namespace smcsim::server

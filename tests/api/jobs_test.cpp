@@ -353,6 +353,33 @@ class JobsApiWithToken : public JobsApi {
   }
 };
 
+class JobsApiWithTokenReads : public JobsApi {
+ protected:
+  std::vector<std::string> args() override {
+    return {"--db", dir_.path() + "/smcsim.db", "--token", "s3cret", "--token-reads", "on"};
+  }
+};
+
+TEST_F(JobsApiWithTokenReads, EveryRouteButTheHealthProbesNeedsTheToken) {
+  const std::map<std::string, std::string> auth = {{"Authorization", "Bearer s3cret"}};
+  const HttpResponse ok = post_job(port(), kQuickJob, auth);
+  ASSERT_EQ(ok.status, 202);
+  const std::string id = body_json(ok)["id"];
+  for (const std::string& target : std::vector<std::string>{
+           "/v1/jobs", "/v1/jobs/" + id, "/v1/jobs/" + id + "/trace", "/v1/sweeps",
+           "/openapi.json", "/metrics", "/v1/version", "/v1/schemas/job"}) {
+    const HttpResponse none = http(port(), "GET", target);
+    EXPECT_EQ(none.status, 401) << target;
+    EXPECT_EQ(none.header("www-authenticate"), "Bearer realm=\"smcsim\"") << target;
+    EXPECT_EQ(http(port(), "GET", target, "", {{"Authorization", "Bearer s3cre"}}).status, 401)
+        << target;
+    EXPECT_NE(http(port(), "GET", target, "", auth).status, 401) << target;
+  }
+  for (const char* probe : {"/healthz", "/livez", "/readyz"}) {
+    EXPECT_EQ(http(port(), "GET", probe).status, 200) << probe;
+  }
+}
+
 TEST_F(JobsApiWithToken, MutatingRequestsNeedTheBearerToken) {
   const HttpResponse none = post_job(port(), kQuickJob);
   EXPECT_EQ(none.status, 401);

@@ -4,6 +4,7 @@
 // evicted job's, a sweep point's).
 #include <gtest/gtest.h>
 
+#include <csignal>
 #include <string>
 
 #include "api_util.hpp"
@@ -168,6 +169,37 @@ TEST(MeasuredLoopRetention, AnEvictedNoisyTraceSimulatedAgainIsTheStoredOne) {
   ASSERT_EQ(again.header("x-trace-resimulated"), "true") << "the filler did not evict it";
   EXPECT_EQ(again.header("x-trace-differs"), "");
   EXPECT_TRUE(again.body == stored.body) << "the trace simulated again differs";
+}
+
+TEST(MeasuredLoopRestart, ANoisyJobRunAgainAfterKill9IsTheUninterruptedRunBitForBit) {
+  // 2e6 RK4 steps: seconds in the sanitizer builds, so that the kill finds it running.
+  const std::string body = R"({"name": "noisy, killed",
+    "actuator": {"time_constant": [0.005, 0.005]},
+    "sensor": {"resolution": [1e-4, 1e-4], "velocity": "difference", "velocity_cutoff": 100,
+               "noise": {"q": [1e-5, 1e-5], "seed": 21}},
+    "simulation": {"duration": 20, "substeps": 100, "record_every": 10}})";
+  TempDir dir;
+  const std::string db = dir.path() + "/smcsim.db";
+  std::string killed;
+  {
+    ServerProcess server({"--db", db, "--workers", "1"});
+    killed = submit(server.port(), body);
+    ASSERT_TRUE(wait_until([&] { return get_job(server.port(), killed)["progress"] > 0.0; }));
+    ASSERT_EQ(get_job(server.port(), killed)["status"], "running") << "it ended before the kill";
+    EXPECT_EQ(server.stop(SIGKILL), 128 + SIGKILL);
+  }
+  ServerProcess restarted({"--db", db, "--workers", "2"});
+  const std::string fresh = submit(restarted.port(), body);
+  const json a = wait_for(restarted.port(), killed, {"succeeded", "failed", "canceled"}, std::chrono::seconds(300));
+  const json b = wait_for(restarted.port(), fresh, {"succeeded", "failed", "canceled"}, std::chrono::seconds(300));
+  ASSERT_EQ(a["status"], "succeeded") << a.dump();
+  ASSERT_EQ(b["status"], "succeeded") << b.dump();
+  // The metrics are over every sample: one differing bit anywhere would show in them.
+  EXPECT_EQ(a["metrics"].dump(), b["metrics"].dump());
+  const auto csv = [&](const std::string& id) {
+    return http(restarted.port(), "GET", "/v1/jobs/" + id + "/trace?format=csv&every=50").body;
+  };
+  EXPECT_TRUE(csv(killed) == csv(fresh)) << "the run after the kill differs from a fresh one";
 }
 
 }  // namespace

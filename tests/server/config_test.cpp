@@ -61,6 +61,14 @@ TEST(Config, BadValuesNameTheirSource) {
   EXPECT_THROW(parse_config({"--bogus"}, env_of({})), ConfigError);
 }
 
+TEST(Config, TokenReadsIsOnOrOffAndNeedsAToken) {
+  EXPECT_FALSE(parse_config({}, env_of({})).token_reads);
+  EXPECT_TRUE(parse_config({"--token", "t", "--token-reads", "on"}, env_of({})).token_reads);
+  EXPECT_FALSE(parse_config({"--token", "t", "--token-reads", "off"}, env_of({})).token_reads);
+  EXPECT_THROW(parse_config({"--token-reads", "on"}, env_of({})), ConfigError);
+  EXPECT_THROW(parse_config({"--token", "t", "--token-reads", "yes"}, env_of({})), ConfigError);
+}
+
 TEST(Config, MaxDbMbIsAnIntegerOfMebibytes) {
   EXPECT_EQ(parse_config({}, env_of({})).max_db_mb, 0u);
   EXPECT_EQ(parse_config({"--max-db-mb", "64"}, env_of({})).max_db_mb, 64u);
