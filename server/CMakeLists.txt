@@ -64,6 +64,7 @@ add_library(smcsim_service STATIC
   api/live.cpp
   api/problem.cpp
   api/report.cpp
+  api/resimulation_cache.cpp
   api/response_cache.cpp
   api/sweeps_api.cpp
   api/trace_answer.cpp

@@ -6,6 +6,7 @@
 #include "api/compression.hpp"
 #include "api/jobs_api.hpp"
 #include "api/sweeps_api.hpp"
+#include "api/resimulation_cache.hpp"
 #include "api/response_cache.hpp"
 #include "api/trace_source.hpp"
 #include "jobs/bounds_cache.hpp"
@@ -27,7 +28,7 @@ struct App::State {
         waiters(c.max_waiters),
         streams(c.max_event_streams),
         services{config,   *store,          runner,  metrics, bounds, responses, verdicts,
-                 draining, runner.changes(), waiters, streams} {}
+                 draining, runner.changes(), waiters, streams, resimulated} {}
 
   static std::optional<std::int64_t> retention_bytes(const Config& c) {
     if (!c.trace_retention_mb) return std::nullopt;
@@ -51,6 +52,8 @@ struct App::State {
   JobRunner runner;
   Slots waiters;
   Slots streams;
+  ResimulationCache resimulated{ResimulationCache::kDefaultBytes,
+                                ResimulationCache::kDefaultRunning};
   Services services;
 };
 

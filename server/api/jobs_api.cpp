@@ -11,6 +11,7 @@
 #include "api/api_common.hpp"
 #include "api/live.hpp"
 #include "api/problem.hpp"
+#include "api/resimulation_cache.hpp"
 #include "api/report.hpp"
 #include "api/response_cache.hpp"
 #include "api/trace_source.hpp"
@@ -493,6 +494,17 @@ void add_routes(Router& router, Services& s) {
     const LiveGauges live{s.waiters.held(), s.waiters.limit(), s.streams.held(),
                           s.streams.limit()};
     r.body = s.metrics.render(s.store.count_by_status(), s.runner.queue_depth(), traces, live);
+    r.body +=
+        "# HELP smcsim_point_resimulations_total Sweep points' traces simulated again to answer "
+        "a request (the rest came from the cache of them).\n"
+        "# TYPE smcsim_point_resimulations_total counter\n"
+        "smcsim_point_resimulations_total " +
+        std::to_string(s.resimulated.simulations()) +
+        "\n"
+        "# HELP smcsim_point_resimulation_cache_bytes Bytes of re-simulated traces kept.\n"
+        "# TYPE smcsim_point_resimulation_cache_bytes gauge\n"
+        "smcsim_point_resimulation_cache_bytes " +
+        std::to_string(s.resimulated.bytes()) + "\n";
     return r;
   });
   router.add("GET", "/livez", [](const Request&) {

@@ -17,6 +17,7 @@ class ResponseCache;
 class TraceVerdicts;
 class ChangeFeed;
 class Slots;
+class ResimulationCache;
 
 /// What the handlers work on. Owned by App; the handlers hold references.
 struct Services {
@@ -31,6 +32,7 @@ struct Services {
   ChangeFeed& changes;  ///< what ?wait= and /events sleep on (the runner's)
   Slots& waiters;       ///< requests in ?wait= (--max-waiters)
   Slots& streams;       ///< open /events streams (--max-event-streams)
+  ResimulationCache& resimulated;  ///< sweep points' traces simulated again, the last kept
 };
 
 /// Registers /v1/jobs..., /v1/bounds, /v1/schemas/{name}, /openapi.json, /metrics,

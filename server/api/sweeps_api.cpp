@@ -10,6 +10,7 @@
 #include "api/api_common.hpp"
 #include "api/live.hpp"
 #include "api/problem.hpp"
+#include "api/resimulation_cache.hpp"
 #include "api/router.hpp"
 #include "api/trace_source.hpp"
 #include "jobs/bounds_cache.hpp"
@@ -507,9 +508,14 @@ Trace simulate_point(const JobSpec& job) {
 }
 
 // The point's samples: a diverged point's as point_run found them, a succeeded one's simulated
-// again.
-Trace point_trace(const PointRun& run) {
-  return run.trace ? *run.trace : simulate_point(run.job);
+// again, or kept from when it last was (ResimulationCache: a point's spec never changes).
+std::shared_ptr<const Trace> point_samples(Services& s, const PointRun& run) {
+  if (run.trace) return run.trace;
+  return s.resimulated.get(run.record.id, [&] { return simulate_point(run.job); });
+}
+
+Trace point_trace(Services& s, const PointRun& run) {
+  return *point_samples(s, run);
 }
 
 Response get_point_trace(Services& s, const Request& request) {
@@ -519,24 +525,26 @@ Response get_point_trace(Services& s, const Request& request) {
     auto streamed = std::make_shared<const StreamedResimulation>(streamed_run(run.job.scenario));
     return trace_answer(s, request, run.record, [streamed] { return streamed->open(); });
   }
-  // Simulated once, on the first pass, and shared by the passes of a streamed answer.
+  // Simulated once (or kept from an earlier request) and shared by the passes of a streamed
+  // answer.
   auto trace = std::make_shared<std::shared_ptr<const Trace>>(run.trace);
   const bool complete = !run.trace;
-  return trace_answer(s, request, run.record, [job = run.job, trace, complete] {
-    if (!*trace) *trace = std::make_shared<const Trace>(simulate_point(job));
+  return trace_answer(s, request, run.record, [&s, run, trace, complete] {
+    if (!*trace) *trace = point_samples(s, run);
     return memory_samples(*trace, complete);
   });
 }
 
 Response get_point_plot(Services& s, const Request& request) {
   const PointRun run = point_run(s, request);
-  return plot_answer(s, request, run.record, [&](TraceProvenance&) { return point_trace(run); });
+  return plot_answer(s, request, run.record,
+                     [&](TraceProvenance&) { return point_trace(s, run); });
 }
 
 Response get_point_animation(Services& s, const Request& request) {
   const PointRun run = point_run(s, request);
   return animation_answer(s, request, run.record,
-                          [&](TraceProvenance&) { return point_trace(run); });
+                          [&](TraceProvenance&) { return point_trace(s, run); });
 }
 
 Response get_point_samples(Services& s, const Request& request) {

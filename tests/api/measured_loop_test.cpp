@@ -148,6 +148,19 @@ TEST_F(MeasuredLoop, ASweepPointWithNoiseIsTheJobPostedAloneBitForBit) {
   const HttpResponse other =
       http(port(), "GET", "/v1/sweeps/" + sweep + "/points/0/trace?format=csv");
   EXPECT_FALSE(other.body == job.body) << "another seed, other noise";
+  // Each point simulated again once: a repeat (other query, so no response cache) and its
+  // plot come from the kept trace.
+  const auto resimulations = [&] {
+    const std::string text = http(port(), "GET", "/metrics").body;
+    const std::string name = "\nsmcsim_point_resimulations_total ";
+    const std::size_t at = text.find(name);
+    return at == std::string::npos ? -1 : std::stol(text.substr(at + name.size()));
+  };
+  EXPECT_EQ(resimulations(), 2);
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + sweep + "/points/1/trace?every=2").status, 200);
+  EXPECT_EQ(http(port(), "GET", "/v1/sweeps/" + sweep + "/points/1/plots/torques.svg").status,
+            200);
+  EXPECT_EQ(resimulations(), 2);
 }
 
 TEST(MeasuredLoopRetention, AnEvictedNoisyTraceSimulatedAgainIsTheStoredOne) {

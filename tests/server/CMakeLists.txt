@@ -13,6 +13,7 @@ smcsim_add_suite(smcsim_server_tests
     job_store_test.cpp
     lifo_pool_test.cpp
     plots_test.cpp
+    resimulation_cache_test.cpp
     response_cache_test.cpp
     router_test.cpp
     study_test.cpp

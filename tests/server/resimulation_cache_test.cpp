@@ -1,0 +1,116 @@
+// The cache of traces simulated again: once per key however many ask at once, kept within its
+// bytes, a bound on simulations at once, and failures not kept.
+#include "api/resimulation_cache.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <future>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include "api/problem.hpp"
+
+namespace smcsim::server {
+namespace {
+
+// A trace of `samples` samples of 17 channels: 136 bytes a sample.
+Trace trace_of(std::size_t samples, double value = 1.0) {
+  Trace t(samples);
+  Sample s{};
+  s.fill(value);
+  for (std::size_t k = 0; k < samples; ++k) t.push_back(s);
+  return t;
+}
+
+TEST(ResimulationCache, AKeyAskedForManyTimesAtOnceIsSimulatedOnce) {
+  ResimulationCache cache(1 << 20, 2);
+  std::atomic<int> runs{0};
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  const auto simulate = [&] {
+    ++runs;
+    released.wait();  // every other request arrives while this one simulates
+    return trace_of(10);
+  };
+  std::vector<std::future<std::shared_ptr<const Trace>>> answers;
+  for (int i = 0; i < 8; ++i) {
+    answers.push_back(std::async(std::launch::async, [&] { return cache.get("p", simulate); }));
+  }
+  // Poll with a deadline until the first request is simulating, then let it finish.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (runs.load() == 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  release.set_value();
+  const std::shared_ptr<const Trace> first = answers[0].get();
+  for (std::size_t i = 1; i < answers.size(); ++i) {
+    EXPECT_EQ(answers[i].get().get(), first.get()) << "one shared trace";
+  }
+  EXPECT_EQ(runs.load(), 1);
+  EXPECT_EQ(cache.simulations(), 1u);
+  // Asked again later: kept.
+  EXPECT_EQ(cache.get("p", simulate).get(), first.get());
+  EXPECT_EQ(runs.load(), 1);
+}
+
+TEST(ResimulationCache, TheLeastRecentlyUsedGoPastTheBudget) {
+  // 100 samples of 17 doubles: 13,600 bytes each; room for two.
+  ResimulationCache cache(30000, 2);
+  int runs = 0;
+  const auto simulate = [&] {
+    ++runs;
+    return trace_of(100);
+  };
+  cache.get("a", simulate);
+  cache.get("b", simulate);
+  cache.get("a", simulate);  // a is now the most recent
+  cache.get("c", simulate);  // evicts b
+  EXPECT_EQ(runs, 3);
+  EXPECT_LE(cache.bytes(), 30000u);
+  cache.get("a", simulate);
+  EXPECT_EQ(runs, 3) << "a was kept";
+  cache.get("b", simulate);
+  EXPECT_EQ(runs, 4) << "b was evicted";
+}
+
+TEST(ResimulationCache, BeyondItsSimulationsAtOnceAnotherKeyIsRefusedWith503) {
+  ResimulationCache cache(1 << 20, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::atomic<bool> started{false};
+  auto busy = std::async(std::launch::async, [&] {
+    return cache.get("slow", [&] {
+      started = true;
+      released.wait();
+      return trace_of(5);
+    });
+  });
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!started && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_TRUE(started);
+  try {
+    cache.get("other", [] { return trace_of(5); });
+    ADD_FAILURE() << "a second simulation ran beside the first";
+  } catch (const ApiError& e) {
+    EXPECT_EQ(e.status(), 503);
+  }
+  release.set_value();
+  EXPECT_EQ(busy.get()->size(), 5u);
+  EXPECT_EQ(cache.get("other", [] { return trace_of(5); })->size(), 5u) << "free again";
+}
+
+TEST(ResimulationCache, AFailedSimulationIsNotKept) {
+  ResimulationCache cache(1 << 20, 2);
+  EXPECT_THROW(cache.get("p", []() -> Trace { throw std::runtime_error("diverged"); }),
+               std::runtime_error);
+  EXPECT_EQ(cache.bytes(), 0u);
+  EXPECT_EQ(cache.get("p", [] { return trace_of(3); })->size(), 3u);
+}
+
+}  // namespace
+}  // namespace smcsim::server
