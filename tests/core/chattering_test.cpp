@@ -110,6 +110,13 @@ TEST(Chattering, ThePredictedLimitCycleIsTheSimulatedOneWithinFifteenPercent) {
     const Result r = simulate(s);
     ASSERT_EQ(r.outcome, Outcome::kSucceeded);
     const ChatteringPrediction p = predict_chattering(s);
+    // The metric itself: the strongest line of tau1 + tau2 above the cutoff, joint 1's (its
+    // tau0 is 100 N·m against 30), which the prediction puts where joint 2's is (equal c, T).
+    ASSERT_TRUE(p.joints[0]) << p.reason;
+    ASSERT_TRUE(r.metrics.chattering_frequency);
+    EXPECT_NEAR(*r.metrics.chattering_frequency, p.joints[0]->frequency,
+                0.15 * p.joints[0]->frequency)
+        << "c = " << design.c << ", T = " << design.t << ", d = " << design.d;
     for (std::size_t j = 0; j < 2; ++j) {
       ASSERT_TRUE(p.joints[j]) << p.reason;
       const Measured m = measured(r.trace, j);
