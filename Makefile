@@ -114,7 +114,7 @@ test-tsan: deps-test
 	cmake --build build/tsan -j $(JOBS) --target smcsim smcsim_server_tests smcsim_api_tests
 	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
 	  ctest --test-dir build/tsan --output-on-failure -j $(JOBS) \
-	  -R '^(AppTest|ChangeFeed|Slots|LifoPool|LiveApi|DesiredCacheTest|JobStoreTest|StoreContract|WalCheckpointerTest|Health|JobsApi|JobsApiOneWorker|JobsApiWithToken|Lifecycle|PlotsApi|Report|SchemaCorpus|Readme|SweepsApi|SweepsApiRestart|SweepsApiWithToken|StudiesApi|StudiesAdmission|DiskFull|TraceRetention|MeasuredLoop|MeasuredLoopRetention|MeasuredLoopRestart|StrictInput)\.'
+	  -R '^(AppTest|ChangeFeed|Slots|LifoPool|LiveApi|DesiredCacheTest|JobStoreTest|StoreContract|WalCheckpointerTest|Health|JobsApi|JobsApiOneWorker|JobsApiWithToken|Lifecycle|PlotsApi|Report|SchemaCorpus|Readme|SweepsApi|SweepsApiRestart|SweepsApiWithToken|StudiesApi|StudiesAdmission|DiskFull|TraceRetention|MeasuredLoop|MeasuredLoopRetention|MeasuredLoopRestart|StrictInput|StrictJson|ResimulationCache)\.'
 
 bench: deps-bench
 	cmake -S . -B build/bench -G "$(CMAKE_GENERATOR)" -DCMAKE_BUILD_TYPE=Release \

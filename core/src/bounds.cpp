@@ -11,12 +11,18 @@
 namespace smcsim {
 namespace {
 
-// The field to blame when the bounds overflow: the mass or length farthest from 1 in orders of
-// magnitude (their products are what overflows), or ξ when the arm's numbers are finite.
+// The field to blame when the bounds overflow: ξ when the sufficient value is finite without
+// it; the trajectory when the arm's inertia is finite but the path's rates are not (a tiny
+// period); else the mass or length farthest from 1 in orders of magnitude (their products are
+// what overflows).
 std::string overflowing_field(const ArmModel& model, const Bounds& b) {
-  if (std::isfinite(b.m_plus) && std::isfinite(b.m_minus) && std::isfinite(b.n_plus) &&
-      std::isfinite(b.a_plus) && b.m_minus > 0.0) {
+  const bool arm_finite = std::isfinite(b.m_plus) && std::isfinite(b.m_minus) && b.m_minus > 0.0;
+  if (arm_finite && std::isfinite(b.n_plus) && std::isfinite(b.a_plus) &&
+      std::isfinite(b.m_plus * (b.n_plus / b.m_minus + b.a_plus))) {
     return "/xi";
+  }
+  if (arm_finite && (!std::isfinite(b.a_plus) || !std::isfinite(b.n_plus))) {
+    return "/trajectory";
   }
   const std::pair<const char*, double> fields[] = {
       {"/robot/m1", model.m1}, {"/robot/m2", model.m2}, {"/robot/l1", model.l1},

@@ -71,7 +71,8 @@ def _table(text, frame):
 
 
 class Client:
-    """The server at `url`; `token` for one started with --token (mutating requests)."""
+    """The server at `url`; `token` for one started with --token (sent with every request, as
+    --token-reads on needs)."""
 
     def __init__(self, url="http://127.0.0.1:8080", token=None, timeout=90.0):
         self.url = url.rstrip("/")
@@ -87,7 +88,9 @@ class Client:
         request = urllib.request.Request(self.url + target, data=data, method=method)
         if data is not None:
             request.add_header("Content-Type", "application/json")
-        if self.token and method != "GET":
+        # Every request: a server with --token-reads on wants it on reads too, and one without
+        # ignores it there.
+        if self.token:
             request.add_header("Authorization", "Bearer " + self.token)
         for name, value in (headers or {}).items():
             request.add_header(name, value)

@@ -1,6 +1,8 @@
 // ResimulationCache: single-flight simulation of a key, an LRU of finished traces by bytes.
 #include "api/resimulation_cache.hpp"
 
+#include <algorithm>
+
 #include "api/problem.hpp"
 
 namespace smcsim::server {
@@ -20,10 +22,29 @@ std::shared_ptr<const Trace> ResimulationCache::get(const std::string& key,
   std::unique_lock lock(mutex_);
   if (const auto it = entries_.find(key); it != entries_.end()) {
     Entry& e = it->second;
-    if (e.bytes > 0) lru_.splice(lru_.begin(), lru_, e.lru);
     std::shared_future<std::shared_ptr<const Trace>> trace = e.trace;
+    if (e.bytes > 0) {
+      lru_.splice(lru_.begin(), lru_, e.lru);
+      return trace.get();  // kept: ready
+    }
+    if (waiting_ >= kMaxWaiting) {
+      throw ApiError(503, "",
+                     std::to_string(waiting_) +
+                         " requests already wait for this trace to be simulated again; retry "
+                         "shortly")
+          .with_header("Retry-After", "1");
+    }
+    ++waiting_;
     lock.unlock();
-    return trace.get();  // waits for the request simulating it; rethrows its failure
+    // Waits for the request simulating it; rethrows its failure.
+    struct Leave {
+      ResimulationCache& cache;
+      ~Leave() {
+        std::lock_guard guard(cache.mutex_);
+        --cache.waiting_;
+      }
+    } leave{*this};
+    return trace.get();
   }
   if (running_ >= max_running_) {
     throw ApiError(503, "",
@@ -50,8 +71,14 @@ std::shared_ptr<const Trace> ResimulationCache::get(const std::string& key,
   promise.set_value(trace);
   lock.lock();
   --running_;
+  const std::size_t bytes = std::max<std::size_t>(1, bytes_of(*trace));
+  if (bytes > max_bytes_) {
+    // Larger than the whole budget: answered, not kept (its waiters hold it meanwhile).
+    entries_.erase(key);
+    return trace;
+  }
   Entry& e = entries_[key];
-  e.bytes = std::max<std::size_t>(1, bytes_of(*trace));
+  e.bytes = bytes;
   lru_.push_front(key);
   e.lru = lru_.begin();
   bytes_ += e.bytes;
@@ -60,8 +87,7 @@ std::shared_ptr<const Trace> ResimulationCache::get(const std::string& key,
 }
 
 void ResimulationCache::evict_locked() {
-  // The newest stays even alone above the budget: its requests are answering from it.
-  while (bytes_ > max_bytes_ && lru_.size() > 1) {
+  while (bytes_ > max_bytes_ && !lru_.empty()) {
     const auto it = entries_.find(lru_.back());
     bytes_ -= it->second.bytes;
     entries_.erase(it);
@@ -72,6 +98,11 @@ void ResimulationCache::evict_locked() {
 std::size_t ResimulationCache::simulations() const {
   std::lock_guard lock(mutex_);
   return simulations_;
+}
+
+std::size_t ResimulationCache::waiting() const {
+  std::lock_guard lock(mutex_);
+  return waiting_;
 }
 
 std::size_t ResimulationCache::bytes() const {

@@ -469,7 +469,8 @@ PointRun point_run(Services& s, const Request& request) {
   }
   const SweepSpec spec = spec_of(r);
   PointRun run{JobRecord{}, point_job(spec, json::parse(p->values)), nullptr};
-  run.record.id = r.id + "-p" + n_text;
+  // From the parsed number: /points/07 and /points/7 are one point (one cache entry).
+  run.record.id = r.id + "-p" + std::to_string(p->n);
   run.record.status = kSucceeded;
   run.record.name = (r.name ? *r.name + " " : std::string()) + "point " + n_text;
   run.record.spec = to_json(run.job).dump();

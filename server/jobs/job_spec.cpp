@@ -352,10 +352,11 @@ std::string per_joint(const Eigen::Vector2d& v, const char* unit) {
 
 }  // namespace
 
-std::optional<std::string> name_problem(const std::string& name) {
+std::optional<std::string> name_problem(const std::string& name, bool new_name) {
   if (code_points(name) > kMaxNameLength) {
     return "must be at most " + std::to_string(kMaxNameLength) + " characters";
   }
+  if (!new_name) return std::nullopt;
   for (std::size_t i = 0; i < name.size(); ++i) {
     const auto c = static_cast<unsigned char>(name[i]);
     // C1 controls U+0080..U+009F are 0xC2 0x80..0x9F in UTF-8.
@@ -407,7 +408,8 @@ JobSpec parse_job_spec(const json& body) {
   if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
     if (!it->is_string()) {
       r.fail("/name", "must be a string or null, got " + json_type_name(*it));
-    } else if (const std::optional<std::string> problem = name_problem(it->get<std::string>())) {
+    } else if (const std::optional<std::string> problem =
+                   name_problem(it->get<std::string>(), false)) {
       r.fail("/name", *problem);
     } else {
       spec.name = it->get<std::string>();
@@ -453,7 +455,14 @@ json parse_body_json(const std::string& text) {
 }
 
 JobSpec parse_job_spec_text(const std::string& text) {
-  return parse_job_spec(parse_body_json(text));
+  JobSpec spec = parse_job_spec(parse_body_json(text));
+  // A new job's name (stored ones are read with parse_job_spec(), as they were accepted).
+  if (spec.name) {
+    if (const std::optional<std::string> problem = name_problem(*spec.name, true)) {
+      throw_shape_errors({{"/name", *problem}});
+    }
+  }
+  return spec;
 }
 
 void resolve(JobSpec& spec) {

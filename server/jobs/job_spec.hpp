@@ -29,9 +29,10 @@ std::string json_type_name(const nlohmann::json& value);
 inline constexpr std::size_t kMaxNameLength = 200;
 
 /// Why a job's or sweep's name is refused, or nullopt for a good one: at most kMaxNameLength
-/// code points, and no control character (C0, DEL or C1: U+0000 would cut the name short in C
-/// clients and logs, a newline forge a log line).
-std::optional<std::string> name_problem(const std::string& name);
+/// code points, and, with `new_name` (a POST, not a stored spec read again, which an older
+/// version may have accepted), no control character (C0, DEL or C1: U+0000 would cut the name
+/// short in C clients and logs, a newline forge a log line).
+std::optional<std::string> name_problem(const std::string& name, bool new_name);
 
 /// Strict parse of a job body. Every shape problem is collected, not just the first: unknown
 /// fields, wrong JSON types, arrays of the wrong length, unknown enum values. They are thrown

@@ -1,10 +1,14 @@
 #pragma once
 // Request bodies parsed strictly: nlohmann's parser keeps the last of two equal keys of an
 // object, so a body that says {"tau0": 30, "tau0": 50} would run with 50 while the client may
-// believe 30. A parser callback that refuses the second key, with the JSON Pointer of where it
-// stands, shared by every body the server reads (jobs, bounds, sweeps).
+// believe 30. The body is parsed as before, then read once more by a SAX handler that refuses a
+// second key, with the JSON Pointer of where it stands: two linear passes. (A parser callback
+// would do it in one, but nlohmann's callback parser scans each parent container again at every
+// object's end, quadratic in a body of many small objects.) Shared by every body the server
+// reads (jobs, bounds, sweeps).
 
 #include <cstddef>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <unordered_set>
@@ -27,22 +31,68 @@ class DuplicateKey : public std::runtime_error {
   std::string pointer_;
 };
 
-/// `text` parsed as Json (nlohmann::json or ordered_json); throws Json's parse errors as
-/// parse() does, and DuplicateKey for a key repeated within an object.
+namespace detail {
+
+// The SAX events of a document, checked for repeated keys. One frame per open container: an
+// object's keys so far and its current key, an array's next index; only objects keep a set, so
+// deep nesting of arrays costs a few bytes a level.
 template <class Json>
-Json parse_without_duplicate_keys(const std::string& text) {
-  // One frame per open container: an object's keys so far and its current key, an array's
-  // next index. Only objects keep a set, so deep nesting of arrays costs 16 bytes a level.
+class DuplicateKeyCheck final : public nlohmann::json_sax<Json> {
+ public:
+  using number_integer_t = typename Json::number_integer_t;
+  using number_unsigned_t = typename Json::number_unsigned_t;
+  using number_float_t = typename Json::number_float_t;
+  using string_t = typename Json::string_t;
+  using binary_t = typename Json::binary_t;
+
+  bool null() override { return value(); }
+  bool boolean(bool) override { return value(); }
+  bool number_integer(number_integer_t) override { return value(); }
+  bool number_unsigned(number_unsigned_t) override { return value(); }
+  bool number_float(number_float_t, const string_t&) override { return value(); }
+  bool string(string_t&) override { return value(); }
+  bool binary(binary_t&) override { return value(); }
+  bool start_object(std::size_t) override {
+    frames_.push_back({true, 0, {}});
+    keys_.emplace_back();
+    return true;
+  }
+  bool key(string_t& key) override {
+    frames_.back().key = key;
+    if (!keys_.back().insert(key).second) throw DuplicateKey(pointer(), key);
+    return true;
+  }
+  bool end_object() override {
+    frames_.pop_back();
+    keys_.pop_back();
+    return value();
+  }
+  bool start_array(std::size_t) override {
+    frames_.push_back({false, 0, {}});
+    return true;
+  }
+  bool end_array() override {
+    frames_.pop_back();
+    return value();
+  }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;  // the text parsed once already: not reached
+  }
+
+ private:
   struct Frame {
     bool object = false;
     std::size_t index = 0;
     std::string key;
   };
-  std::vector<Frame> frames;
-  std::vector<std::unordered_set<std::string>> keys;
-  const auto pointer = [&] {
+  // A value (or a container that ended) moves its array on by one.
+  bool value() {
+    if (!frames_.empty() && !frames_.back().object) ++frames_.back().index;
+    return true;
+  }
+  std::string pointer() const {
     std::string out;
-    for (const Frame& f : frames) {
+    for (const Frame& f : frames_) {
       out += '/';
       if (!f.object) {
         out += std::to_string(f.index);
@@ -51,42 +101,21 @@ Json parse_without_duplicate_keys(const std::string& text) {
       for (const char c : f.key) out += c == '~' ? "~0" : c == '/' ? "~1" : std::string(1, c);
     }
     return out;
-  };
-  const auto next_in_array = [&] {
-    if (!frames.empty() && !frames.back().object) ++frames.back().index;
-  };
-  using Event = typename Json::parse_event_t;
-  const auto callback = [&](int, Event event, Json& parsed) {
-    switch (event) {
-      case Event::object_start:
-        frames.push_back({true, 0, {}});
-        keys.emplace_back();
-        break;
-      case Event::array_start:
-        frames.push_back({false, 0, {}});
-        break;
-      case Event::key: {
-        const std::string key = parsed.template get<std::string>();
-        frames.back().key = key;
-        if (!keys.back().insert(key).second) throw DuplicateKey(pointer(), key);
-        break;
-      }
-      case Event::object_end:
-        frames.pop_back();
-        keys.pop_back();
-        next_in_array();
-        break;
-      case Event::array_end:
-        frames.pop_back();
-        next_in_array();
-        break;
-      case Event::value:
-        next_in_array();
-        break;
-    }
-    return true;
-  };
-  return Json::parse(text, callback);
+  }
+  std::vector<Frame> frames_;
+  std::vector<std::unordered_set<std::string>> keys_;
+};
+
+}  // namespace detail
+
+/// `text` parsed as Json (nlohmann::json or ordered_json); throws Json's parse errors as
+/// parse() does, and DuplicateKey for a key repeated within an object.
+template <class Json>
+Json parse_without_duplicate_keys(const std::string& text) {
+  Json parsed = Json::parse(text);
+  detail::DuplicateKeyCheck<Json> check;
+  Json::sax_parse(text, &check);
+  return parsed;
 }
 
 }  // namespace smcsim::server

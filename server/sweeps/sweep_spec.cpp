@@ -253,7 +253,7 @@ std::string metric_at(const ordered_json& object, const std::string& path) {
 
 // Optimize mode's fields (everything but name, base and mode), into `spec` and `request`.
 void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
-                 ordered_json& request) {
+                 ordered_json& request, bool new_spec) {
   const auto vary = body.find("vary");
   if (vary == body.end() || !vary->is_object() || vary->empty()) {
     shape_error("/vary", "must be an object of at least one JSON Pointer -> {from, to, scale}");
@@ -344,7 +344,7 @@ void parse_study(const ordered_json& body, const json& full, SweepSpec& spec,
           integer_at(*robust, "seed", "/robust/seed", 0, (std::int64_t{1} << 53)));
     }
     parse_draws(*robust, "/robust/draw", full, r.parameters, r.draws);
-    refuse_overlaps(r.parameters, "/robust/draw");
+    if (new_spec) refuse_overlaps(r.parameters, "/robust/draw");
     for (const SweepParameter& d : r.parameters) {
       for (const SweepParameter& v : spec.parameters) {
         if (inside(d.pointer, v.pointer) || inside(v.pointer, d.pointer)) {
@@ -550,7 +550,7 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
   if (const auto it = body.find("name"); it != body.end() && !it->is_null()) {
     if (!it->is_string()) shape_error("/name", "must be a string or null");
     if (const std::optional<std::string> problem =
-            name_problem(it->get_ref<const std::string&>())) {
+            name_problem(it->get_ref<const std::string&>(), validate_points)) {
       shape_error("/name", *problem);
     }
     spec.name = it->get<std::string>();
@@ -645,7 +645,8 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
                                (count > kMaxSweepPoints ? " or more" : "") +
                                " points, above the limit of " + std::to_string(kMaxSweepPoints));
     }
-    refuse_overlaps(spec.parameters, "/vary");
+    // On a POST only: a sweep stored by an older version is read as it was accepted.
+    if (validate_points) refuse_overlaps(spec.parameters, "/vary");
     request["vary"] = vary_out;
   } else if (spec.mode == SweepMode::kRandom) {
     spec.samples = integer_at(body, "samples", "/samples", 1, kMaxSweepPoints);
@@ -654,12 +655,12 @@ SweepSpec parse_sweep_spec_text(const std::string& text, bool validate_points) {
           static_cast<std::uint64_t>(integer_at(body, "seed", "/seed", 0, (std::int64_t{1} << 53)));
     }
     parse_draws(body, "/draw", full, spec.parameters, spec.draws);
-    refuse_overlaps(spec.parameters, "/draw");
+    if (validate_points) refuse_overlaps(spec.parameters, "/draw");
     request["samples"] = spec.samples;
     request["seed"] = spec.seed;
     request["draw"] = body["draw"];
   } else if (spec.mode == SweepMode::kOptimize) {
-    parse_study(body, full, spec, request);
+    parse_study(body, full, spec, request, validate_points);
   } else {
     const auto param = body.find("param");
     if (param == body.end()) shape_error("/param", "is required (a JSON Pointer)");

@@ -60,8 +60,8 @@ TEST_F(StrictInput, AKeyGivenTwiceIsA400NamingItOnEveryBody) {
 TEST_F(StrictInput, AQueryPairWithASecondEqualsSignIsA400NamingTheParameter) {
   EXPECT_EQ(refusal("GET", "/v1/jobs?limit=abc=2"), Refusal(400, "/limit"));
   EXPECT_EQ(refusal("GET", "/v1/jobs?cursor=1%20OR%201=1"), Refusal(400, "/cursor"));
-  EXPECT_EQ(refusal("GET", "/v1/jobs?cursor=1%20OR%201"), Refusal(400, "/cursor"));
-  EXPECT_EQ(refusal("GET", "/v1/jobs?=5").first, 400);
+  // httplib reads "limit==2" as limit = 2 (200 before): a second '=' is refused, not guessed.
+  EXPECT_EQ(refusal("GET", "/v1/jobs?limit==2"), Refusal(400, "/limit"));
   EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=2").status, 200);
   EXPECT_EQ(http(port(), "GET", "/v1/jobs?limit=2&status=queued").status, 200);
 }

@@ -104,12 +104,86 @@ TEST(ResimulationCache, BeyondItsSimulationsAtOnceAnotherKeyIsRefusedWith503) {
   EXPECT_EQ(cache.get("other", [] { return trace_of(5); })->size(), 5u) << "free again";
 }
 
-TEST(ResimulationCache, AFailedSimulationIsNotKept) {
-  ResimulationCache cache(1 << 20, 2);
-  EXPECT_THROW(cache.get("p", []() -> Trace { throw std::runtime_error("diverged"); }),
-               std::runtime_error);
+TEST(ResimulationCache, AFailedSimulationIsNotKeptAndItsWaitersGetTheFailure) {
+  ResimulationCache cache(1 << 20, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::atomic<bool> started{false};
+  auto failing = std::async(std::launch::async, [&] {
+    return cache.get("p", [&]() -> Trace {
+      started = true;
+      released.wait();
+      throw std::runtime_error("diverged");
+    });
+  });
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!started && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  auto waiter = std::async(std::launch::async, [&] { return cache.get("p", [] {
+    return trace_of(1);  // not called: it waits for the first
+  }); });
+  while (cache.waiting() == 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_EQ(cache.waiting(), 1u);
+  release.set_value();
+  EXPECT_THROW(failing.get(), std::runtime_error);
+  EXPECT_THROW(waiter.get(), std::runtime_error);
   EXPECT_EQ(cache.bytes(), 0u);
+  EXPECT_EQ(cache.waiting(), 0u);
+  // Nothing kept, and the slot of the one simulation at once given back.
   EXPECT_EQ(cache.get("p", [] { return trace_of(3); })->size(), 3u);
+}
+
+TEST(ResimulationCache, WaitersBeyondTheirBoundAreRefusedWith503) {
+  ResimulationCache cache(1 << 20, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::atomic<bool> started{false};
+  auto busy = std::async(std::launch::async, [&] {
+    return cache.get("p", [&] {
+      started = true;
+      released.wait();
+      return trace_of(2);
+    });
+  });
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!started && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  std::vector<std::future<std::shared_ptr<const Trace>>> waiters;
+  for (std::size_t i = 0; i < ResimulationCache::kMaxWaiting; ++i) {
+    waiters.push_back(
+        std::async(std::launch::async, [&] { return cache.get("p", [] { return trace_of(1); }); }));
+  }
+  while (cache.waiting() < ResimulationCache::kMaxWaiting &&
+         std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_EQ(cache.waiting(), ResimulationCache::kMaxWaiting);
+  try {
+    cache.get("p", [] { return trace_of(1); });
+    ADD_FAILURE() << "one more waiter than the bound was let in";
+  } catch (const ApiError& e) {
+    EXPECT_EQ(e.status(), 503);
+  }
+  release.set_value();
+  for (auto& w : waiters) EXPECT_EQ(w.get()->size(), 2u);
+  EXPECT_EQ(busy.get()->size(), 2u);
+}
+
+TEST(ResimulationCache, ATraceLargerThanTheWholeBudgetIsAnsweredButNotKept) {
+  ResimulationCache cache(1000, 2);  // below one trace of 100 samples (13,600 bytes)
+  int runs = 0;
+  const auto simulate = [&] {
+    ++runs;
+    return trace_of(100);
+  };
+  EXPECT_EQ(cache.get("big", simulate)->size(), 100u);
+  EXPECT_EQ(cache.bytes(), 0u);
+  cache.get("big", simulate);
+  EXPECT_EQ(runs, 2);
 }
 
 }  // namespace

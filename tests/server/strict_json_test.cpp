@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <string>
 
 namespace smcsim::server {
@@ -42,6 +43,18 @@ TEST(StrictJson, EqualKeysInDifferentObjectsAreFine) {
 TEST(StrictJson, MalformedTextIsStillTheParsersError) {
   EXPECT_THROW(parse_without_duplicate_keys<json>(R"({"a": )"), json::parse_error);
   EXPECT_THROW(parse_without_duplicate_keys<json>("NaN"), json::parse_error);
+}
+
+TEST(StrictJson, ManySmallObjectsCostLinearTime) {
+  // 1 MiB of [{},{},...]: about 350,000 objects. nlohmann's callback parser scans the parent
+  // array at every object's end (quadratic: minutes); two linear passes take milliseconds. The
+  // bound is generous (sanitizer builds, shared cores) and still far below the quadratic cost.
+  std::string many = "[";
+  while (many.size() < (1u << 20)) many += "{},";
+  many.back() = ']';
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_NO_THROW(parse_without_duplicate_keys<json>(many));
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(20));
 }
 
 TEST(StrictJson, DeepNestingParsesWithoutRecursion) {

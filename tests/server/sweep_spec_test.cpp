@@ -182,6 +182,17 @@ TEST(SweepSpec, IntegerDrawsGiveEachSampleASeedOfItsOwnWithinTheRange) {
             std::make_pair(422, std::string("/draw/~1sensor~1noise~1seed/integers")));
 }
 
+TEST(SweepSpec, AStoredSpecIsReadAsItWasAcceptedWithoutTheNewerRefusals) {
+  // Overlapping pointers and a control character in the name are refused when POSTed; a sweep
+  // an older version stored with them is still read (validate_points = false), not failed.
+  const std::string body = R"({"name": "tab\there", "mode": "grid", "vary": {
+      "/controller/tau0": [30, 40], "/controller": [{"type": "unit_vector"}]}})";
+  EXPECT_EQ(rejection(body).first, 400) << "the name first";
+  EXPECT_NO_THROW(parse_sweep_spec_text(body, false));
+  EXPECT_FALSE(name_problem("tab\there", false));
+  EXPECT_TRUE(name_problem("tab\there", true));
+}
+
 // The planner against a metric with a known threshold: below 37.5 it misses, from it on it meets.
 TEST(SweepSpec, SearchBisectsToTheThresholdWithinTheTolerance) {
   const SweepSpec spec = parse_sweep_spec_text(
