@@ -35,8 +35,9 @@ TEST(ResimulationCache, AKeyAskedForManyTimesAtOnceIsSimulatedOnce) {
     released.wait();  // every other request arrives while this one simulates
     return trace_of(10);
   };
+  // One to simulate and as many waiters as the bound lets wait (more would be refused: 503).
   std::vector<std::future<std::shared_ptr<const Trace>>> answers;
-  for (int i = 0; i < 8; ++i) {
+  for (std::size_t i = 0; i < 1 + ResimulationCache::kMaxWaiting; ++i) {
     answers.push_back(std::async(std::launch::async, [&] { return cache.get("p", simulate); }));
   }
   // Poll with a deadline until the first request is simulating, then let it finish.
