@@ -789,8 +789,23 @@ std::vector<json> expand_points(const SweepSpec& spec) {
   return points;
 }
 
+// The base a point's values are written into: with the optional sections written out only when
+// a pointer goes into one (their defaults would otherwise be parsed for every point, 3-5 % of a
+// study's overhead over its bare simulations).
+json point_base(const SweepSpec& spec) {
+  const auto into_section = [](const std::vector<SweepParameter>& parameters) {
+    for (const SweepParameter& p : parameters) {
+      if (p.pointer.rfind("/actuator", 0) == 0 || p.pointer.rfind("/sensor", 0) == 0) return true;
+    }
+    return false;
+  };
+  const bool needed =
+      into_section(spec.parameters) || (spec.robust && into_section(spec.robust->parameters));
+  return needed ? with_every_section(spec.base) : spec.base;
+}
+
 JobSpec point_job(const SweepSpec& spec, const json& values) {
-  json job = with_every_section(spec.base);
+  json job = point_base(spec);
   for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
     job[json::json_pointer(spec.parameters[p].pointer)] = values.at(p);
   }
@@ -807,7 +822,7 @@ std::vector<json> robust_draws(const SweepSpec& spec) {
 std::vector<JobSpec> design_jobs(const SweepSpec& spec, const json& values,
                                  const std::vector<json>& draws) {
   if (!spec.robust) return {point_job(spec, values)};
-  json design = with_every_section(spec.base);
+  json design = point_base(spec);
   for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
     design[json::json_pointer(spec.parameters[p].pointer)] = values.at(p);
   }
