@@ -73,6 +73,10 @@ add_test(NAME PythonClient.UnitTests
 add_test(NAME Contract.EveryOperationAnswersAsTheDocumentDeclares
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
           --binary $<TARGET_FILE:smcsim>)
+# With --token-reads on: the same exchanges, the token on every request.
+add_test(NAME Contract.EveryOperationAnswersWithTokenReads
+  COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
+          --binary $<TARGET_FILE:smcsim> --token-reads)
 add_test(NAME Contract.ATamperedDocumentIsCaught
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
           --self-test --binary $<TARGET_FILE:smcsim>)
@@ -81,6 +85,7 @@ add_test(NAME Pg.Contract.EveryOperationAnswersAsTheDocumentDeclares
   COMMAND ${SMCSIM_DEBIAN_PYTHON} ${PROJECT_SOURCE_DIR}/tests/contract/contract_test.py
           --binary $<TARGET_FILE:smcsim>)
 set_tests_properties(Contract.EveryOperationAnswersAsTheDocumentDeclares
+  Contract.EveryOperationAnswersWithTokenReads
   Contract.ATamperedDocumentIsCaught PROPERTIES TIMEOUT 300)
 set_tests_properties(Pg.Contract.EveryOperationAnswersAsTheDocumentDeclares
   PROPERTIES ${SMCSIM_PG_PROPERTIES} TIMEOUT 300)

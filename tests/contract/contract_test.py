@@ -199,13 +199,15 @@ class Client:
         """A GET sent on a socket of its own and left unread (the caller closes it)."""
         import socket
         sock = socket.create_connection((self.host, self.port), timeout=REQUEST_TIMEOUT)
+        auth = f"Authorization: Bearer {self.token}\r\n" if self.token else ""
         sock.sendall(f"GET {self.prefix + target} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
-                     "Connection: close\r\n\r\n".encode())
+                     f"{auth}Connection: close\r\n\r\n".encode())
         return sock
 
     def gauge(self, name):
         """A gauge of GET /metrics, or None."""
-        r = self.send("GET", "/metrics", [], None)
+        auth = [("Authorization", f"Bearer {self.token}")] if self.token else []
+        r = self.send("GET", "/metrics", auth, None)
         m = re.search(rf"^{re.escape(name)} (\d+)$", r.body.decode("utf-8", "replace"), re.M)
         return int(m.group(1)) if m else None
 
@@ -444,7 +446,9 @@ class Run:
             return None
         target = self.target(op, path or {}, query)
         hdrs = list(headers)
-        if auth is True and self.token and op.method in ("POST", "PUT", "PATCH", "DELETE"):
+        # The token with every request (a server with --token-reads on wants it on reads too;
+        # one without ignores it there); auth=False and auth="..." test its absence or a bad one.
+        if auth is True and self.token:
             hdrs.append(("Authorization", f"Bearer {self.token}"))
         elif isinstance(auth, str):
             hdrs.append(("Authorization", auth))
@@ -467,7 +471,7 @@ class Run:
         op = self.doc.operations[op_id]
         target = self.target(op, {}, None)
         lines = list(header_lines)
-        if self.token and op.secured():
+        if self.token:
             lines.append(f"Authorization: Bearer {self.token}")
         x = Exchange(op_id, f"{op.method} {target} [{note}]", expect, proxied=self.args.proxy)
         return self.record(x, lambda: self.client.send_raw(op.method, target, lines, payload))
@@ -1193,7 +1197,7 @@ def test_pg_db():
 
 
 class LocalServer:
-    def __init__(self, binary, timeout, db=None):
+    def __init__(self, binary, timeout, db=None, token_reads=False):
         self.dir = tempfile.TemporaryDirectory(prefix="smcsim-contract-")
         self.token = secrets.token_hex(16)
         self.log_path = pathlib.Path(self.dir.name) / "server.log"
@@ -1202,6 +1206,8 @@ class LocalServer:
         args = [binary, "--host", "127.0.0.1", "--port", "0", "--db", db, "--workers", "2",
                 "--token", self.token, "--max-queued-simulations", "50",
                 "--max-waiters", "1", "--max-event-streams", "1"]
+        if token_reads:
+            args += ["--token-reads", "on"]
         with open(out_path, "wb") as out, open(self.log_path, "wb") as log:
             self.proc = subprocess.Popen(args, stdout=out, stderr=log)
         deadline = time.monotonic() + timeout
@@ -1334,6 +1340,9 @@ def main():
                         help="seconds to wait for a job or sweep (default 240)")
     parser.add_argument("--self-test", action="store_true",
                         help="check that tampered copies of the document are caught")
+    parser.add_argument("--token-reads", action="store_true",
+                        help="with --binary: start the server with --token-reads on (every "
+                             "request but the health probes needs the token)")
     args = parser.parse_args()
     if args.db and not args.binary:
         parser.error("--db needs --binary (it is the --db of the server started here)")
@@ -1342,7 +1351,7 @@ def main():
     started = time.monotonic()
     local = None
     if args.binary:
-        local = LocalServer(args.binary, 60, args.db)
+        local = LocalServer(args.binary, 60, args.db, args.token_reads)
         args.token = local.token
         if args.max_body is None:
             args.max_body = DEFAULT_MAX_BODY
