@@ -70,9 +70,21 @@ json software_json(const JobRecord& r) {
 }
 
 // What the describing function predicts of the job's chattering (smcsim/chattering.hpp): a
-// function of the spec, so computed where it is answered rather than stored.
+// function of the spec, so computed where it is answered rather than stored. Only the
+// componentwise law can have one; for the others the answer depends on the law alone, so their
+// specs (most jobs, and every page of a list) are not parsed again for it.
 json chattering_prediction_json(const json& spec) {
   try {
+    const auto controller = spec.find("controller");
+    const std::string type = controller != spec.end() && controller->is_object()
+                                 ? controller->value("type", std::string("unit_vector"))
+                                 : std::string("unit_vector");
+    if (type == "unit_vector" || type == "super_twisting" || type == "computed_torque") {
+      Scenario law_only;
+      if (type == "super_twisting") law_only.controller = SuperTwisting{};
+      if (type == "computed_torque") law_only.controller = ComputedTorque{};
+      return to_json(predict_chattering(law_only));
+    }
     return to_json(predict_chattering(parse_job_spec(spec).scenario));
   } catch (const std::exception&) {
     return nullptr;  // a spec this build no longer reads
