@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <cstring>
 #include <span>
 #include <utility>
 
@@ -82,11 +83,22 @@ TorqueSpectrum torque_spectrum(const Trace& trace, TorqueSignal signal);
 
 namespace {
 
-// The *_cmd measures: compute_metrics()'s torque terms over tau_cmd, in the same order.
-void command_chattering(const Trace& trace, const MetricOptions& options, Metrics& m) {
+// The chattering measures of one torque (applied or command): torque_variation,
+// rms_torque_rate, and the power and frequency above the cutoff. One definition for both.
+struct TorqueChattering {
+  double variation = 0.0;
+  double rms_rate = 0.0;
+  Chattering spectral;
+};
+
+TorqueChattering torque_chattering(const Trace& trace, TorqueSignal signal,
+                                   const MetricOptions& options) {
+  TorqueChattering out;
   const std::size_t n = trace.size();
+  const bool command = signal == TorqueSignal::kCommand && trace.has(Channel::kTauCmd2);
   const auto t = trace[Channel::kT];
-  const auto tau1 = trace[Channel::kTauCmd1], tau2 = trace[Channel::kTauCmd2];
+  const auto tau1 = trace[command ? Channel::kTauCmd1 : Channel::kTau1];
+  const auto tau2 = trace[command ? Channel::kTauCmd2 : Channel::kTau2];
   double variation = 0.0;
   double rate_sq = 0.0;
   for (std::size_t k = 0; k + 1 < n; ++k) {
@@ -98,13 +110,23 @@ void command_chattering(const Trace& trace, const MetricOptions& options, Metric
   }
   const double span = t[n - 1] - t[0];
   if (span > 0.0) {
-    m.torque_variation_cmd = variation / span;
-    m.rms_torque_rate_cmd = std::sqrt(rate_sq / (static_cast<double>(n) - 1.0));
+    out.variation = variation / span;
+    out.rms_rate = std::sqrt(rate_sq / (static_cast<double>(n) - 1.0));
   }
-  const Chattering c =
-      chattering(torque_spectrum(trace, TorqueSignal::kCommand), options.chattering_cutoff);
-  m.chattering_power_cmd = c.power;
-  m.chattering_frequency_cmd = c.frequency;
+  out.spectral = chattering(torque_spectrum(trace, signal), options.chattering_cutoff);
+  return out;
+}
+
+// Whether the trace's command is its applied torque, bit for bit (no actuator section: a sensor
+// alone): its measures are then the same numbers, not computed twice.
+bool command_is_applied(const Trace& trace) {
+  if (!trace.has(Channel::kTauCmd2)) return true;
+  for (const auto& [cmd, applied] : {std::pair{Channel::kTauCmd1, Channel::kTau1},
+                                    std::pair{Channel::kTauCmd2, Channel::kTau2}}) {
+    const auto a = trace[cmd], b = trace[applied];
+    if (std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) != 0) return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -186,7 +208,6 @@ Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
 
   double joint_sq = 0.0;
   double ee_sq = 0.0;
-  double rate_sq = 0.0;
   std::size_t on_manifold = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const double e1 = qd1[k] - q1[k];
@@ -208,14 +229,7 @@ Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
       m.reaching_time.reset();
     }
     m.max_abs_tau = std::max({m.max_abs_tau, std::abs(tau1[k]), std::abs(tau2[k])});
-    if (k + 1 < n) {
-      const double step = t[k + 1] - t[k];
-      const double d1 = tau1[k + 1] - tau1[k];
-      const double d2 = tau2[k + 1] - tau2[k];
-      m.control_energy += (tau1[k] * tau1[k] + tau2[k] * tau2[k]) * step;
-      m.torque_variation += std::abs(d1) + std::abs(d2);
-      rate_sq += (d1 * d1 + d2 * d2) / (step * step);
-    }
+    if (k + 1 < n) m.control_energy += (tau1[k] * tau1[k] + tau2[k] * tau2[k]) * (t[k + 1] - t[k]);
   }
   const double count = static_cast<double>(n);
   m.rms_joint_error = std::sqrt(joint_sq / count);
@@ -224,23 +238,20 @@ Metrics compute_metrics(const Trace& trace, const MetricOptions& options) {
   m.final_ee_error = std::hypot(xd[n - 1] - x[n - 1], yd[n - 1] - y[n - 1]);
   const double span = t[n - 1] - t[0];
   if (span > 0.0) {
-    m.torque_variation /= span;
-    m.rms_torque_rate = std::sqrt(rate_sq / (count - 1.0));
     m.switching_rate = static_cast<double>(sign_changes(s1) + sign_changes(s2)) / span;
-  } else {
-    m.torque_variation = 0.0;
   }
-  const Chattering c = chattering(torque_spectrum(trace), options.chattering_cutoff);
-  m.chattering_power = c.power;
-  m.chattering_frequency = c.frequency;
-  if (trace.has(Channel::kTauCmd2)) {
-    command_chattering(trace, options, m);
-  } else {
-    m.torque_variation_cmd = m.torque_variation;
-    m.rms_torque_rate_cmd = m.rms_torque_rate;
-    m.chattering_power_cmd = m.chattering_power;
-    m.chattering_frequency_cmd = m.chattering_frequency;
-  }
+  const TorqueChattering applied = torque_chattering(trace, TorqueSignal::kApplied, options);
+  m.torque_variation = applied.variation;
+  m.rms_torque_rate = applied.rms_rate;
+  m.chattering_power = applied.spectral.power;
+  m.chattering_frequency = applied.spectral.frequency;
+  const TorqueChattering command = command_is_applied(trace)
+                                       ? applied
+                                       : torque_chattering(trace, TorqueSignal::kCommand, options);
+  m.torque_variation_cmd = command.variation;
+  m.rms_torque_rate_cmd = command.rms_rate;
+  m.chattering_power_cmd = command.spectral.power;
+  m.chattering_frequency_cmd = command.spectral.frequency;
   return m;
 }
 

@@ -20,6 +20,20 @@ using State = Eigen::Matrix<double, 4, 1>;
 // (q1, q2, dq1, dq2, cos q2, sin q2) inside a hold interval.
 using PlantState = Eigen::Matrix<double, 6, 1>;
 
+// The time derivative of the first six components of a hold's state (PlantState, or the
+// lagged state that carries the applied torque after them) under the torque `applied`:
+// (dq, ddq, d/dt cos q2, d/dt sin q2). One definition for hold() and lagged_hold().
+template <class State>
+[[gnu::always_inline]] inline void plant_rates(const InertiaConstants<double>& inertia,
+                                               const State& s, const Eigen::Vector2d& applied,
+                                               State& dx) {
+  dx[0] = s[2];
+  dx[1] = s[3];
+  joint_accelerations(inertia, s[4], s[5], s[2], s[3], applied[0], applied[1], dx[2], dx[3]);
+  dx[4] = -s[5] * s[3];
+  dx[5] = s[4] * s[3];
+}
+
 void require_finite(const Eigen::Vector2d& v, const std::string& path) {
   for (Eigen::Index i = 0; i < 2; ++i) {
     if (!std::isfinite(v[i])) throw InputError(path + "/" + std::to_string(i), "must be finite");
@@ -285,11 +299,7 @@ void Simulation::lagged_hold(Cursor& c, const Eigen::Vector2d& u) const {
     Eigen::Vector2d applied = tau_a;
     if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
     LaggedState dx;
-    dx[0] = s[2];
-    dx[1] = s[3];
-    joint_accelerations(inertia, s[4], s[5], s[2], s[3], applied[0], applied[1], dx[2], dx[3]);
-    dx[4] = -s[5] * s[3];
-    dx[5] = s[4] * s[3];
+    plant_rates(inertia, s, applied, dx);
     dx.tail<2>() = actuator_rate(actuator, inverse_t, u, tau_a);
     return dx;
   };
@@ -323,11 +333,7 @@ void Simulation::lagged_hold(Cursor& c, const Eigen::Vector2d& u) const {
     Eigen::Vector2d applied = tau;
     if (disturbed) applied += disturbance_torque(scenario.disturbance, time);
     PlantState dx;
-    dx[0] = s[2];
-    dx[1] = s[3];
-    joint_accelerations(inertia, s[4], s[5], s[2], s[3], applied[0], applied[1], dx[2], dx[3]);
-    dx[4] = -s[5] * s[3];
-    dx[5] = s[4] * s[3];
+    plant_rates(inertia, s, applied, dx);
     return dx;
   };
   const SinCos elbow = sin_cos(c.x[1]);
