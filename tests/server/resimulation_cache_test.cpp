@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <functional>
 #include <future>
 #include <stdexcept>
 #include <thread>
@@ -25,27 +26,54 @@ Trace trace_of(std::size_t samples, double value = 1.0) {
   return t;
 }
 
+// Polls `done` every millisecond until it holds or 30 s have passed; whether it holds.
+template <class Done>
+bool poll_until(Done done) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!done() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return done();
+}
+
+// A simulation held until open(): started() says it is under way, so that a test can ask the
+// cache while it runs.
+class Gate {
+ public:
+  // A simulate() for the cache that waits at the gate, then gives `result()` (or throws it).
+  template <class Result>
+  std::function<Trace()> simulation(Result result) {
+    return [this, result] {
+      started_ = true;
+      opened_.wait();
+      return result();
+    };
+  }
+  bool started() { return poll_until([this] { return started_.load(); }); }
+  void open() { release_.set_value(); }
+
+ private:
+  std::promise<void> release_;
+  std::shared_future<void> opened_ = release_.get_future().share();
+  std::atomic<bool> started_{false};
+};
+
 TEST(ResimulationCache, AKeyAskedForManyTimesAtOnceIsSimulatedOnce) {
   ResimulationCache cache(1 << 20, 2);
   std::atomic<int> runs{0};
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  const auto simulate = [&] {
+  Gate gate;  // every other request arrives while the first simulates
+  const std::function<Trace()> simulate = gate.simulation([&] {
     ++runs;
-    released.wait();  // every other request arrives while this one simulates
     return trace_of(10);
-  };
+  });
   // One to simulate and as many waiters as the bound lets wait (more would be refused: 503).
   std::vector<std::future<std::shared_ptr<const Trace>>> answers;
   for (std::size_t i = 0; i < 1 + ResimulationCache::kMaxWaiting; ++i) {
     answers.push_back(std::async(std::launch::async, [&] { return cache.get("p", simulate); }));
   }
-  // Poll with a deadline until the first request is simulating, then let it finish.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (runs.load() == 0 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  release.set_value();
+  // Until the first request is simulating, then let it finish.
+  ASSERT_TRUE(gate.started());
+  gate.open();
   const std::shared_ptr<const Trace> first = answers[0].get();
   for (std::size_t i = 1; i < answers.size(); ++i) {
     EXPECT_EQ(answers[i].get().get(), first.get()) << "one shared trace";
@@ -79,56 +107,35 @@ TEST(ResimulationCache, TheLeastRecentlyUsedGoPastTheBudget) {
 
 TEST(ResimulationCache, BeyondItsSimulationsAtOnceAnotherKeyIsRefusedWith503) {
   ResimulationCache cache(1 << 20, 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::atomic<bool> started{false};
+  Gate gate;
   auto busy = std::async(std::launch::async, [&] {
-    return cache.get("slow", [&] {
-      started = true;
-      released.wait();
-      return trace_of(5);
-    });
+    return cache.get("slow", gate.simulation([] { return trace_of(5); }));
   });
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (!started && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  ASSERT_TRUE(started);
+  ASSERT_TRUE(gate.started());
   try {
     cache.get("other", [] { return trace_of(5); });
     ADD_FAILURE() << "a second simulation ran beside the first";
   } catch (const ApiError& e) {
     EXPECT_EQ(e.status(), 503);
   }
-  release.set_value();
+  gate.open();
   EXPECT_EQ(busy.get()->size(), 5u);
   EXPECT_EQ(cache.get("other", [] { return trace_of(5); })->size(), 5u) << "free again";
 }
 
 TEST(ResimulationCache, AFailedSimulationIsNotKeptAndItsWaitersGetTheFailure) {
   ResimulationCache cache(1 << 20, 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::atomic<bool> started{false};
+  Gate gate;
   auto failing = std::async(std::launch::async, [&] {
-    return cache.get("p", [&]() -> Trace {
-      started = true;
-      released.wait();
-      throw std::runtime_error("diverged");
-    });
+    return cache.get("p", gate.simulation([]() -> Trace { throw std::runtime_error("diverged"); }));
   });
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (!started && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
+  ASSERT_TRUE(gate.started());
   auto waiter = std::async(std::launch::async, [&] { return cache.get("p", [] {
     return trace_of(1);  // not called: it waits for the first
   }); });
-  while (cache.waiting() == 0 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
+  poll_until([&] { return cache.waiting() > 0; });
   ASSERT_EQ(cache.waiting(), 1u);
-  release.set_value();
+  gate.open();
   EXPECT_THROW(failing.get(), std::runtime_error);
   EXPECT_THROW(waiter.get(), std::runtime_error);
   EXPECT_EQ(cache.bytes(), 0u);
@@ -139,29 +146,17 @@ TEST(ResimulationCache, AFailedSimulationIsNotKeptAndItsWaitersGetTheFailure) {
 
 TEST(ResimulationCache, WaitersBeyondTheirBoundAreRefusedWith503) {
   ResimulationCache cache(1 << 20, 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::atomic<bool> started{false};
+  Gate gate;
   auto busy = std::async(std::launch::async, [&] {
-    return cache.get("p", [&] {
-      started = true;
-      released.wait();
-      return trace_of(2);
-    });
+    return cache.get("p", gate.simulation([] { return trace_of(2); }));
   });
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (!started && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
+  ASSERT_TRUE(gate.started());
   std::vector<std::future<std::shared_ptr<const Trace>>> waiters;
   for (std::size_t i = 0; i < ResimulationCache::kMaxWaiting; ++i) {
     waiters.push_back(
         std::async(std::launch::async, [&] { return cache.get("p", [] { return trace_of(1); }); }));
   }
-  while (cache.waiting() < ResimulationCache::kMaxWaiting &&
-         std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
+  poll_until([&] { return cache.waiting() >= ResimulationCache::kMaxWaiting; });
   ASSERT_EQ(cache.waiting(), ResimulationCache::kMaxWaiting);
   try {
     cache.get("p", [] { return trace_of(1); });
@@ -169,7 +164,7 @@ TEST(ResimulationCache, WaitersBeyondTheirBoundAreRefusedWith503) {
   } catch (const ApiError& e) {
     EXPECT_EQ(e.status(), 503);
   }
-  release.set_value();
+  gate.open();
   for (auto& w : waiters) EXPECT_EQ(w.get()->size(), 2u);
   EXPECT_EQ(busy.get()->size(), 2u);
 }
