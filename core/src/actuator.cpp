@@ -5,23 +5,20 @@
 #include <string>
 
 #include "smcsim/errors.hpp"
+#include "validation.hpp"
 
 namespace smcsim {
 
 void Actuator::validate() const {
-  for (Eigen::Index i = 0; i < 2; ++i) {
-    const double t = time_constant[i];
-    if (!std::isfinite(t) || t < 0.0) {
-      throw InputError("/actuator/time_constant/" + std::to_string(i),
-                       "must be a finite number >= 0 (s; 0 = no lag), got " + format_number(t));
-    }
-  }
+  detail::require_each(time_constant, "/actuator/time_constant", detail::Bound::kNonNegative,
+                       "s; 0 = no lag");
   if (delay_periods < 0 || delay_periods > kMaxDelayPeriods) {
     throw InputError("/actuator/delay_periods",
                      "must be an integer in [0, " + std::to_string(kMaxDelayPeriods) +
                          "] (control periods), got " + std::to_string(delay_periods));
   }
   if (rate_limit) {
+    // Joint by joint, its range and then the lag it needs, so that the first error is named.
     for (Eigen::Index i = 0; i < 2; ++i) {
       const double r = (*rate_limit)[i];
       if (!std::isfinite(r) || r <= 0.0) {

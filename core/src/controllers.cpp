@@ -5,6 +5,7 @@
 #include <string>
 
 #include "overloaded.hpp"
+#include "validation.hpp"
 #include "smcsim/errors.hpp"
 
 namespace smcsim {
@@ -13,14 +14,8 @@ namespace {
 using detail::Overloaded;
 
 void require(const Eigen::Vector2d& v, const char* field, bool allow_zero) {
-  for (Eigen::Index i = 0; i < 2; ++i) {
-    const double x = v[i];
-    if (!std::isfinite(x) || x < 0.0 || (!allow_zero && x == 0.0)) {
-      throw InputError(std::string("/controller/") + field + "/" + std::to_string(i),
-                       std::string("must be a finite number ") + (allow_zero ? ">= 0" : "> 0") +
-                           ", got " + format_number(x));
-    }
-  }
+  detail::require_each(v, std::string("/controller/") + field,
+                       allow_zero ? detail::Bound::kNonNegative : detail::Bound::kPositive);
 }
 
 double sign(double x) {

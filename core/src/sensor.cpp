@@ -7,18 +7,10 @@
 
 #include "smcsim/errors.hpp"
 #include "smcsim/trig.hpp"
+#include "validation.hpp"
 
 namespace smcsim {
 namespace {
-
-void require_nonnegative(const Eigen::Vector2d& v, const std::string& path, const char* unit) {
-  for (Eigen::Index i = 0; i < 2; ++i) {
-    if (!std::isfinite(v[i]) || v[i] < 0.0) {
-      throw InputError(path + "/" + std::to_string(i), std::string("must be a finite number >= 0 (") +
-                                                           unit + "), got " + format_number(v[i]));
-    }
-  }
-}
 
 // SplitMix64's finaliser (Steele, Lea, Flood 2014): a bijection of 64-bit words whose outputs
 // pass BigCrush for consecutive inputs.
@@ -36,7 +28,8 @@ double open_unit(std::uint64_t bits) {
 }  // namespace
 
 void Sensor::validate(double control_period) const {
-  require_nonnegative(resolution, "/sensor/resolution", "rad; 0 = exact");
+  detail::require_each(resolution, "/sensor/resolution", detail::Bound::kNonNegative,
+                       "rad; 0 = exact");
   if (velocity_cutoff) {
     const double f = *velocity_cutoff;
     const double nyquist = 0.5 / control_period;
@@ -50,8 +43,8 @@ void Sensor::validate(double control_period) const {
                            format_number(nyquist) + " Hz, got " + format_number(f));
     }
   }
-  require_nonnegative(noise.q, "/sensor/noise/q", "rad");
-  require_nonnegative(noise.dq, "/sensor/noise/dq", "rad/s");
+  detail::require_each(noise.q, "/sensor/noise/q", detail::Bound::kNonNegative, "rad");
+  detail::require_each(noise.dq, "/sensor/noise/dq", detail::Bound::kNonNegative, "rad/s");
   if (velocity == VelocityEstimate::kDifference && (noise.dq.array() > 0.0).any()) {
     throw InputError("/sensor/noise/dq",
                      "velocity noise applies to velocity \"exact\" only: with \"difference\" the "

@@ -10,6 +10,7 @@
 #include "smcsim/errors.hpp"
 #include "smcsim/integrator.hpp"
 #include "instant.hpp"
+#include "validation.hpp"
 #include "smcsim/kinematics.hpp"
 #include "smcsim/trig.hpp"
 
@@ -23,10 +24,10 @@ using PlantState = Eigen::Matrix<double, 6, 1>;
 // The time derivative of the first six components of a hold's state (PlantState, or the
 // lagged state that carries the applied torque after them) under the torque `applied`:
 // (dq, ddq, d/dt cos q2, d/dt sin q2). One definition for hold() and lagged_hold().
-template <class State>
+template <class HoldState>
 [[gnu::always_inline]] inline void plant_rates(const InertiaConstants<double>& inertia,
-                                               const State& s, const Eigen::Vector2d& applied,
-                                               State& dx) {
+                                               const HoldState& s, const Eigen::Vector2d& applied,
+                                               HoldState& dx) {
   dx[0] = s[2];
   dx[1] = s[3];
   joint_accelerations(inertia, s[4], s[5], s[2], s[3], applied[0], applied[1], dx[2], dx[3]);
@@ -37,15 +38,6 @@ template <class State>
 void require_finite(const Eigen::Vector2d& v, const std::string& path) {
   for (Eigen::Index i = 0; i < 2; ++i) {
     if (!std::isfinite(v[i])) throw InputError(path + "/" + std::to_string(i), "must be finite");
-  }
-}
-
-void require_nonnegative(const Eigen::Vector2d& v, const std::string& path) {
-  for (Eigen::Index i = 0; i < 2; ++i) {
-    if (!std::isfinite(v[i]) || v[i] < 0.0) {
-      throw InputError(path + "/" + std::to_string(i),
-                       "must be a finite number >= 0, got " + format_number(v[i]));
-    }
   }
 }
 
@@ -76,16 +68,10 @@ void Scenario::validate() const {
   smcsim::validate(trajectory);
   smcsim::validate(controller);
   if (torque_limit) {
-    for (Eigen::Index i = 0; i < 2; ++i) {
-      const double v = (*torque_limit)[i];
-      if (!std::isfinite(v) || v <= 0.0) {
-        throw InputError("/torque_limit/" + std::to_string(i),
-                         "must be a finite number > 0, got " + format_number(v));
-      }
-    }
+    detail::require_each(*torque_limit, "/torque_limit", detail::Bound::kPositive);
   }
   require_finite(disturbance.constant, "/disturbance/constant");
-  require_nonnegative(disturbance.amplitude, "/disturbance/amplitude");
+  detail::require_each(disturbance.amplitude, "/disturbance/amplitude", detail::Bound::kNonNegative);
   if (!std::isfinite(disturbance.frequency) || disturbance.frequency < 0.0) {
     throw InputError("/disturbance/frequency",
                      "must be a finite number >= 0, got " + format_number(disturbance.frequency));
